@@ -1,0 +1,182 @@
+//! `articulate bench`: timings of the hot paths, printed as one JSON object.
+
+use anyhow::Result;
+use articulate::action::{Action, PolicyType};
+use articulate::config::Config;
+use articulate::gp::{Acquisition, CandidateSet, Gp, GridValues, Kernel, PriorMean, SearchOptions, ZeroPrior, decide};
+use articulate::mechanism::{Mechanism, MechanismKind, rng_for};
+use articulate::render::ContextRenderer;
+use articulate::sim::{self, Interaction};
+use rand::Rng;
+use serde_json::{Map, Value, json};
+use std::path::PathBuf;
+use std::time::Instant;
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 { f64::NAN } else if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+}
+
+/// A cheap smooth prior, standing in for the network in GP timings.
+struct CheapPrior;
+impl PriorMean for CheapPrior {
+    fn mean_batch(&self, xs: &[f64], dim: usize, out: &mut [f64]) {
+        for (i, o) in out.iter_mut().enumerate() {
+            let x = &xs[i * dim..(i + 1) * dim];
+            *o = 0.05 * (x[0] * 1.3).sin() * x[dim - 1].cos();
+        }
+    }
+    fn mean_and_gradient(&self, x: &[f64], g: &mut [f64]) -> Option<f64> {
+        let d = x.len();
+        g.fill(0.0);
+        g[0] = 0.05 * 1.3 * (x[0] * 1.3).cos() * x[d - 1].cos();
+        g[d - 1] += -0.05 * (x[0] * 1.3).sin() * x[d - 1].sin();
+        Some(0.05 * (x[0] * 1.3).sin() * x[d - 1].cos())
+    }
+}
+
+fn physics(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
+    for kind in [MechanismKind::Slider, MechanismKind::Door] {
+        let mut times = Vec::new();
+        let mut gt_times = Vec::new();
+        let mut steps_total = 0usize;
+        let mut time_total = 0.0;
+        let mut rng = rng_for(42, 0);
+        for seed in 0..100u64 {
+            let m = Mechanism::from_seed(kind, seed, config);
+            for a in [Action::ground_truth(&m, config), Action::random(PolicyType::matched(kind), &mut rng, &config.actions)] {
+                let is_gt = times.len() % 2 == 0;
+                let t0 = Instant::now();
+                let r = sim::execute(&m, &a, config)?;
+                let dt = t0.elapsed().as_secs_f64() * 1e3;
+                times.push(dt);
+                if is_gt {
+                    gt_times.push(dt);
+                }
+                steps_total += r.steps;
+                time_total += dt;
+            }
+        }
+        let name = kind.name();
+        out.insert(format!("interaction_{name}_ms"), json!(median(&mut times)));
+        out.insert(format!("interaction_{name}_ground_truth_ms"), json!(median(&mut gt_times)));
+        out.insert(format!("physics_step_{name}_us"), json!(time_total * 1e3 / steps_total as f64));
+    }
+    // Building a world alone (every interaction starts from a fresh one).
+    let m = Mechanism::from_seed(MechanismKind::Door, 1, config);
+    let t0 = Instant::now();
+    for _ in 0..1000 {
+        std::hint::black_box(Interaction::new(&m, &Action::ground_truth(&m, config), config)?);
+    }
+    out.insert("world_build_us".into(), json!(t0.elapsed().as_secs_f64() * 1e3));
+    Ok(())
+}
+
+fn gp(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
+    let opts = SearchOptions::from_config(config);
+    for (policy, tag) in [(PolicyType::Prismatic, "2d"), (PolicyType::Revolute, "3d")] {
+        for n in [10usize, 50, 100] {
+            for (prior, ptag) in [(&ZeroPrior as &dyn PriorMean, ""), (&CheapPrior as &dyn PriorMean, "_prior")] {
+                let mut rng = rng_for(7, n as u64);
+                let mut gp = Gp::new(Kernel::for_policy(policy, &config.gp));
+                let mut cands = CandidateSet::draw(policy, config.search.candidates_evaluate, &mut rng, &config.actions, prior);
+                for _ in 0..n {
+                    let a = Action::random(policy, &mut rng, &config.actions);
+                    let y = rng.random_range(0.0..0.1);
+                    gp.add(&a.params, y - prior.mean(&a.params))?;
+                }
+                cands.sync(&gp);
+                let mut times = Vec::new();
+                for _ in 0..15 {
+                    let mut c = cands.clone();
+                    let t0 = Instant::now();
+                    std::hint::black_box(decide(&gp, prior, &mut c, Acquisition::ucb(config), &opts));
+                    times.push(t0.elapsed().as_secs_f64() * 1e3);
+                }
+                out.insert(format!("gp_decision_n{n}_{tag}{ptag}_ms"), json!(median(&mut times)));
+                // One observation added (Cholesky append + candidate cache row).
+                if ptag.is_empty() && n == 100 {
+                    let mut times = Vec::new();
+                    for _ in 0..15 {
+                        let (mut g, mut c) = (gp.clone(), cands.clone());
+                        let a = Action::random(policy, &mut rng, &config.actions);
+                        let t0 = Instant::now();
+                        g.add(&a.params, 0.01)?;
+                        c.sync(&g);
+                        times.push(t0.elapsed().as_secs_f64() * 1e3);
+                    }
+                    out.insert(format!("gp_update_n100_{tag}_ms"), json!(median(&mut times)));
+                }
+            }
+        }
+    }
+    // Heatmap grid: 40 angles × 20 radii of the slider action space, n = 100.
+    let mut rng = rng_for(8, 0);
+    let mut gp = Gp::new(Kernel::for_policy(PolicyType::Prismatic, &config.gp));
+    for _ in 0..100 {
+        let a = Action::random(PolicyType::Prismatic, &mut rng, &config.actions);
+        gp.add(&a.params, rng.random_range(0.0..0.1))?;
+    }
+    let mut xs = Vec::new();
+    for i in 0..40 {
+        for j in 0..20 {
+            xs.push(-std::f64::consts::PI * i as f64 / 39.0);
+            xs.push(-0.25 + 0.5 * j as f64 / 19.0);
+        }
+    }
+    let mut times = Vec::new();
+    for _ in 0..15 {
+        let t0 = Instant::now();
+        std::hint::black_box(GridValues::evaluate(&gp, &CheapPrior, &xs, Acquisition::ucb(config)));
+        times.push(t0.elapsed().as_secs_f64() * 1e3);
+    }
+    out.insert("gp_grid_n100_ms".into(), json!(median(&mut times)));
+    Ok(())
+}
+
+fn render(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
+    let t0 = Instant::now();
+    let mut renderer = ContextRenderer::new(config)?;
+    let first = Mechanism::from_seed(MechanismKind::Slider, 0, config);
+    renderer.render_context(&first)?;
+    out.insert("render_startup_ms".into(), json!(t0.elapsed().as_secs_f64() * 1e3));
+    let t0 = Instant::now();
+    let mut count = 0;
+    for seed in 0..50u64 {
+        for kind in [MechanismKind::Slider, MechanismKind::Door] {
+            std::hint::black_box(renderer.render_context(&Mechanism::from_seed(kind, seed, config))?);
+            count += 1;
+        }
+    }
+    out.insert("render_context_ms".into(), json!(t0.elapsed().as_secs_f64() * 1e3 / count as f64));
+    Ok(())
+}
+
+pub fn run(config: &Config, json_out: bool, file: Option<PathBuf>, skip: &[String]) -> Result<()> {
+    let mut out = Map::new();
+    let groups: [(&str, fn(&Config, &mut Map<String, Value>) -> Result<()>); 3] = [("physics", physics), ("gp", gp), ("render", render)];
+    for (name, f) in groups {
+        if skip.iter().any(|s| s == name) {
+            continue;
+        }
+        eprintln!("bench: {name}");
+        f(config, &mut out)?;
+    }
+    out.insert("threads".into(), json!(rayon::current_num_threads()));
+    out.insert("git_hash".into(), json!(articulate::GIT_HASH));
+    let text = serde_json::to_string_pretty(&Value::Object(out.clone()))?;
+    if json_out {
+        println!("{text}");
+    } else {
+        for (k, v) in &out {
+            println!("{k:32} {v}");
+        }
+    }
+    if let Some(path) = file {
+        let tmp = path.with_extension("json.tmp");
+        std::fs::write(&tmp, &text)?;
+        std::fs::rename(&tmp, &path)?;
+    }
+    Ok(())
+}

@@ -1,0 +1,525 @@
+//! The one place where every number of the reference system lives.
+//!
+//! Defaults reproduce `cpp-reference-spec.md` (section numbers in the doc comments). A TOML file
+//! may override any subset; unknown keys are rejected so that a typo never silently falls back to
+//! a default. Deviations from the reference are named options, never changed defaults.
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Why a configuration could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read config file {path}: {source}")]
+    Read { path: String, source: std::io::Error },
+    #[error("config file {path} is not valid TOML for this version: {source}")]
+    Parse { path: String, source: toml::de::Error },
+    #[error("config value `{field}` = {value} is invalid: {why}")]
+    Invalid { field: &'static str, value: String, why: &'static str },
+}
+
+/// Everything the simulation, the GP and the learner read.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct Config {
+    pub busybox: BusyboxConfig,
+    pub slider: SliderDistribution,
+    pub door: DoorDistribution,
+    pub physics: PhysicsConfig,
+    pub controller: ControllerConfig,
+    pub actions: ActionBounds,
+    pub camera: CameraConfig,
+    pub gp: GpConfig,
+    pub search: SearchConfig,
+    pub network: NetworkConfig,
+    pub training: TrainingConfig,
+    pub protocol: ProtocolConfig,
+}
+
+/// §2.1, §2.4: the board every mechanism sits on.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct BusyboxConfig {
+    /// Board width and height (W = H = 0.6 in every experiment).
+    pub width: f64,
+    pub height: f64,
+    pub thickness: f64,
+    /// World position of the backboard centre.
+    pub board_centre: [f64; 3],
+    /// Depth of the base box along y.
+    pub base_depth: f64,
+    pub base_height: f64,
+    /// Keeps mechanisms away from the base (bottom wall at −H/2 + gap).
+    pub gripper_gap: f64,
+    /// Brown, RGB in [0, 1].
+    pub colour: [f64; 3],
+}
+
+impl Default for BusyboxConfig {
+    fn default() -> Self {
+        Self {
+            width: 0.6,
+            height: 0.6,
+            thickness: 0.05,
+            board_centre: [0.0, -0.3, 0.35],
+            base_depth: 0.3,
+            base_height: 0.1,
+            gripper_gap: 0.035,
+            colour: [0.82, 0.71, 0.55],
+        }
+    }
+}
+
+/// §2.2: slider geometry and sampling distribution.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct SliderDistribution {
+    pub range_min: f64,
+    pub range_max: f64,
+    pub handle_radius: f64,
+    pub handle_length: f64,
+    pub handle_mass: f64,
+    /// Viscous joint damping c (N·s/m), the measured PyBullet behaviour.
+    pub damping: f64,
+    /// Distance of the handle centre in front of the backboard centre plane.
+    pub handle_offset_y: f64,
+    pub track_thickness: f64,
+    pub track_width: f64,
+    pub colour: [f64; 3],
+    pub track_colour: [f64; 3],
+    /// The reference tilts the handle joint by rpy 1.57 instead of π/2 (§12). Off by default:
+    /// the 8e-4 rad tilt is a known bug, and π/2 is used.
+    pub reference_tilt_157: bool,
+}
+
+impl Default for SliderDistribution {
+    fn default() -> Self {
+        Self {
+            range_min: 0.1,
+            range_max: 0.5,
+            handle_radius: 0.02,
+            handle_length: 0.05,
+            handle_mass: 0.1,
+            damping: 1.0,
+            handle_offset_y: 0.05,
+            track_thickness: 0.005,
+            track_width: 0.02,
+            colour: [1.0, 0.0, 0.0],
+            track_colour: [0.6, 0.6, 0.6],
+            reference_tilt_157: false,
+        }
+    }
+}
+
+/// §2.3: door geometry and sampling distribution.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct DoorDistribution {
+    pub width_min: f64,
+    pub width_max: f64,
+    pub height_min: f64,
+    pub height_max: f64,
+    /// Handle z is drawn in ±(h/2 − margin).
+    pub handle_z_margin: f64,
+    pub plate_thickness: f64,
+    pub plate_mass: f64,
+    pub handle_radius: f64,
+    pub handle_length: f64,
+    pub handle_mass: f64,
+    /// The handle sits `handle_radius + handle_margin` in from the free edge.
+    pub handle_margin: f64,
+    /// |joint limit| (rad); not flipped [−limit, 0], flipped [0, limit].
+    pub limit: f64,
+    pub colour: [f64; 3],
+    pub handle_colour: [f64; 3],
+}
+
+impl Default for DoorDistribution {
+    fn default() -> Self {
+        Self {
+            width_min: 0.08,
+            width_max: 0.15,
+            height_min: 0.05,
+            height_max: 0.15,
+            handle_z_margin: 0.015,
+            plate_thickness: 0.01,
+            plate_mass: 0.1,
+            handle_radius: 0.015,
+            handle_length: 0.05,
+            handle_mass: 0.1,
+            handle_margin: 0.005,
+            limit: 2.355,
+            colour: [1.0, 0.0, 0.0],
+            handle_colour: [0.5, 0.0, 0.0],
+        }
+    }
+}
+
+/// §6.3: simulation settings.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct PhysicsConfig {
+    pub dt: f64,
+    /// Rapier solver iterations (PyBullet used 50; rapier's joints converge with far fewer).
+    pub solver_iterations: usize,
+}
+
+impl Default for PhysicsConfig {
+    fn default() -> Self {
+        Self { dt: 1.0 / 240.0, solver_iterations: 8 }
+    }
+}
+
+/// §6.3–§6.4: the force controller and the waypoint / stall rules.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControllerConfig {
+    pub prismatic_k: f64,
+    pub prismatic_d: f64,
+    pub revolute_k: f64,
+    /// The reference writes −15: f = k·e + d·v, so this is damping +15 N·s/m.
+    pub revolute_d: f64,
+    /// Intermediate waypoint acceptance radius (m).
+    pub waypoint_tolerance: f64,
+    /// Last-waypoint "done" tolerance (effectively never reached).
+    pub goal_tolerance: f64,
+    /// Samples the stall test needs, and the path length they must stay under.
+    pub stall_window: usize,
+    pub stall_distance: f64,
+    /// Stall counts only after this many steps on one waypoint.
+    pub stable_timeout: usize,
+    /// Hard cap on steps per waypoint.
+    pub unstable_timeout: usize,
+    /// Configuration-space step of the trajectory (m or rad).
+    pub trajectory_step: f64,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self {
+            prismatic_k: 30.0,
+            prismatic_d: 0.0,
+            revolute_k: 500.0,
+            revolute_d: -15.0,
+            waypoint_tolerance: 0.01,
+            goal_tolerance: 1e-6,
+            stall_window: 10,
+            stall_distance: 0.005,
+            stable_timeout: 100,
+            unstable_timeout: 1000,
+            trajectory_step: 0.01,
+        }
+    }
+}
+
+/// §4.1: bounds of the varied action parameters.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct ActionBounds {
+    pub prismatic_pitch: [f64; 2],
+    pub prismatic_q: [f64; 2],
+    pub revolute_pitch: [f64; 2],
+    pub revolute_radius: [f64; 2],
+    pub revolute_q: [f64; 2],
+}
+
+impl Default for ActionBounds {
+    fn default() -> Self {
+        use std::f64::consts::PI;
+        Self {
+            prismatic_pitch: [-PI, 0.0],
+            prismatic_q: [-0.25, 0.25],
+            revolute_pitch: [0.0, 2.0 * PI],
+            revolute_radius: [0.055, 0.15],
+            revolute_q: [-PI / 2.0, 0.0],
+        }
+    }
+}
+
+/// §3: the fixed context camera and the crop.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct CameraConfig {
+    pub eye: [f64; 3],
+    pub target: [f64; 3],
+    pub vertical_fov_deg: f64,
+    pub width: u32,
+    pub height: u32,
+    /// Crop rows [start, end) and columns [start, end) of the full frame.
+    pub crop_rows: [u32; 2],
+    pub crop_cols: [u32; 2],
+    /// Flat shading: pixel = floor(ambient · 255 · material RGB).
+    pub ambient: f64,
+    /// ImageNet normalisation applied before the network (§3.3).
+    pub norm_mean: [f64; 3],
+    pub norm_std: [f64; 3],
+}
+
+impl Default for CameraConfig {
+    fn default() -> Self {
+        Self {
+            eye: [0.0, 0.4, 0.3],
+            target: [0.0, 0.0, 0.3],
+            vertical_fov_deg: 60.0,
+            width: 205,
+            height: 154,
+            crop_rows: [7, 125],
+            crop_cols: [44, 160],
+            ambient: 0.6,
+            norm_mean: [0.485, 0.456, 0.406],
+            norm_std: [0.229, 0.224, 0.225],
+        }
+    }
+}
+
+/// §8.1–§8.2: the GP model and the acquisition.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct GpConfig {
+    pub signal_variance: f64,
+    pub prismatic_length_scales: Vec<f64>,
+    pub revolute_length_scales: Vec<f64>,
+    pub noise_variance: f64,
+    /// Fit the white noise by marginal likelihood within these bounds, as the original does on
+    /// every fit. Off by default: it stays at its lower bound 1e-5 in practice (§8.1).
+    pub fit_noise: bool,
+    pub noise_bounds: [f64; 2],
+    pub jitter: f64,
+    /// σ includes the white-noise variance (sklearn's behaviour, the reference).
+    pub std_includes_noise: bool,
+    pub beta: f64,
+}
+
+impl Default for GpConfig {
+    fn default() -> Self {
+        Self {
+            signal_variance: 0.005,
+            prismatic_length_scales: vec![0.1, 0.1],
+            revolute_length_scales: vec![0.628, 0.009, 0.157],
+            noise_variance: 1e-5,
+            fit_noise: false,
+            noise_bounds: [1e-5, 1e2],
+            jitter: 1e-10,
+            std_includes_noise: true,
+            beta: 2.0,
+        }
+    }
+}
+
+/// §8.4: coarse candidates + local refinement.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct SearchConfig {
+    pub candidates_collect: usize,
+    pub candidates_evaluate: usize,
+    pub refine_top: usize,
+    pub max_iterations: usize,
+    pub gradient_tolerance: f64,
+    /// L-BFGS history length.
+    pub memory: usize,
+}
+
+impl Default for SearchConfig {
+    fn default() -> Self {
+        Self {
+            candidates_collect: 500,
+            candidates_evaluate: 1000,
+            refine_top: 10,
+            max_iterations: 100,
+            gradient_tolerance: 1e-8,
+            memory: 10,
+        }
+    }
+}
+
+/// §9.1–§9.2: the prior network.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct NetworkConfig {
+    pub hidden: i64,
+    pub kernel_size: i64,
+    pub initial_temperature: f64,
+}
+
+impl Default for NetworkConfig {
+    fn default() -> Self {
+        Self { hidden: 16, kernel_size: 7, initial_temperature: 1.0 }
+    }
+}
+
+/// §9.3: training.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainingConfig {
+    pub learning_rate: f64,
+    pub batch_size: usize,
+    pub epochs: usize,
+    pub validation_fraction: f64,
+    pub seed: u64,
+}
+
+impl Default for TrainingConfig {
+    fn default() -> Self {
+        Self { learning_rate: 1e-3, batch_size: 16, epochs: 10, validation_fraction: 0.2, seed: 0 }
+    }
+}
+
+/// §7, §10: success, caps and the evaluation protocol.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct ProtocolConfig {
+    pub success_regret: f64,
+    pub max_interactions: usize,
+    /// Reproduce HEAD's wasted random wrong-type first action in GP-UCB (§12). Off by default.
+    pub mismatched_first_action: bool,
+}
+
+impl Default for ProtocolConfig {
+    fn default() -> Self {
+        Self { success_regret: 0.05, max_interactions: 100, mismatched_first_action: false }
+    }
+}
+
+fn invalid(field: &'static str, value: impl std::fmt::Display, why: &'static str) -> ConfigError {
+    ConfigError::Invalid { field, value: value.to_string(), why }
+}
+
+fn check_interval(field: &'static str, b: [f64; 2]) -> Result<(), ConfigError> {
+    if !(b[0].is_finite() && b[1].is_finite() && b[0] < b[1]) {
+        return Err(invalid(field, format!("{b:?}"), "must be finite with lower < upper"));
+    }
+    Ok(())
+}
+
+fn check_positive(field: &'static str, v: f64) -> Result<(), ConfigError> {
+    if !(v.is_finite() && v > 0.0) {
+        return Err(invalid(field, v, "must be a positive finite number"));
+    }
+    Ok(())
+}
+
+impl Config {
+    /// Reads a TOML file; keys it does not name keep their reference defaults.
+    pub fn from_toml_file(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| ConfigError::Read { path: path.display().to_string(), source })?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        let config: Config = toml::from_str(text)
+            .map_err(|source| ConfigError::Parse { path: origin.to_string(), source })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Rejects values that would make the simulation or the GP meaningless.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check_positive("busybox.width", self.busybox.width)?;
+        check_positive("busybox.height", self.busybox.height)?;
+        check_positive("physics.dt", self.physics.dt)?;
+        if self.physics.solver_iterations == 0 {
+            return Err(invalid("physics.solver_iterations", 0, "must be at least 1"));
+        }
+        check_positive("slider.handle_mass", self.slider.handle_mass)?;
+        check_positive("door.handle_mass", self.door.handle_mass)?;
+        if !(self.slider.range_min > 0.0 && self.slider.range_min < self.slider.range_max) {
+            return Err(invalid("slider.range_min", self.slider.range_min, "must be in (0, range_max)"));
+        }
+        if !(self.door.width_min > 0.02 && self.door.width_min < self.door.width_max) {
+            return Err(invalid("door.width_min", self.door.width_min, "must be in (0.02, width_max)"));
+        }
+        if !(self.door.height_min > 2.0 * self.door.handle_z_margin
+            && self.door.height_min < self.door.height_max)
+        {
+            return Err(invalid("door.height_min", self.door.height_min, "must exceed 2·handle_z_margin and be < height_max"));
+        }
+        check_positive("controller.trajectory_step", self.controller.trajectory_step)?;
+        check_positive("controller.waypoint_tolerance", self.controller.waypoint_tolerance)?;
+        if self.controller.stall_window < 2 {
+            return Err(invalid("controller.stall_window", self.controller.stall_window, "must be at least 2"));
+        }
+        check_interval("actions.prismatic_pitch", self.actions.prismatic_pitch)?;
+        check_interval("actions.prismatic_q", self.actions.prismatic_q)?;
+        check_interval("actions.revolute_pitch", self.actions.revolute_pitch)?;
+        check_interval("actions.revolute_radius", self.actions.revolute_radius)?;
+        check_interval("actions.revolute_q", self.actions.revolute_q)?;
+        check_positive("gp.signal_variance", self.gp.signal_variance)?;
+        if !(self.gp.noise_variance.is_finite() && self.gp.noise_variance >= 0.0) {
+            return Err(invalid("gp.noise_variance", self.gp.noise_variance, "must be ≥ 0"));
+        }
+        if !(self.gp.jitter.is_finite() && self.gp.jitter >= 0.0) {
+            return Err(invalid("gp.jitter", self.gp.jitter, "must be ≥ 0"));
+        }
+        if self.gp.prismatic_length_scales.len() != 2 {
+            return Err(invalid("gp.prismatic_length_scales", format!("{:?}", self.gp.prismatic_length_scales), "needs 2 values (pitch, q)"));
+        }
+        if self.gp.revolute_length_scales.len() != 3 {
+            return Err(invalid("gp.revolute_length_scales", format!("{:?}", self.gp.revolute_length_scales), "needs 3 values (pitch, radius, q)"));
+        }
+        for &l in self.gp.prismatic_length_scales.iter().chain(&self.gp.revolute_length_scales) {
+            check_positive("gp.*_length_scales", l)?;
+        }
+        if !(self.gp.beta.is_finite() && self.gp.beta >= 0.0) {
+            return Err(invalid("gp.beta", self.gp.beta, "must be ≥ 0"));
+        }
+        if self.gp.fit_noise {
+            check_interval("gp.noise_bounds", self.gp.noise_bounds)?;
+        }
+        if self.search.candidates_collect == 0 || self.search.candidates_evaluate == 0 {
+            return Err(invalid("search.candidates_*", 0, "must be at least 1"));
+        }
+        if self.network.hidden < 1 {
+            return Err(invalid("network.hidden", self.network.hidden, "must be at least 1"));
+        }
+        if self.camera.width == 0 || self.camera.height == 0 {
+            return Err(invalid("camera.width/height", 0, "must be positive"));
+        }
+        if self.camera.crop_rows[1] > self.camera.height
+            || self.camera.crop_cols[1] > self.camera.width
+            || self.camera.crop_rows[0] >= self.camera.crop_rows[1]
+            || self.camera.crop_cols[0] >= self.camera.crop_cols[1]
+        {
+            return Err(invalid("camera.crop_rows/crop_cols", format!("{:?} {:?}", self.camera.crop_rows, self.camera.crop_cols), "must be non-empty and inside the frame"));
+        }
+        check_positive("training.learning_rate", self.training.learning_rate)?;
+        if self.training.batch_size == 0 {
+            return Err(invalid("training.batch_size", 0, "must be at least 1"));
+        }
+        if !(self.training.validation_fraction >= 0.0 && self.training.validation_fraction < 1.0) {
+            return Err(invalid("training.validation_fraction", self.training.validation_fraction, "must be in [0, 1)"));
+        }
+        check_positive("protocol.success_regret", self.protocol.success_regret)?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_reference_numbers() {
+        let c = Config::default();
+        c.validate().unwrap();
+        assert_eq!(c.gp.signal_variance, 0.005);
+        assert_eq!(c.gp.revolute_length_scales, vec![0.628, 0.009, 0.157]);
+        assert_eq!(c.controller.prismatic_k, 30.0);
+        assert_eq!(c.controller.revolute_d, -15.0);
+        assert_eq!(c.camera.crop_rows, [7, 125]);
+        assert_eq!(c.search.candidates_evaluate, 1000);
+    }
+
+    #[test]
+    fn partial_toml_overrides_and_unknown_keys_fail() {
+        let c = Config::from_toml_str("[gp]\nbeta = 5.0\n", "test").unwrap();
+        assert_eq!(c.gp.beta, 5.0);
+        assert_eq!(c.gp.noise_variance, 1e-5);
+        let err = Config::from_toml_str("[gp]\nbeat = 5.0\n", "test").unwrap_err();
+        assert!(err.to_string().contains("beat"), "{err}");
+        let err = Config::from_toml_str("[physics]\ndt = -1.0\n", "test").unwrap_err();
+        assert!(err.to_string().contains("physics.dt"), "{err}");
+        let err = Config::from_toml_str("[gp]\nrevolute_length_scales = [0.1]\n", "test").unwrap_err();
+        assert!(err.to_string().contains("revolute_length_scales"), "{err}");
+    }
+}

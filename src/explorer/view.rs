@@ -1,0 +1,102 @@
+//! The 3D view: the busybox built from the same primitives as the context renderer, but lit
+//! and shaded, with the moving part posed from the running interaction every frame, and the
+//! commanded (ghost) and actual handle paths drawn as gizmos.
+
+use super::state::ExplorerState;
+use crate::render::primitive_transform;
+use crate::render::scene::{Shape, busybox_scene};
+use bevy::prelude::*;
+
+/// Everything spawned for the current mechanism.
+#[derive(Component)]
+pub struct MechanismEntity;
+
+/// The parent of the moving primitives: its transform is world_from_moving.
+#[derive(Component)]
+pub struct MovingPart;
+
+#[derive(Resource)]
+pub struct ViewAssets {
+    cube: Handle<Mesh>,
+    cylinder: Handle<Mesh>,
+}
+
+pub fn setup_view(mut commands: Commands, mut meshes: ResMut<Assets<Mesh>>, mut materials: ResMut<Assets<StandardMaterial>>) {
+    commands.insert_resource(ViewAssets { cube: meshes.add(Cuboid::new(1.0, 1.0, 1.0)), cylinder: meshes.add(Cylinder::new(1.0, 1.0)) });
+    // Floor.
+    commands.spawn((
+        Mesh3d(meshes.add(Cuboid::new(1.0, 1.0, 1.0))),
+        MeshMaterial3d(materials.add(StandardMaterial { base_color: Color::srgb(0.32, 0.36, 0.42), perceptual_roughness: 0.95, ..default() })),
+        Transform::from_xyz(0.0, 0.0, -0.005).with_scale(Vec3::new(3.0, 3.0, 0.01)),
+    ));
+    // A key light without shadows (shadow maps dominate software rendering cost) and a fill.
+    commands.spawn((
+        DirectionalLight { illuminance: 9000.0, shadow_maps_enabled: false, ..default() },
+        Transform::from_xyz(0.6, 1.2, 1.4).looking_at(Vec3::new(0.0, -0.3, 0.3), Vec3::Z),
+    ));
+    commands.insert_resource(GlobalAmbientLight { color: Color::WHITE, brightness: 600.0, ..default() });
+}
+
+/// Rebuilds the mechanism entities when the state says the mechanism changed.
+pub fn rebuild_scene(
+    mut commands: Commands,
+    mut state: ResMut<ExplorerState>,
+    assets: Res<ViewAssets>,
+    mut materials: ResMut<Assets<StandardMaterial>>,
+    old: Query<Entity, With<MechanismEntity>>,
+) {
+    if !state.scene_dirty {
+        return;
+    }
+    state.scene_dirty = false;
+    for e in &old {
+        commands.entity(e).despawn();
+    }
+    let config = &state.config;
+    let (t, r) = crate::sim::rest_pose(&state.mechanism, config);
+    let moving = commands
+        .spawn((MovingPart, MechanismEntity, Transform::from_translation(t.as_vec3()).with_rotation(r), Visibility::default()))
+        .id();
+    for p in busybox_scene(&state.mechanism, config) {
+        let rgb = p.role.colour(config);
+        let material = materials.add(StandardMaterial {
+            base_color: Color::srgb(rgb[0] as f32, rgb[1] as f32, rgb[2] as f32),
+            perceptual_roughness: 0.7,
+            ..default()
+        });
+        let mesh = match p.shape {
+            Shape::Box { .. } => assets.cube.clone(),
+            Shape::Cylinder { .. } => assets.cylinder.clone(),
+        };
+        let mut e = commands.spawn((Mesh3d(mesh), MeshMaterial3d(material), primitive_transform(&p)));
+        if p.moving {
+            e.insert(ChildOf(moving));
+        } else {
+            e.insert(MechanismEntity);
+        }
+    }
+}
+
+/// Poses the moving part from the running interaction (or at rest).
+pub fn sync_moving_part(state: Res<ExplorerState>, mut q: Query<&mut Transform, With<MovingPart>>) {
+    let (t, r) = match &state.interaction {
+        Some(i) => {
+            let (t, r) = i.world().world_from_moving();
+            (t, r.as_quat())
+        }
+        None => crate::sim::rest_pose(&state.mechanism, &state.config),
+    };
+    for mut tf in &mut q {
+        tf.translation = t.as_vec3();
+        tf.rotation = r;
+    }
+}
+
+/// Ghost path (commanded waypoints, translucent) and actual path (solid).
+pub fn draw_paths(state: Res<ExplorerState>, mut gizmos: Gizmos) {
+    let Some(i) = &state.interaction else { return };
+    let ghost: Vec<Vec3> = i.waypoints().iter().map(|p| p.as_vec3() + Vec3::Y * 0.002).collect();
+    gizmos.linestrip(ghost, Color::srgba(0.3, 0.8, 1.0, 0.6));
+    let path: Vec<Vec3> = i.path().iter().map(|p| p.as_vec3() + Vec3::Y * 0.003).collect();
+    gizmos.linestrip(path, Color::srgb(1.0, 0.85, 0.1));
+}

@@ -1,0 +1,305 @@
+//! Context images (spec §3): the busybox through the fixed reference camera, rendered with
+//! bevy's renderer (wgpu) into an offscreen texture and read back, with no window.
+//!
+//! [`ContextRenderer`] keeps one bevy app alive and renders mechanism after mechanism: only the
+//! scene entities change between images. Materials are flat and unlit, MSAA is off and there
+//! is no tonemapping or dithering, so every pixel is exactly one palette colour.
+
+pub mod scene;
+
+use crate::config::Config;
+use crate::mechanism::Mechanism;
+use bevy::app::PluginsState;
+use bevy::asset::RenderAssetUsages;
+use bevy::camera::RenderTarget;
+use bevy::core_pipeline::tonemapping::{DebandDither, Tonemapping};
+use bevy::prelude::*;
+use bevy::render::RenderPlugin;
+use bevy::render::render_resource::{PollType, TextureFormat, TextureUsages};
+use bevy::render::renderer::RenderDevice;
+use bevy::render::view::Msaa;
+use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured};
+use bevy::window::ExitCondition;
+use bevy::winit::WinitPlugin;
+use scene::{Role, Shape, busybox_scene};
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+
+/// Why an image could not be rendered.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error(
+        "no GPU adapter found ({detail}). Install a Vulkan driver: on Debian/Ubuntu `apt-get install mesa-vulkan-drivers libvulkan1` gives the lavapipe software renderer"
+    )]
+    NoAdapter { detail: String },
+    #[error("the renderer did not deliver a frame after {updates} updates")]
+    NoFrame { updates: usize },
+    #[error("cannot write image {path}: {source}")]
+    Write { path: String, source: image::ImageError },
+}
+
+/// An RGB image, row-major, 3 bytes per pixel.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RgbImage {
+    pub width: u32,
+    pub height: u32,
+    pub data: Vec<u8>,
+}
+
+impl RgbImage {
+    pub fn pixel(&self, col: u32, row: u32) -> [u8; 3] {
+        let i = ((row * self.width + col) * 3) as usize;
+        [self.data[i], self.data[i + 1], self.data[i + 2]]
+    }
+
+    /// Rows [r0, r1) and columns [c0, c1).
+    pub fn crop(&self, rows: [u32; 2], cols: [u32; 2]) -> RgbImage {
+        let (w, h) = (cols[1] - cols[0], rows[1] - rows[0]);
+        let mut data = Vec::with_capacity((w * h * 3) as usize);
+        for r in rows[0]..rows[1] {
+            let start = ((r * self.width + cols[0]) * 3) as usize;
+            data.extend_from_slice(&self.data[start..start + (w * 3) as usize]);
+        }
+        RgbImage { width: w, height: h, data }
+    }
+
+    /// Nearest-neighbour enlargement (for display).
+    pub fn scaled(&self, factor: u32) -> RgbImage {
+        let (w, h) = (self.width * factor, self.height * factor);
+        let mut data = Vec::with_capacity((w * h * 3) as usize);
+        for r in 0..h {
+            for c in 0..w {
+                data.extend_from_slice(&self.pixel(c / factor, r / factor));
+            }
+        }
+        RgbImage { width: w, height: h, data }
+    }
+
+    /// Writes a PNG atomically (temp file + rename).
+    pub fn save_png(&self, path: &Path) -> Result<(), RenderError> {
+        let tmp = path.with_extension("png.tmp");
+        let err = |source| RenderError::Write { path: path.display().to_string(), source };
+        image::save_buffer_with_format(&tmp, &self.data, self.width, self.height, image::ExtendedColorType::Rgb8, image::ImageFormat::Png)
+            .map_err(err)?;
+        std::fs::rename(&tmp, path).map_err(|e| err(image::ImageError::IoError(e)))?;
+        Ok(())
+    }
+}
+
+/// Marks entities of the current mechanism so they can be replaced by the next one.
+#[derive(Component)]
+struct SceneEntity;
+
+#[derive(Resource)]
+struct SceneAssets {
+    cube: Handle<Mesh>,
+    cylinder: Handle<Mesh>,
+    materials: Vec<(Role, Handle<StandardMaterial>)>,
+    floor: Handle<StandardMaterial>,
+}
+
+type Captured = Arc<Mutex<Option<Image>>>;
+
+/// Builds the default plugins without a window, for rendering into images only.
+pub fn headless_plugins() -> bevy::app::PluginGroupBuilder {
+    DefaultPlugins
+        .set(WindowPlugin { primary_window: None, exit_condition: ExitCondition::DontExit, ..default() })
+        .set(RenderPlugin { synchronous_pipeline_compilation: true, ..default() })
+        .disable::<WinitPlugin>()
+        .disable::<bevy::log::LogPlugin>()
+}
+
+/// Runs `build` and turns bevy's "Unable to find a GPU" panic into a typed error.
+pub fn guard_adapter<T>(build: impl FnOnce() -> T) -> Result<T, RenderError> {
+    let hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(build));
+    std::panic::set_hook(hook);
+    result.map_err(|payload| {
+        let detail = payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "renderer initialisation panicked".into());
+        RenderError::NoAdapter { detail: detail.lines().next().unwrap_or_default().to_string() }
+    })
+}
+
+/// Finishes plugin set-up for an app that is pumped by hand.
+pub fn finish_app(app: &mut App) -> Result<(), RenderError> {
+    while app.plugins_state() == PluginsState::Adding {
+        bevy::tasks::tick_global_task_pools_on_main_thread();
+    }
+    app.finish();
+    app.cleanup();
+    if app.world().get_resource::<RenderDevice>().is_none() {
+        return Err(RenderError::NoAdapter { detail: "bevy created no render device".into() });
+    }
+    Ok(())
+}
+
+/// Waits for the GPU to finish the submitted work.
+pub fn wait_for_gpu(world: &World) {
+    if let Some(device) = world.get_resource::<RenderDevice>() {
+        let _ = device.wgpu_device().poll(PollType::Wait { submission_index: None, timeout: None });
+    }
+}
+
+/// A render target image usable as a camera target and for screenshots.
+pub fn new_target_image(images: &mut Assets<Image>, width: u32, height: u32) -> Handle<Image> {
+    let mut target = Image::new_target_texture(width, height, TextureFormat::Rgba8UnormSrgb, None);
+    target.asset_usage = RenderAssetUsages::RENDER_WORLD;
+    target.texture_descriptor.usage |= TextureUsages::COPY_SRC;
+    images.add(target)
+}
+
+/// Spawns a screenshot of `target` whose image lands in the returned slot.
+pub fn request_capture(world: &mut World, target: Handle<Image>) -> Captured {
+    let slot: Captured = Arc::new(Mutex::new(None));
+    let sink = slot.clone();
+    world.spawn(Screenshot::image(target)).observe(move |ev: On<ScreenshotCaptured>| {
+        if let Ok(mut s) = sink.lock() {
+            *s = Some(ev.image.clone());
+        }
+    });
+    slot
+}
+
+/// Pumps `app` until the capture arrives; converts RGBA to RGB.
+pub fn wait_for_capture(app: &mut App, slot: &Captured, max_updates: usize) -> Result<RgbImage, RenderError> {
+    for _ in 0..max_updates {
+        app.update();
+        wait_for_gpu(app.world());
+        if let Some(img) = slot.lock().ok().and_then(|mut s| s.take()) {
+            let (w, h) = (img.width(), img.height());
+            let rgba = img.data.unwrap_or_default();
+            let data = rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
+            return Ok(RgbImage { width: w, height: h, data });
+        }
+    }
+    Err(RenderError::NoFrame { updates: max_updates })
+}
+
+/// Renders context images of mechanism after mechanism through the reference camera.
+pub struct ContextRenderer {
+    app: App,
+    target: Handle<Image>,
+    config: Config,
+    warmed_up: bool,
+}
+
+impl ContextRenderer {
+    pub fn new(config: &Config) -> Result<Self, RenderError> {
+        let cam = &config.camera;
+        let mut app = guard_adapter(|| {
+            let mut app = App::new();
+            app.add_plugins(headless_plugins());
+            app
+        })?;
+        finish_app(&mut app)?;
+        let world = app.world_mut();
+        let target = new_target_image(&mut world.resource_mut::<Assets<Image>>(), cam.width, cam.height);
+        let cube = world.resource_mut::<Assets<Mesh>>().add(Cuboid::new(1.0, 1.0, 1.0));
+        let cylinder = world.resource_mut::<Assets<Mesh>>().add(Cylinder::new(1.0, 1.0));
+        let flat = |rgb: [u8; 3]| StandardMaterial { base_color: Color::srgb_u8(rgb[0], rgb[1], rgb[2]), unlit: true, ..default() };
+        let roles = [Role::Board, Role::Base, Role::Track, Role::SliderHandle, Role::DoorPlate, Role::DoorHandle];
+        let mut mats = world.resource_mut::<Assets<StandardMaterial>>();
+        let materials = roles.iter().map(|&r| (r, mats.add(flat(r.flat_rgb(config))))).collect();
+        // The reference's floor is a checkered plane outside the crop; a flat floor stands in.
+        let floor = mats.add(flat([96, 110, 134]));
+        world.insert_resource(SceneAssets { cube, cylinder, materials, floor });
+        let eye = Vec3::from_array(cam.eye.map(|v| v as f32));
+        let look = Vec3::from_array(cam.target.map(|v| v as f32));
+        world.spawn((
+            Camera3d::default(),
+            Camera { clear_color: ClearColorConfig::Custom(Color::srgb_u8(200, 214, 229)), ..default() },
+            RenderTarget::Image(target.clone().into()),
+            Projection::Perspective(PerspectiveProjection {
+                fov: (cam.vertical_fov_deg as f32).to_radians(),
+                aspect_ratio: cam.width as f32 / cam.height as f32,
+                near: 0.01,
+                far: 100.0,
+                ..default()
+            }),
+            Transform::from_translation(eye).looking_at(look, Vec3::Z),
+            Msaa::Off,
+            Tonemapping::None,
+            DebandDither::Disabled,
+        ));
+        Ok(ContextRenderer { app, target, config: config.clone(), warmed_up: false })
+    }
+
+    fn set_scene(&mut self, m: &Mechanism) {
+        let world = self.app.world_mut();
+        let old: Vec<Entity> = world.query_filtered::<Entity, With<SceneEntity>>().iter(world).collect();
+        for e in old {
+            world.despawn(e);
+        }
+        spawn_flat_scene(world, m, &self.config);
+    }
+
+    /// The full 205 × 154 frame.
+    pub fn render_full(&mut self, m: &Mechanism) -> Result<RgbImage, RenderError> {
+        self.set_scene(m);
+        if !self.warmed_up {
+            // The first frames read back blank while assets upload.
+            for _ in 0..3 {
+                self.app.update();
+                wait_for_gpu(self.app.world());
+            }
+            self.warmed_up = true;
+        }
+        let slot = request_capture(self.app.world_mut(), self.target.clone());
+        wait_for_capture(&mut self.app, &slot, 16)
+    }
+
+    /// The 116 × 118 network input: the full frame cropped as in §3.2.
+    pub fn render_context(&mut self, m: &Mechanism) -> Result<RgbImage, RenderError> {
+        let full = self.render_full(m)?;
+        Ok(full.crop(self.config.camera.crop_rows, self.config.camera.crop_cols))
+    }
+}
+
+/// Spawns the flat-coloured busybox for the context camera.
+fn spawn_flat_scene(world: &mut World, m: &Mechanism, config: &Config) {
+    let assets = world.resource::<SceneAssets>();
+    let (cube, cylinder, floor) = (assets.cube.clone(), assets.cylinder.clone(), assets.floor.clone());
+    let materials = assets.materials.clone();
+    let (moving_t, moving_r) = crate::sim::rest_pose(m, config);
+    let world_from_moving = Transform::from_translation(moving_t.as_vec3()).with_rotation(moving_r);
+    for p in busybox_scene(m, config) {
+        let local = primitive_transform(&p);
+        let transform = if p.moving { world_from_moving * local } else { local };
+        let mesh = match p.shape {
+            Shape::Box { .. } => cube.clone(),
+            Shape::Cylinder { .. } => cylinder.clone(),
+        };
+        let mat = materials.iter().find(|(r, _)| *r == p.role).map(|(_, h)| h.clone()).unwrap_or_default();
+        world.spawn((Mesh3d(mesh), MeshMaterial3d(mat), transform, SceneEntity));
+    }
+    world.spawn((
+        Mesh3d(cube),
+        MeshMaterial3d(floor),
+        Transform::from_xyz(0.0, 0.0, -0.0005).with_scale(Vec3::new(6.0, 6.0, 0.001)),
+        SceneEntity,
+    ));
+}
+
+/// Transform of a primitive built on unit meshes (unit cube; cylinder of radius 1, length 1 along y).
+pub fn primitive_transform(p: &scene::Primitive) -> Transform {
+    let scale = match p.shape {
+        Shape::Box { size } => size.as_vec3(),
+        Shape::Cylinder { radius, length } => Vec3::new(radius as f32, length as f32, radius as f32),
+    };
+    Transform { translation: p.translation.as_vec3(), rotation: p.rotation.as_quat(), scale }
+}
+
+/// §3.1 pinhole model: full-frame (column, row) of a world point.
+pub fn project(config: &Config, p: bevy::math::DVec3) -> (f64, f64) {
+    let cam = &config.camera;
+    let f = (cam.height as f64 / 2.0) / (cam.vertical_fov_deg.to_radians() / 2.0).tan();
+    let d = cam.eye[1] - p.y;
+    let u = cam.width as f64 / 2.0 - f * (p.x - cam.eye[0]) / d;
+    let v = cam.height as f64 / 2.0 - f * (p.z - cam.eye[2]) / d;
+    (u, v)
+}

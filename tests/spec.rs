@@ -1,0 +1,209 @@
+//! Behaviour against the reference spec's numbers and the golden fixtures.
+//! One test binary (each links bevy and libtorch).
+
+use articulate::action::{Action, PolicyType};
+use articulate::config::Config;
+use articulate::gp::{Gp, Kernel};
+use articulate::mechanism::{Mechanism, MechanismKind, MechanismParams, SliderParams, DoorParams, rng_for};
+use articulate::sim::{self, Interaction, MechanismWorld};
+use std::f64::consts::PI;
+use std::path::PathBuf;
+
+// ---------------------------------------------------------------------------------------------
+// GP golden fixtures (scikit-learn)
+
+fn fixture_dir() -> PathBuf {
+    match std::env::var_os("ARTICULATE_GP_FIXTURES") {
+        Some(d) => PathBuf::from(d),
+        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/fixtures/gp"),
+    }
+}
+
+fn close(got: f64, want: f64, rel: f64, abs: f64) -> bool {
+    (got - want).abs() <= abs || (got - want).abs() <= rel * want.abs()
+}
+
+fn vec2(v: &serde_json::Value) -> Vec<Vec<f64>> {
+    v.as_array().unwrap().iter().map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()).collect()
+}
+
+fn vec1(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
+}
+
+#[test]
+fn gp_fixtures() {
+    let dir = fixture_dir();
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("cannot read GP fixture folder {}: {e}", dir.display()))
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
+    files.sort();
+    assert!(!files.is_empty(), "no GP fixture (*.json) found in {}", dir.display());
+    let mut checked = 0;
+    for file in &files {
+        let d: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(file).unwrap()).unwrap();
+        let name = file.file_name().unwrap().to_string_lossy();
+        let k = &d["kernel"];
+        let kernel = Kernel {
+            signal_variance: k["signal_variance"].as_f64().unwrap(),
+            length_scales: vec1(&k["length_scales"]),
+            noise_variance: k["noise_variance"].as_f64().unwrap(),
+            jitter: k["diagonal_jitter"].as_f64().unwrap(),
+        };
+        let mut gp = Gp::new(kernel);
+        let (xs, ys, ps) = (vec2(&d["train_x"]), vec1(&d["train_y"]), vec1(&d["prior_train"]));
+        for ((x, y), p) in xs.iter().zip(&ys).zip(&ps) {
+            gp.add(x, y - p).unwrap();
+        }
+        let beta = d["ucb_beta"].as_f64().unwrap();
+        let (qx, qp) = (vec2(&d["query_x"]), vec1(&d["prior_query"]));
+        let (mean, sn, sl, ucb) = (vec1(&d["mean"]), vec1(&d["std_with_noise"]), vec1(&d["std_latent"]), vec1(&d["ucb_with_noise_std"]));
+        for i in 0..qx.len() {
+            let p = gp.predict(&qx[i]);
+            let m = qp[i] + p.mean;
+            let (s_n, s_l) = (p.std(true), p.std(false));
+            let u = m + beta.sqrt() * s_n;
+            assert!(close(m, mean[i], 1e-7, 1e-12), "{name} query {i}: mean {m} vs {}", mean[i]);
+            assert!(close(s_n, sn[i], 1e-7, 1e-12), "{name} query {i}: std_with_noise {s_n} vs {}", sn[i]);
+            assert!(close(s_l, sl[i], 1e-7, 1e-12), "{name} query {i}: std_latent {s_l} vs {}", sl[i]);
+            assert!(close(u, ucb[i], 1e-7, 1e-12), "{name} query {i}: ucb {u} vs {}", ucb[i]);
+            checked += 1;
+        }
+        if let Some(lml) = d["log_marginal_likelihood"].as_f64() {
+            let got = gp.log_marginal_likelihood();
+            assert!(close(got, lml, 1e-6, 0.0), "{name}: log marginal likelihood {got} vs {lml}");
+        }
+    }
+    eprintln!("gp_fixtures: {} files, {checked} query points", files.len());
+}
+
+// ---------------------------------------------------------------------------------------------
+// Physics against §6–§7
+
+fn slider(range: f64, angle: f64) -> Mechanism {
+    Mechanism { seed: 0, params: MechanismParams::Slider(SliderParams { x_offset: 0.0, z_offset: 0.0, range, angle }) }
+}
+
+#[test]
+fn ground_truth_succeeds_on_100_sliders_and_100_doors() {
+    let c = Config::default();
+    for kind in [MechanismKind::Slider, MechanismKind::Door] {
+        let mut worst: f64 = -1.0;
+        for seed in 0..100 {
+            let m = Mechanism::from_seed(kind, seed, &c);
+            let r = sim::execute(&m, &Action::ground_truth(&m, &c), &c).unwrap();
+            assert!(r.regret < 0.05, "{kind} seed {seed}: {r:?}");
+            worst = worst.max(r.regret);
+        }
+        eprintln!("{kind}: worst ground-truth regret {worst:.4}");
+    }
+}
+
+#[test]
+fn slider_motion_against_pitch_error_reproduces_the_reference() {
+    // §7.3: δ = 0.1 → 0.110 m, 0.3 → 0.038 m, π/2 → 0, on a long slider; ±30 %.
+    let c = Config::default();
+    let m = slider(0.5, 1.1);
+    for (delta, want) in [(0.1, 0.110), (0.3, 0.038)] {
+        for q in [0.25, -0.25] {
+            let a = Action::new(PolicyType::Prismatic, vec![-1.1 + delta, q], &c.actions).unwrap();
+            let r = sim::execute(&m, &a, &c).unwrap();
+            assert!((r.net_motion - want).abs() < 0.3 * want, "δ {delta} q {q}: motion {} vs {want}", r.net_motion);
+        }
+    }
+    let a = Action::new(PolicyType::Prismatic, vec![-1.1 - PI / 2.0, 0.25], &c.actions).unwrap();
+    let r = sim::execute(&m, &a, &c).unwrap();
+    assert!(r.net_motion < 0.005, "perpendicular push: {}", r.net_motion);
+    // Symmetric in the sign of q, and overshooting q is harmless.
+    let plus = sim::execute(&m, &Action::new(PolicyType::Prismatic, vec![-1.1, 0.25], &c.actions).unwrap(), &c).unwrap();
+    let minus = sim::execute(&m, &Action::new(PolicyType::Prismatic, vec![-1.1, -0.25], &c.actions).unwrap(), &c).unwrap();
+    assert!((plus.net_motion - minus.net_motion).abs() < 0.01 * plus.net_motion, "{plus:?} {minus:?}");
+    let short = slider(0.2, 0.4);
+    let over = sim::execute(&short, &Action::new(PolicyType::Prismatic, vec![-0.4, 0.25], &c.actions).unwrap(), &c).unwrap();
+    assert!(over.regret < 0.05, "overshoot past the limit: {over:?}");
+}
+
+fn door() -> Mechanism {
+    Mechanism { seed: 0, params: MechanismParams::Door(DoorParams { x_offset: 0.0, z_offset: 0.0, width: 0.12, height: 0.1, handle_offset_z: 0.0, flipped: false }) }
+}
+
+#[test]
+fn door_reward_landscape_matches_the_reference() {
+    let c = Config::default();
+    let m = door();
+    let r_true = 0.10;
+    let run = |pitch: f64, r: f64, q: f64| sim::execute(&m, &Action::new(PolicyType::Revolute, vec![pitch, r, q], &c.actions).unwrap(), &c).unwrap();
+    // |q| ≥ 1.473 is needed for success.
+    assert!(run(PI, r_true, -1.45).regret > 0.05);
+    assert!(run(PI, r_true, -PI / 2.0).regret < 0.05);
+    // Radius error ±0.02 ⇒ regret ≈ 0.27–0.35 (allow a margin around the band).
+    for dr in [0.02, -0.02] {
+        let e = run(PI, r_true + dr, -PI / 2.0).regret;
+        assert!((0.2..0.42).contains(&e), "radius error {dr}: regret {e}");
+    }
+    // Pitch π off (the hinge on the wrong side) ⇒ regret ≈ 0.8.
+    let e = run(0.0, r_true, -PI / 2.0).regret;
+    assert!((0.7..0.9).contains(&e), "wrong hinge side: regret {e}");
+}
+
+#[test]
+fn random_matched_actions_have_the_reference_statistics() {
+    // §7.3: sliders 3.8 % success (2–6 %), doors ≈ 0, door motion/max median ≈ 0.2–0.3.
+    let c = Config::default();
+    for kind in [MechanismKind::Slider, MechanismKind::Door] {
+        let mut rng = rng_for(2024, 0);
+        let mut ratios = Vec::new();
+        let mut successes = 0;
+        for seed in 1000..1030 {
+            let m = Mechanism::from_seed(kind, seed, &c);
+            for _ in 0..40 {
+                let a = Action::random(PolicyType::matched(kind), &mut rng, &c.actions);
+                let r = sim::execute(&m, &a, &c).unwrap();
+                successes += (r.regret < 0.05) as usize;
+                ratios.push(r.net_motion / m.max_net_motion(&c));
+            }
+        }
+        ratios.sort_by(f64::total_cmp);
+        let rate = successes as f64 / 1200.0;
+        let median = ratios[600];
+        eprintln!("{kind}: random success {rate:.3}, motion/max median {median:.3}");
+        match kind {
+            MechanismKind::Slider => assert!((0.02..=0.06).contains(&rate), "slider random success rate {rate}"),
+            MechanismKind::Door => {
+                assert!(rate <= 0.005, "door random success rate {rate}");
+                assert!((0.15..=0.35).contains(&median), "door motion/max median {median}");
+            }
+        }
+    }
+}
+
+#[test]
+fn determinism_and_joint_limits() {
+    let c = Config::default();
+    let mut rng = rng_for(5, 0);
+    for kind in [MechanismKind::Slider, MechanismKind::Door] {
+        for seed in 0..20 {
+            let m = Mechanism::from_seed(kind, seed, &c);
+            let a = Action::random(PolicyType::matched(kind), &mut rng, &c.actions);
+            let r1 = sim::execute(&m, &a, &c).unwrap();
+            let r2 = sim::execute(&m, &a, &c).unwrap();
+            assert_eq!(r1.net_motion.to_bits(), r2.net_motion.to_bits());
+            // Joint limits hold throughout (rapier's limits are stiff constraints: 1 mm / 0.01 rad slack).
+            let (lo, hi, tol) = match &m.params {
+                MechanismParams::Slider(s) => (-s.range / 2.0, s.range / 2.0, 1e-3),
+                MechanismParams::Door(d) => {
+                    let l = d.limits(&c);
+                    (l[0], l[1], 1e-2)
+                }
+            };
+            let mut it = Interaction::new(&m, &a, &c).unwrap();
+            while it.step().unwrap() {
+                let q = it.world().joint_position();
+                assert!(q >= lo - tol && q <= hi + tol, "{kind} seed {seed}: joint {q} outside [{lo}, {hi}]");
+            }
+        }
+    }
+    let _ = MechanismWorld::new(&slider(0.3, 0.0), &c);
+}
