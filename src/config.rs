@@ -250,6 +250,11 @@ pub struct CameraConfig {
     pub crop_cols: [u32; 2],
     /// Flat shading: pixel = floor(ambient · 255 · material RGB).
     pub ambient: f64,
+    /// Where pixel (c, r) samples the pinhole model, relative to its centre (c + ½, r + ½).
+    /// The reference's TinyRenderer samples at (c, r + 1): its full renders show the board on
+    /// rows 7–148 and columns 44–161, which (−0.5, +0.5) reproduces. (0, 0) is plain
+    /// pixel-centre sampling.
+    pub sample_offset_px: [f64; 2],
     /// ImageNet normalisation applied before the network (§3.3).
     pub norm_mean: [f64; 3],
     pub norm_std: [f64; 3],
@@ -266,6 +271,7 @@ impl Default for CameraConfig {
             crop_rows: [7, 125],
             crop_cols: [44, 160],
             ambient: 0.6,
+            sample_offset_px: [-0.5, 0.5],
             norm_mean: [0.485, 0.456, 0.406],
             norm_std: [0.229, 0.224, 0.225],
         }

@@ -207,3 +207,104 @@ fn determinism_and_joint_limits() {
     }
     let _ = MechanismWorld::new(&slider(0.3, 0.0), &c);
 }
+
+// ---------------------------------------------------------------------------------------------
+// Context images against the §3.1 pinhole model
+
+mod render {
+    use super::*;
+    use articulate::mechanism::geometry;
+    use articulate::render::scene::Role;
+    use articulate::render::{ContextRenderer, RgbImage, project};
+    use bevy::math::DVec3;
+
+    /// Continuous model coordinates of pixel (c, r) of our frame.
+    fn model_uv(c: &Config, col: u32, row: u32) -> (f64, f64) {
+        let o = c.camera.sample_offset_px;
+        (col as f64 + 0.5 + o[0], row as f64 + 0.5 + o[1])
+    }
+
+    fn pixels_of(img: &RgbImage, rgb: [u8; 3]) -> Vec<(u32, u32)> {
+        let mut out = vec![];
+        for r in 0..img.height {
+            for col in 0..img.width {
+                if img.pixel(col, r) == rgb {
+                    out.push((col, r));
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn context_images_match_the_pinhole_model() {
+        let c = Config::default();
+        let mut renderer = ContextRenderer::new(&c).expect("a GPU adapter (mesa-vulkan-drivers)");
+        let red = Role::SliderHandle.flat_rgb(&c);
+        let grey = Role::Track.flat_rgb(&c);
+        let board = Role::Board.flat_rgb(&c);
+        let dark = Role::DoorHandle.flat_rgb(&c);
+        for seed in 0..12u64 {
+            // Sliders: handle centroid and track line.
+            let m = Mechanism::from_seed(MechanismKind::Slider, seed, &c);
+            let MechanismParams::Slider(s) = m.params else { unreachable!() };
+            let full = renderer.render_full(&m).unwrap();
+            let reds = pixels_of(&full, red);
+            assert!(!reds.is_empty(), "slider {seed}: no red pixels");
+            let (mut cu, mut cv) = (0.0, 0.0);
+            for &(col, row) in &reds {
+                let (u, v) = model_uv(&c, col, row);
+                cu += u;
+                cv += v;
+            }
+            let n = reds.len() as f64;
+            let (pu, pv) = project(&c, geometry::slider_handle_centre(&c, &s));
+            let err = ((cu / n - pu).powi(2) + (cv / n - pv).powi(2)).sqrt();
+            assert!(err < 1.5, "slider {seed}: red centroid {:.2},{:.2} vs projected {pu:.2},{pv:.2}", cu / n, cv / n);
+            let face = geometry::board_face_y(&c);
+            let centre = geometry::world_from_board(&c, s.x_offset, c.busybox.thickness / 2.0, s.z_offset);
+            let u_axis = s.world_axis(&c);
+            let (a, b) = (project(&c, centre - u_axis * s.range / 2.0), project(&c, centre + u_axis * s.range / 2.0));
+            let greys = pixels_of(&full, grey);
+            assert!(greys.len() > 10, "slider {seed}: track barely visible");
+            for &(col, row) in &greys {
+                let (u, v) = model_uv(&c, col, row);
+                // Distance from the projected track segment.
+                let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+                let t = (((u - a.0) * dx + (v - a.1) * dy) / (dx * dx + dy * dy)).clamp(0.0, 1.0);
+                let dist = ((u - a.0 - t * dx).powi(2) + (v - a.1 - t * dy).powi(2)).sqrt();
+                assert!(dist < 3.0, "slider {seed}: grey pixel ({col},{row}) {dist:.2} px off the track line");
+            }
+            let _ = face;
+            // Doors: the red rectangle's extent.
+            let m = Mechanism::from_seed(MechanismKind::Door, seed, &c);
+            let MechanismParams::Door(d) = m.params else { unreachable!() };
+            let full = renderer.render_full(&m).unwrap();
+            // The plate's own (red) pixels: the dark handle sticks out towards the camera and
+            // can overhang the plate's outline in perspective.
+            let door_px = pixels_of(&full, red);
+            let (umin, umax) = door_px.iter().map(|p| model_uv(&c, p.0, p.1).0).fold((f64::MAX, f64::MIN), |m, u| (m.0.min(u), m.1.max(u)));
+            let (vmin, vmax) = door_px.iter().map(|p| model_uv(&c, p.0, p.1).1).fold((f64::MAX, f64::MIN), |m, v| (m.0.min(v), m.1.max(v)));
+            let bb = d.bounding_box();
+            let y = geometry::board_face_y(&c) + c.door.plate_thickness;
+            let p0 = project(&c, geometry::world_from_board(&c, bb.x[0], 0.0, bb.z[0]) + DVec3::new(0.0, y - c.busybox.board_centre[1], 0.0));
+            let p1 = project(&c, geometry::world_from_board(&c, bb.x[1], 0.0, bb.z[1]) + DVec3::new(0.0, y - c.busybox.board_centre[1], 0.0));
+            let (eu0, eu1) = (p0.0.min(p1.0), p0.0.max(p1.0));
+            let (ev0, ev1) = (p0.1.min(p1.1), p0.1.max(p1.1));
+            for (got, want, what) in [(umin, eu0, "left"), (umax, eu1, "right"), (vmin, ev0, "top"), (vmax, ev1, "bottom")] {
+                assert!((got - want).abs() < 2.0, "door {seed}: {what} edge {got:.2} vs {want:.2}");
+            }
+            // Only the palette (plus floor and sky outside the board) appears: no antialiasing.
+            let crop = renderer.render_context(&m).unwrap();
+            for r in 0..crop.height {
+                for col in 0..crop.width {
+                    let p = crop.pixel(col, r);
+                    assert!([red, dark, board, grey].contains(&p), "door {seed}: off-palette pixel {p:?} at ({col},{r})");
+                }
+            }
+        }
+        // The same mechanism always gives the same pixels.
+        let m = Mechanism::from_seed(MechanismKind::Slider, 5, &c);
+        assert_eq!(renderer.render_context(&m).unwrap(), renderer.render_context(&m).unwrap());
+    }
+}

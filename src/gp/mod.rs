@@ -24,6 +24,28 @@ pub enum GpError {
     NonFinite { x: Vec<f64>, y: f64 },
 }
 
+/// Dot product with four independent accumulators, so the compiler can vectorise it (a
+/// single running sum is a serial dependency chain that floating-point rules keep in order).
+#[inline]
+pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 4];
+    let chunks = n / 4;
+    for k in 0..chunks {
+        let i = 4 * k;
+        acc[0] += a[i] * b[i];
+        acc[1] += a[i + 1] * b[i + 1];
+        acc[2] += a[i + 2] * b[i + 2];
+        acc[3] += a[i + 3] * b[i + 3];
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for i in 4 * chunks..n {
+        s += a[i] * b[i];
+    }
+    s
+}
+
 /// Squared-exponential kernel σ_f²·exp(−½ Σ ((a−b)/ℓ)²) plus white noise on the training
 /// diagonal (the cross-covariance has none, as in scikit-learn's WhiteKernel).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -174,10 +196,7 @@ impl Gp {
     fn solve_lower(&self, b: &mut [f64]) {
         for i in 0..b.len() {
             let row = &self.chol[i];
-            let mut s = b[i];
-            for j in 0..i {
-                s -= row[j] * b[j];
-            }
+            let s = b[i] - dot(&row[..i], &b[..i]);
             b[i] = s / row[i];
         }
     }

@@ -90,6 +90,8 @@ impl RgbImage {
 #[derive(Component)]
 struct SceneEntity;
 
+use bevy::camera::visibility::RenderLayers;
+
 #[derive(Resource)]
 struct SceneAssets {
     cube: Handle<Mesh>,
@@ -167,28 +169,60 @@ pub fn request_capture(world: &mut World, target: Handle<Image>) -> Captured {
 
 /// Pumps `app` until the capture arrives; converts RGBA to RGB.
 pub fn wait_for_capture(app: &mut App, slot: &Captured, max_updates: usize) -> Result<RgbImage, RenderError> {
+    Ok(wait_for_captures(app, std::slice::from_ref(slot), max_updates)?.remove(0))
+}
+
+/// Pumps `app` until every capture has arrived.
+pub fn wait_for_captures(app: &mut App, slots: &[Captured], max_updates: usize) -> Result<Vec<RgbImage>, RenderError> {
+    let mut images: Vec<Option<RgbImage>> = vec![None; slots.len()];
     for _ in 0..max_updates {
         app.update();
         wait_for_gpu(app.world());
-        if let Some(img) = slot.lock().ok().and_then(|mut s| s.take()) {
-            let (w, h) = (img.width(), img.height());
-            let rgba = img.data.unwrap_or_default();
-            let data = rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
-            return Ok(RgbImage { width: w, height: h, data });
+        for (slot, out) in slots.iter().zip(images.iter_mut()) {
+            if out.is_none()
+                && let Some(img) = slot.lock().ok().and_then(|mut s| s.take())
+            {
+                *out = Some(rgba_to_rgb(img));
+            }
+        }
+        if images.iter().all(Option::is_some) {
+            return Ok(images.into_iter().flatten().collect());
         }
     }
     Err(RenderError::NoFrame { updates: max_updates })
 }
 
+fn rgba_to_rgb(img: Image) -> RgbImage {
+    let (w, h) = (img.width(), img.height());
+    let rgba = img.data.unwrap_or_default();
+    let data = rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
+    RgbImage { width: w, height: h, data }
+}
+
 /// Renders context images of mechanism after mechanism through the reference camera.
+///
+/// Per-frame overhead dominates on a software renderer, so a frame renders up to
+/// [`ContextRenderer::SLOTS`] mechanisms at once: each slot has its own camera, target and
+/// render layer, and all slots are read back together.
 pub struct ContextRenderer {
     app: App,
-    target: Handle<Image>,
+    targets: Vec<Handle<Image>>,
+    cameras: Vec<Entity>,
     config: Config,
     warmed_up: bool,
 }
 
+/// Background colour outside the busybox (never part of the network's crop).
+const SKY: [u8; 3] = [200, 214, 229];
+
+/// Which slot a scene entity belongs to.
+#[derive(Component)]
+struct Slot(usize);
+
 impl ContextRenderer {
+    /// Mechanisms rendered per frame.
+    pub const SLOTS: usize = 16;
+
     pub fn new(config: &Config) -> Result<Self, RenderError> {
         let cam = &config.camera;
         let mut app = guard_adapter(|| {
@@ -198,7 +232,6 @@ impl ContextRenderer {
         })?;
         finish_app(&mut app)?;
         let world = app.world_mut();
-        let target = new_target_image(&mut world.resource_mut::<Assets<Image>>(), cam.width, cam.height);
         let cube = world.resource_mut::<Assets<Mesh>>().add(Cuboid::new(1.0, 1.0, 1.0));
         let cylinder = world.resource_mut::<Assets<Mesh>>().add(Cylinder::new(1.0, 1.0));
         let flat = |rgb: [u8; 3]| StandardMaterial { base_color: Color::srgb_u8(rgb[0], rgb[1], rgb[2]), unlit: true, ..default() };
@@ -210,58 +243,115 @@ impl ContextRenderer {
         world.insert_resource(SceneAssets { cube, cylinder, materials, floor });
         let eye = Vec3::from_array(cam.eye.map(|v| v as f32));
         let look = Vec3::from_array(cam.target.map(|v| v as f32));
-        world.spawn((
-            Camera3d::default(),
-            Camera { clear_color: ClearColorConfig::Custom(Color::srgb_u8(200, 214, 229)), ..default() },
-            RenderTarget::Image(target.clone().into()),
-            Projection::Perspective(PerspectiveProjection {
-                fov: (cam.vertical_fov_deg as f32).to_radians(),
-                aspect_ratio: cam.width as f32 / cam.height as f32,
-                near: 0.01,
-                far: 100.0,
-                ..default()
-            }),
-            Transform::from_translation(eye).looking_at(look, Vec3::Z),
-            Msaa::Off,
-            Tonemapping::None,
-            DebandDither::Disabled,
-        ));
-        Ok(ContextRenderer { app, target, config: config.clone(), warmed_up: false })
+        let mut targets = Vec::new();
+        let mut cameras = Vec::new();
+        for slot in 0..Self::SLOTS {
+            let target = new_target_image(&mut world.resource_mut::<Assets<Image>>(), cam.width, cam.height);
+            let camera = world.spawn((
+                Camera3d::default(),
+                Camera {
+                    clear_color: ClearColorConfig::Custom(Color::srgb_u8(SKY[0], SKY[1], SKY[2])),
+                    // A sub-pixel shift of the whole view reproduces the reference's pixel sampling.
+                    sub_camera_view: Some(bevy::camera::SubCameraView {
+                        full_size: UVec2::new(cam.width, cam.height),
+                        offset: Vec2::new(cam.sample_offset_px[0] as f32, cam.sample_offset_px[1] as f32),
+                        size: UVec2::new(cam.width, cam.height),
+                    }),
+                    order: slot as isize,
+                    ..default()
+                },
+                RenderTarget::Image(target.clone().into()),
+                Projection::Perspective(PerspectiveProjection {
+                    fov: (cam.vertical_fov_deg as f32).to_radians(),
+                    aspect_ratio: cam.width as f32 / cam.height as f32,
+                    near: 0.01,
+                    far: 100.0,
+                    ..default()
+                }),
+                Transform::from_translation(eye).looking_at(look, Vec3::Z),
+                Msaa::Off,
+                Tonemapping::None,
+                DebandDither::Disabled,
+                RenderLayers::layer(slot + 1),
+                // GPU-driven indirect drawing adds compute passes per view, which dominate
+                // small frames on a software rasteriser.
+                bevy::render::view::NoIndirectDrawing,
+            )).id();
+            cameras.push(camera);
+            targets.push(target);
+        }
+        Ok(ContextRenderer { app, targets, cameras, config: config.clone(), warmed_up: false })
     }
 
-    fn set_scene(&mut self, m: &Mechanism) {
+    fn set_scene(&mut self, slot: usize, m: &Mechanism) {
         let world = self.app.world_mut();
-        let old: Vec<Entity> = world.query_filtered::<Entity, With<SceneEntity>>().iter(world).collect();
+        let old: Vec<Entity> = world.query::<(Entity, &Slot)>().iter(world).filter(|(_, s)| s.0 == slot).map(|(e, _)| e).collect();
         for e in old {
             world.despawn(e);
         }
-        spawn_flat_scene(world, m, &self.config);
+        spawn_flat_scene(world, m, &self.config, slot);
+    }
+
+    /// Full 205 × 154 frames of many mechanisms, [`Self::SLOTS`] per rendered frame.
+    pub fn render_full_batch(&mut self, mechanisms: &[Mechanism]) -> Result<Vec<RgbImage>, RenderError> {
+        let mut out = Vec::with_capacity(mechanisms.len());
+        for chunk in mechanisms.chunks(Self::SLOTS) {
+            for (slot, m) in chunk.iter().enumerate() {
+                self.set_scene(slot, m);
+            }
+            // Idle slots cost a full view each on a software renderer: switch them off.
+            for (slot, &camera) in self.cameras.iter().enumerate() {
+                if let Some(mut cam) = self.app.world_mut().get_mut::<Camera>(camera) {
+                    let active = slot < chunk.len() || !self.warmed_up;
+                    if cam.is_active != active {
+                        cam.is_active = active;
+                    }
+                }
+            }
+            if !self.warmed_up {
+                // The first frames read back blank while meshes and pipelines upload: render
+                // until slot 0 shows the board (its centre pixel is never the sky).
+                let (cx, cy) = (self.config.camera.width / 2, self.config.camera.height / 2);
+                let mut ready = false;
+                for _ in 0..20 {
+                    let slot = request_capture(self.app.world_mut(), self.targets[0].clone());
+                    let img = wait_for_capture(&mut self.app, &slot, 16)?;
+                    if img.pixel(cx, cy) != SKY {
+                        ready = true;
+                        break;
+                    }
+                }
+                if !ready {
+                    return Err(RenderError::NoFrame { updates: 20 });
+                }
+                self.warmed_up = true;
+            }
+            let slots: Vec<Captured> = (0..chunk.len()).map(|i| request_capture(self.app.world_mut(), self.targets[i].clone())).collect();
+            out.extend(wait_for_captures(&mut self.app, &slots, 16)?);
+        }
+        Ok(out)
+    }
+
+    /// Context images (the network input) of many mechanisms.
+    pub fn render_context_batch(&mut self, mechanisms: &[Mechanism]) -> Result<Vec<RgbImage>, RenderError> {
+        let (rows, cols) = (self.config.camera.crop_rows, self.config.camera.crop_cols);
+        Ok(self.render_full_batch(mechanisms)?.iter().map(|f| f.crop(rows, cols)).collect())
     }
 
     /// The full 205 × 154 frame.
     pub fn render_full(&mut self, m: &Mechanism) -> Result<RgbImage, RenderError> {
-        self.set_scene(m);
-        if !self.warmed_up {
-            // The first frames read back blank while assets upload.
-            for _ in 0..3 {
-                self.app.update();
-                wait_for_gpu(self.app.world());
-            }
-            self.warmed_up = true;
-        }
-        let slot = request_capture(self.app.world_mut(), self.target.clone());
-        wait_for_capture(&mut self.app, &slot, 16)
+        Ok(self.render_full_batch(std::slice::from_ref(m))?.remove(0))
     }
 
     /// The 116 × 118 network input: the full frame cropped as in §3.2.
     pub fn render_context(&mut self, m: &Mechanism) -> Result<RgbImage, RenderError> {
-        let full = self.render_full(m)?;
-        Ok(full.crop(self.config.camera.crop_rows, self.config.camera.crop_cols))
+        Ok(self.render_context_batch(std::slice::from_ref(m))?.remove(0))
     }
 }
 
 /// Spawns the flat-coloured busybox for the context camera.
-fn spawn_flat_scene(world: &mut World, m: &Mechanism, config: &Config) {
+fn spawn_flat_scene(world: &mut World, m: &Mechanism, config: &Config, slot: usize) {
+    let layer = RenderLayers::layer(slot + 1);
     let assets = world.resource::<SceneAssets>();
     let (cube, cylinder, floor) = (assets.cube.clone(), assets.cylinder.clone(), assets.floor.clone());
     let materials = assets.materials.clone();
@@ -275,13 +365,15 @@ fn spawn_flat_scene(world: &mut World, m: &Mechanism, config: &Config) {
             Shape::Cylinder { .. } => cylinder.clone(),
         };
         let mat = materials.iter().find(|(r, _)| *r == p.role).map(|(_, h)| h.clone()).unwrap_or_default();
-        world.spawn((Mesh3d(mesh), MeshMaterial3d(mat), transform, SceneEntity));
+        world.spawn((Mesh3d(mesh), MeshMaterial3d(mat), transform, SceneEntity, Slot(slot), layer.clone()));
     }
     world.spawn((
         Mesh3d(cube),
         MeshMaterial3d(floor),
         Transform::from_xyz(0.0, 0.0, -0.0005).with_scale(Vec3::new(6.0, 6.0, 0.001)),
         SceneEntity,
+        Slot(slot),
+        layer,
     ));
 }
 
@@ -294,7 +386,8 @@ pub fn primitive_transform(p: &scene::Primitive) -> Transform {
     Transform { translation: p.translation.as_vec3(), rotation: p.rotation.as_quat(), scale }
 }
 
-/// §3.1 pinhole model: full-frame (column, row) of a world point.
+/// §3.1 pinhole model: full-frame continuous (u, v) of a world point, in the reference's
+/// convention (pixel (c, r) of our frame samples (c + ½ + offset_x, r + ½ + offset_y)).
 pub fn project(config: &Config, p: bevy::math::DVec3) -> (f64, f64) {
     let cam = &config.camera;
     let f = (cam.height as f64 / 2.0) / (cam.vertical_fov_deg.to_radians() / 2.0).tan();
