@@ -73,6 +73,52 @@ fn physics(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
     Ok(())
 }
 
+/// The same slider stepped through bevy_rapier's ECS (`app.update()` per physics step), with
+/// the default multi-threaded executor and with every schedule single-threaded.
+fn physics_ecs(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
+    use bevy::ecs::schedule::SingleThreadedExecutor;
+    use bevy::prelude::*;
+    use bevy_rapier3d::prelude::*;
+    for single in [false, true] {
+        let mut app = App::new();
+        app.add_plugins((MinimalPlugins, TransformPlugin, RapierPhysicsPlugin::<NoUserData>::default()));
+        app.insert_resource(TimestepMode::Fixed { dt: config.physics.dt as f32, substeps: 1 });
+        app.finish();
+        app.cleanup();
+        {
+            let world = app.world_mut();
+            let board = world.spawn((Transform::from_xyz(0.0, -0.3, 0.35), RigidBody::Fixed)).id();
+            let joint = PrismaticJointBuilder::new(Vec3::X).local_anchor1(Vec3::new(0.0, 0.05, 0.0)).limits([-0.2, 0.2]);
+            world.spawn((
+                Transform::from_xyz(0.0, -0.25, 0.35),
+                RigidBody::Dynamic,
+                AdditionalMassProperties::MassProperties(MassProperties { local_center_of_mass: Vec3::ZERO, mass: 0.1, principal_inertia: Vec3::splat(3e-5), ..default() }),
+                Damping { linear_damping: 10.0, angular_damping: 0.0 },
+                ExternalForce { force: Vec3::new(0.3, 0.0, 0.0), torque: Vec3::ZERO },
+                Sleeping::disabled(),
+                ImpulseJoint::new(board, joint),
+            ));
+        }
+        if single {
+            let mut schedules = app.world_mut().resource_mut::<bevy::ecs::schedule::Schedules>();
+            for (_, schedule) in schedules.iter_mut() {
+                schedule.set_executor(SingleThreadedExecutor::new());
+            }
+        }
+        for _ in 0..20 {
+            app.update();
+        }
+        let n = 2000;
+        let t0 = Instant::now();
+        for _ in 0..n {
+            app.update();
+        }
+        let key = if single { "physics_step_ecs_single_threaded_us" } else { "physics_step_ecs_us" };
+        out.insert(key.into(), json!(t0.elapsed().as_secs_f64() * 1e6 / n as f64));
+    }
+    Ok(())
+}
+
 fn gp(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
     let opts = SearchOptions::from_config(config);
     for (policy, tag) in [(PolicyType::Prismatic, "2d"), (PolicyType::Revolute, "3d")] {
@@ -157,7 +203,8 @@ fn render(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
 
 pub fn run(config: &Config, json_out: bool, file: Option<PathBuf>, skip: &[String]) -> Result<()> {
     let mut out = Map::new();
-    let groups: [(&str, fn(&Config, &mut Map<String, Value>) -> Result<()>); 3] = [("physics", physics), ("gp", gp), ("render", render)];
+    let groups: [(&str, fn(&Config, &mut Map<String, Value>) -> Result<()>); 4] =
+        [("physics", physics), ("physics_ecs", physics_ecs), ("gp", gp), ("render", render)];
     for (name, f) in groups {
         if skip.iter().any(|s| s == name) {
             continue;

@@ -1,1 +1,109 @@
-//! Data collection, evaluation and the paper's protocol. Not implemented yet: see issue 7.
+//! Evaluation of agents on novel mechanisms (spec §10.3–§10.4), with results written as JSON
+//! beside the full resolved config.
+
+use crate::agent::{AgentError, AgentKind, EvalOutcome, Session, evaluate_mechanism};
+use crate::config::Config;
+use crate::gp::PriorMean;
+use crate::mechanism::{Mechanism, MechanismKind};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use std::sync::Arc;
+
+/// The counting convention, written into every results file.
+pub const COUNTING: &str = "interactions-to-success = executed exploration actions before the best-estimate test first reaches regret < success_regret (0 is possible); best-estimate test executions are recorded separately and are not GP data; Random's best estimate is its best action so far, so its count includes the successful try; capped at max_interactions";
+
+/// Median and quartiles (linear interpolation, as numpy's quantile), mean and capped count.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Summary {
+    pub median: f64,
+    pub q25: f64,
+    pub q75: f64,
+    pub mean: f64,
+    pub capped: usize,
+    pub count: usize,
+}
+
+pub fn quantile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let pos = q * (sorted.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
+}
+
+impl Summary {
+    pub fn of(outcomes: &[EvalOutcome], cap: usize) -> Self {
+        let mut v: Vec<f64> = outcomes.iter().map(|o| o.interactions as f64).collect();
+        v.sort_by(f64::total_cmp);
+        Summary {
+            median: quantile(&v, 0.5),
+            q25: quantile(&v, 0.25),
+            q75: quantile(&v, 0.75),
+            mean: v.iter().sum::<f64>() / v.len().max(1) as f64,
+            capped: outcomes.iter().filter(|o| !o.success && o.interactions >= cap).count(),
+            count: outcomes.len(),
+        }
+    }
+}
+
+/// What `articulate evaluate` ran.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct EvaluateSpec {
+    pub domain: MechanismKind,
+    pub agent: AgentKind,
+    pub seed_start: u64,
+    pub count: usize,
+    pub t: Option<usize>,
+    pub prior: Option<String>,
+}
+
+/// Evaluates `spec.count` mechanisms, in parallel across mechanisms; results are in seed order
+/// and identical for any thread count.
+pub fn evaluate(spec: &EvaluateSpec, config: &Config, prior: Option<Arc<dyn PriorMean>>, progress: &(dyn Fn(usize) + Sync)) -> Result<Vec<EvalOutcome>, AgentError> {
+    let cap = config.protocol.max_interactions;
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    (0..spec.count as u64)
+        .into_par_iter()
+        .map(|i| {
+            let m = Mechanism::from_seed(spec.domain, spec.seed_start + i, config);
+            let mut s = Session::new(spec.agent, m, config, prior.clone(), config.search.candidates_evaluate)?;
+            let out = evaluate_mechanism(&mut s, cap, spec.t);
+            progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
+            out
+        })
+        .collect()
+}
+
+/// The results file of `articulate evaluate`.
+pub fn evaluation_json(spec: &EvaluateSpec, config: &Config, outcomes: &[EvalOutcome]) -> serde_json::Value {
+    serde_json::json!({
+        "config": {"evaluate": spec, "resolved": config, "git_hash": crate::GIT_HASH, "counting": COUNTING},
+        "per_mechanism": outcomes,
+        "summary": Summary::of(outcomes, config.protocol.max_interactions),
+    })
+}
+
+/// Writes `text` to `path` atomically (temp file in the same folder, then rename).
+pub fn write_atomic(path: &Path, text: &str) -> std::io::Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)?;
+    }
+    let tmp = path.with_extension(format!("{}.tmp", path.extension().and_then(|e| e.to_str()).unwrap_or("out")));
+    std::fs::write(&tmp, text)?;
+    std::fs::rename(&tmp, path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quantiles_follow_numpy_linear() {
+        let v = [1.0, 2.0, 3.0, 4.0];
+        assert_eq!(quantile(&v, 0.5), 2.5);
+        assert_eq!(quantile(&v, 0.25), 1.75);
+        assert_eq!(quantile(&v, 0.75), 3.25);
+    }
+}

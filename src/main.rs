@@ -4,6 +4,8 @@ mod bench;
 
 use anyhow::{Context, Result, bail};
 use articulate::action::{Action, PolicyType, parse_action_list};
+use articulate::agent::AgentKind;
+use articulate::experiment::EvaluateSpec;
 use articulate::config::Config;
 use articulate::explorer::{self, ExplorerOptions};
 use articulate::mechanism::{Mechanism, MechanismKind, rng_for, streams};
@@ -79,8 +81,26 @@ enum Command {
     Collect,
     /// Train the prior network on collected data.
     Train,
-    /// Evaluate an agent on novel mechanisms.
-    Evaluate,
+    /// Evaluate an agent on novel mechanisms with seeds S..S+N−1.
+    Evaluate {
+        #[arg(long, value_enum)]
+        domain: MechanismKind,
+        #[arg(long, value_enum)]
+        agent: AgentKind,
+        /// Prior network checkpoint (cpp, nn-only, cpp-t).
+        #[arg(long)]
+        prior: Option<PathBuf>,
+        /// CPP-T: GP-UCB steps before the best estimate.
+        #[arg(long)]
+        t: Option<usize>,
+        #[arg(long, default_value_t = 1_000_000)]
+        seed_start: u64,
+        #[arg(long, default_value_t = 20)]
+        count: usize,
+        /// Write the results JSON here (atomically).
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Run a whole protocol from an experiment config.
     Experiment,
     /// Benchmarks; `--json` prints one object of timings.
@@ -90,7 +110,7 @@ enum Command {
         /// Also write the JSON to this file.
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Skip groups by name (physics, gp, render).
+        /// Skip groups by name (physics, physics_ecs, gp, render).
         #[arg(long, value_delimiter = ',')]
         skip: Vec<String>,
     },
@@ -143,10 +163,45 @@ fn run() -> Result<()> {
             eprintln!("wrote {} ({}×{})", out.display(), img.width, img.height);
             Ok(())
         }
-        Command::Collect | Command::Train | Command::Evaluate | Command::Experiment => {
+        Command::Evaluate { domain, agent, prior, t, seed_start, count, json } => {
+            if agent.uses_prior() {
+                bail!("the {} agent needs the prior network, which is not implemented yet (issue 6); random and gp-ucb work", agent.name());
+            }
+            let spec = EvaluateSpec { domain, agent, seed_start, count, t, prior: prior.map(|p| p.display().to_string()) };
+            let bar = progress_bar(count as u64, &format!("{} on {}", agent.name(), domain));
+            let t0 = std::time::Instant::now();
+            let outcomes = articulate::experiment::evaluate(&spec, &config, None, &|_| bar.inc(1))?;
+            bar.finish_and_clear();
+            let out = articulate::experiment::evaluation_json(&spec, &config, &outcomes);
+            let s = &out["summary"];
+            eprintln!("{} on {} {}: median {} (q25 {}, q75 {}), mean {:.2}, capped {} — {:.1} s", agent.name(), count, domain, s["median"], s["q25"], s["q75"], s["mean"].as_f64().unwrap_or(f64::NAN), s["capped"], t0.elapsed().as_secs_f64());
+            let text = serde_json::to_string_pretty(&out)?;
+            match json {
+                Some(path) => articulate::experiment::write_atomic(&path, &text).with_context(|| format!("writing {}", path.display()))?,
+                None => println!("{text}"),
+            }
+            Ok(())
+        }
+        Command::Collect | Command::Train | Command::Experiment => {
             bail!("this subcommand is not implemented yet (see the open issues); nothing was run")
         }
         Command::Bench { json, out, skip } => bench::run(&config, json, out, &skip),
+    }
+}
+
+/// A progress bar on a terminal, plain lines otherwise.
+fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if std::io::stderr().is_terminal() {
+        let bar = indicatif::ProgressBar::new(len);
+        bar.set_style(indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} {elapsed_precise} (eta {eta})").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
+        bar.set_message(what.to_string());
+        bar
+    } else {
+        eprintln!("{what}: {len} items");
+        let bar = indicatif::ProgressBar::hidden();
+        bar.set_length(len);
+        bar
     }
 }
 

@@ -114,7 +114,14 @@ pub fn minimize_box(mut f: impl FnMut(&[f64], &mut [f64]) -> f64, x0: &[f64], bo
         };
         let mut accepted = false;
         let mut f_new = fx;
+        let slope: f64 = dot(&g, &d);
+        let f_scale = fx.abs().max(1.0);
         for _ in 0..opts.max_line_search {
+            // A step whose whole predicted decrease is below the relative tolerance would end
+            // the search anyway (the f-change test below): stop without evaluating it.
+            if -slope * t <= opts.relative_tolerance * f_scale {
+                break;
+            }
             for j in 0..n {
                 x_new[j] = x[j] + t * d[j];
             }
@@ -126,7 +133,17 @@ pub fn minimize_box(mut f: impl FnMut(&[f64], &mut [f64]) -> f64, x0: &[f64], bo
                 accepted = true;
                 break;
             }
-            t *= 0.5;
+            // Quadratic interpolation of f along the ray, kept within [0.1 t, 0.5 t].
+            let t_q = if f_new.is_finite() && slope < 0.0 {
+                -slope * t * t / (2.0 * (f_new - fx - slope * t))
+            } else {
+                0.5 * t
+            };
+            t = t_q.clamp(0.1 * t, 0.5 * t);
+            // A step below rounding of the box is no step: converged.
+            if (0..n).all(|j| (t * d[j]).abs() <= 1e-12 * (bounds[1][j] - bounds[0][j])) {
+                break;
+            }
         }
         iterations += 1;
         if !accepted {

@@ -150,10 +150,7 @@ impl CandidateSet {
             let xi = gp.point(i);
             let mut row: Vec<f64> = (0..n_c).map(|c| gp.kernel().k(xi, self.point(c))).collect();
             for (j, prev) in self.v_rows.iter().enumerate() {
-                let lij = l[j];
-                for (r, p) in row.iter_mut().zip(prev) {
-                    *r -= lij * p;
-                }
+                super::axpy(l[j], prev, &mut row);
             }
             let lii = l[i];
             for c in 0..n_c {
