@@ -361,12 +361,15 @@ pub struct TrainingConfig {
     pub batch_size: usize,
     pub epochs: usize,
     pub validation_fraction: f64,
+    /// Validate (and keep the best model) every this many epochs, and always at the last one
+    /// (the reference validates every 5 and saves nothing when epochs < 5).
+    pub validate_every: usize,
     pub seed: u64,
 }
 
 impl Default for TrainingConfig {
     fn default() -> Self {
-        Self { learning_rate: 1e-3, batch_size: 16, epochs: 10, validation_fraction: 0.2, seed: 0 }
+        Self { learning_rate: 1e-3, batch_size: 16, epochs: 10, validation_fraction: 0.2, validate_every: 5, seed: 0 }
     }
 }
 

@@ -1,0 +1,159 @@
+//! The prior's dataset: mechanisms with one context image each, and their interactions, which
+//! refer to their mechanism's image by index (never a copy per interaction).
+//!
+//! On disk: `dataset.json` (version, domain, collection settings, mechanisms) and
+//! `arrays.safetensors` (images u8 [L, 118, 116, 3]; per interaction: mechanism i64, policy u8,
+//! params f32 [N, 3] zero-padded, net_motion f32, steps i64).
+
+use super::PriorError;
+use super::store::{self, Array, Loaded};
+use crate::action::PolicyType;
+use crate::mechanism::{Mechanism, MechanismKind};
+use crate::render::RgbImage;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::path::Path;
+
+pub const DATASET_VERSION: u32 = 1;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Sample {
+    pub mechanism: usize,
+    pub policy: PolicyType,
+    pub params: Vec<f64>,
+    pub net_motion: f64,
+    pub steps: usize,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Header {
+    version: u32,
+    domain: MechanismKind,
+    image_rows: u32,
+    image_cols: u32,
+    mechanisms: Vec<Mechanism>,
+    info: serde_json::Value,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Dataset {
+    pub domain: MechanismKind,
+    pub mechanisms: Vec<Mechanism>,
+    /// One context image per mechanism.
+    pub images: Vec<RgbImage>,
+    pub samples: Vec<Sample>,
+    /// How the data was collected (strategy, seeds, config).
+    pub info: serde_json::Value,
+}
+
+impl Dataset {
+    pub fn new(domain: MechanismKind, info: serde_json::Value) -> Self {
+        Dataset { domain, mechanisms: vec![], images: vec![], samples: vec![], info }
+    }
+
+    /// The first `l` mechanisms with the first `m` interactions of each (§9.3).
+    pub fn prefix(&self, l: usize, m: usize) -> Dataset {
+        let l = l.min(self.mechanisms.len());
+        let mut counts = vec![0usize; l];
+        let samples = self
+            .samples
+            .iter()
+            .filter(|s| {
+                if s.mechanism >= l || counts[s.mechanism] >= m {
+                    return false;
+                }
+                counts[s.mechanism] += 1;
+                true
+            })
+            .cloned()
+            .collect();
+        Dataset { domain: self.domain, mechanisms: self.mechanisms[..l].to_vec(), images: self.images[..l].to_vec(), samples, info: self.info.clone() }
+    }
+
+    pub fn save(&self, dir: &Path) -> Result<(), PriorError> {
+        let err = |detail: String| PriorError::Dataset { path: dir.display().to_string(), detail };
+        std::fs::create_dir_all(dir).map_err(|e| err(e.to_string()))?;
+        let (rows, cols) = self.images.first().map(|i| (i.height, i.width)).unwrap_or((118, 116));
+        let mut pixels = Vec::with_capacity(self.images.len() * (rows * cols * 3) as usize);
+        for img in &self.images {
+            if (img.height, img.width) != (rows, cols) {
+                return Err(err("images of different sizes".into()));
+            }
+            pixels.extend_from_slice(&img.data);
+        }
+        let n = self.samples.len();
+        let mech: Vec<i64> = self.samples.iter().map(|s| s.mechanism as i64).collect();
+        let policy: Vec<u8> = self.samples.iter().map(|s| s.policy.index() as u8).collect();
+        let mut params = vec![0f32; n * 3];
+        for (i, s) in self.samples.iter().enumerate() {
+            for (j, v) in s.params.iter().enumerate().take(3) {
+                params[i * 3 + j] = *v as f32;
+            }
+        }
+        let motion: Vec<f32> = self.samples.iter().map(|s| s.net_motion as f32).collect();
+        let steps: Vec<i64> = self.samples.iter().map(|s| s.steps as i64).collect();
+        let l = self.images.len();
+        store::write(
+            &dir.join("arrays.safetensors"),
+            vec![
+                ("images".into(), Array::U8(&pixels, vec![l, rows as usize, cols as usize, 3])),
+                ("mechanism".into(), Array::I64(&mech, vec![n])),
+                ("policy".into(), Array::U8(&policy, vec![n])),
+                ("params".into(), Array::F32(&params, vec![n, 3])),
+                ("net_motion".into(), Array::F32(&motion, vec![n])),
+                ("steps".into(), Array::I64(&steps, vec![n])),
+            ],
+            HashMap::from([("dataset_version".to_string(), DATASET_VERSION.to_string())]),
+        )?;
+        let header = Header { version: DATASET_VERSION, domain: self.domain, image_rows: rows, image_cols: cols, mechanisms: self.mechanisms.clone(), info: self.info.clone() };
+        let text = serde_json::to_string_pretty(&header).map_err(|e| err(e.to_string()))?;
+        crate::experiment::write_atomic(&dir.join("dataset.json"), &text).map_err(|e| err(e.to_string()))?;
+        Ok(())
+    }
+
+    pub fn load(dir: &Path) -> Result<Dataset, PriorError> {
+        let path = dir.display().to_string();
+        let err = |detail: String| PriorError::Dataset { path: path.clone(), detail };
+        let text = std::fs::read_to_string(dir.join("dataset.json")).map_err(|e| err(format!("cannot read dataset.json: {e}")))?;
+        let header: Header = serde_json::from_str(&text).map_err(|e| err(format!("dataset.json is not valid: {e}")))?;
+        if header.version != DATASET_VERSION {
+            return Err(err(format!("format version {}, this build reads {DATASET_VERSION}", header.version)));
+        }
+        let file = Loaded::open(&dir.join("arrays.safetensors"))?;
+        let (pixels, ishape) = file.u8("images")?;
+        let l = header.mechanisms.len();
+        let (rows, cols) = (header.image_rows as usize, header.image_cols as usize);
+        file.expect_shape("images", &[l, rows, cols, 3], &ishape, "u8")?;
+        let images = pixels.chunks_exact(rows * cols * 3).map(|c| RgbImage { width: cols as u32, height: rows as u32, data: c.to_vec() }).collect();
+        let (mech, _) = file.i64("mechanism")?;
+        let n = mech.len();
+        let (policy, pshape) = file.u8("policy")?;
+        file.expect_shape("policy", &[n], &pshape, "u8")?;
+        let (params, ps) = file.f32("params")?;
+        file.expect_shape("params", &[n, 3], &ps, "f32")?;
+        let (motion, ms) = file.f32("net_motion")?;
+        file.expect_shape("net_motion", &[n], &ms, "f32")?;
+        let (steps, ss) = file.i64("steps")?;
+        file.expect_shape("steps", &[n], &ss, "i64")?;
+        let mut samples = Vec::with_capacity(n);
+        for i in 0..n {
+            let policy = match policy[i] {
+                0 => PolicyType::Prismatic,
+                1 => PolicyType::Revolute,
+                p => return Err(err(format!("interaction {i} has unknown policy type {p}"))),
+            };
+            let m = mech[i];
+            if m < 0 || m as usize >= l {
+                return Err(err(format!("interaction {i} refers to mechanism {m} of {l}")));
+            }
+            samples.push(Sample {
+                mechanism: m as usize,
+                policy,
+                params: params[i * 3..i * 3 + policy.dim()].iter().map(|&v| v as f64).collect(),
+                net_motion: motion[i] as f64,
+                steps: steps[i].max(0) as usize,
+            });
+        }
+        Ok(Dataset { domain: header.domain, mechanisms: header.mechanisms, images, samples, info: header.info })
+    }
+}

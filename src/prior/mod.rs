@@ -1,0 +1,316 @@
+//! The learned prior (spec §9): the CPP network, its dataset, training, checkpoints, and the
+//! GP prior-mean hook.
+//!
+//! At decision time the image is encoded once per mechanism (tch); the small head is then
+//! evaluated in plain Rust ([`network::HeadWeights`]) for thousands of candidate actions,
+//! with exact gradients, so the GP search never waits on libtorch.
+
+pub mod dataset;
+pub mod network;
+pub mod store;
+pub mod train;
+
+use crate::action::PolicyType;
+use crate::config::Config;
+use crate::gp::PriorMean;
+use crate::mechanism::MechanismKind;
+use crate::render::RgbImage;
+use network::{HeadWeights, PriorNet, image_tensor};
+use std::collections::HashMap;
+use std::path::Path;
+use store::{Loaded, StoreError};
+use tch::{Device, Kind, Tensor};
+
+/// Version of the checkpoint layout; loading another one is an error.
+pub const CHECKPOINT_VERSION: &str = "1";
+
+#[derive(Debug, thiserror::Error)]
+pub enum PriorError {
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    #[error("{path}: checkpoint format version {got}, this build reads version {expected}")]
+    Version { path: String, got: String, expected: String },
+    #[error("{path}: checkpoint is for {got} mechanisms, not {expected}")]
+    Domain { path: String, got: String, expected: String },
+    #[error("{path}: parameter `{name}` has shape {got:?}, the network (hidden {hidden}) expects {expected:?}")]
+    Shape { path: String, name: String, got: Vec<usize>, expected: Vec<i64>, hidden: i64 },
+    #[error("{path}: the checkpoint lacks parameter `{name}`")]
+    MissingParameter { path: String, name: String },
+    #[error("dataset {path}: {detail}")]
+    Dataset { path: String, detail: String },
+    #[error("libtorch: {0}")]
+    Torch(#[from] tch::TchError),
+}
+
+/// Metadata stored in every checkpoint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CheckpointInfo {
+    pub domain: MechanismKind,
+    pub hidden: i64,
+    pub image_rows: i64,
+    pub image_cols: i64,
+    pub extra: HashMap<String, String>,
+}
+
+/// Saves the network and its metadata as safetensors.
+pub fn save_checkpoint(net: &PriorNet, path: &Path, domain: MechanismKind, extra: HashMap<String, String>) -> Result<(), PriorError> {
+    let vars = net.vs.variables();
+    let mut names: Vec<&String> = vars.keys().collect();
+    names.sort();
+    let data: Vec<(String, Vec<f32>, Vec<usize>)> = names
+        .iter()
+        .map(|n| {
+            let t = &vars[*n];
+            let shape = t.size().iter().map(|&s| s as usize).collect();
+            let v = Vec::<f32>::try_from(t.to_kind(Kind::Float).to_device(Device::Cpu).flatten(0, -1)).unwrap_or_default();
+            ((*n).clone(), v, shape)
+        })
+        .collect();
+    let arrays = data.iter().map(|(n, v, s)| (n.clone(), store::Array::F32(v, s.clone()))).collect();
+    let mut meta = extra;
+    meta.insert("format_version".into(), CHECKPOINT_VERSION.into());
+    meta.insert("domain".into(), domain.name().into());
+    meta.insert("hidden".into(), net.hidden.to_string());
+    meta.insert("image_rows".into(), network::IMAGE_ROWS.to_string());
+    meta.insert("image_cols".into(), network::IMAGE_COLS.to_string());
+    meta.insert("git_hash".into(), crate::GIT_HASH.into());
+    store::write(path, arrays, meta)?;
+    Ok(())
+}
+
+/// Loads a checkpoint, checking version, domain (when given) and every parameter's shape.
+pub fn load_checkpoint(path: &Path, expect_domain: Option<MechanismKind>, config: &Config, device: Device) -> Result<(PriorNet, CheckpointInfo), PriorError> {
+    let file = Loaded::open(path)?;
+    let p = file.path().to_string();
+    let version = file.meta("format_version")?;
+    if version != CHECKPOINT_VERSION {
+        return Err(PriorError::Version { path: p, got: version, expected: CHECKPOINT_VERSION.into() });
+    }
+    let domain = match file.meta("domain")?.as_str() {
+        "slider" => MechanismKind::Slider,
+        "door" => MechanismKind::Door,
+        _ => return Err(StoreError::Metadata { path: p, key: "domain".into() }.into()),
+    };
+    if let Some(d) = expect_domain
+        && d != domain
+    {
+        return Err(PriorError::Domain { path: p, got: domain.name().into(), expected: d.name().into() });
+    }
+    let parse = |k: &str| -> Result<i64, PriorError> { file.meta(k)?.parse().map_err(|_| StoreError::Metadata { path: p.clone(), key: k.into() }.into()) };
+    let hidden = parse("hidden")?;
+    let (rows, cols) = (parse("image_rows")?, parse("image_cols")?);
+    if hidden < 1 || hidden > 4096 || rows != network::IMAGE_ROWS || cols != network::IMAGE_COLS {
+        return Err(StoreError::Metadata { path: p, key: "hidden/image_rows/image_cols".into() }.into());
+    }
+    let mut net = PriorNet::new(device, hidden, config.network.kernel_size, config.network.initial_temperature);
+    let mut vars = net.vs.variables();
+    tch::no_grad(|| -> Result<(), PriorError> {
+        for (name, var) in vars.iter_mut() {
+            let (data, shape) = file.f32(name).map_err(|e| match e {
+                StoreError::Missing { .. } => PriorError::MissingParameter { path: p.clone(), name: name.clone() },
+                other => other.into(),
+            })?;
+            let want = var.size();
+            if shape.iter().map(|&s| s as i64).collect::<Vec<_>>() != want {
+                return Err(PriorError::Shape { path: p.clone(), name: name.clone(), got: shape, expected: want, hidden });
+            }
+            var.copy_(&Tensor::from_slice(&data).reshape(&want).to_device(device));
+        }
+        Ok(())
+    })?;
+    net.vs.set_kind(Kind::Float);
+    let info = CheckpointInfo { domain, hidden, image_rows: rows, image_cols: cols, extra: file.metadata()? };
+    Ok((net, info))
+}
+
+/// The network as the GP's prior mean for one mechanism: its image encoded once.
+#[derive(Debug, Clone)]
+pub struct NetworkPrior {
+    pub policy: PolicyType,
+    pub z_im: Vec<f64>,
+    /// Spatial-softmax keypoints in [−1, 1] (x, y), for drawing on the context image.
+    pub keypoints: Vec<[f64; 2]>,
+    head: HeadWeights,
+}
+
+impl NetworkPrior {
+    pub fn new(net: &PriorNet, policy: PolicyType, image: &RgbImage, config: &Config) -> Self {
+        let (z, kp) = tch::no_grad(|| net.encode_images(&image_tensor(image, &config.camera).unsqueeze(0).to_device(net.vs.device())));
+        let z_im: Vec<f64> = Vec::<f32>::try_from(z.to_device(Device::Cpu).flatten(0, -1)).unwrap_or_default().into_iter().map(f64::from).collect();
+        let kp: Vec<f32> = Vec::<f32>::try_from(kp.to_device(Device::Cpu).flatten(0, -1)).unwrap_or_default();
+        NetworkPrior { policy, z_im, keypoints: kp.chunks_exact(2).map(|c| [c[0] as f64, c[1] as f64]).collect(), head: net.head_weights() }
+    }
+}
+
+impl PriorMean for NetworkPrior {
+    fn mean_batch(&self, xs: &[f64], dim: usize, out: &mut [f64]) {
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = self.head.eval(self.policy, &xs[i * dim..(i + 1) * dim], &self.z_im, None);
+        }
+    }
+
+    fn mean_and_gradient(&self, x: &[f64], grad: &mut [f64]) -> Option<f64> {
+        Some(self.head.eval(self.policy, x, &self.z_im, Some(grad)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::dataset::{Dataset, Sample};
+    use super::train::{Batching, TrainOptions, batch_loss_for_test, train};
+    use super::*;
+    use crate::mechanism::{Mechanism, MechanismParams, SliderParams};
+    use rand::Rng;
+
+    /// Mechanisms whose image is a board with a red square at a position that sets the reward.
+    fn synthetic(l: usize, m: usize) -> Dataset {
+        let config = Config::default();
+        let mut ds = Dataset::new(MechanismKind::Slider, serde_json::json!({"synthetic": true}));
+        let mut rng = crate::mechanism::rng_for(11, 0);
+        for k in 0..l {
+            let (cx, cy) = (rng.random_range(10..100u32), rng.random_range(10..100u32));
+            let mut img = RgbImage { width: 116, height: 118, data: [125u8, 108, 84].repeat(116 * 118) };
+            for r in cy..cy + 8 {
+                for c in cx..cx + 8 {
+                    let i = ((r * 116 + c) * 3) as usize;
+                    img.data[i..i + 3].copy_from_slice(&[153, 0, 0]);
+                }
+            }
+            ds.images.push(img);
+            ds.mechanisms.push(Mechanism { seed: k as u64, params: MechanismParams::Slider(SliderParams { x_offset: 0.0, z_offset: 0.0, range: 0.2, angle: cx as f64 / 116.0 * 3.0 }) });
+            for _ in 0..m {
+                let pitch: f64 = rng.random_range(-3.1..0.0);
+                let q: f64 = rng.random_range(-0.25..0.25);
+                let y = 0.1 * (-(pitch + cx as f64 / 116.0 * 3.0).powi(2)).exp() * q.abs() * 4.0;
+                ds.samples.push(Sample { mechanism: k, policy: PolicyType::Prismatic, params: vec![pitch, q], net_motion: y, steps: 100 });
+            }
+        }
+        let _ = config;
+        ds
+    }
+
+    #[test]
+    fn parameter_count_at_h16() {
+        let c = Config::default();
+        let net = PriorNet::new(Device::Cpu, 16, c.network.kernel_size, 1.0);
+        // The reference's 25,928 includes its unused fc3 (1,056) and fc4 (272).
+        assert_eq!(net.parameter_count(), 25_928 - 1_328);
+    }
+
+    #[test]
+    fn overfits_a_tiny_dataset() {
+        let c = Config::default();
+        let ds = synthetic(3, 16);
+        let opts = TrainOptions { epochs: 120, validation_fraction: 0.0, batching: Batching::Grouped, mechanisms_per_batch: 3, validate_every: 1, ..TrainOptions::from_config(&c) };
+        let (_, logs) = train(&ds, &c, &opts, Device::Cpu, &mut |_| {}).unwrap();
+        let (first, last) = (logs[0].train_loss, logs.last().unwrap().train_loss);
+        assert!(last * 10.0 < first, "loss {first} -> {last}");
+    }
+
+    #[test]
+    fn checkpoints_round_trip_and_bad_files_fail_cleanly() {
+        let c = Config::default();
+        let net = PriorNet::new(Device::Cpu, 8, c.network.kernel_size, 1.0);
+        let dir = std::env::temp_dir().join(format!("articulate-ckpt-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("prior.safetensors");
+        save_checkpoint(&net, &path, MechanismKind::Slider, HashMap::new()).unwrap();
+        let (loaded, info) = load_checkpoint(&path, Some(MechanismKind::Slider), &c, Device::Cpu).unwrap();
+        assert_eq!(info.hidden, 8);
+        let ds = synthetic(1, 4);
+        let img = &ds.images[0];
+        let (a, b) = (NetworkPrior::new(&net, PolicyType::Prismatic, img, &c), NetworkPrior::new(&loaded, PolicyType::Prismatic, img, &c));
+        for s in &ds.samples {
+            assert_eq!(a.mean(&s.params), b.mean(&s.params));
+        }
+        // Wrong domain.
+        assert!(matches!(load_checkpoint(&path, Some(MechanismKind::Door), &c, Device::Cpu), Err(PriorError::Domain { .. })));
+        // Truncated.
+        let bytes = std::fs::read(&path).unwrap();
+        let bad = dir.join("truncated.safetensors");
+        std::fs::write(&bad, &bytes[..bytes.len() / 2]).unwrap();
+        let e = load_checkpoint(&bad, None, &c, Device::Cpu).unwrap_err();
+        assert!(matches!(e, PriorError::Store(StoreError::Corrupt { .. })), "{e}");
+        // Garbage.
+        std::fs::write(&bad, b"not a checkpoint").unwrap();
+        assert!(load_checkpoint(&bad, None, &c, Device::Cpu).is_err());
+        // Metadata says h = 16 but the tensors are h = 8.
+        let file = Loaded::open(&path).unwrap();
+        let mut meta = file.metadata().unwrap();
+        meta.insert("hidden".into(), "16".into());
+        let vars = net.vs.variables();
+        let data: Vec<(String, Vec<f32>, Vec<usize>)> = vars.iter().map(|(n, t)| (n.clone(), Vec::<f32>::try_from(t.flatten(0, -1)).unwrap(), t.size().iter().map(|&s| s as usize).collect())).collect();
+        let arrays = data.iter().map(|(n, v, s)| (n.clone(), store::Array::F32(v, s.clone()))).collect();
+        let mismatched = dir.join("mismatched.safetensors");
+        store::write(&mismatched, arrays, meta).unwrap();
+        let e = load_checkpoint(&mismatched, None, &c, Device::Cpu).unwrap_err();
+        assert!(matches!(e, PriorError::Shape { .. }), "{e}");
+        assert!(e.to_string().contains("expects"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn batched_rust_head_equals_tch_forward_and_its_gradient() {
+        let c = Config::default();
+        let net = PriorNet::new(Device::Cpu, 16, c.network.kernel_size, 1.0);
+        let ds = synthetic(1, 20);
+        let prior = NetworkPrior::new(&net, PolicyType::Prismatic, &ds.images[0], &c);
+        let xs: Vec<f64> = ds.samples.iter().flat_map(|s| s.params.clone()).collect();
+        let mut batched = vec![0.0; ds.samples.len()];
+        prior.mean_batch(&xs, 2, &mut batched);
+        let img = image_tensor(&ds.images[0], &c.camera).unsqueeze(0);
+        for (i, s) in ds.samples.iter().enumerate() {
+            let a = Tensor::from_slice(&s.params.iter().map(|&v| v as f32).collect::<Vec<_>>()).reshape([1, 2]);
+            let one = tch::no_grad(|| net.forward(PolicyType::Prismatic, &a, &img)).double_value(&[0]);
+            assert!((one - batched[i]).abs() < 1e-5, "sample {i}: tch {one} vs batched {}", batched[i]);
+            let mut g = [0.0; 2];
+            prior.mean_and_gradient(&s.params, &mut g);
+            for j in 0..2 {
+                let h = 1e-5;
+                let (mut p, mut m) = (s.params.clone(), s.params.clone());
+                p[j] += h;
+                m[j] -= h;
+                let fd = (prior.mean(&p) - prior.mean(&m)) / (2.0 * h);
+                assert!((fd - g[j]).abs() < 1e-6 + 1e-4 * fd.abs(), "gradient {j}: {} vs {fd}", g[j]);
+            }
+        }
+    }
+
+    #[test]
+    fn grouped_encoding_gives_the_same_loss_and_gradients() {
+        let c = Config::default();
+        let net = PriorNet::new(Device::Cpu, 8, c.network.kernel_size, 1.0);
+        let ds = synthetic(3, 6);
+        let batch: Vec<usize> = (0..ds.samples.len()).collect();
+        let grads = |grouped: bool| {
+            net.vs.trainable_variables().iter_mut().for_each(|t| t.zero_grad());
+            let loss = batch_loss_for_test(&net, &ds, &c, PolicyType::Prismatic, &batch, grouped);
+            loss.backward();
+            let g: Vec<Vec<f32>> = net.vs.trainable_variables().iter().filter(|t| t.grad().defined()).map(|t| Vec::<f32>::try_from(t.grad().flatten(0, -1)).unwrap()).collect();
+            (loss.double_value(&[]), g)
+        };
+        let (la, ga) = grads(true);
+        let (lb, gb) = grads(false);
+        assert!((la - lb).abs() < 1e-5 * la.abs().max(1e-9), "loss {la} vs {lb}");
+        for (a, b) in ga.iter().zip(&gb) {
+            for (x, y) in a.iter().zip(b) {
+                assert!((x - y).abs() <= 1e-4 * y.abs() + 1e-7, "gradient {x} vs {y}");
+            }
+        }
+    }
+
+    #[test]
+    fn dataset_round_trips_on_disk() {
+        let ds = synthetic(2, 5);
+        let dir = std::env::temp_dir().join(format!("articulate-ds-{}", std::process::id()));
+        ds.save(&dir).unwrap();
+        let back = Dataset::load(&dir).unwrap();
+        assert_eq!(back.images, ds.images);
+        assert_eq!(back.samples.len(), ds.samples.len());
+        for (a, b) in back.samples.iter().zip(&ds.samples) {
+            assert_eq!(a.mechanism, b.mechanism);
+            assert!((a.net_motion - b.net_motion).abs() < 1e-7);
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

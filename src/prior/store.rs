@@ -1,0 +1,122 @@
+//! Named arrays in safetensors files with string metadata, written atomically, read with
+//! errors that name the file and the problem.
+
+use safetensors::{Dtype, SafeTensors, tensor::TensorView};
+use std::collections::HashMap;
+use std::path::Path;
+
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    #[error("cannot read {path}: {source}")]
+    Read { path: String, source: std::io::Error },
+    #[error("cannot write {path}: {source}")]
+    Write { path: String, source: std::io::Error },
+    #[error("{path} is not a valid safetensors file (corrupt or truncated?): {detail}")]
+    Corrupt { path: String, detail: String },
+    #[error("{path} has no tensor `{name}`")]
+    Missing { path: String, name: String },
+    #[error("{path}: tensor `{name}` has dtype {got} and shape {shape:?}, expected {expected}")]
+    Mismatch { path: String, name: String, got: String, shape: Vec<usize>, expected: String },
+    #[error("{path}: metadata `{key}` is missing or invalid")]
+    Metadata { path: String, key: String },
+}
+
+/// An array to be written.
+pub enum Array<'a> {
+    F32(&'a [f32], Vec<usize>),
+    U8(&'a [u8], Vec<usize>),
+    I64(&'a [i64], Vec<usize>),
+}
+
+/// Writes arrays and metadata to `path` (temp file + rename).
+pub fn write(path: &Path, arrays: Vec<(String, Array<'_>)>, metadata: HashMap<String, String>) -> Result<(), StoreError> {
+    let mut owned: Vec<(String, Vec<u8>, Dtype, Vec<usize>)> = Vec::new();
+    for (name, a) in arrays {
+        let (bytes, dtype, shape) = match a {
+            Array::F32(v, s) => (v.iter().flat_map(|x| x.to_le_bytes()).collect(), Dtype::F32, s),
+            Array::U8(v, s) => (v.to_vec(), Dtype::U8, s),
+            Array::I64(v, s) => (v.iter().flat_map(|x| x.to_le_bytes()).collect(), Dtype::I64, s),
+        };
+        owned.push((name, bytes, dtype, shape));
+    }
+    let views: Vec<(String, TensorView<'_>)> = owned
+        .iter()
+        .map(|(n, b, d, s)| TensorView::new(*d, s.clone(), b).map(|v| (n.clone(), v)))
+        .collect::<Result<_, _>>()
+        .map_err(|e| StoreError::Corrupt { path: path.display().to_string(), detail: e.to_string() })?;
+    let bytes = safetensors::serialize(views, Some(metadata)).map_err(|e| StoreError::Corrupt { path: path.display().to_string(), detail: e.to_string() })?;
+    let tmp = path.with_extension("safetensors.tmp");
+    let werr = |source| StoreError::Write { path: path.display().to_string(), source };
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(werr)?;
+    }
+    std::fs::write(&tmp, bytes).map_err(werr)?;
+    std::fs::rename(&tmp, path).map_err(werr)
+}
+
+/// A loaded file: its bytes, parsed on access.
+pub struct Loaded {
+    path: String,
+    bytes: Vec<u8>,
+}
+
+impl Loaded {
+    pub fn open(path: &Path) -> Result<Self, StoreError> {
+        let bytes = std::fs::read(path).map_err(|source| StoreError::Read { path: path.display().to_string(), source })?;
+        let l = Loaded { path: path.display().to_string(), bytes };
+        l.parsed()?;
+        Ok(l)
+    }
+
+    fn parsed(&self) -> Result<SafeTensors<'_>, StoreError> {
+        SafeTensors::deserialize(&self.bytes).map_err(|e| StoreError::Corrupt { path: self.path.clone(), detail: e.to_string() })
+    }
+
+    pub fn path(&self) -> &str {
+        &self.path
+    }
+
+    pub fn metadata(&self) -> Result<HashMap<String, String>, StoreError> {
+        let (_, meta) = SafeTensors::read_metadata(&self.bytes).map_err(|e| StoreError::Corrupt { path: self.path.clone(), detail: e.to_string() })?;
+        Ok(meta.metadata().clone().unwrap_or_default())
+    }
+
+    pub fn meta(&self, key: &str) -> Result<String, StoreError> {
+        self.metadata()?.get(key).cloned().ok_or_else(|| StoreError::Metadata { path: self.path.clone(), key: key.into() })
+    }
+
+    pub fn names(&self) -> Result<Vec<String>, StoreError> {
+        Ok(self.parsed()?.names().into_iter().map(String::from).collect())
+    }
+
+    fn view(&self, name: &str, dtype: Dtype) -> Result<(Vec<u8>, Vec<usize>), StoreError> {
+        let st = self.parsed()?;
+        let v = st.tensor(name).map_err(|_| StoreError::Missing { path: self.path.clone(), name: name.into() })?;
+        if v.dtype() != dtype {
+            return Err(StoreError::Mismatch { path: self.path.clone(), name: name.into(), got: format!("{:?}", v.dtype()), shape: v.shape().to_vec(), expected: format!("{dtype:?}") });
+        }
+        Ok((v.data().to_vec(), v.shape().to_vec()))
+    }
+
+    pub fn f32(&self, name: &str) -> Result<(Vec<f32>, Vec<usize>), StoreError> {
+        let (b, s) = self.view(name, Dtype::F32)?;
+        Ok((b.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect(), s))
+    }
+
+    pub fn u8(&self, name: &str) -> Result<(Vec<u8>, Vec<usize>), StoreError> {
+        self.view(name, Dtype::U8)
+    }
+
+    pub fn i64(&self, name: &str) -> Result<(Vec<i64>, Vec<usize>), StoreError> {
+        let (b, s) = self.view(name, Dtype::I64)?;
+        Ok((b.chunks_exact(8).map(|c| i64::from_le_bytes(c.try_into().unwrap_or([0; 8]))).collect(), s))
+    }
+
+    /// Checks a tensor's shape.
+    pub fn expect_shape(&self, name: &str, shape: &[usize], got: &[usize], dtype: &str) -> Result<(), StoreError> {
+        if shape != got {
+            return Err(StoreError::Mismatch { path: self.path.clone(), name: name.into(), got: dtype.into(), shape: got.to_vec(), expected: format!("{dtype} {shape:?}") });
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,221 @@
+//! Training per §9.3: MSE, Adam, validation on the last mechanisms, single-policy-type batches,
+//! best-validation checkpoint.
+//!
+//! Two batching modes: `Reference` draws random batches of `batch_size` interactions and runs
+//! the encoder on each interaction's image (the original), `Grouped` builds each batch from a
+//! few mechanisms with all their interactions and encodes each image once per batch. Both give
+//! the same loss for the same batch; Grouped is far cheaper per sample.
+
+use super::PriorError;
+use super::dataset::Dataset;
+use super::network::{PriorNet, image_tensor};
+use crate::action::PolicyType;
+use crate::config::Config;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use rand::SeedableRng;
+use serde::{Deserialize, Serialize};
+use tch::nn::OptimizerConfig;
+use tch::{Device, Kind, Tensor};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Batching {
+    /// Random single-type batches of `batch_size`, image encoded per interaction.
+    Reference,
+    /// Batches of `mechanisms_per_batch` mechanisms with all their interactions.
+    Grouped,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TrainOptions {
+    pub epochs: usize,
+    pub batch_size: usize,
+    pub batching: Batching,
+    pub mechanisms_per_batch: usize,
+    pub learning_rate: f64,
+    pub validation_fraction: f64,
+    pub seed: u64,
+    pub hidden: i64,
+    pub threads: i32,
+    pub validate_every: usize,
+}
+
+impl TrainOptions {
+    pub fn from_config(config: &Config) -> Self {
+        let t = &config.training;
+        TrainOptions {
+            epochs: t.epochs,
+            batch_size: t.batch_size,
+            batching: Batching::Grouped,
+            mechanisms_per_batch: 4,
+            learning_rate: t.learning_rate,
+            validation_fraction: t.validation_fraction,
+            seed: t.seed,
+            hidden: config.network.hidden,
+            threads: 2,
+            validate_every: t.validate_every.max(1),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct EpochLog {
+    pub epoch: usize,
+    pub train_loss: f64,
+    pub validation_loss: f64,
+    pub seconds: f64,
+    pub samples: usize,
+}
+
+/// Everything training needs, as tensors.
+struct Tensors {
+    images: Tensor,
+    /// Per policy type: the samples' indices into the dataset.
+    index: [Vec<usize>; 2],
+}
+
+fn tensors(ds: &Dataset, config: &Config, device: Device) -> Tensors {
+    let imgs: Vec<Tensor> = ds.images.iter().map(|i| image_tensor(i, &config.camera)).collect();
+    let images = if imgs.is_empty() { Tensor::zeros([0, 3, 118, 116], (Kind::Float, device)) } else { Tensor::stack(&imgs, 0).to_device(device) };
+    let mut index = [vec![], vec![]];
+    for (i, s) in ds.samples.iter().enumerate() {
+        index[s.policy.index()].push(i);
+    }
+    Tensors { images, index }
+}
+
+/// Loss of one batch: samples (indices into the dataset, one policy type).
+#[cfg(test)]
+pub(crate) fn batch_loss_for_test(net: &PriorNet, ds: &Dataset, config: &Config, policy: PolicyType, batch: &[usize], grouped: bool) -> Tensor {
+    let t = tensors(ds, config, Device::Cpu);
+    batch_loss(net, ds, &t, policy, batch, grouped, Device::Cpu)
+}
+
+fn batch_loss(net: &PriorNet, ds: &Dataset, t: &Tensors, policy: PolicyType, batch: &[usize], grouped: bool, device: Device) -> Tensor {
+    let dim = policy.dim() as i64;
+    let flat: Vec<f32> = batch.iter().flat_map(|&i| ds.samples[i].params.iter().map(|&v| v as f32)).collect();
+    let actions = Tensor::from_slice(&flat).reshape([-1, dim]).to_device(device);
+    let y: Vec<f32> = batch.iter().map(|&i| ds.samples[i].net_motion as f32).collect();
+    let y = Tensor::from_slice(&y).to_device(device);
+    let mechs: Vec<i64> = batch.iter().map(|&i| ds.samples[i].mechanism as i64).collect();
+    let pred = if grouped {
+        let mut unique = mechs.clone();
+        unique.sort_unstable();
+        unique.dedup();
+        let local: Vec<i64> = mechs.iter().map(|m| unique.binary_search(m).unwrap_or(0) as i64).collect();
+        let imgs = t.images.index_select(0, &Tensor::from_slice(&unique).to_device(device));
+        let (z, _) = net.encode_images(&imgs);
+        let z = z.index_select(0, &Tensor::from_slice(&local).to_device(device));
+        net.head(policy, &actions, &z)
+    } else {
+        let imgs = t.images.index_select(0, &Tensor::from_slice(&mechs).to_device(device));
+        net.forward(policy, &actions, &imgs)
+    };
+    (pred - y).square().mean(Kind::Float)
+}
+
+/// Batches for one epoch, each of a single policy type.
+fn epoch_batches(ds: &Dataset, t: &Tensors, train_mechs: usize, opts: &TrainOptions, rng: &mut ChaCha8Rng) -> Vec<(PolicyType, Vec<usize>)> {
+    let mut out = vec![];
+    for policy in [PolicyType::Prismatic, PolicyType::Revolute] {
+        let idx: Vec<usize> = t.index[policy.index()].iter().copied().filter(|&i| ds.samples[i].mechanism < train_mechs).collect();
+        if idx.is_empty() {
+            continue;
+        }
+        match opts.batching {
+            Batching::Reference => {
+                let mut idx = idx;
+                idx.shuffle(rng);
+                for chunk in idx.chunks(opts.batch_size) {
+                    out.push((policy, chunk.to_vec()));
+                }
+            }
+            Batching::Grouped => {
+                let mut mechs: Vec<usize> = (0..train_mechs).collect();
+                mechs.shuffle(rng);
+                let mut by_mech: Vec<Vec<usize>> = vec![vec![]; train_mechs];
+                for &i in &idx {
+                    by_mech[ds.samples[i].mechanism].push(i);
+                }
+                for group in mechs.chunks(opts.mechanisms_per_batch.max(1)) {
+                    let batch: Vec<usize> = group.iter().flat_map(|&m| by_mech[m].iter().copied()).collect();
+                    if !batch.is_empty() {
+                        out.push((policy, batch));
+                    }
+                }
+            }
+        }
+    }
+    // Interleave types as the reference's sampler does (uniformly among types with data left).
+    out.shuffle(rng);
+    out
+}
+
+/// Mean of per-batch MSEs over the validation mechanisms (batches of `batch_size` in order).
+pub fn validation_loss(net: &PriorNet, ds: &Dataset, config: &Config, first_val: usize, batch_size: usize, device: Device) -> f64 {
+    validation_loss_with(net, ds, &tensors(ds, config, device), first_val, batch_size, device)
+}
+
+fn validation_loss_with(net: &PriorNet, ds: &Dataset, t: &Tensors, first_val: usize, batch_size: usize, device: Device) -> f64 {
+    let mut losses = vec![];
+    tch::no_grad(|| {
+        for policy in [PolicyType::Prismatic, PolicyType::Revolute] {
+            let idx: Vec<usize> = t.index[policy.index()].iter().copied().filter(|&i| ds.samples[i].mechanism >= first_val).collect();
+            for chunk in idx.chunks(batch_size.max(1)) {
+                losses.push(batch_loss(net, ds, t, policy, chunk, true, device).double_value(&[]));
+            }
+        }
+    });
+    if losses.is_empty() { f64::NAN } else { losses.iter().sum::<f64>() / losses.len() as f64 }
+}
+
+/// Trains from scratch; returns the best-validation network (the last one without a
+/// validation split) and the per-epoch log. `on_epoch` sees each epoch's log as it ends.
+pub fn train(ds: &Dataset, config: &Config, opts: &TrainOptions, device: Device, on_epoch: &mut dyn FnMut(&EpochLog)) -> Result<(PriorNet, Vec<EpochLog>), PriorError> {
+    if ds.samples.is_empty() {
+        return Err(PriorError::Dataset { path: "(in memory)".into(), detail: "no interactions to train on".into() });
+    }
+    tch::manual_seed(opts.seed as i64);
+    tch::set_num_threads(opts.threads);
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+    let net = PriorNet::new(device, opts.hidden, config.network.kernel_size, config.network.initial_temperature);
+    let best = PriorNet::new(device, opts.hidden, config.network.kernel_size, config.network.initial_temperature);
+    let mut best_vs = best;
+    let mut opt = tch::nn::Adam::default().build(&net.vs, opts.learning_rate)?;
+    let l = ds.mechanisms.len();
+    let n_val = ((l as f64) * opts.validation_fraction).round() as usize;
+    let first_val = l - n_val.min(l.saturating_sub(1));
+    let t = tensors(ds, config, device);
+    let mut logs = vec![];
+    let mut best_loss = f64::INFINITY;
+    for epoch in 1..=opts.epochs {
+        let t0 = std::time::Instant::now();
+        let batches = epoch_batches(ds, &t, first_val, opts, &mut rng);
+        let (mut sum, mut samples) = (0.0, 0);
+        for (policy, batch) in &batches {
+            let loss = batch_loss(&net, ds, &t, *policy, batch, opts.batching == Batching::Grouped, device);
+            opt.backward_step(&loss);
+            sum += loss.double_value(&[]);
+            samples += batch.len();
+        }
+        let train_loss = sum / batches.len().max(1) as f64;
+        let validate = epoch % opts.validate_every == 0 || epoch == opts.epochs;
+        let validation_loss = match (validate, first_val < l) {
+            (false, _) => f64::NAN,
+            (true, true) => validation_loss_with(&net, ds, &t, first_val, opts.batch_size, device),
+            (true, false) => train_loss,
+        };
+        if !train_loss.is_finite() {
+            return Err(PriorError::Dataset { path: "(training)".into(), detail: format!("loss became non-finite at epoch {epoch}") });
+        }
+        if validate && validation_loss < best_loss {
+            best_loss = validation_loss;
+            best_vs.vs.copy(&net.vs)?;
+        }
+        let log = EpochLog { epoch, train_loss, validation_loss, seconds: t0.elapsed().as_secs_f64(), samples };
+        on_epoch(&log);
+        logs.push(log);
+    }
+    Ok((best_vs, logs))
+}
