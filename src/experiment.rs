@@ -60,15 +60,16 @@ pub struct EvaluateSpec {
 }
 
 /// Evaluates `spec.count` mechanisms, in parallel across mechanisms; results are in seed order
-/// and identical for any thread count.
-pub fn evaluate(spec: &EvaluateSpec, config: &Config, prior: Option<Arc<dyn PriorMean>>, progress: &(dyn Fn(usize) + Sync)) -> Result<Vec<EvalOutcome>, AgentError> {
+/// and identical for any thread count. `priors[i]` is mechanism i's prior (its image encoded).
+pub fn evaluate(spec: &EvaluateSpec, config: &Config, priors: Option<&[Arc<dyn PriorMean>]>, progress: &(dyn Fn(usize) + Sync)) -> Result<Vec<EvalOutcome>, AgentError> {
     let cap = config.protocol.max_interactions;
     let done = std::sync::atomic::AtomicUsize::new(0);
     (0..spec.count as u64)
         .into_par_iter()
         .map(|i| {
             let m = Mechanism::from_seed(spec.domain, spec.seed_start + i, config);
-            let mut s = Session::new(spec.agent, m, config, prior.clone(), config.search.candidates_evaluate)?;
+            let prior = priors.and_then(|p| p.get(i as usize).cloned());
+            let mut s = Session::new(spec.agent, m, config, prior, config.search.candidates_evaluate)?;
             let out = evaluate_mechanism(&mut s, cap, spec.t);
             progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
             out
@@ -106,4 +107,81 @@ mod tests {
         assert_eq!(quantile(&v, 0.25), 1.75);
         assert_eq!(quantile(&v, 0.75), 3.25);
     }
+}
+
+/// How training data is collected (§10.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Strategy {
+    /// M independent uniformly random matched actions per mechanism.
+    Random,
+    /// M steps of no-prior GP-UCB per mechanism (500 candidates).
+    GpUcb,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CollectSpec {
+    pub domain: MechanismKind,
+    pub strategy: Strategy,
+    pub mechanisms: usize,
+    pub interactions: usize,
+    pub seed_start: u64,
+}
+
+/// One mechanism's collected interactions (a line of the resume log).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CollectedMechanism {
+    pub index: usize,
+    pub mechanism: Mechanism,
+    pub results: Vec<crate::sim::InteractionResult>,
+}
+
+/// Runs the interactions of one training mechanism.
+pub fn collect_mechanism(spec: &CollectSpec, index: usize, config: &Config) -> Result<CollectedMechanism, AgentError> {
+    let m = Mechanism::from_seed(spec.domain, spec.seed_start + index as u64, config);
+    let kind = match spec.strategy {
+        Strategy::Random => AgentKind::Random,
+        Strategy::GpUcb => AgentKind::GpUcb,
+    };
+    let mut s = Session::new(kind, m, config, None, config.search.candidates_collect)?;
+    for _ in 0..spec.interactions {
+        s.explore_step()?;
+    }
+    Ok(CollectedMechanism { index, mechanism: m, results: s.steps.into_iter().map(|r| r.result).collect() })
+}
+
+/// Collects in parallel, appending each finished mechanism to `log` (JSON lines) so that a
+/// killed run resumes where it stopped; mechanisms already in the log are not run again.
+pub fn collect(spec: &CollectSpec, config: &Config, log: &Path, progress: &(dyn Fn(usize) + Sync)) -> Result<Vec<CollectedMechanism>, Box<dyn std::error::Error + Send + Sync>> {
+    use std::io::Write;
+    let mut done: Vec<CollectedMechanism> = match std::fs::read_to_string(log) {
+        Ok(text) => text.lines().filter_map(|l| serde_json::from_str(l).ok()).collect(),
+        Err(_) => vec![],
+    };
+    done.retain(|c| c.index < spec.mechanisms && c.results.len() == spec.interactions);
+    done.sort_by_key(|c| c.index);
+    done.dedup_by_key(|c| c.index);
+    let have: std::collections::HashSet<usize> = done.iter().map(|c| c.index).collect();
+    progress(have.len());
+    if let Some(dir) = log.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let file = std::sync::Mutex::new(std::fs::OpenOptions::new().create(true).append(true).open(log)?);
+    let counter = std::sync::atomic::AtomicUsize::new(have.len());
+    let todo: Vec<usize> = (0..spec.mechanisms).filter(|i| !have.contains(i)).collect();
+    let fresh: Vec<CollectedMechanism> = todo
+        .into_par_iter()
+        .map(|i| -> Result<CollectedMechanism, Box<dyn std::error::Error + Send + Sync>> {
+            let c = collect_mechanism(spec, i, config)?;
+            let line = serde_json::to_string(&c)?;
+            let mut f = file.lock().map_err(|_| "resume log lock poisoned")?;
+            writeln!(f, "{line}")?;
+            f.flush()?;
+            progress(counter.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
+            Ok(c)
+        })
+        .collect::<Result<_, _>>()?;
+    done.extend(fresh);
+    done.sort_by_key(|c| c.index);
+    Ok(done)
 }

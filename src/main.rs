@@ -5,7 +5,12 @@ mod bench;
 use anyhow::{Context, Result, bail};
 use articulate::action::{Action, PolicyType, parse_action_list};
 use articulate::agent::AgentKind;
-use articulate::experiment::EvaluateSpec;
+use articulate::experiment::{CollectSpec, EvaluateSpec, Strategy};
+use articulate::gp::PriorMean;
+use articulate::prior::dataset::{Dataset, Sample};
+use articulate::prior::train::{Batching, TrainOptions, train};
+use articulate::prior::{NetworkPrior, load_checkpoint, save_checkpoint};
+use std::sync::Arc;
 use articulate::config::Config;
 use articulate::explorer::{self, ExplorerOptions};
 use articulate::mechanism::{Mechanism, MechanismKind, rng_for, streams};
@@ -77,10 +82,52 @@ enum Command {
         #[arg(long)]
         full: bool,
     },
-    /// Collect training data (L mechanisms × M interactions).
-    Collect,
+    /// Collect training data: L mechanisms × M interactions with rendered context images.
+    Collect {
+        #[arg(long, value_enum)]
+        domain: MechanismKind,
+        #[arg(long, value_enum, default_value_t = Strategy::GpUcb)]
+        strategy: Strategy,
+        /// L, the number of training mechanisms.
+        #[arg(long, default_value_t = 100)]
+        mechanisms: usize,
+        /// M, interactions per mechanism.
+        #[arg(long, default_value_t = 100)]
+        interactions: usize,
+        #[arg(long, default_value_t = 0)]
+        seed_start: u64,
+        /// Output folder (resumable: a killed run continues from its log).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Train the prior network on collected data.
-    Train,
+    Train {
+        #[arg(long)]
+        data: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        epochs: Option<usize>,
+        #[arg(long)]
+        batch_size: Option<usize>,
+        #[arg(long)]
+        hidden: Option<i64>,
+        #[arg(long)]
+        seed: Option<u64>,
+        #[arg(long, value_enum, default_value_t = Batching::Grouped)]
+        batching: Batching,
+        /// Grouped batching: mechanisms per batch.
+        #[arg(long, default_value_t = 4)]
+        mechanisms_per_batch: usize,
+        /// Grouped batching: interactions of each mechanism per batch.
+        #[arg(long, default_value_t = 25)]
+        interactions_per_mechanism: usize,
+        /// Use only the first L mechanisms and M interactions of each.
+        #[arg(long)]
+        l: Option<usize>,
+        #[arg(long)]
+        m: Option<usize>,
+    },
     /// Evaluate an agent on novel mechanisms with seeds S..S+N−1.
     Evaluate {
         #[arg(long, value_enum)]
@@ -164,13 +211,12 @@ fn run() -> Result<()> {
             Ok(())
         }
         Command::Evaluate { domain, agent, prior, t, seed_start, count, json } => {
-            if agent.uses_prior() {
-                bail!("the {} agent needs the prior network, which is not implemented yet (issue 6); random and gp-ucb work", agent.name());
-            }
-            let spec = EvaluateSpec { domain, agent, seed_start, count, t, prior: prior.map(|p| p.display().to_string()) };
-            let bar = progress_bar(count as u64, &format!("{} on {}", agent.name(), domain));
             let t0 = std::time::Instant::now();
-            let outcomes = articulate::experiment::evaluate(&spec, &config, None, &|_| bar.inc(1))?;
+            let prior_path = prior.unwrap_or_else(|| PathBuf::from(format!("assets/priors/{domain}.safetensors")));
+            let priors = if agent.uses_prior() { Some(network_priors(&config, domain, &prior_path, seed_start, count)?) } else { None };
+            let spec = EvaluateSpec { domain, agent, seed_start, count, t, prior: agent.uses_prior().then(|| prior_path.display().to_string()) };
+            let bar = progress_bar(count as u64, &format!("{} on {}", agent.name(), domain));
+            let outcomes = articulate::experiment::evaluate(&spec, &config, priors.as_deref(), &|_| bar.inc(1))?;
             bar.finish_and_clear();
             let out = articulate::experiment::evaluation_json(&spec, &config, &outcomes);
             let s = &out["summary"];
@@ -182,11 +228,77 @@ fn run() -> Result<()> {
             }
             Ok(())
         }
-        Command::Collect | Command::Train | Command::Experiment => {
+        Command::Collect { domain, strategy, mechanisms, interactions, seed_start, out } => {
+            let spec = CollectSpec { domain, strategy, mechanisms, interactions, seed_start };
+            let t0 = std::time::Instant::now();
+            let bar = progress_bar(mechanisms as u64, &format!("collect {domain} ({strategy:?})"));
+            let collected = articulate::experiment::collect(&spec, &config, &out.join("collect-log.jsonl"), &|n| bar.set_position(n as u64))
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            bar.finish_and_clear();
+            let t_sim = t0.elapsed().as_secs_f64();
+            let mechs: Vec<Mechanism> = collected.iter().map(|c| c.mechanism).collect();
+            let mut renderer = ContextRenderer::new(&config)?;
+            let images = renderer.render_context_batch(&mechs)?;
+            let info = serde_json::json!({"collect": spec, "resolved": config, "git_hash": articulate::GIT_HASH, "simulation_seconds": t_sim});
+            let mut ds = Dataset::new(domain, info);
+            for (c, img) in collected.iter().zip(images) {
+                ds.mechanisms.push(c.mechanism);
+                ds.images.push(img);
+                for r in &c.results {
+                    ds.samples.push(Sample { mechanism: c.index, policy: r.action.policy, params: r.action.params.clone(), net_motion: r.net_motion, steps: r.steps });
+                }
+            }
+            ds.save(&out)?;
+            eprintln!("wrote {} ({} mechanisms, {} interactions) in {:.1} s", out.display(), ds.mechanisms.len(), ds.samples.len(), t0.elapsed().as_secs_f64());
+            Ok(())
+        }
+        Command::Train { data, out, epochs, batch_size, hidden, seed, batching, mechanisms_per_batch, interactions_per_mechanism, l, m } => {
+            let ds = Dataset::load(&data)?;
+            let ds = ds.prefix(l.unwrap_or(usize::MAX), m.unwrap_or(usize::MAX));
+            let mut opts = TrainOptions::from_config(&config);
+            opts.epochs = epochs.unwrap_or(opts.epochs);
+            opts.batch_size = batch_size.unwrap_or(opts.batch_size);
+            opts.hidden = hidden.unwrap_or(opts.hidden);
+            opts.seed = seed.unwrap_or(opts.seed);
+            opts.batching = batching;
+            opts.mechanisms_per_batch = mechanisms_per_batch;
+            opts.interactions_per_mechanism = interactions_per_mechanism;
+            let bar = progress_bar(opts.epochs as u64, &format!("train on {} interactions", ds.samples.len()));
+            let mut csv = String::from("epoch,train_loss,validation_loss,seconds,samples\n");
+            let (net, logs) = train(&ds, &config, &opts, tch::Device::cuda_if_available(), &mut |e| {
+                bar.inc(1);
+                bar.println(format!("epoch {:>3}: train {:.3e}  validation {:.3e}  {:.1} s", e.epoch, e.train_loss, e.validation_loss, e.seconds));
+                csv.push_str(&format!("{},{},{},{},{}\n", e.epoch, e.train_loss, e.validation_loss, e.seconds, e.samples));
+            })?;
+            bar.finish_and_clear();
+            let meta = std::collections::HashMap::from([
+                ("training".to_string(), serde_json::to_string(&opts)?),
+                ("dataset".to_string(), data.display().to_string()),
+                ("mechanisms".to_string(), ds.mechanisms.len().to_string()),
+                ("interactions".to_string(), ds.samples.len().to_string()),
+            ]);
+            save_checkpoint(&net, &out, ds.domain, meta)?;
+            articulate::experiment::write_atomic(&out.with_extension("csv"), &csv)?;
+            let best = logs.iter().filter(|e| e.validation_loss.is_finite()).map(|e| e.validation_loss).fold(f64::INFINITY, f64::min);
+            eprintln!("wrote {} (best validation loss {best:.3e}) and {}", out.display(), out.with_extension("csv").display());
+            Ok(())
+        }
+        Command::Experiment => {
             bail!("this subcommand is not implemented yet (see the open issues); nothing was run")
         }
         Command::Bench { json, out, skip } => bench::run(&config, json, out, &skip),
     }
+}
+
+/// Loads a prior checkpoint and encodes the context image of each evaluated mechanism.
+fn network_priors(config: &Config, domain: MechanismKind, path: &std::path::Path, seed_start: u64, count: usize) -> Result<Vec<Arc<dyn PriorMean>>> {
+    let (net, _) = load_checkpoint(path, Some(domain), config, tch::Device::Cpu)
+        .with_context(|| format!("loading the prior {} (train one with `articulate train`, or pass --prior)", path.display()))?;
+    let mechs: Vec<Mechanism> = (0..count as u64).map(|i| Mechanism::from_seed(domain, seed_start + i, config)).collect();
+    let mut renderer = ContextRenderer::new(config)?;
+    let images = renderer.render_context_batch(&mechs)?;
+    let policy = PolicyType::matched(domain);
+    Ok(images.iter().map(|img| Arc::new(NetworkPrior::new(&net, policy, img, config)) as Arc<dyn PriorMean>).collect())
 }
 
 /// A progress bar on a terminal, plain lines otherwise.

@@ -33,6 +33,8 @@ pub struct TrainOptions {
     pub batch_size: usize,
     pub batching: Batching,
     pub mechanisms_per_batch: usize,
+    /// Grouped batching: interactions of one mechanism per batch (its image is encoded once).
+    pub interactions_per_mechanism: usize,
     pub learning_rate: f64,
     pub validation_fraction: f64,
     pub seed: u64,
@@ -49,6 +51,7 @@ impl TrainOptions {
             batch_size: t.batch_size,
             batching: Batching::Grouped,
             mechanisms_per_batch: 4,
+            interactions_per_mechanism: 25,
             learning_rate: t.learning_rate,
             validation_fraction: t.validation_fraction,
             seed: t.seed,
@@ -132,14 +135,19 @@ fn epoch_batches(ds: &Dataset, t: &Tensors, train_mechs: usize, opts: &TrainOpti
                 }
             }
             Batching::Grouped => {
-                let mut mechs: Vec<usize> = (0..train_mechs).collect();
-                mechs.shuffle(rng);
+                // Units of (mechanism, up to k of its interactions), shuffled, then grouped.
                 let mut by_mech: Vec<Vec<usize>> = vec![vec![]; train_mechs];
                 for &i in &idx {
                     by_mech[ds.samples[i].mechanism].push(i);
                 }
-                for group in mechs.chunks(opts.mechanisms_per_batch.max(1)) {
-                    let batch: Vec<usize> = group.iter().flat_map(|&m| by_mech[m].iter().copied()).collect();
+                let mut units: Vec<Vec<usize>> = vec![];
+                for mut samples in by_mech {
+                    samples.shuffle(rng);
+                    units.extend(samples.chunks(opts.interactions_per_mechanism.max(1)).map(|c| c.to_vec()));
+                }
+                units.shuffle(rng);
+                for group in units.chunks(opts.mechanisms_per_batch.max(1)) {
+                    let batch: Vec<usize> = group.iter().flatten().copied().collect();
                     if !batch.is_empty() {
                         out.push((policy, batch));
                     }
