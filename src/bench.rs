@@ -201,10 +201,47 @@ fn render(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
     Ok(())
 }
 
+/// Training throughput (grouped batching, M = 100 interactions per image) and the CPP set-up
+/// cost on one mechanism (encode its image, score 1000 candidates).
+fn prior(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
+    use articulate::prior::dataset::{Dataset, Sample};
+    use articulate::prior::network::PriorNet;
+    use articulate::prior::train::{TrainOptions, train};
+    use articulate::prior::NetworkPrior;
+    let mut renderer = ContextRenderer::new(config)?;
+    let mechs: Vec<Mechanism> = (0..10u64).map(|s| Mechanism::from_seed(MechanismKind::Slider, s, config)).collect();
+    let images = renderer.render_context_batch(&mechs)?;
+    let mut ds = Dataset::new(MechanismKind::Slider, json!({"bench": true}));
+    let mut rng = rng_for(3, 0);
+    for (k, (m, img)) in mechs.iter().zip(&images).enumerate() {
+        ds.mechanisms.push(*m);
+        ds.images.push(img.clone());
+        for _ in 0..100 {
+            let a = Action::random(PolicyType::Prismatic, &mut rng, &config.actions);
+            ds.samples.push(Sample { mechanism: k, policy: PolicyType::Prismatic, params: a.params, net_motion: rng.random_range(0.0..0.1), steps: 100 });
+        }
+    }
+    let opts = TrainOptions { epochs: 3, validation_fraction: 0.0, ..TrainOptions::from_config(config) };
+    let mut per_epoch = vec![];
+    train(&ds, config, &opts, tch::Device::Cpu, &mut |e| per_epoch.push(e.samples as f64 / e.seconds))?;
+    out.insert("train_samples_per_s".into(), json!(median(&mut per_epoch[1..].to_vec())));
+    let net = PriorNet::new(tch::Device::Cpu, config.network.hidden, config.network.kernel_size, config.network.initial_temperature);
+    let mut times = vec![];
+    for img in &images {
+        let t0 = Instant::now();
+        let p = NetworkPrior::new(&net, PolicyType::Prismatic, img, config);
+        let mut r = rng_for(1, 2);
+        std::hint::black_box(CandidateSet::draw(PolicyType::Prismatic, config.search.candidates_evaluate, &mut r, &config.actions, &p));
+        times.push(t0.elapsed().as_secs_f64() * 1e3);
+    }
+    out.insert("prior_setup_ms".into(), json!(median(&mut times[1..].to_vec())));
+    Ok(())
+}
+
 pub fn run(config: &Config, json_out: bool, file: Option<PathBuf>, skip: &[String]) -> Result<()> {
     let mut out = Map::new();
-    let groups: [(&str, fn(&Config, &mut Map<String, Value>) -> Result<()>); 4] =
-        [("physics", physics), ("physics_ecs", physics_ecs), ("gp", gp), ("render", render)];
+    let groups: [(&str, fn(&Config, &mut Map<String, Value>) -> Result<()>); 5] =
+        [("physics", physics), ("physics_ecs", physics_ecs), ("gp", gp), ("render", render), ("prior", prior)];
     for (name, f) in groups {
         if skip.iter().any(|s| s == name) {
             continue;

@@ -157,7 +157,7 @@ enum Command {
         /// Also write the JSON to this file.
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Skip groups by name (physics, physics_ecs, gp, render).
+        /// Skip groups by name (physics, physics_ecs, gp, render, prior).
         #[arg(long, value_delimiter = ',')]
         skip: Vec<String>,
     },

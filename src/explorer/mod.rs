@@ -55,11 +55,12 @@ impl Plugin for ExplorerPlugin {
         app.insert_resource(ExplorerState::new(o.config.clone(), o.domain, o.seed))
             .insert_resource(ClearColor(Color::srgb(0.16, 0.17, 0.2)))
             .init_resource::<PointerOverUi>()
-            .add_systems(Startup, (view::setup_view, spawn_camera))
+            .add_systems(Startup, (view::setup_view, spawn_camera, view::setup_context_view).chain())
             .add_systems(
                 Update,
                 (
                     advance_simulation,
+                    view::sync_context_view,
                     view::rebuild_scene,
                     view::sync_moving_part,
                     view::draw_paths,

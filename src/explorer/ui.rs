@@ -7,7 +7,8 @@ use bevy::prelude::*;
 use bevy::render::view::screenshot::{Screenshot, save_to_disk};
 use bevy_egui::{EguiContexts, egui};
 
-pub fn panel_system(mut contexts: EguiContexts, mut state: ResMut<ExplorerState>, mut over_ui: ResMut<PointerOverUi>) -> Result {
+pub fn panel_system(mut contexts: EguiContexts, mut state: ResMut<ExplorerState>, mut over_ui: ResMut<PointerOverUi>, context_view: Res<super::view::ContextView>) -> Result {
+    let context_tex = contexts.add_image(bevy_egui::EguiTextureHandle::Strong(context_view.target.clone()));
     let ctx = contexts.ctx_mut()?.clone();
     let mut root = egui::Ui::new(ctx.clone(), "viewport".into(), egui::UiBuilder::new().layer_id(egui::LayerId::background()).max_rect(ctx.viewport_rect()));
     egui::Panel::left("controls").resizable(false).exact_size(300.0).show(&mut root, |ui| {
@@ -43,6 +44,15 @@ pub fn panel_system(mut contexts: EguiContexts, mut state: ResMut<ExplorerState>
             }
         });
         mechanism_summary(ui, &state);
+        ui.label("What the network sees (118 × 116, ×2)");
+        let cam = &state.config.camera;
+        let (w, h) = (cam.width as f32, cam.height as f32);
+        let uv = egui::Rect::from_min_max(
+            egui::pos2(cam.crop_cols[0] as f32 / w, cam.crop_rows[0] as f32 / h),
+            egui::pos2(cam.crop_cols[1] as f32 / w, cam.crop_rows[1] as f32 / h),
+        );
+        let size = egui::vec2(2.0 * (cam.crop_cols[1] - cam.crop_cols[0]) as f32, 2.0 * (cam.crop_rows[1] - cam.crop_rows[0]) as f32);
+        ui.add(egui::Image::new(egui::load::SizedTexture::new(context_tex, size)).uv(uv));
         ui.separator();
 
         ui.horizontal(|ui| {

@@ -100,3 +100,36 @@ pub fn draw_paths(state: Res<ExplorerState>, mut gizmos: Gizmos) {
     let path: Vec<Vec3> = i.path().iter().map(|p| p.as_vec3() + Vec3::Y * 0.003).collect();
     gizmos.linestrip(path, Color::srgb(1.0, 0.85, 0.1));
 }
+
+/// The network's view: the flat-colour busybox through the reference camera, rendered into an
+/// image that the panel shows enlarged (render layer 1, invisible to the 3D view).
+#[derive(Resource)]
+pub struct ContextView {
+    pub target: Handle<Image>,
+    shown: Option<crate::mechanism::Mechanism>,
+}
+
+pub fn setup_context_view(world: &mut World) {
+    let config = world.resource::<ExplorerState>().config.clone();
+    crate::render::insert_context_assets(world, &config);
+    let target = crate::render::new_target_image(&mut world.resource_mut::<Assets<Image>>(), config.camera.width, config.camera.height);
+    let cam = crate::render::spawn_context_camera(world, &config, target.clone(), 0);
+    if let Some(mut c) = world.get_mut::<Camera>(cam) {
+        c.order = -1;
+    }
+    world.insert_resource(ContextView { target, shown: None });
+}
+
+/// Rebuilds the context scene when the mechanism changes.
+pub fn sync_context_view(world: &mut World) {
+    let (m, config) = {
+        let s = world.resource::<ExplorerState>();
+        (s.mechanism, s.config.clone())
+    };
+    if world.resource::<ContextView>().shown == Some(m) {
+        return;
+    }
+    crate::render::clear_flat_scene(world, 0);
+    crate::render::spawn_flat_scene(world, &m, &config, 0);
+    world.resource_mut::<ContextView>().shown = Some(m);
+}

@@ -232,52 +232,12 @@ impl ContextRenderer {
         })?;
         finish_app(&mut app)?;
         let world = app.world_mut();
-        let cube = world.resource_mut::<Assets<Mesh>>().add(Cuboid::new(1.0, 1.0, 1.0));
-        let cylinder = world.resource_mut::<Assets<Mesh>>().add(Cylinder::new(1.0, 1.0));
-        let flat = |rgb: [u8; 3]| StandardMaterial { base_color: Color::srgb_u8(rgb[0], rgb[1], rgb[2]), unlit: true, ..default() };
-        let roles = [Role::Board, Role::Base, Role::Track, Role::SliderHandle, Role::DoorPlate, Role::DoorHandle];
-        let mut mats = world.resource_mut::<Assets<StandardMaterial>>();
-        let materials = roles.iter().map(|&r| (r, mats.add(flat(r.flat_rgb(config))))).collect();
-        // The reference's floor is a checkered plane outside the crop; a flat floor stands in.
-        let floor = mats.add(flat([96, 110, 134]));
-        world.insert_resource(SceneAssets { cube, cylinder, materials, floor });
-        let eye = Vec3::from_array(cam.eye.map(|v| v as f32));
-        let look = Vec3::from_array(cam.target.map(|v| v as f32));
+        insert_context_assets(world, config);
         let mut targets = Vec::new();
         let mut cameras = Vec::new();
         for slot in 0..Self::SLOTS {
             let target = new_target_image(&mut world.resource_mut::<Assets<Image>>(), cam.width, cam.height);
-            let camera = world.spawn((
-                Camera3d::default(),
-                Camera {
-                    clear_color: ClearColorConfig::Custom(Color::srgb_u8(SKY[0], SKY[1], SKY[2])),
-                    // A sub-pixel shift of the whole view reproduces the reference's pixel sampling.
-                    sub_camera_view: Some(bevy::camera::SubCameraView {
-                        full_size: UVec2::new(cam.width, cam.height),
-                        offset: Vec2::new(cam.sample_offset_px[0] as f32, cam.sample_offset_px[1] as f32),
-                        size: UVec2::new(cam.width, cam.height),
-                    }),
-                    order: slot as isize,
-                    ..default()
-                },
-                RenderTarget::Image(target.clone().into()),
-                Projection::Perspective(PerspectiveProjection {
-                    fov: (cam.vertical_fov_deg as f32).to_radians(),
-                    aspect_ratio: cam.width as f32 / cam.height as f32,
-                    near: 0.01,
-                    far: 100.0,
-                    ..default()
-                }),
-                Transform::from_translation(eye).looking_at(look, Vec3::Z),
-                Msaa::Off,
-                Tonemapping::None,
-                DebandDither::Disabled,
-                RenderLayers::layer(slot + 1),
-                // GPU-driven indirect drawing adds compute passes per view, which dominate
-                // small frames on a software rasteriser.
-                bevy::render::view::NoIndirectDrawing,
-            )).id();
-            cameras.push(camera);
+            cameras.push(spawn_context_camera(world, config, target.clone(), slot));
             targets.push(target);
         }
         Ok(ContextRenderer { app, targets, cameras, config: config.clone(), warmed_up: false })
@@ -285,10 +245,7 @@ impl ContextRenderer {
 
     fn set_scene(&mut self, slot: usize, m: &Mechanism) {
         let world = self.app.world_mut();
-        let old: Vec<Entity> = world.query::<(Entity, &Slot)>().iter(world).filter(|(_, s)| s.0 == slot).map(|(e, _)| e).collect();
-        for e in old {
-            world.despawn(e);
-        }
+        clear_flat_scene(world, slot);
         spawn_flat_scene(world, m, &self.config, slot);
     }
 
@@ -349,8 +306,67 @@ impl ContextRenderer {
     }
 }
 
-/// Spawns the flat-coloured busybox for the context camera.
-fn spawn_flat_scene(world: &mut World, m: &Mechanism, config: &Config, slot: usize) {
+
+/// The flat-colour meshes and materials every context scene uses.
+pub fn insert_context_assets(world: &mut World, config: &Config) {
+    let cube = world.resource_mut::<Assets<Mesh>>().add(Cuboid::new(1.0, 1.0, 1.0));
+    let cylinder = world.resource_mut::<Assets<Mesh>>().add(Cylinder::new(1.0, 1.0));
+    let flat = |rgb: [u8; 3]| StandardMaterial { base_color: Color::srgb_u8(rgb[0], rgb[1], rgb[2]), unlit: true, ..default() };
+    let roles = [Role::Board, Role::Base, Role::Track, Role::SliderHandle, Role::DoorPlate, Role::DoorHandle];
+    let mut mats = world.resource_mut::<Assets<StandardMaterial>>();
+    let materials = roles.iter().map(|&r| (r, mats.add(flat(r.flat_rgb(config))))).collect();
+    // The reference's floor is a checkered plane outside the crop; a flat floor stands in.
+    let floor = mats.add(flat([96, 110, 134]));
+    world.insert_resource(SceneAssets { cube, cylinder, materials, floor });
+}
+
+/// The reference camera rendering render layer `slot + 1` into `target`.
+pub fn spawn_context_camera(world: &mut World, config: &Config, target: Handle<Image>, slot: usize) -> Entity {
+    let cam = &config.camera;
+    let eye = Vec3::from_array(cam.eye.map(|v| v as f32));
+    let look = Vec3::from_array(cam.target.map(|v| v as f32));
+    world.spawn((
+                Camera3d::default(),
+                Camera {
+                    clear_color: ClearColorConfig::Custom(Color::srgb_u8(SKY[0], SKY[1], SKY[2])),
+                    // A sub-pixel shift of the whole view reproduces the reference's pixel sampling.
+                    sub_camera_view: Some(bevy::camera::SubCameraView {
+                        full_size: UVec2::new(cam.width, cam.height),
+                        offset: Vec2::new(cam.sample_offset_px[0] as f32, cam.sample_offset_px[1] as f32),
+                        size: UVec2::new(cam.width, cam.height),
+                    }),
+                    order: slot as isize,
+                    ..default()
+                },
+                RenderTarget::Image(target.clone().into()),
+                Projection::Perspective(PerspectiveProjection {
+                    fov: (cam.vertical_fov_deg as f32).to_radians(),
+                    aspect_ratio: cam.width as f32 / cam.height as f32,
+                    near: 0.01,
+                    far: 100.0,
+                    ..default()
+                }),
+                Transform::from_translation(eye).looking_at(look, Vec3::Z),
+                Msaa::Off,
+                Tonemapping::None,
+                DebandDither::Disabled,
+                RenderLayers::layer(slot + 1),
+                // GPU-driven indirect drawing adds compute passes per view, which dominate
+                // small frames on a software rasteriser.
+                bevy::render::view::NoIndirectDrawing,
+            )).id()
+}
+
+/// Removes the context scene of `slot`.
+pub fn clear_flat_scene(world: &mut World, slot: usize) {
+    let old: Vec<Entity> = world.query::<(Entity, &Slot)>().iter(world).filter(|(_, s)| s.0 == slot).map(|(e, _)| e).collect();
+    for e in old {
+        world.despawn(e);
+    }
+}
+
+/// Spawns the flat-coloured busybox for the context camera of `slot`.
+pub fn spawn_flat_scene(world: &mut World, m: &Mechanism, config: &Config, slot: usize) {
     let layer = RenderLayers::layer(slot + 1);
     let assets = world.resource::<SceneAssets>();
     let (cube, cylinder, floor) = (assets.cube.clone(), assets.cylinder.clone(), assets.floor.clone());
