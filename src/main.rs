@@ -37,6 +37,12 @@ enum Command {
         domain: MechanismKind,
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Agent to step.
+        #[arg(long, value_enum, default_value_t = AgentKind::GpUcb)]
+        agent: AgentKind,
+        /// Prior network (cpp, nn-only); default assets/priors/DOMAIN.safetensors.
+        #[arg(long)]
+        prior: Option<PathBuf>,
         /// Run offscreen and write screenshots instead of opening a window.
         #[arg(long)]
         headless: bool,
@@ -46,6 +52,9 @@ enum Command {
         /// Headless: folder for the PNG screenshots.
         #[arg(long)]
         screenshots: Option<PathBuf>,
+        /// Start stepping the agent at once.
+        #[arg(long)]
+        play: bool,
         #[arg(long, default_value_t = 1280)]
         width: u32,
         #[arg(long, default_value_t = 720)]
@@ -186,17 +195,31 @@ fn run() -> Result<()> {
     let command = cli.command.unwrap_or(Command::Explore {
         domain: MechanismKind::Slider,
         seed: 0,
+        agent: AgentKind::GpUcb,
+        prior: None,
         headless: false,
+        play: false,
         steps: 5,
         screenshots: None,
         width: 1280,
         height: 720,
     });
     match command {
-        Command::Explore { domain, seed, headless, width, height, .. } => {
-            let options = ExplorerOptions { config, domain, seed, width, height };
+        Command::Explore { domain, seed, agent, prior, headless, play, steps, screenshots, width, height } => {
+            let options = ExplorerOptions { config, domain, seed, agent, prior, width, height, play };
             if headless {
-                return Err(explorer::ExplorerError::HeadlessNotImplemented.into());
+                let dir = screenshots.unwrap_or_else(|| PathBuf::from("screenshots"));
+                let report = explorer::run_headless(options, steps, &dir)?;
+                for p in &report.screenshots {
+                    eprintln!("wrote {}", p.display());
+                }
+                eprintln!(
+                    "{} frames, mean {:.1} ms per frame; heatmap refresh after each step: {:?} ms",
+                    report.frames,
+                    report.mean_frame_ms,
+                    report.heatmap_update_ms.iter().map(|v| v.round()).collect::<Vec<_>>()
+                );
+                return Ok(());
             }
             explorer::run_windowed(options)?;
             Ok(())
@@ -267,7 +290,8 @@ fn run() -> Result<()> {
             let mut csv = String::from("epoch,train_loss,validation_loss,seconds,samples\n");
             let (net, logs) = train(&ds, &config, &opts, tch::Device::cuda_if_available(), &mut |e| {
                 bar.inc(1);
-                bar.println(format!("epoch {:>3}: train {:.3e}  validation {:.3e}  {:.1} s", e.epoch, e.train_loss, e.validation_loss, e.seconds));
+                let line = format!("epoch {:>3}: train {:.3e}  validation {:.3e}  {:.1} s", e.epoch, e.train_loss, e.validation_loss, e.seconds);
+                if bar.is_hidden() { eprintln!("{line}") } else { bar.println(line) }
                 csv.push_str(&format!("{},{},{},{},{}\n", e.epoch, e.train_loss, e.validation_loss, e.seconds, e.samples));
             })?;
             bar.finish_and_clear();

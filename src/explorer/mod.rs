@@ -1,20 +1,29 @@
-//! The interactive explorer: a bevy + egui app over the same simulation core as batch work.
+//! The interactive explorer: a bevy + egui app over the same simulation core, agents, GP and
+//! rendering as batch work, in a window or headless.
 //!
 //! The GUI observes [`state::ExplorerState`] and sends it commands; physics advances through
-//! [`crate::sim::Interaction::step`] at the chosen speed.
+//! [`crate::sim::Interaction::step`] at the chosen speed; heatmap grids are computed on the
+//! async compute pool and drawn by `shaders/heatmap.wgsl`.
 
 pub mod camera;
+pub mod heatmap;
 pub mod state;
 mod ui;
 pub mod view;
 
+use crate::agent::AgentKind;
 use crate::config::Config;
-use crate::mechanism::MechanismKind;
+use crate::mechanism::{Mechanism, MechanismKind};
+use crate::prior::network::PriorNet;
+use bevy::camera::RenderTarget;
 use bevy::prelude::*;
 use bevy::window::{PresentMode, WindowResolution};
 use bevy_egui::{EguiPlugin, EguiPrimaryContextPass};
 use camera::{OrbitCamera, PointerOverUi, orbit_camera_system};
+use heatmap::{HeatmapMaterial, HeatmapTask, HeatmapValues};
 use state::ExplorerState;
+use std::collections::HashMap;
+use std::path::PathBuf;
 
 /// Why the explorer could not start.
 #[derive(Debug, thiserror::Error)]
@@ -25,8 +34,10 @@ pub enum ExplorerError {
          (`articulate explore --headless --steps 5 --screenshots screenshots/`)"
     )]
     NoDisplay,
-    #[error("the headless explorer is not implemented yet (issue 8); use a display or xvfb-run")]
-    HeadlessNotImplemented,
+    #[error(transparent)]
+    Render(#[from] crate::render::RenderError),
+    #[error("cannot write screenshots to {path}: {source}")]
+    Screenshots { path: String, source: std::io::Error },
 }
 
 /// What to open.
@@ -35,8 +46,12 @@ pub struct ExplorerOptions {
     pub config: Config,
     pub domain: MechanismKind,
     pub seed: u64,
+    pub agent: AgentKind,
+    pub prior: Option<PathBuf>,
     pub width: u32,
     pub height: u32,
+    /// Start stepping the agent at once.
+    pub play: bool,
 }
 
 /// Whether a window can be opened at all.
@@ -44,7 +59,7 @@ pub fn display_available() -> bool {
     std::env::var_os("DISPLAY").is_some_and(|v| !v.is_empty()) || std::env::var_os("WAYLAND_DISPLAY").is_some_and(|v| !v.is_empty())
 }
 
-/// Adds the explorer's resources and systems (shared by the windowed and headless apps).
+/// The explorer's resources and systems, shared by the windowed and headless apps.
 pub struct ExplorerPlugin {
     pub options: ExplorerOptions,
 }
@@ -52,20 +67,38 @@ pub struct ExplorerPlugin {
 impl Plugin for ExplorerPlugin {
     fn build(&self, app: &mut App) {
         let o = &self.options;
-        app.insert_resource(ExplorerState::new(o.config.clone(), o.domain, o.seed))
+        let mut state = ExplorerState::new(o.config.clone(), o.domain, o.seed, o.agent);
+        if let Some(p) = &o.prior {
+            state.prior_path = p.clone();
+        }
+        state.playing = o.play;
+        // The primary egui context goes on the main camera explicitly: the explorer has
+        // several cameras (context image, heatmaps) and egui's auto-attach picks any of them.
+        app.insert_resource(bevy_egui::EguiGlobalSettings { auto_create_primary_context: false, ..default() });
+        app.insert_resource(state)
             .insert_resource(ClearColor(Color::srgb(0.16, 0.17, 0.2)))
             .init_resource::<PointerOverUi>()
-            .add_systems(Startup, (view::setup_view, spawn_camera, view::setup_context_view).chain())
+            .init_resource::<HeatmapTask>()
+            .init_resource::<ShownHeatmaps>()
+            .init_resource::<PriorCapture>()
+            .insert_non_send(PriorNets::default())
+            .add_plugins(MaterialPlugin::<HeatmapMaterial>::default())
+            .add_plugins(MaterialPlugin::<view::ShadedMaterial>::default())
+            .add_systems(Startup, (view::setup_view, spawn_camera, view::setup_context_view, heatmap::setup_heatmaps).chain())
             .add_systems(
                 Update,
                 (
                     advance_simulation,
                     view::sync_context_view,
+                    prior_system,
+                    heatmap_system,
                     view::rebuild_scene,
                     view::sync_moving_part,
                     view::draw_paths,
                     orbit_camera_system,
                     ui::keyboard_system,
+                    frame_time_system,
+                    render_on_demand_system,
                 )
                     .chain(),
             )
@@ -73,13 +106,180 @@ impl Plugin for ExplorerPlugin {
     }
 }
 
-fn spawn_camera(mut commands: Commands) {
+/// A camera that renders only for a few frames after its content changed (its image keeps
+/// the last frame): on a software renderer every active view costs a full pass.
+#[derive(Component)]
+pub struct RenderOnDemand(pub u32);
+
+fn render_on_demand_system(mut q: Query<(&mut Camera, &mut RenderOnDemand)>) {
+    for (mut cam, mut frames) in &mut q {
+        let active = frames.0 > 0;
+        if cam.is_active != active {
+            cam.is_active = active;
+        }
+        frames.0 = frames.0.saturating_sub(1);
+    }
+}
+
+/// Marks the context and heatmap cameras for a few frames of rendering.
+pub fn request_render(world: &mut World, camera: Entity) {
+    if let Some(mut r) = world.get_mut::<RenderOnDemand>(camera) {
+        r.0 = r.0.max(30);
+    }
+}
+
+/// The main 3D camera (carries egui's primary context).
+#[derive(Component)]
+pub struct MainCamera;
+
+fn spawn_camera(mut commands: Commands, target: Option<Res<HeadlessTarget>>) {
     let orbit = OrbitCamera::default();
-    commands.spawn((Camera3d::default(), orbit.transform(), orbit, bevy::render::view::Msaa::Off));
+    let mut e = commands.spawn((
+        Camera3d::default(),
+        orbit.transform(),
+        orbit,
+        bevy::render::view::Msaa::Off,
+        bevy::core_pipeline::tonemapping::Tonemapping::None,
+        bevy::render::view::NoIndirectDrawing,
+        MainCamera,
+        bevy_egui::EguiContext::default(),
+        bevy_egui::PrimaryEguiContext,
+    ));
+    if let Some(t) = target {
+        e.insert(RenderTarget::Image(t.0.clone().into()));
+    }
 }
 
 fn advance_simulation(time: Res<Time>, mut state: ResMut<ExplorerState>) {
     state.advance(time.delta_secs());
+}
+
+/// Heatmap values currently uploaded (for the colour bars).
+#[derive(Resource, Default)]
+pub struct ShownHeatmaps(pub Option<HeatmapValues>);
+
+/// Smoothed frame time for the status line.
+#[derive(Resource, Default)]
+pub struct FrameTime(pub f32);
+
+fn frame_time_system(time: Res<Time>, mut ft: Local<f32>, mut log: Local<(f32, u32)>, mut commands: Commands) {
+    let dt = time.delta_secs();
+    *ft = if *ft == 0.0 { dt } else { 0.9 * *ft + 0.1 * dt };
+    commands.insert_resource(FrameTime(*ft));
+    // ARTICULATE_FPS_LOG=1 prints the mean frame rate every 5 s (for measurements).
+    if std::env::var_os("ARTICULATE_FPS_LOG").is_some() {
+        log.0 += dt;
+        log.1 += 1;
+        if log.0 >= 5.0 {
+            eprintln!("fps {:.1} ({} frames in {:.1} s)", log.1 as f32 / log.0, log.1, log.0);
+            *log = (0.0, 0);
+        }
+    }
+}
+
+/// Starts a grid computation when the state changed, uploads finished ones.
+fn heatmap_system(world: &mut World) {
+    let done = world.resource_mut::<HeatmapTask>().0.as_mut().and_then(bevy::tasks::futures::check_ready);
+    if let Some(values) = done {
+        world.resource_mut::<HeatmapTask>().0 = None;
+        let door = world.resource::<ExplorerState>().domain == MechanismKind::Door;
+        heatmap::upload(world, &values, door);
+        let cam = world.resource::<heatmap::HeatmapView>().camera;
+        request_render(world, cam);
+        world.resource_mut::<ShownHeatmaps>().0 = Some(values);
+    }
+    if world.resource::<HeatmapTask>().0.is_some() || !world.resource::<ExplorerState>().heatmap_dirty {
+        return;
+    }
+    let job = {
+        let mut s = world.resource_mut::<ExplorerState>();
+        s.heatmap_dirty = false;
+        if s.slice_follows_best && s.domain == MechanismKind::Door {
+            let best = s.shown_best().map(|(a, _)| a.params.clone());
+            if let Some(p) = best {
+                s.slice.fixed = match s.slice.radial {
+                    heatmap::DoorRadial::Radius => p[2],
+                    heatmap::DoorRadial::Q => p[1],
+                };
+            }
+        }
+        let k = s.shown_steps();
+        heatmap::HeatmapJob {
+            gp: s.gp_after(k),
+            prior: s.prior_mean(),
+            slice: s.slice,
+            bounds: s.config.actions.clone(),
+            acq: crate::gp::Acquisition::ucb(&s.config),
+            r_star: s.mechanism.max_net_motion(&s.config),
+        }
+    };
+    world.resource_mut::<HeatmapTask>().0 = Some(heatmap::spawn_job(job));
+}
+
+/// Loaded prior networks per domain (libtorch tensors are not `Sync`: a non-send resource).
+#[derive(Default)]
+struct PriorNets(HashMap<PathBuf, Result<PriorNet, String>>);
+
+/// The context-image capture that feeds the prior's image encoder.
+#[derive(Resource, Default)]
+struct PriorCapture {
+    slot: Option<crate::render::Captured>,
+    mechanism: Option<Mechanism>,
+}
+
+/// Encodes the current mechanism's context image with the prior network, once per mechanism.
+fn prior_system(world: &mut World) {
+    let (needed, mechanism, path, config) = {
+        let s = world.resource::<ExplorerState>();
+        (s.agent.uses_prior() && s.prior.is_none(), s.mechanism, s.prior_path.clone(), s.config.clone())
+    };
+    if !needed {
+        return;
+    }
+    let domain = mechanism.kind();
+    {
+        let mut nets = world.non_send_mut::<PriorNets>();
+        nets.0.entry(path.clone()).or_insert_with(|| {
+            crate::prior::load_checkpoint(&path, Some(domain), &config, tch::Device::Cpu)
+                .map(|(n, _)| n)
+                .map_err(|e| format!("{e} — train one with `articulate train`, or pick another agent"))
+        });
+    }
+    if let Some(Err(e)) = world.non_send::<PriorNets>().0.get(&path) {
+        let e = e.clone();
+        world.resource_mut::<ExplorerState>().error = Some(e);
+        return;
+    }
+    let target = world.resource::<view::ContextView>().target.clone();
+    let (slot, for_mech) = {
+        let c = world.resource::<PriorCapture>();
+        (c.slot.clone(), c.mechanism)
+    };
+    let Some(slot) = slot.filter(|_| for_mech == Some(mechanism)) else {
+        let slot = crate::render::request_capture(world, target);
+        *world.resource_mut::<PriorCapture>() = PriorCapture { slot: Some(slot), mechanism: Some(mechanism) };
+        return;
+    };
+    let Some(img) = slot.lock().ok().and_then(|mut s| s.take()) else { return };
+    let full = crate::render::rgba_to_rgb(img);
+    let cam = &config.camera;
+    if full.pixel(cam.width / 2, cam.height / 2) == crate::render::SKY {
+        // Assets were still uploading: capture again.
+        world.resource_mut::<PriorCapture>().slot = None;
+        return;
+    }
+    let crop = full.crop(cam.crop_rows, cam.crop_cols);
+    let policy = crate::action::PolicyType::matched(domain);
+    let prior = match world.non_send::<PriorNets>().0.get(&path) {
+        Some(Ok(net)) => crate::prior::NetworkPrior::new(net, policy, &crop, &config),
+        _ => return,
+    };
+    let mut s = world.resource_mut::<ExplorerState>();
+    if s.mechanism == mechanism {
+        s.prior = Some(std::sync::Arc::new(prior));
+        s.heatmap_dirty = true;
+        s.session = None;
+    }
 }
 
 /// Opens the explorer window and runs until it is closed.
@@ -93,10 +293,87 @@ pub fn run_windowed(options: ExplorerOptions) -> Result<(), ExplorerError> {
         present_mode: PresentMode::AutoVsync,
         ..default()
     };
-    App::new()
-        .add_plugins(DefaultPlugins.set(WindowPlugin { primary_window: Some(window), ..default() }).disable::<bevy::log::LogPlugin>())
-        .add_plugins(EguiPlugin::default())
-        .add_plugins(ExplorerPlugin { options })
-        .run();
+    let mut app = crate::render::guard_adapter(|| {
+        let mut app = App::new();
+        app.add_plugins(DefaultPlugins.set(WindowPlugin { primary_window: Some(window), ..default() }).disable::<bevy::log::LogPlugin>());
+        app
+    })?;
+    app.add_plugins(EguiPlugin::default()).add_plugins(ExplorerPlugin { options });
+    app.run();
     Ok(())
+}
+
+/// Image the headless explorer renders the whole UI into.
+#[derive(Resource, Clone)]
+pub struct HeadlessTarget(pub Handle<Image>);
+
+/// Measured while running headless.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct HeadlessReport {
+    pub screenshots: Vec<PathBuf>,
+    pub frames: usize,
+    pub mean_frame_ms: f64,
+    pub heatmap_update_ms: Vec<f64>,
+}
+
+/// Runs the same app offscreen: drives the agent `steps` steps (each interaction run to its
+/// end), and writes a PNG of the whole UI after each step.
+pub fn run_headless(options: ExplorerOptions, steps: usize, dir: &std::path::Path) -> Result<HeadlessReport, ExplorerError> {
+    std::fs::create_dir_all(dir).map_err(|source| ExplorerError::Screenshots { path: dir.display().to_string(), source })?;
+    let (w, h) = (options.width, options.height);
+    let mut app = crate::render::guard_adapter(|| {
+        let mut app = App::new();
+        app.add_plugins(crate::render::headless_plugins());
+        app
+    })?;
+    let target = crate::render::new_target_image(&mut app.world_mut().resource_mut::<Assets<Image>>(), w, h);
+    app.insert_resource(HeadlessTarget(target.clone()));
+    app.add_plugins(EguiPlugin::default()).add_plugins(ExplorerPlugin { options: options.clone() });
+    crate::render::finish_app(&mut app)?;
+    let mut frames = 0usize;
+    let t_all = std::time::Instant::now();
+    let mut update = |app: &mut App, frames: &mut usize| {
+        app.update();
+        crate::render::wait_for_gpu(app.world());
+        *frames += 1;
+    };
+    let settle = |app: &mut App, frames: &mut usize, update: &mut dyn FnMut(&mut App, &mut usize)| -> f64 {
+        // Until the prior is encoded (if needed) and the heatmaps are up to date.
+        let t0 = std::time::Instant::now();
+        for _ in 0..200 {
+            update(app, frames);
+            let s = app.world().resource::<ExplorerState>();
+            let waiting_prior = s.agent.uses_prior() && s.prior.is_none() && s.error.is_none();
+            let busy = s.heatmap_dirty || app.world().resource::<HeatmapTask>().0.is_some() || waiting_prior;
+            if !busy {
+                break;
+            }
+        }
+        t0.elapsed().as_secs_f64() * 1e3
+    };
+    for _ in 0..5 {
+        update(&mut app, &mut frames);
+    }
+    settle(&mut app, &mut frames, &mut update);
+    let mut shots = vec![];
+    let mut heatmap_ms = vec![];
+    for step in 1..=steps {
+        {
+            let mut s = app.world_mut().resource_mut::<ExplorerState>();
+            s.start_step();
+            s.complete_step();
+        }
+        heatmap_ms.push(settle(&mut app, &mut frames, &mut update));
+        // Two more frames so egui shows the new state, then capture.
+        update(&mut app, &mut frames);
+        update(&mut app, &mut frames);
+        let slot = crate::render::request_capture(app.world_mut(), target.clone());
+        let img = crate::render::wait_for_capture(&mut app, &slot, 16)?;
+        let (domain, seed, agent) = (options.domain, options.seed, options.agent);
+        let path = dir.join(format!("explorer-{domain}-{seed}-{}-step{step:03}.png", agent.name()));
+        img.save_png(&path)?;
+        shots.push(path);
+    }
+    let mean_frame_ms = t_all.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;
+    Ok(HeadlessReport { screenshots: shots, frames, mean_frame_ms, heatmap_update_ms: heatmap_ms })
 }

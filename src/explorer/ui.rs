@@ -1,146 +1,374 @@
-//! The egui control panel and the keyboard shortcuts.
+//! The egui panels (controls, heatmaps, context image, history), the help overlay and the
+//! keyboard shortcuts.
 
 use super::camera::PointerOverUi;
-use super::state::{ActionSource, ExplorerState, SPEEDS};
+use super::heatmap::{DoorRadial, HeatmapView, Map, TILE, viridis};
+use super::state::{AGENTS, ExplorerState, SPEEDS};
+use super::{FrameTime, ShownHeatmaps};
 use crate::mechanism::MechanismKind;
 use bevy::prelude::*;
 use bevy::render::view::screenshot::{Screenshot, save_to_disk};
-use bevy_egui::{EguiContexts, egui};
+use bevy_egui::{EguiContexts, EguiTextureHandle, egui};
 
-pub fn panel_system(mut contexts: EguiContexts, mut state: ResMut<ExplorerState>, mut over_ui: ResMut<PointerOverUi>, context_view: Res<super::view::ContextView>) -> Result {
-    let context_tex = contexts.add_image(bevy_egui::EguiTextureHandle::Strong(context_view.target.clone()));
+/// Every key the explorer understands (the F1 overlay lists them).
+pub const KEYS: [(&str, &str); 10] = [
+    ("Space", "play / pause the agent"),
+    ("Right arrow", "one agent step"),
+    ("Left arrow", "back one step in history (heatmaps as they were)"),
+    ("- / =", "slower / faster playback"),
+    ("Backspace", "reset the session"),
+    ("Tab", "hide / show the panels"),
+    ("F1", "this help"),
+    ("Ctrl+P", "screenshot into screenshots/"),
+    ("Mouse", "left drag orbits, right drag pans, wheel zooms"),
+    ("History", "click a step to scrub to it; replay re-runs its action"),
+];
+
+#[derive(bevy::ecs::system::SystemParam)]
+pub struct Views<'w> {
+    context: Res<'w, super::view::ContextView>,
+    heatmaps: Res<'w, HeatmapView>,
+    shown: Res<'w, ShownHeatmaps>,
+    frame: Option<Res<'w, FrameTime>>,
+}
+
+pub fn panel_system(
+    mut contexts: EguiContexts,
+    mut state: ResMut<ExplorerState>,
+    mut over_ui: ResMut<PointerOverUi>,
+    views: Views,
+    mut main_camera: Query<&mut Camera, With<super::MainCamera>>,
+) -> Result {
+    let context_tex = contexts.add_image(EguiTextureHandle::Strong(views.context.target.clone()));
+    let heat_tex = contexts.add_image(EguiTextureHandle::Strong(views.heatmaps.image.clone()));
     let ctx = contexts.ctx_mut()?.clone();
     let mut root = egui::Ui::new(ctx.clone(), "viewport".into(), egui::UiBuilder::new().layer_id(egui::LayerId::background()).max_rect(ctx.viewport_rect()));
-    egui::Panel::left("controls").resizable(false).exact_size(300.0).show(&mut root, |ui| {
-        ui.heading("articulate");
-        ui.label("Contextual Prior Prediction explorer");
-        ui.separator();
-
-        ui.horizontal(|ui| {
-            ui.label("Domain");
-            let mut domain = state.domain;
-            ui.selectable_value(&mut domain, MechanismKind::Slider, "Slider");
-            ui.selectable_value(&mut domain, MechanismKind::Door, "Door");
-            if domain != state.domain {
-                let seed = state.seed;
-                state.load(domain, seed);
-            }
-        });
-        ui.horizontal(|ui| {
-            ui.label("Seed");
-            let mut seed = state.seed;
-            if ui.add(egui::DragValue::new(&mut seed)).changed() {
-                let domain = state.domain;
-                state.load(domain, seed);
-            }
-            if ui.button("Next").clicked() {
-                let (domain, seed) = (state.domain, state.seed.wrapping_add(1));
-                state.load(domain, seed);
-            }
-            if ui.button("Random").clicked() {
-                let seed = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos() as u64 % 100_000).unwrap_or(0);
-                let domain = state.domain;
-                state.load(domain, seed);
-            }
-        });
-        mechanism_summary(ui, &state);
-        ui.label("What the network sees (118 × 116, ×2)");
-        let cam = &state.config.camera;
-        let (w, h) = (cam.width as f32, cam.height as f32);
-        let uv = egui::Rect::from_min_max(
-            egui::pos2(cam.crop_cols[0] as f32 / w, cam.crop_rows[0] as f32 / h),
-            egui::pos2(cam.crop_cols[1] as f32 / w, cam.crop_rows[1] as f32 / h),
-        );
-        let size = egui::vec2(2.0 * (cam.crop_cols[1] - cam.crop_cols[0]) as f32, 2.0 * (cam.crop_rows[1] - cam.crop_rows[0]) as f32);
-        ui.add(egui::Image::new(egui::load::SizedTexture::new(context_tex, size)).uv(uv));
-        ui.separator();
-
-        ui.horizontal(|ui| {
-            ui.label("Actions");
-            for source in [ActionSource::Random, ActionSource::GroundTruth] {
-                ui.selectable_value(&mut state.source, source, source.label());
-            }
-        });
-        ui.horizontal(|ui| {
-            if ui.button("Step").clicked() {
-                state.paused = false;
-                state.start_interaction();
-            }
-            let label = if state.playing && !state.paused { "Pause" } else { "Play" };
-            if ui.button(label).clicked() {
-                toggle_play(&mut state);
-            }
-            if ui.button("Reset").clicked() {
-                state.reset();
-            }
-        });
-        ui.horizontal(|ui| {
-            ui.label("Speed");
-            let mut idx = state.speed_index;
-            ui.add(egui::Slider::new(&mut idx, 0..=SPEEDS.len() - 1).show_value(false));
-            state.speed_index = idx;
-            ui.label(format!("{}×", SPEEDS[idx]));
-        });
-        ui.separator();
-        status_line(ui, &state);
-        if let Some(err) = &state.error {
-            ui.colored_label(egui::Color32::from_rgb(255, 110, 110), err);
+    let (mut left, mut right) = (0.0, 0.0);
+    if state.show_panels {
+        left = egui::Panel::left("controls")
+            .resizable(false)
+            .exact_size(290.0)
+            .show(&mut root, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| controls(ui, &mut state, context_tex, views.frame.as_ref().map(|f| f.0)));
+            })
+            .response
+            .rect
+            .width();
+        right = egui::Panel::right("heatmaps")
+            .resizable(false)
+            .exact_size(2.0 * 200.0 + 24.0)
+            .show(&mut root, |ui| {
+                heatmaps(ui, &mut state, heat_tex, views.shown.0.as_ref());
+                ui.separator();
+                history(ui, &mut state);
+            })
+            .response
+            .rect
+            .width();
+    }
+    // Centre the 3D view between the panels by shifting its projection (a viewport would
+    // also move egui, which shares this camera).
+    if let Ok(mut camera) = main_camera.single_mut()
+        && let (Some(size), Some(scale)) = (camera.physical_target_size(), camera.target_scaling_factor())
+    {
+        let shift = ((right - left) * scale * 0.5).round();
+        let sub = (shift != 0.0).then(|| bevy::camera::SubCameraView { full_size: size, offset: Vec2::new(shift, 0.0), size });
+        let key = |v: &Option<bevy::camera::SubCameraView>| v.map(|v| (v.full_size, v.offset.x as i32));
+        if key(&camera.sub_camera_view) != key(&sub) {
+            camera.sub_camera_view = sub;
         }
-        ui.separator();
-        ui.label("History");
-        egui::ScrollArea::vertical().max_height(220.0).show(ui, |ui| {
-            let r_star = state.mechanism.max_net_motion(&state.config);
-            for (i, r) in state.history.iter().enumerate().rev() {
-                let params: Vec<String> = r.action.params.iter().map(|v| format!("{v:+.3}")).collect();
-                ui.monospace(format!("{:>3}  [{}]  {:.3} m  ({:.0}% of r*)", i + 1, params.join(", "), r.net_motion, 100.0 * r.net_motion / r_star));
+    }
+    if state.show_help {
+        egui::Window::new("Keys").collapsible(false).resizable(false).anchor(egui::Align2::CENTER_CENTER, [0.0, 0.0]).show(&ctx, |ui| {
+            egui::Grid::new("keys").num_columns(2).spacing([24.0, 6.0]).show(ui, |ui| {
+                for (k, what) in KEYS {
+                    ui.strong(k);
+                    ui.label(what);
+                    ui.end_row();
+                }
+            });
+        });
+    }
+    if let Some(err) = state.error.clone() {
+        egui::Window::new("Error").anchor(egui::Align2::CENTER_BOTTOM, [0.0, -12.0]).collapsible(false).show(&ctx, |ui| {
+            ui.colored_label(egui::Color32::from_rgb(255, 120, 120), &err);
+            if ui.button("Dismiss").clicked() {
+                state.error = None;
             }
         });
-    });
+    }
     over_ui.0 = ctx.is_pointer_over_egui() || ctx.egui_wants_pointer_input();
     Ok(())
 }
 
+fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::TextureId, frame: Option<f32>) {
+    ui.heading("articulate");
+    ui.label("Contextual Prior Prediction explorer");
+    ui.separator();
+    ui.horizontal(|ui| {
+        ui.label("Domain");
+        let mut domain = state.domain;
+        ui.selectable_value(&mut domain, MechanismKind::Slider, "Slider");
+        ui.selectable_value(&mut domain, MechanismKind::Door, "Door");
+        if domain != state.domain {
+            let seed = state.seed;
+            state.load(domain, seed);
+        }
+    });
+    ui.horizontal(|ui| {
+        ui.label("Mechanism");
+        let mut seed = state.seed;
+        if ui.add(egui::DragValue::new(&mut seed)).changed() {
+            let d = state.domain;
+            state.load(d, seed);
+        }
+        if ui.button("Next").clicked() {
+            let (d, s) = (state.domain, state.seed.wrapping_add(1));
+            state.load(d, s);
+        }
+        if ui.button("New random").clicked() {
+            let s = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| 1_000_000 + d.subsec_nanos() as u64 % 1_000_000).unwrap_or(0);
+            let d = state.domain;
+            state.load(d, s);
+        }
+    });
+    mechanism_summary(ui, state);
+    ui.separator();
+    ui.horizontal_wrapped(|ui| {
+        ui.label("Agent");
+        for a in AGENTS {
+            if ui.selectable_label(state.agent == a, a.name()).clicked() {
+                state.set_agent(a);
+            }
+        }
+    });
+    if state.agent.uses_prior() {
+        let status = if state.prior.is_some() { "encoded" } else { "loading…" };
+        ui.small(format!("prior: {} ({status})", state.prior_path.display()));
+    }
+    ui.horizontal(|ui| {
+        ui.label("β");
+        let mut beta = state.config.gp.beta;
+        if ui.add(egui::DragValue::new(&mut beta).speed(0.05).range(0.0..=50.0)).changed() {
+            state.config.gp.beta = beta;
+            state.reset();
+        }
+        ui.label("candidates");
+        let mut n = state.config.search.candidates_evaluate;
+        if ui.add(egui::DragValue::new(&mut n).speed(10).range(10..=20_000)).changed() {
+            state.config.search.candidates_evaluate = n;
+            state.reset();
+        }
+    });
+    ui.horizontal(|ui| {
+        if ui.button("Step").clicked() {
+            state.paused = false;
+            state.start_step();
+        }
+        let label = if state.playing && !state.paused { "Pause" } else { "Play" };
+        if ui.button(label).clicked() {
+            toggle_play(state);
+        }
+        if ui.button("Reset").clicked() {
+            state.reset();
+        }
+    });
+    ui.horizontal(|ui| {
+        ui.label("Speed");
+        let mut idx = state.speed_index;
+        ui.add(egui::Slider::new(&mut idx, 0..=SPEEDS.len() - 1).show_value(false));
+        state.speed_index = idx;
+        ui.label(format!("{}×", SPEEDS[idx]));
+    });
+    status_line(ui, state, frame);
+    ui.separator();
+    ui.label("What the network sees (×2)");
+    let cam = state.config.camera.clone();
+    let (w, h) = (cam.width as f32, cam.height as f32);
+    let uv = egui::Rect::from_min_max(
+        egui::pos2(cam.crop_cols[0] as f32 / w, cam.crop_rows[0] as f32 / h),
+        egui::pos2(cam.crop_cols[1] as f32 / w, cam.crop_rows[1] as f32 / h),
+    );
+    let size = egui::vec2(2.0 * (cam.crop_cols[1] - cam.crop_cols[0]) as f32, 2.0 * (cam.crop_rows[1] - cam.crop_rows[0]) as f32);
+    let resp = ui.add(egui::Image::new(egui::load::SizedTexture::new(context_tex, size)).uv(uv));
+    // Spatial-softmax keypoints: (x, y) in [−1, 1] over the encoder's 115 × 117 input, which
+    // drops the crop's first row and column.
+    if let Some(p) = &state.prior {
+        let r = resp.rect;
+        let painter = ui.painter_at(r);
+        for (k, kp) in p.keypoints.iter().enumerate() {
+            let x = r.left() + r.width() * ((1.0 + (kp[0] as f32 + 1.0) / 2.0 * 114.0) / 116.0);
+            let y = r.top() + r.height() * ((1.0 + (kp[1] as f32 + 1.0) / 2.0 * 116.0) / 118.0);
+            let c = viridis(k as f32 / p.keypoints.len().max(1) as f32);
+            painter.circle_stroke(egui::pos2(x, y), 3.5, egui::Stroke::new(1.5, egui::Color32::from_rgb(c[0], c[1], c[2])));
+        }
+        ui.small(format!("{} spatial-softmax keypoints", p.keypoints.len()));
+    }
+}
+
 fn mechanism_summary(ui: &mut egui::Ui, state: &ExplorerState) {
     use crate::mechanism::MechanismParams;
-    let c = &state.config;
     match &state.mechanism.params {
         MechanismParams::Slider(s) => {
-            ui.monospace(format!("slider  x {:+.3}  z {:+.3}\nrange {:.3}  angle {:.3} rad", s.x_offset, s.z_offset, s.range, s.angle));
+            ui.monospace(format!("slider x {:+.3} z {:+.3}\nrange {:.3} angle {:.3}", s.x_offset, s.z_offset, s.range, s.angle));
         }
         MechanismParams::Door(d) => {
             ui.monospace(format!(
-                "door  x {:+.3}  z {:+.3}  {}\nw {:.3}  h {:.3}  handle z {:+.3}",
+                "door x {:+.3} z {:+.3} {}\nw {:.3} h {:.3} handle z {:+.3}",
                 d.x_offset,
                 d.z_offset,
-                if d.flipped { "flipped" } else { "not flipped" },
+                if d.flipped { "flipped" } else { "" },
                 d.width,
                 d.height,
                 d.handle_offset_z
             ));
         }
     }
-    ui.monospace(format!("r* = {:.3} m", state.mechanism.max_net_motion(c)));
+    ui.monospace(format!("r* = {:.3} m", state.mechanism.max_net_motion(&state.config)));
 }
 
-fn status_line(ui: &mut egui::Ui, state: &ExplorerState) {
+fn status_line(ui: &mut egui::Ui, state: &ExplorerState, frame: Option<f32>) {
     let n = state.history.len();
-    let running = state.interaction.as_ref().filter(|i| !i.is_done());
-    if let Some(i) = running {
+    if let Some(i) = state.interaction.as_ref().filter(|i| !i.is_done()) {
         ui.monospace(format!("executing: step {} · waypoint {}/{}", i.steps(), i.current_waypoint() + 1, i.waypoints().len()));
     }
-    match state.last_result() {
-        Some(r) => {
-            let success = r.regret < state.config.protocol.success_regret;
-            ui.monospace(format!(
-                "interactions {n} · last reward {:.3} m\nregret {:.3} · {}",
-                r.net_motion,
-                r.regret,
-                if success { "success" } else { "not yet" }
-            ));
+    let last = state.history.last();
+    let reward = last.map(|h| format!("{:.3} m", h.result.net_motion)).unwrap_or_else(|| "—".into());
+    let regret = last.and_then(|h| h.best.as_ref()).map(|(_, r)| format!("{r:.3}")).unwrap_or_else(|| "—".into());
+    let success = if state.succeeded() { "SUCCESS" } else { "not yet" };
+    ui.monospace(format!("interactions {n} · last reward {reward}\nbest-estimate regret {regret} · {success}"));
+    if let Some(dt) = frame {
+        ui.small(format!("{:.0} fps", 1.0 / dt.max(1e-6)));
+    }
+}
+
+fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, values: Option<&super::heatmap::HeatmapValues>) {
+    let door = state.domain == MechanismKind::Door;
+    ui.horizontal(|ui| {
+        ui.strong("Action space");
+        if door {
+            ui.label("radius:");
+            let mut r = state.slice.radial;
+            ui.selectable_value(&mut r, DoorRadial::Radius, "r");
+            ui.selectable_value(&mut r, DoorRadial::Q, "q");
+            if r != state.slice.radial {
+                state.slice.radial = r;
+                state.slice.fixed = match r {
+                    DoorRadial::Radius => state.config.actions.revolute_q[0],
+                    DoorRadial::Q => state.mechanism.max_net_motion(&state.config) / std::f64::consts::SQRT_2,
+                };
+                state.heatmap_dirty = true;
+            }
         }
-        None => {
-            ui.monospace(format!("interactions {n}"));
+    });
+    if door {
+        ui.horizontal(|ui| {
+            let b = &state.config.actions;
+            let (label, range) = match state.slice.radial {
+                DoorRadial::Radius => ("q", b.revolute_q),
+                DoorRadial::Q => ("radius", b.revolute_radius),
+            };
+            ui.label(format!("slice {label} ="));
+            let mut v = state.slice.fixed;
+            if ui.add(egui::Slider::new(&mut v, range[0]..=range[1]).fixed_decimals(3)).changed() {
+                state.slice.fixed = v;
+                state.slice_follows_best = false;
+                state.heatmap_dirty = true;
+            }
+            if ui.checkbox(&mut state.slice_follows_best, "best").changed() {
+                state.heatmap_dirty = true;
+            }
+        });
+    } else {
+        ui.small("angle = motion direction (pitch), radius = |q|");
+    }
+    let tile = 200.0;
+    let resp = ui.add(egui::Image::new(egui::load::SizedTexture::new(tex, egui::vec2(2.0 * tile, 2.0 * tile))));
+    let rect = resp.rect;
+    let painter = ui.painter_at(rect);
+    let r_star = state.mechanism.max_net_motion(&state.config) as f32;
+    let bounds = state.config.actions.clone();
+    let k = state.shown_steps();
+    let next = if k == state.history.len() { state.interaction.as_ref().filter(|i| !i.is_done()).map(|i| i.action().clone()) } else { state.history.get(k).map(|h| h.result.action.clone()) };
+    let best = state.shown_best().map(|(a, _)| a.clone());
+    for (m, map) in Map::ALL.iter().enumerate() {
+        let origin = rect.min + egui::vec2((m % 2) as f32 * tile, (m / 2) as f32 * tile);
+        let to_screen = |u: f64, v: f64| origin + egui::vec2(u as f32 * tile, v as f32 * tile);
+        painter.text(origin + egui::vec2(4.0, 2.0), egui::Align2::LEFT_TOP, map.title(), egui::FontId::proportional(11.0), egui::Color32::WHITE);
+        for h in state.history.iter().take(k) {
+            if let Some((u, v)) = state.slice.uv(&h.result.action, &bounds) {
+                let c = viridis(h.result.net_motion as f32 / r_star.max(1e-6));
+                painter.circle(to_screen(u, v), 3.0, egui::Color32::from_rgb(c[0], c[1], c[2]), egui::Stroke::new(1.0, egui::Color32::WHITE));
+            }
         }
+        if let Some((u, v)) = next.as_ref().and_then(|a| state.slice.uv(a, &bounds)) {
+            painter.circle_stroke(to_screen(u, v), 6.0, egui::Stroke::new(2.0, egui::Color32::from_rgb(255, 80, 200)));
+        }
+        if let Some((u, v)) = best.as_ref().and_then(|a| state.slice.uv(a, &bounds)) {
+            let p = to_screen(u, v);
+            let s = 5.0;
+            let st = egui::Stroke::new(2.0, egui::Color32::from_rgb(255, 60, 60));
+            painter.line_segment([p - egui::vec2(s, s), p + egui::vec2(s, s)], st);
+            painter.line_segment([p - egui::vec2(s, -s), p + egui::vec2(s, -s)], st);
+        }
+        // Colour bar along the tile's bottom edge, with its range.
+        if let Some(vals) = values {
+            let (lo, hi) = vals.ranges[m];
+            let bar = egui::Rect::from_min_size(origin + egui::vec2(8.0, tile - 16.0), egui::vec2(tile - 16.0, 5.0));
+            let n = 32;
+            for i in 0..n {
+                let c = viridis(i as f32 / (n - 1) as f32);
+                let x0 = bar.left() + bar.width() * i as f32 / n as f32;
+                painter.rect_filled(egui::Rect::from_min_max(egui::pos2(x0, bar.top()), egui::pos2(x0 + bar.width() / n as f32 + 0.5, bar.bottom())), 0.0, egui::Color32::from_rgb(c[0], c[1], c[2]));
+            }
+            let font = egui::FontId::proportional(10.0);
+            painter.text(bar.left_top() - egui::vec2(0.0, 1.0), egui::Align2::LEFT_BOTTOM, format!("{lo:.3}"), font.clone(), egui::Color32::LIGHT_GRAY);
+            painter.text(bar.right_top() - egui::vec2(0.0, 1.0), egui::Align2::RIGHT_BOTTOM, format!("{hi:.3}"), font, egui::Color32::LIGHT_GRAY);
+        }
+    }
+    ui.small("dots: tried actions (colour = reward) · ring: next action · cross: best estimate");
+    let _ = TILE;
+}
+
+fn history(ui: &mut egui::Ui, state: &mut ExplorerState) {
+    let n = state.history.len();
+    ui.horizontal(|ui| {
+        ui.strong("History");
+        let mut k = state.shown_steps();
+        if n > 0 && ui.add(egui::Slider::new(&mut k, 0..=n).text("after step")).changed() {
+            state.view_step = if k == n { None } else { Some(k) };
+            state.heatmap_dirty = true;
+        }
+        if state.view_step.is_some() && ui.button("live").clicked() {
+            state.view_step = None;
+            state.heatmap_dirty = true;
+        }
+    });
+    let r_star = state.mechanism.max_net_motion(&state.config);
+    let mut replay = None;
+    let mut scrub = None;
+    egui::ScrollArea::vertical().max_height(ui.available_height() - 8.0).show(ui, |ui| {
+        for (i, h) in state.history.iter().enumerate().rev() {
+            ui.horizontal(|ui| {
+                if ui.small_button("replay").on_hover_text("replay this action in the 3D view").clicked() {
+                    replay = Some(i);
+                }
+                let params: Vec<String> = h.result.action.params.iter().map(|v| format!("{v:+.2}")).collect();
+                let best = h.best.as_ref().map(|(_, r)| format!(" · best e {r:.2}")).unwrap_or_default();
+                let text = format!("{:>3} [{}] {:.0}%{best}", i + 1, params.join(","), 100.0 * h.result.net_motion / r_star);
+                let selected = state.view_step == Some(i + 1);
+                if ui.selectable_label(selected, egui::RichText::new(text).monospace().size(11.0)).clicked() {
+                    scrub = Some(i + 1);
+                }
+            });
+        }
+    });
+    if let Some(k) = scrub {
+        state.view_step = if k == n { None } else { Some(k) };
+        state.heatmap_dirty = true;
+    }
+    if let Some(i) = replay {
+        state.replay(i);
     }
 }
 
@@ -160,7 +388,12 @@ pub fn keyboard_system(keys: Res<ButtonInput<KeyCode>>, mut state: ResMut<Explor
     }
     if keys.just_pressed(KeyCode::ArrowRight) {
         state.paused = false;
-        state.start_interaction();
+        state.start_step();
+    }
+    if keys.just_pressed(KeyCode::ArrowLeft) && !state.history.is_empty() {
+        let k = state.shown_steps().saturating_sub(1);
+        state.view_step = Some(k);
+        state.heatmap_dirty = true;
     }
     if keys.just_pressed(KeyCode::Minus) && state.speed_index > 0 {
         state.speed_index -= 1;
@@ -170,6 +403,12 @@ pub fn keyboard_system(keys: Res<ButtonInput<KeyCode>>, mut state: ResMut<Explor
     }
     if keys.just_pressed(KeyCode::Backspace) {
         state.reset();
+    }
+    if keys.just_pressed(KeyCode::Tab) {
+        state.show_panels = !state.show_panels;
+    }
+    if keys.just_pressed(KeyCode::F1) {
+        state.show_help = !state.show_help;
     }
     let ctrl = keys.pressed(KeyCode::ControlLeft) || keys.pressed(KeyCode::ControlRight);
     if ctrl && keys.just_pressed(KeyCode::KeyP) {

@@ -15,26 +15,40 @@ pub struct MechanismEntity;
 #[derive(Component)]
 pub struct MovingPart;
 
+pub const SHADED_SHADER: Handle<Shader> = bevy::asset::uuid_handle!("3c1f9a4e-6d2b-4f0a-8e7c-2b5d9f1e4a37");
+
+/// Flat colour with cheap Lambert lighting (`shaders/shaded.wgsl`).
+#[derive(Asset, TypePath, bevy::render::render_resource::AsBindGroup, Debug, Clone)]
+pub struct ShadedMaterial {
+    #[uniform(0)]
+    pub color: LinearRgba,
+}
+
+impl Material for ShadedMaterial {
+    fn fragment_shader() -> bevy::shader::ShaderRef {
+        bevy::shader::ShaderRef::Handle(SHADED_SHADER)
+    }
+}
+
+pub fn shaded(rgb: [f64; 3]) -> ShadedMaterial {
+    ShadedMaterial { color: Color::srgb(rgb[0] as f32, rgb[1] as f32, rgb[2] as f32).to_linear() }
+}
+
 #[derive(Resource)]
 pub struct ViewAssets {
     cube: Handle<Mesh>,
     cylinder: Handle<Mesh>,
 }
 
-pub fn setup_view(mut commands: Commands, mut meshes: ResMut<Assets<Mesh>>, mut materials: ResMut<Assets<StandardMaterial>>) {
+pub fn setup_view(mut commands: Commands, mut meshes: ResMut<Assets<Mesh>>, mut materials: ResMut<Assets<ShadedMaterial>>, mut shaders: ResMut<Assets<Shader>>) {
+    let _ = shaders.insert(&SHADED_SHADER, Shader::from_wgsl(include_str!("../../shaders/shaded.wgsl"), "shaders/shaded.wgsl"));
     commands.insert_resource(ViewAssets { cube: meshes.add(Cuboid::new(1.0, 1.0, 1.0)), cylinder: meshes.add(Cylinder::new(1.0, 1.0)) });
     // Floor.
     commands.spawn((
         Mesh3d(meshes.add(Cuboid::new(1.0, 1.0, 1.0))),
-        MeshMaterial3d(materials.add(StandardMaterial { base_color: Color::srgb(0.32, 0.36, 0.42), perceptual_roughness: 0.95, ..default() })),
+        MeshMaterial3d(materials.add(shaded([0.36, 0.40, 0.47]))),
         Transform::from_xyz(0.0, 0.0, -0.005).with_scale(Vec3::new(3.0, 3.0, 0.01)),
     ));
-    // A key light without shadows (shadow maps dominate software rendering cost) and a fill.
-    commands.spawn((
-        DirectionalLight { illuminance: 9000.0, shadow_maps_enabled: false, ..default() },
-        Transform::from_xyz(0.6, 1.2, 1.4).looking_at(Vec3::new(0.0, -0.3, 0.3), Vec3::Z),
-    ));
-    commands.insert_resource(GlobalAmbientLight { color: Color::WHITE, brightness: 600.0, ..default() });
 }
 
 /// Rebuilds the mechanism entities when the state says the mechanism changed.
@@ -42,7 +56,7 @@ pub fn rebuild_scene(
     mut commands: Commands,
     mut state: ResMut<ExplorerState>,
     assets: Res<ViewAssets>,
-    mut materials: ResMut<Assets<StandardMaterial>>,
+    mut materials: ResMut<Assets<ShadedMaterial>>,
     old: Query<Entity, With<MechanismEntity>>,
 ) {
     if !state.scene_dirty {
@@ -58,12 +72,7 @@ pub fn rebuild_scene(
         .spawn((MovingPart, MechanismEntity, Transform::from_translation(t.as_vec3()).with_rotation(r), Visibility::default()))
         .id();
     for p in busybox_scene(&state.mechanism, config) {
-        let rgb = p.role.colour(config);
-        let material = materials.add(StandardMaterial {
-            base_color: Color::srgb(rgb[0] as f32, rgb[1] as f32, rgb[2] as f32),
-            perceptual_roughness: 0.7,
-            ..default()
-        });
+        let material = materials.add(shaded(p.role.colour(config)));
         let mesh = match p.shape {
             Shape::Box { .. } => assets.cube.clone(),
             Shape::Cylinder { .. } => assets.cylinder.clone(),
@@ -92,19 +101,35 @@ pub fn sync_moving_part(state: Res<ExplorerState>, mut q: Query<&mut Transform, 
     }
 }
 
-/// Ghost path (commanded waypoints, translucent) and actual path (solid).
+/// Ghost path (commanded waypoints), actual handle path, and the best estimate as an arrow
+/// (sliders) or an arc (doors) from the handle at rest.
 pub fn draw_paths(state: Res<ExplorerState>, mut gizmos: Gizmos) {
-    let Some(i) = &state.interaction else { return };
-    let ghost: Vec<Vec3> = i.waypoints().iter().map(|p| p.as_vec3() + Vec3::Y * 0.002).collect();
-    gizmos.linestrip(ghost, Color::srgba(0.3, 0.8, 1.0, 0.6));
-    let path: Vec<Vec3> = i.path().iter().map(|p| p.as_vec3() + Vec3::Y * 0.003).collect();
-    gizmos.linestrip(path, Color::srgb(1.0, 0.85, 0.1));
+    if let Some(i) = &state.interaction {
+        let ghost: Vec<Vec3> = i.waypoints().iter().map(|p| p.as_vec3() + Vec3::Y * 0.002).collect();
+        gizmos.linestrip(ghost, Color::srgba(0.3, 0.8, 1.0, 0.7));
+        let path: Vec<Vec3> = i.path().iter().map(|p| p.as_vec3() + Vec3::Y * 0.003).collect();
+        gizmos.linestrip(path, Color::srgb(1.0, 0.85, 0.1));
+    }
+    if let Some((best, _)) = state.shown_best() {
+        let origin = crate::mechanism::geometry::handle_base_at_rest(&state.config, &state.mechanism);
+        let pts: Vec<Vec3> = best.trajectory(origin, 0.02).iter().map(|p| p.as_vec3() + Vec3::Y * 0.004).collect();
+        let red = Color::srgb(1.0, 0.25, 0.25);
+        if pts.len() >= 2 {
+            let n = pts.len();
+            gizmos.linestrip(pts[..n - 1].iter().copied(), red);
+            gizmos.arrow(pts[n - 2], pts[n - 1], red);
+        }
+        if let Some(c) = best.rotation_centre(origin) {
+            gizmos.sphere(Isometry3d::from_translation(c.as_vec3()), 0.006, red);
+        }
+    }
 }
 
 /// The network's view: the flat-colour busybox through the reference camera, rendered into an
 /// image that the panel shows enlarged (render layer 1, invisible to the 3D view).
 #[derive(Resource)]
 pub struct ContextView {
+    pub camera: Entity,
     pub target: Handle<Image>,
     shown: Option<crate::mechanism::Mechanism>,
 }
@@ -117,7 +142,8 @@ pub fn setup_context_view(world: &mut World) {
     if let Some(mut c) = world.get_mut::<Camera>(cam) {
         c.order = -1;
     }
-    world.insert_resource(ContextView { target, shown: None });
+    world.entity_mut(cam).insert(super::RenderOnDemand(60));
+    world.insert_resource(ContextView { camera: cam, target, shown: None });
 }
 
 /// Rebuilds the context scene when the mechanism changes.
@@ -132,4 +158,6 @@ pub fn sync_context_view(world: &mut World) {
     crate::render::clear_flat_scene(world, 0);
     crate::render::spawn_flat_scene(world, &m, &config, 0);
     world.resource_mut::<ContextView>().shown = Some(m);
+    let cam = world.resource::<ContextView>().camera;
+    super::request_render(world, cam);
 }

@@ -279,6 +279,7 @@ mod tests {
     #[test]
     fn grouped_encoding_gives_the_same_loss_and_gradients() {
         let c = Config::default();
+        tch::manual_seed(0);
         let net = PriorNet::new(Device::Cpu, 8, c.network.kernel_size, 1.0);
         let ds = synthetic(3, 6);
         let batch: Vec<usize> = (0..ds.samples.len()).collect();
@@ -292,10 +293,16 @@ mod tests {
         let (la, ga) = grads(true);
         let (lb, gb) = grads(false);
         assert!((la - lb).abs() < 1e-5 * la.abs().max(1e-9), "loss {la} vs {lb}");
+        // f32 sums over 13,455 softmax positions in another order: compare per tensor, relative
+        // to its norm (a wrong image-to-interaction mapping gives O(1) differences).
+        // (conv2's bias has an exactly-zero true gradient, softmax being shift invariant, so its
+        // numerical noise is bounded against the largest gradient instead.)
+        assert_eq!(ga.len(), gb.len());
+        let norm = |v: &[f32]| v.iter().map(|y| y * y).sum::<f32>().sqrt();
+        let scale = gb.iter().map(|g| norm(g)).fold(0.0f32, f32::max);
         for (a, b) in ga.iter().zip(&gb) {
-            for (x, y) in a.iter().zip(b) {
-                assert!((x - y).abs() <= 1e-4 * y.abs() + 1e-7, "gradient {x} vs {y}");
-            }
+            let diff: f32 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f32>().sqrt();
+            assert!(diff <= 1e-4 * norm(b) + 1e-5 * scale, "gradient differs by {diff} (norm {}, largest {scale})", norm(b));
         }
     }
 

@@ -100,7 +100,8 @@ struct SceneAssets {
     floor: Handle<StandardMaterial>,
 }
 
-type Captured = Arc<Mutex<Option<Image>>>;
+/// A pending screenshot: the image lands here when the GPU readback completes.
+pub type Captured = Arc<Mutex<Option<Image>>>;
 
 /// Builds the default plugins without a window, for rendering into images only.
 pub fn headless_plugins() -> bevy::app::PluginGroupBuilder {
@@ -192,7 +193,7 @@ pub fn wait_for_captures(app: &mut App, slots: &[Captured], max_updates: usize) 
     Err(RenderError::NoFrame { updates: max_updates })
 }
 
-fn rgba_to_rgb(img: Image) -> RgbImage {
+pub fn rgba_to_rgb(img: Image) -> RgbImage {
     let (w, h) = (img.width(), img.height());
     let rgba = img.data.unwrap_or_default();
     let data = rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
@@ -213,7 +214,7 @@ pub struct ContextRenderer {
 }
 
 /// Background colour outside the busybox (never part of the network's crop).
-const SKY: [u8; 3] = [200, 214, 229];
+pub const SKY: [u8; 3] = [200, 214, 229];
 
 /// Which slot a scene entity belongs to.
 #[derive(Component)]

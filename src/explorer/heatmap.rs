@@ -1,0 +1,269 @@
+//! Polar heatmaps of the action space (spec §10.6): NN prior, GP mean, GP σ and UCB.
+//!
+//! The grid values live in small float textures (angle × radius); `shaders/heatmap.wgsl` maps
+//! them to polar coordinates and colours them. All four maps are quads in a 2 × 2 layout seen
+//! by one orthographic camera (one view: views are what cost on a software renderer), rendered
+//! into an image that the panel shows with egui markers on top. Grid values are computed on
+//! the async compute pool, never on the frame.
+
+use crate::action::{Action, PolicyType};
+use crate::config::ActionBounds;
+use crate::gp::{Acquisition, Gp, GridValues, PriorMean};
+use bevy::asset::{RenderAssetUsages, uuid_handle};
+use bevy::camera::visibility::RenderLayers;
+use bevy::camera::{RenderTarget, ScalingMode};
+use bevy::core_pipeline::tonemapping::Tonemapping;
+use bevy::prelude::*;
+use bevy::render::render_resource::{AsBindGroup, Extent3d, TextureDimension, TextureFormat};
+use bevy::shader::ShaderRef;
+use std::f64::consts::PI;
+use std::sync::Arc;
+
+pub const HEATMAP_SHADER: Handle<Shader> = uuid_handle!("7b0b1c52-0f4e-4e3c-9a55-3f7e8d2a6c11");
+
+/// Angles × radii of the grid (§10.6: 40 × 20).
+pub const ANGLES: usize = 40;
+pub const RADII: usize = 20;
+/// Pixel size of one heatmap in the shared image.
+pub const TILE: u32 = 256;
+const LAYER: usize = 20;
+
+#[derive(Asset, TypePath, AsBindGroup, Debug, Clone)]
+pub struct HeatmapMaterial {
+    #[texture(0, sample_type = "float", filterable = false)]
+    pub data: Handle<Image>,
+    /// (vmin, vmax, mapping, colour map).
+    #[uniform(1)]
+    pub params: Vec4,
+}
+
+impl Material for HeatmapMaterial {
+    fn fragment_shader() -> ShaderRef {
+        ShaderRef::Handle(HEATMAP_SHADER)
+    }
+}
+
+/// Which quantity a tile shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Map {
+    Prior,
+    Mean,
+    Std,
+    Ucb,
+}
+
+impl Map {
+    pub const ALL: [Map; 4] = [Map::Prior, Map::Mean, Map::Std, Map::Ucb];
+    pub fn title(self) -> &'static str {
+        match self {
+            Map::Prior => "NN prior",
+            Map::Mean => "GP mean (prior + residual)",
+            Map::Std => "GP σ",
+            Map::Ucb => "UCB",
+        }
+    }
+}
+
+/// For doors: which parameter the radius shows (the third is fixed by the slice).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DoorRadial {
+    Radius,
+    Q,
+}
+
+/// The slice of the action space the heatmaps show.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Slice {
+    pub policy: PolicyType,
+    pub radial: DoorRadial,
+    /// Door: the value of the parameter not on the axes.
+    pub fixed: f64,
+}
+
+impl Slice {
+    /// Grid points in texture order (row-major: row = radial index, column = angle index).
+    pub fn points(&self, b: &ActionBounds) -> Vec<f64> {
+        let mut xs = Vec::with_capacity(ANGLES * RADII * 3);
+        for j in 0..RADII {
+            for i in 0..ANGLES {
+                let fi = i as f64 / (ANGLES - 1) as f64;
+                let fj = j as f64 / (RADII - 1) as f64;
+                match self.policy {
+                    PolicyType::Prismatic => {
+                        xs.push(b.prismatic_pitch[0] + fi * (b.prismatic_pitch[1] - b.prismatic_pitch[0]));
+                        xs.push(b.prismatic_q[0] + fj * (b.prismatic_q[1] - b.prismatic_q[0]));
+                    }
+                    PolicyType::Revolute => {
+                        // Angles cover [0, 2π) without repeating the seam.
+                        xs.push(b.revolute_pitch[0] + i as f64 / ANGLES as f64 * (b.revolute_pitch[1] - b.revolute_pitch[0]));
+                        let radial = |r: [f64; 2]| r[0] + fj * (r[1] - r[0]);
+                        match self.radial {
+                            DoorRadial::Radius => {
+                                xs.push(radial(b.revolute_radius));
+                                xs.push(self.fixed);
+                            }
+                            DoorRadial::Q => {
+                                xs.push(self.fixed);
+                                // Radius 0 at q = 0 (closed), the rim at q = −π/2 (open).
+                                xs.push(b.revolute_q[1] + fj * (b.revolute_q[0] - b.revolute_q[1]));
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        xs
+    }
+
+    /// Where an action lands in a tile: (u, v) in [0, 1]², v down, matching the shader.
+    pub fn uv(&self, a: &Action, b: &ActionBounds) -> Option<(f64, f64)> {
+        if a.policy != self.policy {
+            return None;
+        }
+        let (theta, r) = match self.policy {
+            PolicyType::Prismatic => {
+                let (pitch, q) = (a.params[0], a.params[1]);
+                let r = q.abs() / b.prismatic_q[1].max(1e-9);
+                let theta = if q >= 0.0 { pitch + 2.0 * PI } else { pitch + PI };
+                (theta, r)
+            }
+            PolicyType::Revolute => {
+                let r = match self.radial {
+                    DoorRadial::Radius => (a.params[1] - b.revolute_radius[0]) / (b.revolute_radius[1] - b.revolute_radius[0]),
+                    DoorRadial::Q => (a.params[2] - b.revolute_q[1]) / (b.revolute_q[0] - b.revolute_q[1]),
+                };
+                (a.params[0], r)
+            }
+        };
+        let (x, y) = (r * theta.cos(), r * theta.sin());
+        Some((0.5 + 0.5 * x, 0.5 - 0.5 * y))
+    }
+}
+
+/// Values of the four maps on a slice, and the colour range of each.
+#[derive(Debug, Clone, Default)]
+pub struct HeatmapValues {
+    pub maps: [Vec<f32>; 4],
+    pub ranges: [(f32, f32); 4],
+}
+
+/// Computes the grids (call off the render thread).
+pub fn compute(gp: &Gp, prior: &dyn PriorMean, slice: &Slice, bounds: &ActionBounds, acq: Acquisition, r_star: f64) -> HeatmapValues {
+    let xs = slice.points(bounds);
+    let g = GridValues::evaluate(gp, prior, &xs, acq);
+    let to32 = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<_>>();
+    let maps = [to32(&g.prior), to32(&g.mean), to32(&g.std), to32(&g.ucb)];
+    let span = |v: &[f32]| v.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+    // Motion maps share the reference's scale 0..r*; σ and UCB use their own range.
+    let motion = (0.0, r_star as f32);
+    let (s, u) = (span(&maps[2]), span(&maps[3]));
+    HeatmapValues { ranges: [motion, motion, s, (u.0.min(0.0), u.1.max(1e-6))], maps }
+}
+
+/// The render-side state: data textures, materials and the output image.
+#[derive(Resource)]
+pub struct HeatmapView {
+    pub camera: Entity,
+    pub image: Handle<Image>,
+    pub data: [Handle<Image>; 4],
+    pub materials: [Handle<HeatmapMaterial>; 4],
+}
+
+fn data_image() -> Image {
+    let mut img = Image::new_fill(
+        Extent3d { width: ANGLES as u32, height: RADII as u32, depth_or_array_layers: 1 },
+        TextureDimension::D2,
+        &0f32.to_le_bytes(),
+        TextureFormat::R32Float,
+        RenderAssetUsages::RENDER_WORLD | RenderAssetUsages::MAIN_WORLD,
+    );
+    img.sampler = bevy::image::ImageSampler::nearest();
+    img
+}
+
+pub fn setup_heatmaps(world: &mut World) {
+    let _ = world.resource_mut::<Assets<Shader>>().insert(&HEATMAP_SHADER, Shader::from_wgsl(include_str!("../../shaders/heatmap.wgsl"), "shaders/heatmap.wgsl"));
+    let image = crate::render::new_target_image(&mut world.resource_mut::<Assets<Image>>(), 2 * TILE, 2 * TILE);
+    let data = [(); 4].map(|_| world.resource_mut::<Assets<Image>>().add(data_image()));
+    let materials = data.clone().map(|d| world.resource_mut::<Assets<HeatmapMaterial>>().add(HeatmapMaterial { data: d, params: Vec4::new(0.0, 1.0, 0.0, 0.0) }));
+    let quad = world.resource_mut::<Assets<Mesh>>().add(Rectangle::new(1.0, 1.0));
+    let layer = RenderLayers::layer(LAYER);
+    for (k, m) in materials.iter().enumerate() {
+        let (col, row) = ((k % 2) as f32, (k / 2) as f32);
+        world.spawn((
+            Mesh3d(quad.clone()),
+            MeshMaterial3d(m.clone()),
+            Transform::from_xyz(100.0 + col - 0.5, 0.5 - row, 0.0),
+            layer.clone(),
+        ));
+    }
+    let camera = world.spawn((
+        super::RenderOnDemand(60),
+        Camera3d::default(),
+        Camera { order: -2, clear_color: ClearColorConfig::Custom(Color::BLACK), ..default() },
+        RenderTarget::Image(image.clone().into()),
+        Projection::Orthographic(OrthographicProjection { scaling_mode: ScalingMode::Fixed { width: 2.0, height: 2.0 }, ..OrthographicProjection::default_3d() }),
+        Transform::from_xyz(100.0, 0.0, 5.0).looking_at(Vec3::new(100.0, 0.0, 0.0), Vec3::Y),
+        Tonemapping::None,
+        bevy::render::view::Msaa::Off,
+        bevy::render::view::NoIndirectDrawing,
+        layer,
+    )).id();
+    world.insert_resource(HeatmapView { camera, image, data, materials });
+}
+
+/// Uploads new grid values and colour ranges.
+pub fn upload(world: &mut World, values: &HeatmapValues, door: bool) {
+    let view = world.resource::<HeatmapView>();
+    let (data, mats) = (view.data.clone(), view.materials.clone());
+    for k in 0..4 {
+        if let Some(mut img) = world.resource_mut::<Assets<Image>>().get_mut(&data[k]) {
+            img.data = Some(values.maps[k].iter().flat_map(|v| v.to_le_bytes()).collect());
+        }
+        if let Some(mut m) = world.resource_mut::<Assets<HeatmapMaterial>>().get_mut(&mats[k]) {
+            let (lo, hi) = values.ranges[k];
+            m.params = Vec4::new(lo, hi, if door { 1.0 } else { 0.0 }, 0.0);
+        }
+    }
+}
+
+/// sRGB viridis for egui (colour bar and markers), same polynomial as the shader.
+pub fn viridis(t: f32) -> [u8; 3] {
+    let t = t.clamp(0.0, 1.0);
+    let c = [
+        [0.277_727_3, 0.005_407_344, 0.334_099_8],
+        [0.105_093_04, 1.404_613_5, 1.384_590_2],
+        [-0.330_861_8, 0.214_847_56, 0.095_095_16],
+        [-4.634_230_5, -5.799_101, -19.332_441],
+        [6.228_27, 14.179_933, 56.690_553],
+        [4.776_385, -13.745_145, -65.353_03],
+        [-5.435_456, 4.645_852_6, 26.312_435],
+    ];
+    let mut out = [0u8; 3];
+    for ch in 0..3 {
+        let mut v = c[6][ch];
+        for k in (0..6).rev() {
+            v = c[k][ch] + t * v;
+        }
+        out[ch] = (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+    }
+    out
+}
+
+/// A heatmap computation in flight on the async compute pool.
+#[derive(Resource, Default)]
+pub struct HeatmapTask(pub Option<bevy::tasks::Task<HeatmapValues>>);
+
+/// Everything a grid computation needs, cloned so the frame never waits on it.
+pub struct HeatmapJob {
+    pub gp: Gp,
+    pub prior: Arc<dyn PriorMean>,
+    pub slice: Slice,
+    pub bounds: ActionBounds,
+    pub acq: Acquisition,
+    pub r_star: f64,
+}
+
+pub fn spawn_job(job: HeatmapJob) -> bevy::tasks::Task<HeatmapValues> {
+    bevy::tasks::AsyncComputeTaskPool::get().spawn(async move { compute(&job.gp, job.prior.as_ref(), &job.slice, &job.bounds, job.acq, job.r_star) })
+}
