@@ -55,6 +55,9 @@ enum Command {
         /// Start stepping the agent at once.
         #[arg(long)]
         play: bool,
+        /// Open with the key-help overlay shown (F1 toggles it).
+        #[arg(long)]
+        help_overlay: bool,
         #[arg(long, default_value_t = 1280)]
         width: u32,
         #[arg(long, default_value_t = 720)]
@@ -199,14 +202,15 @@ fn run() -> Result<()> {
         prior: None,
         headless: false,
         play: false,
+        help_overlay: false,
         steps: 5,
         screenshots: None,
         width: 1280,
         height: 720,
     });
     match command {
-        Command::Explore { domain, seed, agent, prior, headless, play, steps, screenshots, width, height } => {
-            let options = ExplorerOptions { config, domain, seed, agent, prior, width, height, play };
+        Command::Explore { domain, seed, agent, prior, headless, play, help_overlay, steps, screenshots, width, height } => {
+            let options = ExplorerOptions { config, domain, seed, agent, prior, width, height, play, help: help_overlay };
             if headless {
                 let dir = screenshots.unwrap_or_else(|| PathBuf::from("screenshots"));
                 let report = explorer::run_headless(options, steps, &dir)?;

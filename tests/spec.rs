@@ -308,3 +308,60 @@ mod render {
         assert_eq!(renderer.render_context(&m).unwrap(), renderer.render_context(&m).unwrap());
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// The explorer, headless
+
+#[test]
+fn headless_explorer_writes_screenshots_of_the_whole_ui() {
+    let dir = std::env::temp_dir().join(format!("articulate-explorer-{}", std::process::id()));
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_articulate"))
+        .args(["explore", "--headless", "--steps", "2", "--domain", "slider", "--seed", "4", "--agent", "gp-ucb", "--screenshots"])
+        .arg(&dir)
+        .output()
+        .expect("run the explorer");
+    assert!(out.status.success(), "explorer failed: {}", String::from_utf8_lossy(&out.stderr));
+    let mut shots: Vec<_> = std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok().map(|e| e.path())).collect();
+    shots.sort();
+    assert_eq!(shots.len(), 2, "{shots:?}");
+    let img = image::open(shots.last().unwrap()).unwrap().to_rgb8();
+    assert_eq!(img.dimensions(), (1280, 720));
+    let distinct = |x0: u32, y0: u32, x1: u32, y1: u32| {
+        let mut set = std::collections::HashSet::new();
+        for y in y0..y1 {
+            for x in x0..x1 {
+                set.insert(img.get_pixel(x, y).0);
+            }
+        }
+        set.len()
+    };
+    assert!(distinct(0, 0, 1280, 720) > 200, "the UI looks blank");
+    // The four heatmap tiles (right panel): none is uniform.
+    for (x0, y0) in [(865, 40), (1065, 40), (865, 240), (1065, 240)] {
+        let n = distinct(x0 + 20, y0 + 20, x0 + 180, y0 + 160);
+        assert!(n > 3, "heatmap tile at ({x0},{y0}) is uniform ({n} colours)");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn bad_input_gives_clear_errors() {
+    let run = |args: &[&str]| std::process::Command::new(env!("CARGO_BIN_EXE_articulate")).args(args).output().unwrap();
+    let o = run(&["act", "--domain", "slider", "--seed", "1", "--action", "0.5,0.1"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("outside its bounds"), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = run(&["act", "--domain", "drawer", "--seed", "1", "--ground-truth"]);
+    assert!(!o.status.success());
+    let o = run(&["act", "--domain", "door", "--seed", "1", "--action", "1,x,2"]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("not a number"));
+    let o = run(&["evaluate", "--domain", "slider", "--agent", "cpp", "--prior", "/nonexistent.safetensors", "--count", "1"]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("/nonexistent.safetensors"));
+    let o = run(&["act", "--domain", "slider", "--seed", "3", "--ground-truth", "--json"]);
+    assert!(o.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["mechanism"]["kind"], "slider");
+    for key in ["x_offset", "z_offset", "range", "angle"] {
+        assert!(v["mechanism"]["params"][key].is_number(), "missing {key}");
+    }
+    assert!(v["results"][0]["regret"].as_f64().unwrap() < 0.05);
+}

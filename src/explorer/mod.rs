@@ -52,6 +52,8 @@ pub struct ExplorerOptions {
     pub height: u32,
     /// Start stepping the agent at once.
     pub play: bool,
+    /// Open with the key-help overlay shown (F1 toggles it).
+    pub help: bool,
 }
 
 /// Whether a window can be opened at all.
@@ -72,6 +74,7 @@ impl Plugin for ExplorerPlugin {
             state.prior_path = p.clone();
         }
         state.playing = o.play;
+        state.show_help = o.help;
         // The primary egui context goes on the main camera explicitly: the explorer has
         // several cameras (context image, heatmaps) and egui's auto-attach picks any of them.
         app.insert_resource(bevy_egui::EguiGlobalSettings { auto_create_primary_context: false, ..default() });
@@ -263,12 +266,15 @@ fn prior_system(world: &mut World) {
     let Some(img) = slot.lock().ok().and_then(|mut s| s.take()) else { return };
     let full = crate::render::rgba_to_rgb(img);
     let cam = &config.camera;
-    if full.pixel(cam.width / 2, cam.height / 2) == crate::render::SKY {
-        // Assets were still uploading: capture again.
+    if !crate::render::shows_board(&full, &config) {
+        // Rendered before the scene's assets were uploaded: capture again.
         world.resource_mut::<PriorCapture>().slot = None;
         return;
     }
     let crop = full.crop(cam.crop_rows, cam.crop_cols);
+    if let Some(path) = std::env::var_os("ARTICULATE_DUMP_CONTEXT") {
+        let _ = crop.save_png(std::path::Path::new(&path));
+    }
     let policy = crate::action::PolicyType::matched(domain);
     let prior = match world.non_send::<PriorNets>().0.get(&path) {
         Some(Ok(net)) => crate::prior::NetworkPrior::new(net, policy, &crop, &config),

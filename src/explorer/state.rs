@@ -171,6 +171,11 @@ impl ExplorerState {
             return;
         }
         self.view_step = None;
+        if self.agent.uses_prior() && self.prior.is_none() {
+            // Still encoding the context image (or the model failed to load, which the error
+            // panel shows): nothing to step yet, keep any play request pending.
+            return;
+        }
         if self.history.len() >= self.config.protocol.max_interactions {
             self.playing = false;
             return;

@@ -270,7 +270,8 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
             };
             ui.label(format!("slice {label} ="));
             let mut v = state.slice.fixed;
-            if ui.add(egui::Slider::new(&mut v, range[0]..=range[1]).fixed_decimals(3)).changed() {
+            let resp = ui.add(egui::Slider::new(&mut v, range[0]..=range[1]).fixed_decimals(3));
+            if resp.changed() && (resp.dragged() || resp.clicked() || resp.has_focus()) {
                 state.slice.fixed = v;
                 state.slice_follows_best = false;
                 state.heatmap_dirty = true;

@@ -213,6 +213,12 @@ pub struct ContextRenderer {
     warmed_up: bool,
 }
 
+/// Whether a frame shows the busybox (a blank frame, black or sky, does not).
+pub fn shows_board(img: &RgbImage, config: &Config) -> bool {
+    let board = Role::Board.flat_rgb(config);
+    img.data.chunks_exact(3).filter(|p| *p == board).count() > (img.width * img.height / 8) as usize
+}
+
 /// Background colour outside the busybox (never part of the network's crop).
 pub const SKY: [u8; 3] = [200, 214, 229];
 
@@ -267,14 +273,13 @@ impl ContextRenderer {
                 }
             }
             if !self.warmed_up {
-                // The first frames read back blank while meshes and pipelines upload: render
-                // until slot 0 shows the board (its centre pixel is never the sky).
-                let (cx, cy) = (self.config.camera.width / 2, self.config.camera.height / 2);
+                // The first frames read back blank (black, or the sky) while meshes and
+                // pipelines upload: render until slot 0 shows the board.
                 let mut ready = false;
                 for _ in 0..20 {
                     let slot = request_capture(self.app.world_mut(), self.targets[0].clone());
                     let img = wait_for_capture(&mut self.app, &slot, 16)?;
-                    if img.pixel(cx, cy) != SKY {
+                    if shows_board(&img, &self.config) {
                         ready = true;
                         break;
                     }
