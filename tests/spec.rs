@@ -303,9 +303,14 @@ mod render {
                 }
             }
         }
-        // The same mechanism always gives the same pixels.
+        // The same mechanism always gives the same pixels, alone or inside a pipelined batch.
         let m = Mechanism::from_seed(MechanismKind::Slider, 5, &c);
         assert_eq!(renderer.render_context(&m).unwrap(), renderer.render_context(&m).unwrap());
+        let batch: Vec<Mechanism> = (0..40u64).map(|s| Mechanism::from_seed(if s % 2 == 0 { MechanismKind::Slider } else { MechanismKind::Door }, s, &c)).collect();
+        let together = renderer.render_context_batch(&batch).unwrap();
+        for (i, m) in batch.iter().enumerate().step_by(7) {
+            assert_eq!(together[i], renderer.render_context(m).unwrap(), "batch image {i} differs from its single render");
+        }
     }
 }
 

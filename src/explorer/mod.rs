@@ -87,6 +87,7 @@ impl Plugin for ExplorerPlugin {
             .insert_non_send(PriorNets::default())
             .add_plugins(MaterialPlugin::<HeatmapMaterial>::default())
             .add_plugins(MaterialPlugin::<view::ShadedMaterial>::default())
+            .add_plugins(crate::render::ContextRenderPlugin)
             .add_systems(Startup, (view::setup_view, spawn_camera, view::setup_context_view, heatmap::setup_heatmaps).chain())
             .add_systems(
                 Update,

@@ -86,6 +86,31 @@ impl RgbImage {
     }
 }
 
+pub const FLAT_SHADER: Handle<Shader> = bevy::asset::uuid_handle!("9d4e2b71-58c3-4a6f-b0e2-7c1a3f5d8e90");
+
+/// A flat colour (`shaders/flat.wgsl`).
+#[derive(Asset, TypePath, bevy::render::render_resource::AsBindGroup, Debug, Clone)]
+pub struct FlatMaterial {
+    #[uniform(0)]
+    pub color: LinearRgba,
+}
+
+impl Material for FlatMaterial {
+    fn fragment_shader() -> bevy::shader::ShaderRef {
+        bevy::shader::ShaderRef::Handle(FLAT_SHADER)
+    }
+}
+
+/// The flat material and its shader, for any app that renders context images.
+pub struct ContextRenderPlugin;
+
+impl Plugin for ContextRenderPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_plugins(MaterialPlugin::<FlatMaterial>::default());
+        let _ = app.world_mut().resource_mut::<Assets<Shader>>().insert(&FLAT_SHADER, Shader::from_wgsl(include_str!("../../shaders/flat.wgsl"), "shaders/flat.wgsl"));
+    }
+}
+
 /// Marks entities of the current mechanism so they can be replaced by the next one.
 #[derive(Component)]
 struct SceneEntity;
@@ -96,8 +121,8 @@ use bevy::camera::visibility::RenderLayers;
 struct SceneAssets {
     cube: Handle<Mesh>,
     cylinder: Handle<Mesh>,
-    materials: Vec<(Role, Handle<StandardMaterial>)>,
-    floor: Handle<StandardMaterial>,
+    materials: Vec<(Role, Handle<FlatMaterial>)>,
+    floor: Handle<FlatMaterial>,
 }
 
 /// A pending screenshot: the image lands here when the GPU readback completes.
@@ -228,13 +253,13 @@ struct Slot(usize);
 
 impl ContextRenderer {
     /// Mechanisms rendered per frame.
-    pub const SLOTS: usize = 16;
+    pub const SLOTS: usize = 8;
 
     pub fn new(config: &Config) -> Result<Self, RenderError> {
         let cam = &config.camera;
         let mut app = guard_adapter(|| {
             let mut app = App::new();
-            app.add_plugins(headless_plugins());
+            app.add_plugins(headless_plugins()).add_plugins(ContextRenderPlugin);
             app
         })?;
         finish_app(&mut app)?;
@@ -257,42 +282,68 @@ impl ContextRenderer {
     }
 
     /// Full 205 × 154 frames of many mechanisms, [`Self::SLOTS`] per rendered frame.
+    ///
+    /// Pipelined: a chunk's scene is extracted by the update that renders it, so the next
+    /// chunk is set up right after while the previous readbacks are still in flight.
     pub fn render_full_batch(&mut self, mechanisms: &[Mechanism]) -> Result<Vec<RgbImage>, RenderError> {
-        let mut out = Vec::with_capacity(mechanisms.len());
+        self.warm_up(mechanisms.first())?;
+        let mut slots: Vec<Captured> = Vec::with_capacity(mechanisms.len());
         for chunk in mechanisms.chunks(Self::SLOTS) {
-            for (slot, m) in chunk.iter().enumerate() {
-                self.set_scene(slot, m);
+            self.set_chunk(chunk);
+            for i in 0..chunk.len() {
+                slots.push(request_capture(self.app.world_mut(), self.targets[i].clone()));
             }
-            // Idle slots cost a full view each on a software renderer: switch them off.
-            for (slot, &camera) in self.cameras.iter().enumerate() {
-                if let Some(mut cam) = self.app.world_mut().get_mut::<Camera>(camera) {
-                    let active = slot < chunk.len() || !self.warmed_up;
-                    if cam.is_active != active {
-                        cam.is_active = active;
-                    }
-                }
-            }
-            if !self.warmed_up {
-                // The first frames read back blank (black, or the sky) while meshes and
-                // pipelines upload: render until slot 0 shows the board.
-                let mut ready = false;
-                for _ in 0..20 {
-                    let slot = request_capture(self.app.world_mut(), self.targets[0].clone());
-                    let img = wait_for_capture(&mut self.app, &slot, 16)?;
-                    if shows_board(&img, &self.config) {
-                        ready = true;
-                        break;
-                    }
-                }
-                if !ready {
-                    return Err(RenderError::NoFrame { updates: 20 });
-                }
-                self.warmed_up = true;
-            }
-            let slots: Vec<Captured> = (0..chunk.len()).map(|i| request_capture(self.app.world_mut(), self.targets[i].clone())).collect();
-            out.extend(wait_for_captures(&mut self.app, &slots, 16)?);
+            self.app.update();
+            wait_for_gpu(self.app.world());
         }
-        Ok(out)
+        let mut images: Vec<Option<RgbImage>> = vec![None; slots.len()];
+        for _ in 0..16 {
+            for (slot, out) in slots.iter().zip(images.iter_mut()) {
+                if out.is_none()
+                    && let Some(img) = slot.lock().ok().and_then(|mut s| s.take())
+                {
+                    *out = Some(rgba_to_rgb(img));
+                }
+            }
+            if images.iter().all(Option::is_some) {
+                return Ok(images.into_iter().flatten().collect());
+            }
+            self.app.update();
+            wait_for_gpu(self.app.world());
+        }
+        Err(RenderError::NoFrame { updates: 16 })
+    }
+
+    /// Puts a chunk's scenes into the slots and switches idle slots off (each active view
+    /// costs a full pass on a software renderer).
+    fn set_chunk(&mut self, chunk: &[Mechanism]) {
+        for (slot, m) in chunk.iter().enumerate() {
+            self.set_scene(slot, m);
+        }
+        for (slot, &camera) in self.cameras.iter().enumerate() {
+            if let Some(mut cam) = self.app.world_mut().get_mut::<Camera>(camera) {
+                let active = slot < chunk.len();
+                if cam.is_active != active {
+                    cam.is_active = active;
+                }
+            }
+        }
+    }
+
+    /// The first frames read back blank (black, or the sky) while meshes and pipelines
+    /// upload: render until slot 0 shows the board.
+    fn warm_up(&mut self, first: Option<&Mechanism>) -> Result<(), RenderError> {
+        let Some(m) = first.filter(|_| !self.warmed_up) else { return Ok(()) };
+        self.set_chunk(std::slice::from_ref(m));
+        for _ in 0..20 {
+            let slot = request_capture(self.app.world_mut(), self.targets[0].clone());
+            let img = wait_for_capture(&mut self.app, &slot, 16)?;
+            if shows_board(&img, &self.config) {
+                self.warmed_up = true;
+                return Ok(());
+            }
+        }
+        Err(RenderError::NoFrame { updates: 20 })
     }
 
     /// Context images (the network input) of many mechanisms.
@@ -317,9 +368,9 @@ impl ContextRenderer {
 pub fn insert_context_assets(world: &mut World, config: &Config) {
     let cube = world.resource_mut::<Assets<Mesh>>().add(Cuboid::new(1.0, 1.0, 1.0));
     let cylinder = world.resource_mut::<Assets<Mesh>>().add(Cylinder::new(1.0, 1.0));
-    let flat = |rgb: [u8; 3]| StandardMaterial { base_color: Color::srgb_u8(rgb[0], rgb[1], rgb[2]), unlit: true, ..default() };
+    let flat = |rgb: [u8; 3]| FlatMaterial { color: Color::srgb_u8(rgb[0], rgb[1], rgb[2]).to_linear() };
     let roles = [Role::Board, Role::Base, Role::Track, Role::SliderHandle, Role::DoorPlate, Role::DoorHandle];
-    let mut mats = world.resource_mut::<Assets<StandardMaterial>>();
+    let mut mats = world.resource_mut::<Assets<FlatMaterial>>();
     let materials = roles.iter().map(|&r| (r, mats.add(flat(r.flat_rgb(config))))).collect();
     // The reference's floor is a checkered plane outside the crop; a flat floor stands in.
     let floor = mats.add(flat([96, 110, 134]));
