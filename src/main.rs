@@ -160,8 +160,12 @@ enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
     },
-    /// Run a whole protocol from an experiment config.
-    Experiment,
+    /// Run (or resume) a whole protocol: `articulate experiment --config experiments/NAME.toml`.
+    Experiment {
+        /// Output folder (overrides the experiment's `out`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Benchmarks; `--json` prints one object of timings.
     Bench {
         #[arg(long)]
@@ -194,6 +198,18 @@ fn main() {
 
 fn run() -> Result<()> {
     let cli = Cli::parse();
+    if let Some(Command::Experiment { out }) = &cli.command {
+        // Here --config names the experiment file (which carries its own [config] overrides).
+        let path = cli.config.clone().context("say which experiment to run: articulate experiment --config experiments/quick.toml")?;
+        let mut exp = articulate::experiment::protocol::ExperimentConfig::load(&path).map_err(|e| anyhow::anyhow!("{e}"))?;
+        if let Some(o) = out {
+            exp.out = Some(o.clone());
+        }
+        let t0 = std::time::Instant::now();
+        let units = articulate::experiment::protocol::run(&exp, &mut |line| eprintln!("[{:>7.1} s] {line}", t0.elapsed().as_secs_f64())).map_err(|e| anyhow::anyhow!("{e}"))?;
+        eprintln!("{} units in {:.1} s; results in {}", units.len(), t0.elapsed().as_secs_f64(), exp.out_dir().display());
+        return Ok(());
+    }
     let config = load_config(&cli.config)?;
     let command = cli.command.unwrap_or(Command::Explore {
         domain: MechanismKind::Slider,
@@ -218,10 +234,10 @@ fn run() -> Result<()> {
                     eprintln!("wrote {}", p.display());
                 }
                 eprintln!(
-                    "{} frames, mean {:.1} ms per frame; heatmap refresh after each step: {:?} ms",
+                    "{} frames, mean {:.1} ms per frame (offscreen, screenshots included); heatmap refreshes (state change to upload): {:?} ms",
                     report.frames,
                     report.mean_frame_ms,
-                    report.heatmap_update_ms.iter().map(|v| v.round()).collect::<Vec<_>>()
+                    report.heatmap_update_ms.iter().map(|v| (v * 10.0).round() / 10.0).collect::<Vec<_>>()
                 );
                 return Ok(());
             }
@@ -311,9 +327,7 @@ fn run() -> Result<()> {
             eprintln!("wrote {} (best validation loss {best:.3e}) and {}", out.display(), out.with_extension("csv").display());
             Ok(())
         }
-        Command::Experiment => {
-            bail!("this subcommand is not implemented yet (see the open issues); nothing was run")
-        }
+        Command::Experiment { .. } => unreachable!("handled above"),
         Command::Bench { json, out, skip } => bench::run(&config, json, out, &skip),
     }
 }

@@ -370,3 +370,33 @@ fn bad_input_gives_clear_errors() {
     }
     assert!(v["results"][0]["regret"].as_f64().unwrap() < 0.05);
 }
+
+// ---------------------------------------------------------------------------------------------
+// The protocol end to end (tiny), resumed after an interruption
+
+#[test]
+fn tiny_experiment_runs_and_resumes_to_the_same_results() {
+    let dir = std::env::temp_dir().join(format!("articulate-experiment-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let config = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/ci.toml");
+    let run = || {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_articulate")).arg("experiment").arg("--config").arg(&config).arg("--out").arg(&dir).output().unwrap();
+        assert!(o.status.success(), "experiment failed: {}", String::from_utf8_lossy(&o.stderr));
+        std::fs::read_to_string(dir.join("results.csv")).unwrap()
+    };
+    let first = run();
+    assert!(first.lines().count() > 1, "{first}");
+    for plot in ["regret-slider.png", "nn-vs-cpp-slider.png", "hists-slider.png"] {
+        assert!(dir.join("plots").join(plot).exists(), "missing {plot}");
+    }
+    // Simulate a kill: drop a trained model and an evaluation, then resume.
+    let units: Vec<_> = std::fs::read_dir(dir.join("units")).unwrap().filter_map(|e| e.ok().map(|e| e.path())).collect();
+    let cpp = units.iter().find(|p| p.to_string_lossy().ends_with("-cpp.json")).expect("a cpp unit").clone();
+    std::fs::remove_file(&cpp).unwrap();
+    for e in std::fs::read_dir(dir.join("models")).unwrap().flatten() {
+        std::fs::remove_file(e.path()).unwrap();
+    }
+    let resumed = run();
+    assert_eq!(first, resumed, "the resumed run differs from the uninterrupted one");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -250,9 +250,13 @@ pub fn viridis(t: f32) -> [u8; 3] {
     out
 }
 
-/// A heatmap computation in flight on the async compute pool.
+/// A heatmap computation in flight on the async compute pool, and when it was started.
 #[derive(Resource, Default)]
-pub struct HeatmapTask(pub Option<bevy::tasks::Task<HeatmapValues>>);
+pub struct HeatmapTask(pub Option<bevy::tasks::Task<HeatmapValues>>, pub Option<std::time::Instant>);
+
+/// Milliseconds from the state change to the new values being uploaded, per refresh.
+#[derive(Resource, Default)]
+pub struct HeatmapLatency(pub Vec<f64>);
 
 /// Everything a grid computation needs, cloned so the frame never waits on it.
 pub struct HeatmapJob {

@@ -82,6 +82,7 @@ impl Plugin for ExplorerPlugin {
             .insert_resource(ClearColor(Color::srgb(0.16, 0.17, 0.2)))
             .init_resource::<PointerOverUi>()
             .init_resource::<HeatmapTask>()
+            .init_resource::<heatmap::HeatmapLatency>()
             .init_resource::<ShownHeatmaps>()
             .init_resource::<PriorCapture>()
             .insert_non_send(PriorNets::default())
@@ -186,6 +187,9 @@ fn heatmap_system(world: &mut World) {
     let done = world.resource_mut::<HeatmapTask>().0.as_mut().and_then(bevy::tasks::futures::check_ready);
     if let Some(values) = done {
         world.resource_mut::<HeatmapTask>().0 = None;
+        if let Some(t0) = world.resource_mut::<HeatmapTask>().1.take() {
+            world.resource_mut::<heatmap::HeatmapLatency>().0.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
         let door = world.resource::<ExplorerState>().domain == MechanismKind::Door;
         heatmap::upload(world, &values, door);
         let cam = world.resource::<heatmap::HeatmapView>().camera;
@@ -217,7 +221,9 @@ fn heatmap_system(world: &mut World) {
             r_star: s.mechanism.max_net_motion(&s.config),
         }
     };
-    world.resource_mut::<HeatmapTask>().0 = Some(heatmap::spawn_job(job));
+    let t0 = std::time::Instant::now();
+    let task = heatmap::spawn_job(job);
+    *world.resource_mut::<HeatmapTask>() = HeatmapTask(Some(task), Some(t0));
 }
 
 /// Loaded prior networks per domain (libtorch tensors are not `Sync`: a non-send resource).
@@ -320,6 +326,7 @@ pub struct HeadlessReport {
     pub screenshots: Vec<PathBuf>,
     pub frames: usize,
     pub mean_frame_ms: f64,
+    /// From the step's end to the four maps' new values being uploaded (compute + pickup).
     pub heatmap_update_ms: Vec<f64>,
 }
 
@@ -382,5 +389,7 @@ pub fn run_headless(options: ExplorerOptions, steps: usize, dir: &std::path::Pat
         shots.push(path);
     }
     let mean_frame_ms = t_all.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;
-    Ok(HeadlessReport { screenshots: shots, frames, mean_frame_ms, heatmap_update_ms: heatmap_ms })
+    let _ = heatmap_ms;
+    let latency = app.world().resource::<heatmap::HeatmapLatency>().0.clone();
+    Ok(HeadlessReport { screenshots: shots, frames, mean_frame_ms, heatmap_update_ms: latency })
 }

@@ -144,7 +144,17 @@ fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::Tex
     });
     if state.agent.uses_prior() {
         let status = if state.prior.is_some() { "encoded" } else { "loading…" };
-        ui.small(format!("prior: {} ({status})", state.prior_path.display()));
+        ui.horizontal(|ui| {
+            ui.label("prior");
+            let mut text = state.prior_path.display().to_string();
+            let resp = ui.add(egui::TextEdit::singleline(&mut text).desired_width(150.0));
+            if resp.lost_focus() && text != state.prior_path.display().to_string() {
+                state.prior_path = text.into();
+                state.prior = None;
+                state.reset();
+            }
+            ui.small(status);
+        });
     }
     ui.horizontal(|ui| {
         ui.label("β");

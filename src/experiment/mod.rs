@@ -185,3 +185,6 @@ pub fn collect(spec: &CollectSpec, config: &Config, log: &Path, progress: &(dyn 
     done.sort_by_key(|c| c.index);
     Ok(done)
 }
+
+pub mod plots;
+pub mod protocol;
