@@ -176,9 +176,10 @@ impl MechanismWorld {
         self.world.step();
     }
 
+    /// False once any state is non-finite, or rapier quarantined the body for it.
     pub fn is_finite(&self) -> bool {
         let b = self.body();
-        b.translation().is_finite() && b.linvel().is_finite() && b.angvel().is_finite() && b.rotation().is_finite()
+        b.translation().is_finite() && b.linvel().is_finite() && b.angvel().is_finite() && b.rotation().is_finite() && self.world.quarantine().is_empty()
     }
 
     pub fn joint_handle(&self) -> ImpulseJointHandle {
@@ -307,7 +308,7 @@ impl Interaction {
             self.world.step_with_force(force);
             self.steps += 1;
             self.loop_count += 1;
-            if !self.world.is_finite() || !force.is_finite() {
+            if !self.world.is_finite() || !force.as_vec3().is_finite() {
                 let b = self.world.handle_base();
                 return Err(SimError::NonFinite { step: self.steps, position: b.to_array() });
             }
@@ -406,6 +407,15 @@ mod tests {
             assert_eq!(batch, stepped);
             assert_eq!(batch.net_motion.to_bits(), stepped.net_motion.to_bits());
         }
+    }
+
+    #[test]
+    fn non_finite_physics_is_an_error_not_a_reward() {
+        let mut c = Config::default();
+        c.controller.prismatic_k = f64::MAX;
+        let m = slider(0.3, 0.5);
+        let a = Action::new(PolicyType::Prismatic, vec![-0.5, 0.2], &c.actions).unwrap();
+        assert!(matches!(execute(&m, &a, &c), Err(SimError::NonFinite { .. })));
     }
 
     #[test]
