@@ -7,9 +7,9 @@ use articulate::action::{Action, PolicyType, parse_action_list};
 use articulate::agent::AgentKind;
 use articulate::experiment::{CollectSpec, EvaluateSpec, Strategy};
 use articulate::gp::PriorMean;
-use articulate::prior::dataset::{Dataset, Sample};
-use articulate::prior::train::{Batching, TrainOptions, train};
-use articulate::prior::{NetworkPrior, load_checkpoint, save_checkpoint};
+use articulate::prior::dataset::Dataset;
+use articulate::prior::train::{Batching, TrainOptions};
+use articulate::prior::{NetworkPrior, load_checkpoint};
 use std::sync::Arc;
 use articulate::config::Config;
 use articulate::explorer::{self, ExplorerOptions};
@@ -283,14 +283,7 @@ fn run() -> Result<()> {
             let mut renderer = ContextRenderer::new(&config)?;
             let images = renderer.render_context_batch(&mechs)?;
             let info = serde_json::json!({"collect": spec, "resolved": config, "git_hash": articulate::GIT_HASH, "simulation_seconds": t_sim});
-            let mut ds = Dataset::new(domain, info);
-            for (c, img) in collected.iter().zip(images) {
-                ds.mechanisms.push(c.mechanism);
-                ds.images.push(img);
-                for r in &c.results {
-                    ds.samples.push(Sample { mechanism: c.index, policy: r.action.policy, params: r.action.params.clone(), net_motion: r.net_motion, steps: r.steps });
-                }
-            }
+            let ds = articulate::experiment::dataset_from(domain, info, &collected, images);
             ds.save(&out)?;
             eprintln!("wrote {} ({} mechanisms, {} interactions) in {:.1} s", out.display(), ds.mechanisms.len(), ds.samples.len(), t0.elapsed().as_secs_f64());
             Ok(())
@@ -307,22 +300,14 @@ fn run() -> Result<()> {
             opts.mechanisms_per_batch = mechanisms_per_batch;
             opts.interactions_per_mechanism = interactions_per_mechanism;
             let bar = progress_bar(opts.epochs as u64, &format!("train on {} interactions", ds.samples.len()));
-            let mut csv = String::from("epoch,train_loss,validation_loss,seconds,samples\n");
-            let (net, logs) = train(&ds, &config, &opts, tch::Device::cuda_if_available(), &mut |e| {
+            let meta = std::collections::HashMap::from([("dataset".to_string(), data.display().to_string())]);
+            let logs = articulate::experiment::train_to_checkpoint(&ds, &config, &opts, &out, meta, &mut |e| {
                 bar.inc(1);
                 let line = format!("epoch {:>3}: train {:.3e}  validation {:.3e}  {:.1} s", e.epoch, e.train_loss, e.validation_loss, e.seconds);
                 if bar.is_hidden() { eprintln!("{line}") } else { bar.println(line) }
-                csv.push_str(&format!("{},{},{},{},{}\n", e.epoch, e.train_loss, e.validation_loss, e.seconds, e.samples));
-            })?;
+            })
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
             bar.finish_and_clear();
-            let meta = std::collections::HashMap::from([
-                ("training".to_string(), serde_json::to_string(&opts)?),
-                ("dataset".to_string(), data.display().to_string()),
-                ("mechanisms".to_string(), ds.mechanisms.len().to_string()),
-                ("interactions".to_string(), ds.samples.len().to_string()),
-            ]);
-            save_checkpoint(&net, &out, ds.domain, meta)?;
-            articulate::experiment::write_atomic(&out.with_extension("csv"), &csv)?;
             let best = logs.iter().filter(|e| e.validation_loss.is_finite()).map(|e| e.validation_loss).fold(f64::INFINITY, f64::min);
             eprintln!("wrote {} (best validation loss {best:.3e}) and {}", out.display(), out.with_extension("csv").display());
             Ok(())

@@ -150,6 +150,40 @@ pub fn collect_mechanism(spec: &CollectSpec, index: usize, config: &Config) -> R
     Ok(CollectedMechanism { index, mechanism: m, results: s.steps.into_iter().map(|r| r.result).collect() })
 }
 
+/// The prior's dataset from collected interactions and each mechanism's context image.
+pub fn dataset_from(domain: MechanismKind, info: serde_json::Value, collected: &[CollectedMechanism], images: Vec<crate::render::RgbImage>) -> crate::prior::dataset::Dataset {
+    let mut ds = crate::prior::dataset::Dataset::new(domain, info);
+    for (c, img) in collected.iter().zip(images) {
+        ds.mechanisms.push(c.mechanism);
+        ds.images.push(img);
+        for r in &c.results {
+            ds.samples.push(crate::prior::dataset::Sample { mechanism: c.index, policy: r.action.policy, params: r.action.params.clone(), net_motion: r.net_motion, steps: r.steps });
+        }
+    }
+    ds
+}
+
+/// Trains on `ds` and writes the checkpoint and its per-epoch CSV beside it.
+pub fn train_to_checkpoint(
+    ds: &crate::prior::dataset::Dataset,
+    config: &Config,
+    opts: &crate::prior::train::TrainOptions,
+    path: &Path,
+    mut meta: std::collections::HashMap<String, String>,
+    on_epoch: &mut dyn FnMut(&crate::prior::train::EpochLog),
+) -> Result<Vec<crate::prior::train::EpochLog>, Box<dyn std::error::Error + Send + Sync>> {
+    let (net, logs) = crate::prior::train::train(ds, config, opts, tch::Device::cuda_if_available(), on_epoch)?;
+    meta.insert("training".into(), serde_json::to_string(opts)?);
+    meta.insert("mechanisms".into(), ds.mechanisms.len().to_string());
+    meta.insert("interactions".into(), ds.samples.len().to_string());
+    crate::prior::save_checkpoint(&net, path, ds.domain, meta)?;
+    let csv: String = std::iter::once("epoch,train_loss,validation_loss,seconds,samples\n".to_string())
+        .chain(logs.iter().map(|e| format!("{},{},{},{},{}\n", e.epoch, e.train_loss, e.validation_loss, e.seconds, e.samples)))
+        .collect();
+    write_atomic(&path.with_extension("csv"), &csv)?;
+    Ok(logs)
+}
+
 /// Collects in parallel, appending each finished mechanism to `log` (JSON lines) so that a
 /// killed run resumes where it stopped; mechanisms already in the log are not run again.
 pub fn collect(spec: &CollectSpec, config: &Config, log: &Path, progress: &(dyn Fn(usize) + Sync)) -> Result<Vec<CollectedMechanism>, Box<dyn std::error::Error + Send + Sync>> {

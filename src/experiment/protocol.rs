@@ -12,9 +12,9 @@ use crate::agent::{AgentKind, EvalOutcome};
 use crate::config::Config;
 use crate::gp::PriorMean;
 use crate::mechanism::{Mechanism, MechanismKind};
-use crate::prior::dataset::{Dataset, Sample};
-use crate::prior::train::{TrainOptions, train};
-use crate::prior::{NetworkPrior, load_checkpoint, save_checkpoint};
+use crate::prior::dataset::Dataset;
+use crate::prior::train::TrainOptions;
+use crate::prior::{NetworkPrior, load_checkpoint};
 use crate::render::{ContextRenderer, RgbImage};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -155,14 +155,7 @@ pub fn run(exp: &ExperimentConfig, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit
                     let mechs: Vec<Mechanism> = collected.iter().map(|c| c.mechanism).collect();
                     let r = renderer.get_or_insert(ContextRenderer::new(config)?);
                     let images = r.render_context_batch(&mechs)?;
-                    let mut ds = Dataset::new(domain, serde_json::json!({"collect": spec, "git_hash": crate::GIT_HASH}));
-                    for (c, img) in collected.iter().zip(images) {
-                        ds.mechanisms.push(c.mechanism);
-                        ds.images.push(img);
-                        for res in &c.results {
-                            ds.samples.push(Sample { mechanism: c.index, policy: res.action.policy, params: res.action.params.clone(), net_motion: res.net_motion, steps: res.steps });
-                        }
-                    }
+                    let ds = super::dataset_from(domain, serde_json::json!({"collect": spec, "git_hash": crate::GIT_HASH}), &collected, images);
                     ds.save(&data_dir)?;
                     log(&format!("{tag}: collected {} × {} in {:.1} s", exp.l_max(), exp.m, t0.elapsed().as_secs_f64()));
                     ds
@@ -173,13 +166,7 @@ pub fn run(exp: &ExperimentConfig, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit
                         let t0 = std::time::Instant::now();
                         let ds = dataset.prefix(l, exp.m);
                         let opts = TrainOptions { epochs: exp.epochs, seed: model as u64, ..TrainOptions::from_config(config) };
-                        let (net, logs) = train(&ds, config, &opts, tch::Device::Cpu, &mut |_| {})?;
-                        let meta = HashMap::from([("training".to_string(), serde_json::to_string(&opts)?), ("dataset".to_string(), tag.clone()), ("mechanisms".to_string(), l.to_string())]);
-                        save_checkpoint(&net, &ckpt, domain, meta)?;
-                        let csv: String = std::iter::once("epoch,train_loss,validation_loss,seconds,samples\n".to_string())
-                            .chain(logs.iter().map(|e| format!("{},{},{},{},{}\n", e.epoch, e.train_loss, e.validation_loss, e.seconds, e.samples)))
-                            .collect();
-                        write_atomic(&ckpt.with_extension("csv"), &csv)?;
+                        super::train_to_checkpoint(&ds, config, &opts, &ckpt, HashMap::from([("dataset".to_string(), tag.clone())]), &mut |_| {})?;
                         log(&format!("{tag} L={l}: trained in {:.1} s", t0.elapsed().as_secs_f64()));
                     }
                     let mut priors: Option<Vec<Arc<dyn PriorMean>>> = None;

@@ -305,14 +305,7 @@ impl Gp {
                 jitter = jitter.max(0.0) + scale * 1e-10 * 10f64.powi(attempt);
             }
             if let Some(chol) = self.factor(jitter) {
-                self.chol = chol;
-                self.jitter = jitter;
-                self.generation += 1;
-                let mut z = self.r.clone();
-                self.solve_lower(&mut z);
-                self.z = z.clone();
-                self.solve_upper(&mut z);
-                self.alpha = z;
+                self.install(chol, jitter);
                 return Ok(());
             }
         }
@@ -321,14 +314,20 @@ impl Gp {
 
     fn refit_quiet(&mut self) {
         if let Some(chol) = self.factor(self.jitter) {
-            self.chol = chol;
-            self.generation += 1;
-            let mut z = self.r.clone();
-            self.solve_lower(&mut z);
-            self.z = z.clone();
-            self.solve_upper(&mut z);
-            self.alpha = z;
+            self.install(chol, self.jitter);
         }
+    }
+
+    /// Takes a new factor and recomputes z = L⁻¹ r and α = L⁻ᵀ z from it.
+    fn install(&mut self, chol: Vec<Vec<f64>>, jitter: f64) {
+        self.chol = chol;
+        self.jitter = jitter;
+        self.generation += 1;
+        let mut z = self.r.clone();
+        self.solve_lower(&mut z);
+        self.z = z.clone();
+        self.solve_upper(&mut z);
+        self.alpha = z;
     }
 
     fn factor(&self, jitter: f64) -> Option<Vec<Vec<f64>>> {
