@@ -361,6 +361,18 @@ fn bad_input_gives_clear_errors() {
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("not a number"));
     let o = run(&["evaluate", "--domain", "slider", "--agent", "cpp", "--prior", "/nonexistent.safetensors", "--count", "1"]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("/nonexistent.safetensors"));
+    // No GPU adapter, no display: clear errors naming the fix, not panics.
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_articulate"))
+        .args(["render", "--domain", "slider", "--seed", "1", "--out", "/tmp/never-written.png"])
+        .env("WGPU_BACKEND", "vulkan")
+        .env("VK_ICD_FILENAMES", "/nonexistent-icd.json")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("mesa-vulkan-drivers") && !err.contains("panicked"), "{err}");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_articulate")).arg("explore").env_remove("DISPLAY").env_remove("WAYLAND_DISPLAY").output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("--headless") && !err.contains("panicked"), "{err}");
     let o = run(&["act", "--domain", "slider", "--seed", "3", "--ground-truth", "--json"]);
     assert!(o.status.success());
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
