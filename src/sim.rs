@@ -236,8 +236,8 @@ pub struct Interaction {
 
 impl Interaction {
     pub fn new(m: &Mechanism, action: &Action, config: &Config) -> Result<Self, SimError> {
-        let expected = PolicyType::matched(m.kind());
-        let _ = expected; // Mismatched actions are allowed (the reference executes them too).
+        // A mismatched action (a revolute motion on a slider, say) is executed too, as the
+        // reference does: the handle simply stalls.
         let world = MechanismWorld::new(m, config);
         let start = world.handle_base();
         let c = &config.controller;
@@ -384,7 +384,6 @@ pub fn rest_pose(m: &Mechanism, config: &Config) -> (DVec3, Quat) {
 mod tests {
     use super::*;
     use crate::mechanism::{MechanismKind, SliderParams};
-    use std::f64::consts::PI;
 
     fn slider(range: f64, angle: f64) -> Mechanism {
         Mechanism { seed: 0, params: MechanismParams::Slider(SliderParams { x_offset: 0.0, z_offset: 0.0, range, angle }) }
@@ -438,6 +437,5 @@ mod tests {
         let r = execute(&m, &Action::ground_truth(&m, &c), &c).unwrap();
         assert!(r.regret < 0.05, "{r:?}");
         assert!(r.steps > 100, "at least 101 steps on the last waypoint: {r:?}");
-        let _ = PI;
     }
 }

@@ -261,7 +261,6 @@ mod render {
             let (pu, pv) = project(&c, geometry::slider_handle_centre(&c, &s));
             let err = ((cu / n - pu).powi(2) + (cv / n - pv).powi(2)).sqrt();
             assert!(err < 1.5, "slider {seed}: red centroid {:.2},{:.2} vs projected {pu:.2},{pv:.2}", cu / n, cv / n);
-            let face = geometry::board_face_y(&c);
             let centre = geometry::world_from_board(&c, s.x_offset, c.busybox.thickness / 2.0, s.z_offset);
             let u_axis = s.world_axis(&c);
             let (a, b) = (project(&c, centre - u_axis * s.range / 2.0), project(&c, centre + u_axis * s.range / 2.0));
@@ -275,7 +274,6 @@ mod render {
                 let dist = ((u - a.0 - t * dx).powi(2) + (v - a.1 - t * dy).powi(2)).sqrt();
                 assert!(dist < 3.0, "slider {seed}: grey pixel ({col},{row}) {dist:.2} px off the track line");
             }
-            let _ = face;
             // Doors: the red rectangle's extent.
             let m = Mechanism::from_seed(MechanismKind::Door, seed, &c);
             let MechanismParams::Door(d) = m.params else { unreachable!() };

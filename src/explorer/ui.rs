@@ -2,7 +2,7 @@
 //! keyboard shortcuts.
 
 use super::camera::PointerOverUi;
-use super::heatmap::{DoorRadial, HeatmapView, Map, TILE, viridis};
+use super::heatmap::{DoorRadial, HeatmapView, Map, viridis};
 use super::state::{AGENTS, ExplorerState, SPEEDS};
 use super::{FrameTime, ShownHeatmaps};
 use crate::mechanism::MechanismKind;
@@ -338,7 +338,6 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
         }
     }
     ui.small("dots: tried actions (colour = reward) · ring: next action · cross: best estimate");
-    let _ = TILE;
 }
 
 fn history(ui: &mut egui::Ui, state: &mut ExplorerState) {

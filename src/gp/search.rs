@@ -202,9 +202,6 @@ pub fn decide(gp: &Gp, prior: &dyn PriorMean, candidates: &mut CandidateSet, acq
                 &bounds,
                 &opts.lbfgs,
             );
-            if std::env::var_os("ARTICULATE_DEBUG_SEARCH").is_some() {
-                eprintln!("start {c} {:?} -> {:?} f {} it {} ev {}", x0, result.x, result.f, result.iterations, result.evaluations);
-            }
             (result.x, -result.f)
         })
         .collect();

@@ -164,7 +164,6 @@ mod tests {
 
     /// Mechanisms whose image is a board with a red square at a position that sets the reward.
     fn synthetic(l: usize, m: usize) -> Dataset {
-        let config = Config::default();
         let mut ds = Dataset::new(MechanismKind::Slider, serde_json::json!({"synthetic": true}));
         let mut rng = crate::mechanism::rng_for(11, 0);
         for k in 0..l {
@@ -185,7 +184,6 @@ mod tests {
                 ds.samples.push(Sample { mechanism: k, policy: PolicyType::Prismatic, params: vec![pitch, q], net_motion: y, steps: 100 });
             }
         }
-        let _ = config;
         ds
     }
 
