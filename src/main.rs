@@ -35,10 +35,11 @@ enum Command {
     Explore {
         #[arg(long, value_enum, default_value_t = MechanismKind::Slider)]
         domain: MechanismKind,
-        #[arg(long, default_value_t = 0)]
+        /// Mechanism seed (evaluation seeds start at 1,000,000; the shipped priors were trained on 0–99).
+        #[arg(long, default_value_t = 1_000_000)]
         seed: u64,
         /// Agent to step.
-        #[arg(long, value_enum, default_value_t = AgentKind::GpUcb)]
+        #[arg(long, value_enum, default_value_t = AgentKind::Cpp)]
         agent: AgentKind,
         /// Prior network (cpp, nn-only); default assets/priors/DOMAIN.safetensors.
         #[arg(long)]
@@ -213,8 +214,8 @@ fn run() -> Result<()> {
     let config = load_config(&cli.config)?;
     let command = cli.command.unwrap_or(Command::Explore {
         domain: MechanismKind::Slider,
-        seed: 0,
-        agent: AgentKind::GpUcb,
+        seed: 1_000_000,
+        agent: AgentKind::Cpp,
         prior: None,
         headless: false,
         play: false,
