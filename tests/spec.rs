@@ -108,7 +108,8 @@ fn slider_motion_against_pitch_error_reproduces_the_reference() {
     let m = slider(0.5, 1.1);
     // The whole §7.3 table, printed for the record (asserted at δ = 0.1, 0.3 and π/2 below).
     for (delta, reference) in [(0.02, 0.25), (0.05, 0.21), (0.1, 0.110), (0.15, 0.070), (0.2, 0.059), (0.3, 0.038), (0.5, 0.026), (0.8, 0.012), (1.2, 0.006)] {
-        let a = Action::new(PolicyType::Prismatic, vec![-1.1 + delta, 0.25], &c.actions).unwrap();
+        // Pitch error on the side that stays inside the bounds for every δ of the table.
+        let a = Action::new(PolicyType::Prismatic, vec![-1.1 - delta, 0.25], &c.actions).unwrap();
         let r = sim::execute(&m, &a, &c).unwrap();
         eprintln!("δ = {delta:.2}: motion {:.3} m (reference {reference:.3})", r.net_motion);
     }
