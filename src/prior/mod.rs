@@ -138,19 +138,20 @@ impl NetworkPrior {
         let (z, kp) = tch::no_grad(|| net.encode_images(&image_tensor(image, &config.camera).unsqueeze(0).to_device(net.vs.device())));
         let z_im: Vec<f64> = Vec::<f32>::try_from(z.to_device(Device::Cpu).flatten(0, -1)).unwrap_or_default().into_iter().map(f64::from).collect();
         let kp: Vec<f32> = Vec::<f32>::try_from(kp.to_device(Device::Cpu).flatten(0, -1)).unwrap_or_default();
-        NetworkPrior { policy, z_im, keypoints: kp.chunks_exact(2).map(|c| [c[0] as f64, c[1] as f64]).collect(), head: net.head_weights() }
+        let head = net.head_weights().for_image(&z_im);
+        NetworkPrior { policy, z_im, keypoints: kp.chunks_exact(2).map(|c| [c[0] as f64, c[1] as f64]).collect(), head }
     }
 }
 
 impl PriorMean for NetworkPrior {
     fn mean_batch(&self, xs: &[f64], dim: usize, out: &mut [f64]) {
         for (i, o) in out.iter_mut().enumerate() {
-            *o = self.head.eval(self.policy, &xs[i * dim..(i + 1) * dim], &self.z_im, None);
+            *o = self.head.eval(self.policy, &xs[i * dim..(i + 1) * dim], &[], None);
         }
     }
 
     fn mean_and_gradient(&self, x: &[f64], grad: &mut [f64]) -> Option<f64> {
-        Some(self.head.eval(self.policy, x, &self.z_im, Some(grad)))
+        Some(self.head.eval(self.policy, x, &[], Some(grad)))
     }
 }
 

@@ -151,7 +151,7 @@ impl Dense {
         out.clear();
         for o in 0..self.outputs {
             let row = &self.w[o * self.inputs..(o + 1) * self.inputs];
-            out.push(self.b[o] + row.iter().zip(x).map(|(a, b)| a * b).sum::<f64>());
+            out.push(self.b[o] + crate::gp::dot(row, x));
         }
     }
 
@@ -161,10 +161,21 @@ impl Dense {
         dx.resize(self.inputs, 0.0);
         for o in 0..self.outputs {
             let row = &self.w[o * self.inputs..(o + 1) * self.inputs];
-            for (d, w) in dx.iter_mut().zip(row) {
-                *d += dy[o] * w;
-            }
+            crate::gp::axpy(-dy[o], row, dx);
         }
+    }
+
+    /// The layer with its last inputs fixed to `tail`: their contribution moves into the bias.
+    fn with_fixed_tail(&self, tail: &[f64]) -> Dense {
+        let keep = self.inputs - tail.len();
+        let mut w = Vec::with_capacity(self.outputs * keep);
+        let mut b = self.b.clone();
+        for o in 0..self.outputs {
+            let row = &self.w[o * self.inputs..(o + 1) * self.inputs];
+            w.extend_from_slice(&row[..keep]);
+            b[o] += crate::gp::dot(&row[keep..], tail);
+        }
+        Dense { w, b, inputs: keep, outputs: self.outputs }
     }
 }
 
@@ -178,7 +189,14 @@ pub struct HeadWeights {
 }
 
 impl HeadWeights {
-    /// f(x) and, if `grad` is given, ∂f/∂x.
+    /// The head for one image: fc1's image half folded into its bias (it is the same for every
+    /// action), which halves fc1's work per evaluation.
+    pub fn for_image(&self, z_im: &[f64]) -> HeadWeights {
+        HeadWeights { encoders: self.encoders.clone(), fc1: self.fc1.with_fixed_tail(z_im), fc2: self.fc2.clone(), fc5: self.fc5.clone() }
+    }
+
+    /// f(x) and, if `grad` is given, ∂f/∂x. `z_im` is the image embedding, or empty for a head
+    /// made by [`HeadWeights::for_image`].
     pub fn eval(&self, policy: PolicyType, x: &[f64], z_im: &[f64], grad: Option<&mut [f64]>) -> f64 {
         let (e0, e2) = &self.encoders[policy.index()];
         let (mut a0, mut a1, mut h1, mut h2, mut out) = (vec![], vec![], vec![], vec![], vec![]);
