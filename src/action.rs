@@ -111,10 +111,9 @@ impl Action {
     /// The mechanism's ground-truth action (§4.2, §4.3).
     pub fn ground_truth(m: &Mechanism, config: &Config) -> Self {
         match &m.params {
-            MechanismParams::Slider(s) => Action {
-                policy: PolicyType::Prismatic,
-                params: vec![-s.angle, (s.range / 2.0).min(config.actions.prismatic_q[1])],
-            },
+            MechanismParams::Slider(s) => {
+                Action { policy: PolicyType::Prismatic, params: vec![-s.angle, (s.range / 2.0).min(config.actions.prismatic_q[1])] }
+            }
             MechanismParams::Door(d) => Action {
                 policy: PolicyType::Revolute,
                 params: vec![if d.flipped { 0.0 } else { PI }, d.radius(config), config.actions.revolute_q[0]],
@@ -173,9 +172,7 @@ impl Action {
 
 /// Parses "a,b[,c]" into numbers, with an error that quotes the bad piece.
 pub fn parse_action_list(text: &str) -> Result<Vec<f64>, String> {
-    text.split(',')
-        .map(|t| t.trim().parse::<f64>().map_err(|e| format!("`{}` is not a number ({e})", t.trim())))
-        .collect()
+    text.split(',').map(|t| t.trim().parse::<f64>().map_err(|e| format!("`{}` is not a number ({e})", t.trim()))).collect()
 }
 
 #[cfg(test)]
@@ -217,7 +214,10 @@ mod tests {
     #[test]
     fn bad_actions_are_rejected() {
         let c = Config::default();
-        assert!(matches!(Action::new(PolicyType::Prismatic, vec![0.5, 0.1], &c.actions), Err(ActionError::OutOfBounds { name: "pitch", .. })));
+        assert!(matches!(
+            Action::new(PolicyType::Prismatic, vec![0.5, 0.1], &c.actions),
+            Err(ActionError::OutOfBounds { name: "pitch", .. })
+        ));
         assert!(matches!(Action::new(PolicyType::Revolute, vec![0.5, 0.1], &c.actions), Err(ActionError::WrongLength { .. })));
         assert!(matches!(Action::new(PolicyType::Prismatic, vec![f64::NAN, 0.1], &c.actions), Err(ActionError::NotFinite { .. })));
         assert!(parse_action_list("1,x").unwrap_err().contains("`x`"));

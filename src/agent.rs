@@ -93,7 +93,13 @@ pub struct Session {
 impl Session {
     /// `candidates`: coarse candidates drawn once for this mechanism (500 for data collection,
     /// 1000 for evaluation).
-    pub fn new(kind: AgentKind, mechanism: Mechanism, config: &Config, prior: Option<Arc<dyn PriorMean>>, candidates: usize) -> Result<Self, AgentError> {
+    pub fn new(
+        kind: AgentKind,
+        mechanism: Mechanism,
+        config: &Config,
+        prior: Option<Arc<dyn PriorMean>>,
+        candidates: usize,
+    ) -> Result<Self, AgentError> {
         let prior: Arc<dyn PriorMean> = match (kind.uses_prior(), prior) {
             (true, Some(p)) => p,
             (true, None) => return Err(AgentError::NeedsPrior(kind.name())),
@@ -172,7 +178,12 @@ impl Session {
                 self.gp.fit_noise(self.config.gp.noise_bounds)?;
             }
         }
-        self.steps.push(StepRecord { prior: decision.map(|d| d.prior), mean: decision.map(|d| d.mean), std: decision.map(|d| d.std), result });
+        self.steps.push(StepRecord {
+            prior: decision.map(|d| d.prior),
+            mean: decision.map(|d| d.mean),
+            std: decision.map(|d| d.std),
+            result,
+        });
         Ok(())
     }
 

@@ -15,7 +15,13 @@ use std::time::Instant;
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
-    if n == 0 { f64::NAN } else if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    if n == 0 {
+        f64::NAN
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 /// A cheap smooth prior, standing in for the network in GP timings.
@@ -92,7 +98,12 @@ fn physics_ecs(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
             world.spawn((
                 Transform::from_xyz(0.0, -0.25, 0.35),
                 RigidBody::Dynamic,
-                AdditionalMassProperties::MassProperties(MassProperties { local_center_of_mass: Vec3::ZERO, mass: 0.1, principal_inertia: Vec3::splat(3e-5), ..default() }),
+                AdditionalMassProperties::MassProperties(MassProperties {
+                    local_center_of_mass: Vec3::ZERO,
+                    mass: 0.1,
+                    principal_inertia: Vec3::splat(3e-5),
+                    ..default()
+                }),
                 Damping { linear_damping: 10.0, angular_damping: 0.0 },
                 ExternalForce { force: Vec3::new(0.3, 0.0, 0.0), torque: Vec3::ZERO },
                 Sleeping::disabled(),
@@ -187,9 +198,8 @@ fn render(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
     let first = Mechanism::from_seed(MechanismKind::Slider, 0, config);
     renderer.render_context(&first)?;
     out.insert("render_startup_ms".into(), json!(t0.elapsed().as_secs_f64() * 1e3));
-    let batch: Vec<Mechanism> = (0..50u64)
-        .flat_map(|seed| [MechanismKind::Slider, MechanismKind::Door].map(|k| Mechanism::from_seed(k, seed, config)))
-        .collect();
+    let batch: Vec<Mechanism> =
+        (0..50u64).flat_map(|seed| [MechanismKind::Slider, MechanismKind::Door].map(|k| Mechanism::from_seed(k, seed, config))).collect();
     let t0 = Instant::now();
     std::hint::black_box(renderer.render_context_batch(&batch)?);
     out.insert("render_context_ms".into(), json!(t0.elapsed().as_secs_f64() * 1e3 / batch.len() as f64));
@@ -204,10 +214,10 @@ fn render(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
 /// Training throughput (grouped batching, M = 100 interactions per image) and the CPP set-up
 /// cost on one mechanism (encode its image, score 1000 candidates).
 fn prior(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
+    use articulate::prior::NetworkPrior;
     use articulate::prior::dataset::{Dataset, Sample};
     use articulate::prior::network::PriorNet;
     use articulate::prior::train::{TrainOptions, train};
-    use articulate::prior::NetworkPrior;
     let mut renderer = ContextRenderer::new(config)?;
     let mechs: Vec<Mechanism> = (0..10u64).map(|s| Mechanism::from_seed(MechanismKind::Slider, s, config)).collect();
     let images = renderer.render_context_batch(&mechs)?;
@@ -218,7 +228,13 @@ fn prior(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
         ds.images.push(img.clone());
         for _ in 0..100 {
             let a = Action::random(PolicyType::Prismatic, &mut rng, &config.actions);
-            ds.samples.push(Sample { mechanism: k, policy: PolicyType::Prismatic, params: a.params, net_motion: rng.random_range(0.0..0.1), steps: 100 });
+            ds.samples.push(Sample {
+                mechanism: k,
+                policy: PolicyType::Prismatic,
+                params: a.params,
+                net_motion: rng.random_range(0.0..0.1),
+                steps: 100,
+            });
         }
     }
     let opts = TrainOptions { epochs: 3, validation_fraction: 0.0, ..TrainOptions::from_config(config) };

@@ -345,11 +345,14 @@ pub struct NetworkConfig {
     pub hidden: i64,
     pub kernel_size: i64,
     pub initial_temperature: f64,
+    /// Map each action parameter to [−1, 1] by its bounds before the action encoder. The
+    /// reference feeds raw parameters (off by default), where the door radius spans only 0.095.
+    pub normalise_actions: bool,
 }
 
 impl Default for NetworkConfig {
     fn default() -> Self {
-        Self { hidden: 16, kernel_size: 7, initial_temperature: 1.0 }
+        Self { hidden: 16, kernel_size: 7, initial_temperature: 1.0, normalise_actions: false }
     }
 }
 
@@ -410,14 +413,12 @@ fn check_positive(field: &'static str, v: f64) -> Result<(), ConfigError> {
 impl Config {
     /// Reads a TOML file; keys it does not name keep their reference defaults.
     pub fn from_toml_file(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| ConfigError::Read { path: path.display().to_string(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: path.display().to_string(), source })?;
         Self::from_toml_str(&text, &path.display().to_string())
     }
 
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
-        let config: Config = toml::from_str(text)
-            .map_err(|source| ConfigError::Parse { path: origin.to_string(), source })?;
+        let config: Config = toml::from_str(text).map_err(|source| ConfigError::Parse { path: origin.to_string(), source })?;
         config.validate()?;
         Ok(config)
     }
@@ -438,9 +439,7 @@ impl Config {
         if !(self.door.width_min > 0.02 && self.door.width_min < self.door.width_max) {
             return Err(invalid("door.width_min", self.door.width_min, "must be in (0.02, width_max)"));
         }
-        if !(self.door.height_min > 2.0 * self.door.handle_z_margin
-            && self.door.height_min < self.door.height_max)
-        {
+        if !(self.door.height_min > 2.0 * self.door.handle_z_margin && self.door.height_min < self.door.height_max) {
             return Err(invalid("door.height_min", self.door.height_min, "must exceed 2·handle_z_margin and be < height_max"));
         }
         check_positive("controller.trajectory_step", self.controller.trajectory_step)?;
@@ -461,10 +460,18 @@ impl Config {
             return Err(invalid("gp.jitter", self.gp.jitter, "must be ≥ 0"));
         }
         if self.gp.prismatic_length_scales.len() != 2 {
-            return Err(invalid("gp.prismatic_length_scales", format!("{:?}", self.gp.prismatic_length_scales), "needs 2 values (pitch, q)"));
+            return Err(invalid(
+                "gp.prismatic_length_scales",
+                format!("{:?}", self.gp.prismatic_length_scales),
+                "needs 2 values (pitch, q)",
+            ));
         }
         if self.gp.revolute_length_scales.len() != 3 {
-            return Err(invalid("gp.revolute_length_scales", format!("{:?}", self.gp.revolute_length_scales), "needs 3 values (pitch, radius, q)"));
+            return Err(invalid(
+                "gp.revolute_length_scales",
+                format!("{:?}", self.gp.revolute_length_scales),
+                "needs 3 values (pitch, radius, q)",
+            ));
         }
         for &l in self.gp.prismatic_length_scales.iter().chain(&self.gp.revolute_length_scales) {
             check_positive("gp.*_length_scales", l)?;
@@ -489,7 +496,11 @@ impl Config {
             || self.camera.crop_rows[0] >= self.camera.crop_rows[1]
             || self.camera.crop_cols[0] >= self.camera.crop_cols[1]
         {
-            return Err(invalid("camera.crop_rows/crop_cols", format!("{:?} {:?}", self.camera.crop_rows, self.camera.crop_cols), "must be non-empty and inside the frame"));
+            return Err(invalid(
+                "camera.crop_rows/crop_cols",
+                format!("{:?} {:?}", self.camera.crop_rows, self.camera.crop_cols),
+                "must be non-empty and inside the frame",
+            ));
         }
         check_positive("training.learning_rate", self.training.learning_rate)?;
         if self.training.batch_size == 0 {

@@ -5,19 +5,19 @@ mod bench;
 use anyhow::{Context, Result, bail};
 use articulate::action::{Action, PolicyType, parse_action_list};
 use articulate::agent::AgentKind;
+use articulate::config::Config;
 use articulate::experiment::{CollectSpec, EvaluateSpec, Strategy};
+use articulate::explorer::{self, ExplorerOptions};
 use articulate::gp::PriorMean;
+use articulate::mechanism::{Mechanism, MechanismKind, rng_for, streams};
 use articulate::prior::dataset::Dataset;
 use articulate::prior::train::{Batching, TrainOptions};
 use articulate::prior::{NetworkPrior, load_checkpoint};
-use std::sync::Arc;
-use articulate::config::Config;
-use articulate::explorer::{self, ExplorerOptions};
-use articulate::mechanism::{Mechanism, MechanismKind, rng_for, streams};
 use articulate::render::ContextRenderer;
 use articulate::sim;
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
+use std::sync::Arc;
 
 #[derive(Parser)]
 #[command(name = "articulate", version, about = "Contextual Prior Prediction: learn visual priors for opening sliders and doors")]
@@ -135,6 +135,9 @@ enum Command {
         /// Grouped batching: interactions of each mechanism per batch.
         #[arg(long, default_value_t = 25)]
         interactions_per_mechanism: usize,
+        /// Normalise action inputs to [−1, 1] (`network.normalise_actions`; the reference feeds them raw).
+        #[arg(long)]
+        normalise_actions: bool,
         /// Use only the first L mechanisms and M interactions of each.
         #[arg(long)]
         l: Option<usize>,
@@ -207,7 +210,8 @@ fn run() -> Result<()> {
             exp.out = Some(o.clone());
         }
         let t0 = std::time::Instant::now();
-        let units = articulate::experiment::protocol::run(&exp, &mut |line| eprintln!("[{:>7.1} s] {line}", t0.elapsed().as_secs_f64())).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let units = articulate::experiment::protocol::run(&exp, &mut |line| eprintln!("[{:>7.1} s] {line}", t0.elapsed().as_secs_f64()))
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
         eprintln!("{} units in {:.1} s; results in {}", units.len(), t0.elapsed().as_secs_f64(), exp.out_dir().display());
         return Ok(());
     }
@@ -258,13 +262,25 @@ fn run() -> Result<()> {
             let t0 = std::time::Instant::now();
             let prior_path = prior.unwrap_or_else(|| PathBuf::from(format!("assets/priors/{domain}.safetensors")));
             let priors = if agent.uses_prior() { Some(network_priors(&config, domain, &prior_path, seed_start, count)?) } else { None };
-            let spec = EvaluateSpec { domain, agent, seed_start, count, t, prior: agent.uses_prior().then(|| prior_path.display().to_string()) };
+            let spec =
+                EvaluateSpec { domain, agent, seed_start, count, t, prior: agent.uses_prior().then(|| prior_path.display().to_string()) };
             let bar = progress_bar(count as u64, &format!("{} on {}", agent.name(), domain));
             let outcomes = articulate::experiment::evaluate(&spec, &config, priors.as_deref(), &|_| bar.inc(1))?;
             bar.finish_and_clear();
             let out = articulate::experiment::evaluation_json(&spec, &config, &outcomes);
             let s = &out["summary"];
-            eprintln!("{} on {} {}: median {} (q25 {}, q75 {}), mean {:.2}, capped {} — {:.1} s", agent.name(), count, domain, s["median"], s["q25"], s["q75"], s["mean"].as_f64().unwrap_or(f64::NAN), s["capped"], t0.elapsed().as_secs_f64());
+            eprintln!(
+                "{} on {} {}: median {} (q25 {}, q75 {}), mean {:.2}, capped {} — {:.1} s",
+                agent.name(),
+                count,
+                domain,
+                s["median"],
+                s["q25"],
+                s["q75"],
+                s["mean"].as_f64().unwrap_or(f64::NAN),
+                s["capped"],
+                t0.elapsed().as_secs_f64()
+            );
             let text = serde_json::to_string_pretty(&out)?;
             match json {
                 Some(path) => articulate::experiment::write_atomic(&path, &text).with_context(|| format!("writing {}", path.display()))?,
@@ -276,20 +292,41 @@ fn run() -> Result<()> {
             let spec = CollectSpec { domain, strategy, mechanisms, interactions, seed_start };
             let t0 = std::time::Instant::now();
             let bar = progress_bar(mechanisms as u64, &format!("collect {domain} ({strategy:?})"));
-            let collected = articulate::experiment::collect(&spec, &config, &out.join("collect-log.jsonl"), &|n| bar.set_position(n as u64))
-                .map_err(|e| anyhow::anyhow!("{e}"))?;
+            let collected =
+                articulate::experiment::collect(&spec, &config, &out.join("collect-log.jsonl"), &|n| bar.set_position(n as u64))
+                    .map_err(|e| anyhow::anyhow!("{e}"))?;
             bar.finish_and_clear();
             let t_sim = t0.elapsed().as_secs_f64();
             let mechs: Vec<Mechanism> = collected.iter().map(|c| c.mechanism).collect();
             let mut renderer = ContextRenderer::new(&config)?;
             let images = renderer.render_context_batch(&mechs)?;
-            let info = serde_json::json!({"collect": spec, "resolved": config, "git_hash": articulate::GIT_HASH, "simulation_seconds": t_sim});
+            let info =
+                serde_json::json!({"collect": spec, "resolved": config, "git_hash": articulate::GIT_HASH, "simulation_seconds": t_sim});
             let ds = articulate::experiment::dataset_from(domain, info, &collected, images);
             ds.save(&out)?;
-            eprintln!("wrote {} ({} mechanisms, {} interactions) in {:.1} s", out.display(), ds.mechanisms.len(), ds.samples.len(), t0.elapsed().as_secs_f64());
+            eprintln!(
+                "wrote {} ({} mechanisms, {} interactions) in {:.1} s",
+                out.display(),
+                ds.mechanisms.len(),
+                ds.samples.len(),
+                t0.elapsed().as_secs_f64()
+            );
             Ok(())
         }
-        Command::Train { data, out, epochs, batch_size, hidden, seed, batching, mechanisms_per_batch, interactions_per_mechanism, l, m } => {
+        Command::Train {
+            data,
+            out,
+            epochs,
+            batch_size,
+            hidden,
+            seed,
+            batching,
+            mechanisms_per_batch,
+            interactions_per_mechanism,
+            normalise_actions,
+            l,
+            m,
+        } => {
             let ds = Dataset::load(&data)?;
             let ds = ds.prefix(l.unwrap_or(usize::MAX), m.unwrap_or(usize::MAX));
             let mut opts = TrainOptions::from_config(&config);
@@ -300,11 +337,13 @@ fn run() -> Result<()> {
             opts.batching = batching;
             opts.mechanisms_per_batch = mechanisms_per_batch;
             opts.interactions_per_mechanism = interactions_per_mechanism;
+            opts.normalise_actions |= normalise_actions;
             let bar = progress_bar(opts.epochs as u64, &format!("train on {} interactions", ds.samples.len()));
             let meta = std::collections::HashMap::from([("dataset".to_string(), data.display().to_string())]);
             let logs = articulate::experiment::train_to_checkpoint(&ds, &config, &opts, &out, meta, &mut |e| {
                 bar.inc(1);
-                let line = format!("epoch {:>3}: train {:.3e}  validation {:.3e}  {:.1} s", e.epoch, e.train_loss, e.validation_loss, e.seconds);
+                let line =
+                    format!("epoch {:>3}: train {:.3e}  validation {:.3e}  {:.1} s", e.epoch, e.train_loss, e.validation_loss, e.seconds);
                 if bar.is_hidden() { eprintln!("{line}") } else { bar.println(line) }
             })
             .map_err(|e| anyhow::anyhow!("{e}"))?;
@@ -319,7 +358,13 @@ fn run() -> Result<()> {
 }
 
 /// Loads a prior checkpoint and encodes the context image of each evaluated mechanism.
-fn network_priors(config: &Config, domain: MechanismKind, path: &std::path::Path, seed_start: u64, count: usize) -> Result<Vec<Arc<dyn PriorMean>>> {
+fn network_priors(
+    config: &Config,
+    domain: MechanismKind,
+    path: &std::path::Path,
+    seed_start: u64,
+    count: usize,
+) -> Result<Vec<Arc<dyn PriorMean>>> {
     let (net, _) = load_checkpoint(path, Some(domain), config, tch::Device::Cpu)
         .with_context(|| format!("loading the prior {} (train one with `articulate train`, or pass --prior)", path.display()))?;
     let mechs: Vec<Mechanism> = (0..count as u64).map(|i| Mechanism::from_seed(domain, seed_start + i, config)).collect();
@@ -334,7 +379,10 @@ fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
     use std::io::IsTerminal;
     if std::io::stderr().is_terminal() {
         let bar = indicatif::ProgressBar::new(len);
-        bar.set_style(indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} {elapsed_precise} (eta {eta})").unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()));
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} {elapsed_precise} (eta {eta})")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
         bar.set_message(what.to_string());
         bar
     } else {
@@ -345,7 +393,15 @@ fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
     }
 }
 
-fn act(config: &Config, domain: MechanismKind, seed: u64, action: Option<String>, ground_truth: bool, random: Option<usize>, json: bool) -> Result<()> {
+fn act(
+    config: &Config,
+    domain: MechanismKind,
+    seed: u64,
+    action: Option<String>,
+    ground_truth: bool,
+    random: Option<usize>,
+    json: bool,
+) -> Result<()> {
     let m = Mechanism::from_seed(domain, seed, config);
     let policy = PolicyType::matched(domain);
     let actions: Vec<Action> = if let Some(text) = action {

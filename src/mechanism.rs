@@ -266,11 +266,8 @@ pub mod geometry {
     pub fn busybox_boxes(config: &Config) -> [WorldBox; 2] {
         let b = &config.busybox;
         let c = DVec3::from_array(b.board_centre);
-        let board = WorldBox {
-            centre: c,
-            half_extents: DVec3::new(b.width / 2.0, b.thickness / 2.0, b.height / 2.0),
-            rotation: DQuat::IDENTITY,
-        };
+        let board =
+            WorldBox { centre: c, half_extents: DVec3::new(b.width / 2.0, b.thickness / 2.0, b.height / 2.0), rotation: DQuat::IDENTITY };
         // The base sits under the board: board centre is H/2 + base_height/2 above the base centre.
         let base = WorldBox {
             centre: c - DVec3::new(0.0, 0.0, b.height / 2.0 + b.base_height / 2.0),
@@ -313,12 +310,9 @@ pub mod geometry {
     /// World position of the handle-base point at rest (where the handle meets the surface).
     pub fn handle_base_at_rest(config: &Config, m: &Mechanism) -> DVec3 {
         match &m.params {
-            MechanismParams::Slider(s) => {
-                slider_handle_centre(config, s) - DVec3::new(0.0, config.slider.handle_length / 2.0, 0.0)
-            }
+            MechanismParams::Slider(s) => slider_handle_centre(config, s) - DVec3::new(0.0, config.slider.handle_length / 2.0, 0.0),
             MechanismParams::Door(d) => {
-                door_hinge(config, d) + door_handle_offset(config, d)
-                    - DVec3::new(0.0, config.door.handle_length / 2.0, 0.0)
+                door_hinge(config, d) + door_handle_offset(config, d) - DVec3::new(0.0, config.door.handle_length / 2.0, 0.0)
             }
         }
     }

@@ -104,10 +104,7 @@ impl MechanismWorld {
                 let i_com_z = i_hinge - mass * com_d2;
                 // The joint removes the other rotations; give them the same magnitude.
                 let props = MassProperties::new(to_f32(com), mass as f32, Vec3::splat(i_com_z as f32));
-                let body = RigidBodyBuilder::dynamic()
-                    .translation(to_f32(hinge))
-                    .additional_mass_properties(props)
-                    .can_sleep(false);
+                let body = RigidBodyBuilder::dynamic().translation(to_f32(hinge)).additional_mass_properties(props).can_sleep(false);
                 let moving = world.insert_body(body);
                 let [lo, hi] = d.limits(config);
                 let joint = RevoluteJointBuilder::new(Vec3::Z)
@@ -179,7 +176,11 @@ impl MechanismWorld {
     /// False once any state is non-finite, or rapier quarantined the body for it.
     pub fn is_finite(&self) -> bool {
         let b = self.body();
-        b.translation().is_finite() && b.linvel().is_finite() && b.angvel().is_finite() && b.rotation().is_finite() && self.world.quarantine().is_empty()
+        b.translation().is_finite()
+            && b.linvel().is_finite()
+            && b.angvel().is_finite()
+            && b.rotation().is_finite()
+            && self.world.quarantine().is_empty()
     }
 
     pub fn joint_handle(&self) -> ImpulseJointHandle {

@@ -30,9 +30,7 @@ fn rapier_prismatic_joint_reaches_its_limit() {
     world.gravity = Vec3::ZERO;
     let base = world.insert_body(RigidBodyBuilder::fixed());
     let body = world.insert_body(
-        RigidBodyBuilder::dynamic()
-            .additional_mass_properties(MassProperties::new(Vec3::ZERO, 0.1, Vec3::splat(1e-4)))
-            .can_sleep(false),
+        RigidBodyBuilder::dynamic().additional_mass_properties(MassProperties::new(Vec3::ZERO, 0.1, Vec3::splat(1e-4))).can_sleep(false),
     );
     let joint = PrismaticJointBuilder::new(Vec3::X).limits([-0.1, 0.1]);
     world.impulse_joints.insert(base, body, joint, true);
@@ -58,7 +56,11 @@ fn bevy_renders_a_red_cube_offscreen() {
     let world = app.world_mut();
     let target = new_target_image(&mut world.resource_mut::<Assets<Image>>(), 64, 64);
     let cube = world.resource_mut::<Assets<Mesh>>().add(bevy::prelude::Cuboid::new(1.0, 1.0, 1.0));
-    let red = world.resource_mut::<Assets<StandardMaterial>>().add(StandardMaterial { base_color: Color::srgb(1.0, 0.0, 0.0), unlit: true, ..default() });
+    let red = world.resource_mut::<Assets<StandardMaterial>>().add(StandardMaterial {
+        base_color: Color::srgb(1.0, 0.0, 0.0),
+        unlit: true,
+        ..default()
+    });
     world.spawn((Mesh3d(cube), MeshMaterial3d(red), Transform::default()));
     world.spawn((
         Camera3d::default(),

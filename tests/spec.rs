@@ -4,7 +4,7 @@
 use articulate::action::{Action, PolicyType};
 use articulate::config::Config;
 use articulate::gp::{Gp, Kernel};
-use articulate::mechanism::{Mechanism, MechanismKind, MechanismParams, SliderParams, DoorParams, rng_for};
+use articulate::mechanism::{DoorParams, Mechanism, MechanismKind, MechanismParams, SliderParams, rng_for};
 use articulate::sim::{self, Interaction, MechanismWorld};
 use std::f64::consts::PI;
 use std::path::PathBuf;
@@ -107,7 +107,9 @@ fn slider_motion_against_pitch_error_reproduces_the_reference() {
     let c = Config::default();
     let m = slider(0.5, 1.1);
     // The whole §7.3 table, printed for the record (asserted at δ = 0.1, 0.3 and π/2 below).
-    for (delta, reference) in [(0.02, 0.25), (0.05, 0.21), (0.1, 0.110), (0.15, 0.070), (0.2, 0.059), (0.3, 0.038), (0.5, 0.026), (0.8, 0.012), (1.2, 0.006)] {
+    for (delta, reference) in
+        [(0.02, 0.25), (0.05, 0.21), (0.1, 0.110), (0.15, 0.070), (0.2, 0.059), (0.3, 0.038), (0.5, 0.026), (0.8, 0.012), (1.2, 0.006)]
+    {
         // Pitch error on the side that stays inside the bounds for every δ of the table.
         let a = Action::new(PolicyType::Prismatic, vec![-1.1 - delta, 0.25], &c.actions).unwrap();
         let r = sim::execute(&m, &a, &c).unwrap();
@@ -133,7 +135,17 @@ fn slider_motion_against_pitch_error_reproduces_the_reference() {
 }
 
 fn door() -> Mechanism {
-    Mechanism { seed: 0, params: MechanismParams::Door(DoorParams { x_offset: 0.0, z_offset: 0.0, width: 0.12, height: 0.1, handle_offset_z: 0.0, flipped: false }) }
+    Mechanism {
+        seed: 0,
+        params: MechanismParams::Door(DoorParams {
+            x_offset: 0.0,
+            z_offset: 0.0,
+            width: 0.12,
+            height: 0.1,
+            handle_offset_z: 0.0,
+            flipped: false,
+        }),
+    }
 }
 
 #[test]
@@ -141,7 +153,9 @@ fn door_reward_landscape_matches_the_reference() {
     let c = Config::default();
     let m = door();
     let r_true = 0.10;
-    let run = |pitch: f64, r: f64, q: f64| sim::execute(&m, &Action::new(PolicyType::Revolute, vec![pitch, r, q], &c.actions).unwrap(), &c).unwrap();
+    let run = |pitch: f64, r: f64, q: f64| {
+        sim::execute(&m, &Action::new(PolicyType::Revolute, vec![pitch, r, q], &c.actions).unwrap(), &c).unwrap()
+    };
     // |q| ≥ 1.473 is needed for success.
     assert!(run(PI, r_true, -1.45).regret > 0.05);
     assert!(run(PI, r_true, -PI / 2.0).regret < 0.05);
@@ -292,8 +306,10 @@ mod render {
             let (vmin, vmax) = door_px.iter().map(|p| model_uv(&c, p.0, p.1).1).fold((f64::MAX, f64::MIN), |m, v| (m.0.min(v), m.1.max(v)));
             let bb = d.bounding_box();
             let y = geometry::board_face_y(&c) + c.door.plate_thickness;
-            let p0 = project(&c, geometry::world_from_board(&c, bb.x[0], 0.0, bb.z[0]) + DVec3::new(0.0, y - c.busybox.board_centre[1], 0.0));
-            let p1 = project(&c, geometry::world_from_board(&c, bb.x[1], 0.0, bb.z[1]) + DVec3::new(0.0, y - c.busybox.board_centre[1], 0.0));
+            let p0 =
+                project(&c, geometry::world_from_board(&c, bb.x[0], 0.0, bb.z[0]) + DVec3::new(0.0, y - c.busybox.board_centre[1], 0.0));
+            let p1 =
+                project(&c, geometry::world_from_board(&c, bb.x[1], 0.0, bb.z[1]) + DVec3::new(0.0, y - c.busybox.board_centre[1], 0.0));
             let (eu0, eu1) = (p0.0.min(p1.0), p0.0.max(p1.0));
             let (ev0, ev1) = (p0.1.min(p1.1), p0.1.max(p1.1));
             for (got, want, what) in [(umin, eu0, "left"), (umax, eu1, "right"), (vmin, ev0, "top"), (vmax, ev1, "bottom")] {
@@ -311,7 +327,8 @@ mod render {
         // The same mechanism always gives the same pixels, alone or inside a pipelined batch.
         let m = Mechanism::from_seed(MechanismKind::Slider, 5, &c);
         assert_eq!(renderer.render_context(&m).unwrap(), renderer.render_context(&m).unwrap());
-        let batch: Vec<Mechanism> = (0..40u64).map(|s| Mechanism::from_seed(if s % 2 == 0 { MechanismKind::Slider } else { MechanismKind::Door }, s, &c)).collect();
+        let batch: Vec<Mechanism> =
+            (0..40u64).map(|s| Mechanism::from_seed(if s % 2 == 0 { MechanismKind::Slider } else { MechanismKind::Door }, s, &c)).collect();
         let together = renderer.render_context_batch(&batch).unwrap();
         for (i, m) in batch.iter().enumerate().step_by(7) {
             assert_eq!(together[i], renderer.render_context(m).unwrap(), "batch image {i} differs from its single render");
@@ -375,7 +392,12 @@ fn bad_input_gives_clear_errors() {
         .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("mesa-vulkan-drivers") && !err.contains("panicked"), "{err}");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_articulate")).arg("explore").env_remove("DISPLAY").env_remove("WAYLAND_DISPLAY").output().unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_articulate"))
+        .arg("explore")
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("--headless") && !err.contains("panicked"), "{err}");
     let o = run(&["act", "--domain", "slider", "--seed", "3", "--ground-truth", "--json"]);
@@ -397,7 +419,14 @@ fn tiny_experiment_runs_and_resumes_to_the_same_results() {
     let _ = std::fs::remove_dir_all(&dir);
     let config = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/ci.toml");
     let run = || {
-        let o = std::process::Command::new(env!("CARGO_BIN_EXE_articulate")).arg("experiment").arg("--config").arg(&config).arg("--out").arg(&dir).output().unwrap();
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_articulate"))
+            .arg("experiment")
+            .arg("--config")
+            .arg(&config)
+            .arg("--out")
+            .arg(&dir)
+            .output()
+            .unwrap();
         assert!(o.status.success(), "experiment failed: {}", String::from_utf8_lossy(&o.stderr));
         std::fs::read_to_string(dir.join("results.csv")).unwrap()
     };

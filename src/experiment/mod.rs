@@ -61,7 +61,12 @@ pub struct EvaluateSpec {
 
 /// Evaluates `spec.count` mechanisms, in parallel across mechanisms; results are in seed order
 /// and identical for any thread count. `priors[i]` is mechanism i's prior (its image encoded).
-pub fn evaluate(spec: &EvaluateSpec, config: &Config, priors: Option<&[Arc<dyn PriorMean>]>, progress: &(dyn Fn(usize) + Sync)) -> Result<Vec<EvalOutcome>, AgentError> {
+pub fn evaluate(
+    spec: &EvaluateSpec,
+    config: &Config,
+    priors: Option<&[Arc<dyn PriorMean>]>,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<Vec<EvalOutcome>, AgentError> {
     let cap = config.protocol.max_interactions;
     let done = std::sync::atomic::AtomicUsize::new(0);
     (0..spec.count as u64)
@@ -151,13 +156,24 @@ pub fn collect_mechanism(spec: &CollectSpec, index: usize, config: &Config) -> R
 }
 
 /// The prior's dataset from collected interactions and each mechanism's context image.
-pub fn dataset_from(domain: MechanismKind, info: serde_json::Value, collected: &[CollectedMechanism], images: Vec<crate::render::RgbImage>) -> crate::prior::dataset::Dataset {
+pub fn dataset_from(
+    domain: MechanismKind,
+    info: serde_json::Value,
+    collected: &[CollectedMechanism],
+    images: Vec<crate::render::RgbImage>,
+) -> crate::prior::dataset::Dataset {
     let mut ds = crate::prior::dataset::Dataset::new(domain, info);
     for (c, img) in collected.iter().zip(images) {
         ds.mechanisms.push(c.mechanism);
         ds.images.push(img);
         for r in &c.results {
-            ds.samples.push(crate::prior::dataset::Sample { mechanism: c.index, policy: r.action.policy, params: r.action.params.clone(), net_motion: r.net_motion, steps: r.steps });
+            ds.samples.push(crate::prior::dataset::Sample {
+                mechanism: c.index,
+                policy: r.action.policy,
+                params: r.action.params.clone(),
+                net_motion: r.net_motion,
+                steps: r.steps,
+            });
         }
     }
     ds
@@ -186,7 +202,12 @@ pub fn train_to_checkpoint(
 
 /// Collects in parallel, appending each finished mechanism to `log` (JSON lines) so that a
 /// killed run resumes where it stopped; mechanisms already in the log are not run again.
-pub fn collect(spec: &CollectSpec, config: &Config, log: &Path, progress: &(dyn Fn(usize) + Sync)) -> Result<Vec<CollectedMechanism>, Box<dyn std::error::Error + Send + Sync>> {
+pub fn collect(
+    spec: &CollectSpec,
+    config: &Config,
+    log: &Path,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<Vec<CollectedMechanism>, Box<dyn std::error::Error + Send + Sync>> {
     use std::io::Write;
     let mut done: Vec<CollectedMechanism> = match std::fs::read_to_string(log) {
         Ok(text) => text.lines().filter_map(|l| serde_json::from_str(l).ok()).collect(),

@@ -52,7 +52,13 @@ pub fn bands(path: &Path, title: &str, y_label: &str, y_max: f64, series: &[Seri
             .y_label_area_size(56)
             .build_cartesian_2d(0.0..x_max, 0.0..y_max)
             .map_err(|e| err(path, e))?;
-        chart.configure_mesh().x_desc("L (training mechanisms)").y_desc(y_label).label_style(("sans-serif", 14)).draw().map_err(|e| err(path, e))?;
+        chart
+            .configure_mesh()
+            .x_desc("L (training mechanisms)")
+            .y_desc(y_label)
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(|e| err(path, e))?;
         for s in series {
             let pts: Vec<(f64, f64, f64, f64)> = if s.constant {
                 s.points.first().map(|p| vec![(0.0, p.1, p.2, p.3), (x_max, p.1, p.2, p.3)]).unwrap_or_default()
@@ -112,7 +118,13 @@ pub fn histograms(path: &Path, title: &str, panels: &[(String, Vec<f64>)]) -> Re
                 .y_label_area_size(48)
                 .build_cartesian_2d(lo..hi, 0.0..y_max)
                 .map_err(|e| err(path, e))?;
-            chart.configure_mesh().x_desc("net motion / max").y_desc("fraction").label_style(("sans-serif", 13)).draw().map_err(|e| err(path, e))?;
+            chart
+                .configure_mesh()
+                .x_desc("net motion / max")
+                .y_desc("fraction")
+                .label_style(("sans-serif", 13))
+                .draw()
+                .map_err(|e| err(path, e))?;
             let wdt = (hi - lo) / bins as f64;
             chart
                 .draw_series(counts.iter().enumerate().map(|(i, &c)| {

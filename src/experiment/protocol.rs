@@ -139,7 +139,11 @@ pub fn run(exp: &ExperimentConfig, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit
                 let outcomes = evaluate(&spec, config, None, &|_| {})?;
                 Ok(Unit { domain, agent, strategy: None, model: None, l: None, outcomes, seconds: t0.elapsed().as_secs_f64() })
             })?;
-            log(&format!("{domain} baseline {}: median {}", agent.name(), Summary::of(&unit.outcomes, config.protocol.max_interactions).median));
+            log(&format!(
+                "{domain} baseline {}: median {}",
+                agent.name(),
+                Summary::of(&unit.outcomes, config.protocol.max_interactions).median
+            ));
             units.push(unit);
         }
         for &strategy in &exp.strategies {
@@ -155,7 +159,8 @@ pub fn run(exp: &ExperimentConfig, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit
                     let mechs: Vec<Mechanism> = collected.iter().map(|c| c.mechanism).collect();
                     let r = renderer.get_or_insert(ContextRenderer::new(config)?);
                     let images = r.render_context_batch(&mechs)?;
-                    let ds = super::dataset_from(domain, serde_json::json!({"collect": spec, "git_hash": crate::GIT_HASH}), &collected, images);
+                    let ds =
+                        super::dataset_from(domain, serde_json::json!({"collect": spec, "git_hash": crate::GIT_HASH}), &collected, images);
                     ds.save(&data_dir)?;
                     log(&format!("{tag}: collected {} × {} in {:.1} s", exp.l_max(), exp.m, t0.elapsed().as_secs_f64()));
                     ds
@@ -166,7 +171,14 @@ pub fn run(exp: &ExperimentConfig, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit
                         let t0 = std::time::Instant::now();
                         let ds = dataset.prefix(l, exp.m);
                         let opts = TrainOptions { epochs: exp.epochs, seed: model as u64, ..TrainOptions::from_config(config) };
-                        super::train_to_checkpoint(&ds, config, &opts, &ckpt, HashMap::from([("dataset".to_string(), tag.clone())]), &mut |_| {})?;
+                        super::train_to_checkpoint(
+                            &ds,
+                            config,
+                            &opts,
+                            &ckpt,
+                            HashMap::from([("dataset".to_string(), tag.clone())]),
+                            &mut |_| {},
+                        )?;
                         log(&format!("{tag} L={l}: trained in {:.1} s", t0.elapsed().as_secs_f64()));
                     }
                     let mut priors: Option<Vec<Arc<dyn PriorMean>>> = None;
@@ -182,13 +194,37 @@ pub fn run(exp: &ExperimentConfig, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit
                                 let (net, _) = load_checkpoint(&ckpt, Some(domain), config, tch::Device::Cpu)?;
                                 let policy = PolicyType::matched(domain);
                                 let imgs = eval_images.as_ref().expect("rendered");
-                                priors = Some(imgs.iter().map(|img| Arc::new(NetworkPrior::new(&net, policy, img, config)) as Arc<dyn PriorMean>).collect());
+                                priors = Some(
+                                    imgs.iter()
+                                        .map(|img| Arc::new(NetworkPrior::new(&net, policy, img, config)) as Arc<dyn PriorMean>)
+                                        .collect(),
+                                );
                             }
-                            let spec = EvaluateSpec { domain, agent, seed_start: exp.eval_seed_start, count: exp.n, t: Some(exp.t), prior: Some(ckpt.display().to_string()) };
+                            let spec = EvaluateSpec {
+                                domain,
+                                agent,
+                                seed_start: exp.eval_seed_start,
+                                count: exp.n,
+                                t: Some(exp.t),
+                                prior: Some(ckpt.display().to_string()),
+                            };
                             let outcomes = evaluate(&spec, config, priors.as_deref(), &|_| {})?;
-                            Ok(Unit { domain, agent, strategy: Some(strategy), model: Some(model), l: Some(l), outcomes, seconds: t0.elapsed().as_secs_f64() })
+                            Ok(Unit {
+                                domain,
+                                agent,
+                                strategy: Some(strategy),
+                                model: Some(model),
+                                l: Some(l),
+                                outcomes,
+                                seconds: t0.elapsed().as_secs_f64(),
+                            })
                         })?;
-                        log(&format!("{tag} L={l} {}: median {} ({:.1} s)", agent.name(), Summary::of(&unit.outcomes, config.protocol.max_interactions).median, unit.seconds));
+                        log(&format!(
+                            "{tag} L={l} {}: median {} ({:.1} s)",
+                            agent.name(),
+                            Summary::of(&unit.outcomes, config.protocol.max_interactions).median,
+                            unit.seconds
+                        ));
                         units.push(unit);
                     }
                 }
@@ -261,46 +297,97 @@ pub fn write_results(exp: &ExperimentConfig, units: &[Unit], out: &Path) -> Resu
             let points: Vec<(f64, f64, f64, f64)> = exp
                 .ls
                 .iter()
-                .filter_map(|&l| pooled(units, |u| u.domain == domain && u.agent == AgentKind::Cpp && u.strategy == Some(s) && u.l == Some(l), |o| o.interactions as f64).map(|(m, a, b)| (l as f64, m, a, b)))
+                .filter_map(|&l| {
+                    pooled(
+                        units,
+                        |u| u.domain == domain && u.agent == AgentKind::Cpp && u.strategy == Some(s) && u.l == Some(l),
+                        |o| o.interactions as f64,
+                    )
+                    .map(|(m, a, b)| (l as f64, m, a, b))
+                })
                 .collect();
             if !points.is_empty() {
-                series.push(super::plots::Series { label: format!("CPP, trained on {} data", strategy_name(s)), colour: colours(s), points, constant: false });
+                series.push(super::plots::Series {
+                    label: format!("CPP, trained on {} data", strategy_name(s)),
+                    colour: colours(s),
+                    points,
+                    constant: false,
+                });
             }
         }
         for &b in &exp.baselines {
-            if let Some((m, a, c)) = pooled(units, |u| u.domain == domain && u.agent == b && u.strategy.is_none(), |o| o.interactions as f64) {
+            if let Some((m, a, c)) =
+                pooled(units, |u| u.domain == domain && u.agent == b && u.strategy.is_none(), |o| o.interactions as f64)
+            {
                 let colour = if b == AgentKind::GpUcb { RGBColor(44, 160, 44) } else { RGBColor(31, 119, 180) };
-                series.push(super::plots::Series { label: format!("{} baseline", b.name()), colour, points: vec![(0.0, m, a, c)], constant: true });
+                series.push(super::plots::Series {
+                    label: format!("{} baseline", b.name()),
+                    colour,
+                    points: vec![(0.0, m, a, c)],
+                    constant: true,
+                });
             }
         }
-        super::plots::bands(&out.join("plots").join(format!("regret-{domain}.png")), &format!("{domain}s: interactions to success (median, 25-75 %)"), "interactions", (cap + 10) as f64, &series)?;
+        super::plots::bands(
+            &out.join("plots").join(format!("regret-{domain}.png")),
+            &format!("{domain}s: interactions to success (median, 25-75 %)"),
+            "interactions",
+            (cap + 10) as f64,
+            &series,
+        )?;
         // Fig. "nn-vs-cpp": regret of NN-only (T = 0) and CPP-T (T GP-UCB steps) vs L.
         let mut series = vec![];
-        for (agent, label, colour) in [(AgentKind::NnOnly, "NN only (T = 0)".to_string(), RGBColor(148, 103, 189)), (AgentKind::CppT, format!("CPP, T = {}", exp.t), RGBColor(214, 39, 40))] {
+        for (agent, label, colour) in [
+            (AgentKind::NnOnly, "NN only (T = 0)".to_string(), RGBColor(148, 103, 189)),
+            (AgentKind::CppT, format!("CPP, T = {}", exp.t), RGBColor(214, 39, 40)),
+        ] {
             for &s in &exp.strategies {
                 let points: Vec<(f64, f64, f64, f64)> = exp
                     .ls
                     .iter()
-                    .filter_map(|&l| pooled(units, |u| u.domain == domain && u.agent == agent && u.strategy == Some(s) && u.l == Some(l), |o| o.final_regret.max(0.0)).map(|(m, a, b)| (l as f64, m, a, b)))
+                    .filter_map(|&l| {
+                        pooled(
+                            units,
+                            |u| u.domain == domain && u.agent == agent && u.strategy == Some(s) && u.l == Some(l),
+                            |o| o.final_regret.max(0.0),
+                        )
+                        .map(|(m, a, b)| (l as f64, m, a, b))
+                    })
                     .collect();
                 if !points.is_empty() {
                     let c = if s == Strategy::Random { RGBColor(colour.0 / 2 + 60, colour.1 / 2 + 60, colour.2 / 2 + 60) } else { colour };
-                    series.push(super::plots::Series { label: format!("{label}, {} data", strategy_name(s)), colour: c, points, constant: false });
+                    series.push(super::plots::Series {
+                        label: format!("{label}, {} data", strategy_name(s)),
+                        colour: c,
+                        points,
+                        constant: false,
+                    });
                 }
             }
         }
-        super::plots::bands(&out.join("plots").join(format!("nn-vs-cpp-{domain}.png")), &format!("{domain}s: regret after T steps (median, 25-75 %)"), "regret", 1.05, &series)?;
+        super::plots::bands(
+            &out.join("plots").join(format!("nn-vs-cpp-{domain}.png")),
+            &format!("{domain}s: regret after T steps (median, 25-75 %)"),
+            "regret",
+            1.05,
+            &series,
+        )?;
         // Fig. "door-hists": motion/max of the training data, per strategy (model 0, L_max).
         let mut panels = vec![];
         for &s in &exp.strategies {
             let dir = out.join("data").join(format!("{domain}-{}-model0", strategy_name(s)));
             if let Ok(ds) = Dataset::load(&dir) {
-                let v: Vec<f64> = ds.samples.iter().map(|x| x.net_motion / ds.mechanisms[x.mechanism].max_net_motion(&exp.config)).collect();
+                let v: Vec<f64> =
+                    ds.samples.iter().map(|x| x.net_motion / ds.mechanisms[x.mechanism].max_net_motion(&exp.config)).collect();
                 panels.push((format!("{} data ({} interactions)", strategy_name(s), v.len()), v));
             }
         }
         if !panels.is_empty() {
-            super::plots::histograms(&out.join("plots").join(format!("hists-{domain}.png")), &format!("{domain}s: training data, net motion / max"), &panels)?;
+            super::plots::histograms(
+                &out.join("plots").join(format!("hists-{domain}.png")),
+                &format!("{domain}s: training data, net motion / max"),
+                &panels,
+            )?;
         }
     }
     Ok(())

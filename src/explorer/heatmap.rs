@@ -182,10 +182,14 @@ fn data_image() -> Image {
 }
 
 pub fn setup_heatmaps(world: &mut World) {
-    let _ = world.resource_mut::<Assets<Shader>>().insert(&HEATMAP_SHADER, Shader::from_wgsl(include_str!("../../shaders/heatmap.wgsl"), "shaders/heatmap.wgsl"));
+    let _ = world
+        .resource_mut::<Assets<Shader>>()
+        .insert(&HEATMAP_SHADER, Shader::from_wgsl(include_str!("../../shaders/heatmap.wgsl"), "shaders/heatmap.wgsl"));
     let image = crate::render::new_target_image(&mut world.resource_mut::<Assets<Image>>(), 2 * TILE, 2 * TILE);
     let data = [(); 4].map(|_| world.resource_mut::<Assets<Image>>().add(data_image()));
-    let materials = data.clone().map(|d| world.resource_mut::<Assets<HeatmapMaterial>>().add(HeatmapMaterial { data: d, params: Vec4::new(0.0, 1.0, 0.0, 0.0) }));
+    let materials = data
+        .clone()
+        .map(|d| world.resource_mut::<Assets<HeatmapMaterial>>().add(HeatmapMaterial { data: d, params: Vec4::new(0.0, 1.0, 0.0, 0.0) }));
     let quad = world.resource_mut::<Assets<Mesh>>().add(Rectangle::new(1.0, 1.0));
     let layer = RenderLayers::layer(LAYER);
     for (k, m) in materials.iter().enumerate() {
@@ -197,18 +201,23 @@ pub fn setup_heatmaps(world: &mut World) {
             layer.clone(),
         ));
     }
-    let camera = world.spawn((
-        super::RenderOnDemand(60),
-        Camera3d::default(),
-        Camera { order: -2, clear_color: ClearColorConfig::Custom(Color::BLACK), ..default() },
-        RenderTarget::Image(image.clone().into()),
-        Projection::Orthographic(OrthographicProjection { scaling_mode: ScalingMode::Fixed { width: 2.0, height: 2.0 }, ..OrthographicProjection::default_3d() }),
-        Transform::from_xyz(100.0, 0.0, 5.0).looking_at(Vec3::new(100.0, 0.0, 0.0), Vec3::Y),
-        Tonemapping::None,
-        bevy::render::view::Msaa::Off,
-        bevy::render::view::NoIndirectDrawing,
-        layer,
-    )).id();
+    let camera = world
+        .spawn((
+            super::RenderOnDemand(60),
+            Camera3d::default(),
+            Camera { order: -2, clear_color: ClearColorConfig::Custom(Color::BLACK), ..default() },
+            RenderTarget::Image(image.clone().into()),
+            Projection::Orthographic(OrthographicProjection {
+                scaling_mode: ScalingMode::Fixed { width: 2.0, height: 2.0 },
+                ..OrthographicProjection::default_3d()
+            }),
+            Transform::from_xyz(100.0, 0.0, 5.0).looking_at(Vec3::new(100.0, 0.0, 0.0), Vec3::Y),
+            Tonemapping::None,
+            bevy::render::view::Msaa::Off,
+            bevy::render::view::NoIndirectDrawing,
+            layer,
+        ))
+        .id();
     world.insert_resource(HeatmapView { camera, image, data, materials });
 }
 
@@ -269,5 +278,6 @@ pub struct HeatmapJob {
 }
 
 pub fn spawn_job(job: HeatmapJob) -> bevy::tasks::Task<HeatmapValues> {
-    bevy::tasks::AsyncComputeTaskPool::get().spawn(async move { compute(&job.gp, job.prior.as_ref(), &job.slice, &job.bounds, job.acq, job.r_star) })
+    bevy::tasks::AsyncComputeTaskPool::get()
+        .spawn(async move { compute(&job.gp, job.prior.as_ref(), &job.slice, &job.bounds, job.acq, job.r_star) })
 }

@@ -155,7 +155,8 @@ impl ExplorerState {
             } else {
                 None
             };
-            let s = Session::new(self.agent, self.mechanism, &self.config, prior, self.config.search.candidates_evaluate).map_err(|e| e.to_string())?;
+            let s = Session::new(self.agent, self.mechanism, &self.config, prior, self.config.search.candidates_evaluate)
+                .map_err(|e| e.to_string())?;
             self.session = Some(s);
         }
         Ok(self.session.as_mut().expect("just created"))

@@ -42,7 +42,11 @@ pub fn panel_system(
     let context_tex = contexts.add_image(EguiTextureHandle::Strong(views.context.target.clone()));
     let heat_tex = contexts.add_image(EguiTextureHandle::Strong(views.heatmaps.image.clone()));
     let ctx = contexts.ctx_mut()?.clone();
-    let mut root = egui::Ui::new(ctx.clone(), "viewport".into(), egui::UiBuilder::new().layer_id(egui::LayerId::background()).max_rect(ctx.viewport_rect()));
+    let mut root = egui::Ui::new(
+        ctx.clone(),
+        "viewport".into(),
+        egui::UiBuilder::new().layer_id(egui::LayerId::background()).max_rect(ctx.viewport_rect()),
+    );
     let (mut left, mut right) = (0.0, 0.0);
     if state.show_panels {
         left = egui::Panel::left("controls")
@@ -127,7 +131,10 @@ fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::Tex
             state.load(d, s);
         }
         if ui.button("New random").clicked() {
-            let s = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| 1_000_000 + d.subsec_nanos() as u64 % 1_000_000).unwrap_or(0);
+            let s = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| 1_000_000 + d.subsec_nanos() as u64 % 1_000_000)
+                .unwrap_or(0);
             let d = state.domain;
             state.load(d, s);
         }
@@ -300,16 +307,31 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
     let r_star = state.mechanism.max_net_motion(&state.config) as f32;
     let bounds = state.config.actions.clone();
     let k = state.shown_steps();
-    let next = if k == state.history.len() { state.interaction.as_ref().filter(|i| !i.is_done()).map(|i| i.action().clone()) } else { state.history.get(k).map(|h| h.result.action.clone()) };
+    let next = if k == state.history.len() {
+        state.interaction.as_ref().filter(|i| !i.is_done()).map(|i| i.action().clone())
+    } else {
+        state.history.get(k).map(|h| h.result.action.clone())
+    };
     let best = state.shown_best().map(|(a, _)| a.clone());
     for (m, map) in Map::ALL.iter().enumerate() {
         let origin = rect.min + egui::vec2((m % 2) as f32 * tile, (m / 2) as f32 * tile);
         let to_screen = |u: f64, v: f64| origin + egui::vec2(u as f32 * tile, v as f32 * tile);
-        painter.text(origin + egui::vec2(4.0, 2.0), egui::Align2::LEFT_TOP, map.title(), egui::FontId::proportional(11.0), egui::Color32::WHITE);
+        painter.text(
+            origin + egui::vec2(4.0, 2.0),
+            egui::Align2::LEFT_TOP,
+            map.title(),
+            egui::FontId::proportional(11.0),
+            egui::Color32::WHITE,
+        );
         for h in state.history.iter().take(k) {
             if let Some((u, v)) = state.slice.uv(&h.result.action, &bounds) {
                 let c = viridis(h.result.net_motion as f32 / r_star.max(1e-6));
-                painter.circle(to_screen(u, v), 3.0, egui::Color32::from_rgb(c[0], c[1], c[2]), egui::Stroke::new(1.0, egui::Color32::WHITE));
+                painter.circle(
+                    to_screen(u, v),
+                    3.0,
+                    egui::Color32::from_rgb(c[0], c[1], c[2]),
+                    egui::Stroke::new(1.0, egui::Color32::WHITE),
+                );
             }
         }
         if let Some((u, v)) = next.as_ref().and_then(|a| state.slice.uv(a, &bounds)) {
@@ -330,11 +352,27 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
             for i in 0..n {
                 let c = viridis(i as f32 / (n - 1) as f32);
                 let x0 = bar.left() + bar.width() * i as f32 / n as f32;
-                painter.rect_filled(egui::Rect::from_min_max(egui::pos2(x0, bar.top()), egui::pos2(x0 + bar.width() / n as f32 + 0.5, bar.bottom())), 0.0, egui::Color32::from_rgb(c[0], c[1], c[2]));
+                painter.rect_filled(
+                    egui::Rect::from_min_max(egui::pos2(x0, bar.top()), egui::pos2(x0 + bar.width() / n as f32 + 0.5, bar.bottom())),
+                    0.0,
+                    egui::Color32::from_rgb(c[0], c[1], c[2]),
+                );
             }
             let font = egui::FontId::proportional(10.0);
-            painter.text(bar.left_top() - egui::vec2(0.0, 1.0), egui::Align2::LEFT_BOTTOM, format!("{lo:.3}"), font.clone(), egui::Color32::LIGHT_GRAY);
-            painter.text(bar.right_top() - egui::vec2(0.0, 1.0), egui::Align2::RIGHT_BOTTOM, format!("{hi:.3}"), font, egui::Color32::LIGHT_GRAY);
+            painter.text(
+                bar.left_top() - egui::vec2(0.0, 1.0),
+                egui::Align2::LEFT_BOTTOM,
+                format!("{lo:.3}"),
+                font.clone(),
+                egui::Color32::LIGHT_GRAY,
+            );
+            painter.text(
+                bar.right_top() - egui::vec2(0.0, 1.0),
+                egui::Align2::RIGHT_BOTTOM,
+                format!("{hi:.3}"),
+                font,
+                egui::Color32::LIGHT_GRAY,
+            );
         }
     }
     ui.small("dots: tried actions (colour = reward) · ring: next action · cross: best estimate");

@@ -40,7 +40,12 @@ pub struct ViewAssets {
     cylinder: Handle<Mesh>,
 }
 
-pub fn setup_view(mut commands: Commands, mut meshes: ResMut<Assets<Mesh>>, mut materials: ResMut<Assets<ShadedMaterial>>, mut shaders: ResMut<Assets<Shader>>) {
+pub fn setup_view(
+    mut commands: Commands,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut materials: ResMut<Assets<ShadedMaterial>>,
+    mut shaders: ResMut<Assets<Shader>>,
+) {
     let _ = shaders.insert(&SHADED_SHADER, Shader::from_wgsl(include_str!("../../shaders/shaded.wgsl"), "shaders/shaded.wgsl"));
     commands.insert_resource(ViewAssets { cube: meshes.add(Cuboid::new(1.0, 1.0, 1.0)), cylinder: meshes.add(Cylinder::new(1.0, 1.0)) });
     // Floor.

@@ -134,11 +134,7 @@ pub fn minimize_box(mut f: impl FnMut(&[f64], &mut [f64]) -> f64, x0: &[f64], bo
                 break;
             }
             // Quadratic interpolation of f along the ray, kept within [0.1 t, 0.5 t].
-            let t_q = if f_new.is_finite() && slope < 0.0 {
-                -slope * t * t / (2.0 * (f_new - fx - slope * t))
-            } else {
-                0.5 * t
-            };
+            let t_q = if f_new.is_finite() && slope < 0.0 { -slope * t * t / (2.0 * (f_new - fx - slope * t)) } else { 0.5 * t };
             t = t_q.clamp(0.1 * t, 0.5 * t);
             // A step below rounding of the box is no step: converged.
             if (0..n).all(|j| (t * d[j]).abs() <= 1e-12 * (bounds[1][j] - bounds[0][j])) {
@@ -193,10 +189,15 @@ mod tests {
     #[test]
     fn respects_bounds_and_stops_at_the_active_bound() {
         // Minimum of (x − 3)² outside the box [0, 1]: the solution is the bound 1.
-        let r = minimize_box(|x, g| {
-            g[0] = 2.0 * (x[0] - 3.0);
-            (x[0] - 3.0).powi(2)
-        }, &[0.2], &[vec![0.0], vec![1.0]], &LbfgsOptions::default());
+        let r = minimize_box(
+            |x, g| {
+                g[0] = 2.0 * (x[0] - 3.0);
+                (x[0] - 3.0).powi(2)
+            },
+            &[0.2],
+            &[vec![0.0], vec![1.0]],
+            &LbfgsOptions::default(),
+        );
         assert_eq!(r.x[0], 1.0);
     }
 }

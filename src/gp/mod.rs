@@ -498,7 +498,9 @@ mod tests {
 
     #[test]
     fn gradients_match_finite_differences() {
-        for kernel in [kernel2(), Kernel { signal_variance: 0.005, length_scales: vec![0.628, 0.009, 0.157], noise_variance: 1e-5, jitter: 1e-10 }] {
+        for kernel in
+            [kernel2(), Kernel { signal_variance: 0.005, length_scales: vec![0.628, 0.009, 0.157], noise_variance: 1e-5, jitter: 1e-10 }]
+        {
             let d = kernel.dim();
             let mut gp = Gp::new(kernel);
             let mut rng = crate::mechanism::rng_for(5, 0);

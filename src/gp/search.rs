@@ -44,7 +44,12 @@ impl SearchOptions {
         let s = &config.search;
         SearchOptions {
             refine_top: s.refine_top,
-            lbfgs: LbfgsOptions { max_iterations: s.max_iterations, gradient_tolerance: s.gradient_tolerance, memory: s.memory, ..Default::default() },
+            lbfgs: LbfgsOptions {
+                max_iterations: s.max_iterations,
+                gradient_tolerance: s.gradient_tolerance,
+                memory: s.memory,
+                ..Default::default()
+            },
         }
     }
 }
@@ -216,14 +221,7 @@ pub fn decide(gp: &Gp, prior: &dyn PriorMean, candidates: &mut CandidateSet, acq
     let x = x.clone();
     debug_assert_eq!(x.len(), dim);
     let pred = gp.predict(&x);
-    Decision {
-        prior: prior.mean(&x),
-        mean: pred.mean,
-        std: pred.std(acq.include_noise),
-        acquisition: value,
-        start: top[rank],
-        x,
-    }
+    Decision { prior: prior.mean(&x), mean: pred.mean, std: pred.std(acq.include_noise), acquisition: value, start: top[rank], x }
 }
 
 /// Acquisition value and gradient at x (prior gradient analytic when the prior offers one,

@@ -67,7 +67,13 @@ impl Dataset {
             })
             .cloned()
             .collect();
-        Dataset { domain: self.domain, mechanisms: self.mechanisms[..l].to_vec(), images: self.images[..l].to_vec(), samples, info: self.info.clone() }
+        Dataset {
+            domain: self.domain,
+            mechanisms: self.mechanisms[..l].to_vec(),
+            images: self.images[..l].to_vec(),
+            samples,
+            info: self.info.clone(),
+        }
     }
 
     pub fn save(&self, dir: &Path) -> Result<(), PriorError> {
@@ -105,7 +111,14 @@ impl Dataset {
             ],
             HashMap::from([("dataset_version".to_string(), DATASET_VERSION.to_string())]),
         )?;
-        let header = Header { version: DATASET_VERSION, domain: self.domain, image_rows: rows, image_cols: cols, mechanisms: self.mechanisms.clone(), info: self.info.clone() };
+        let header = Header {
+            version: DATASET_VERSION,
+            domain: self.domain,
+            image_rows: rows,
+            image_cols: cols,
+            mechanisms: self.mechanisms.clone(),
+            info: self.info.clone(),
+        };
         let text = serde_json::to_string_pretty(&header).map_err(|e| err(e.to_string()))?;
         crate::experiment::write_atomic(&dir.join("dataset.json"), &text).map_err(|e| err(e.to_string()))?;
         Ok(())
@@ -124,7 +137,8 @@ impl Dataset {
         let l = header.mechanisms.len();
         let (rows, cols) = (header.image_rows as usize, header.image_cols as usize);
         file.expect_shape("images", &[l, rows, cols, 3], &ishape, "u8")?;
-        let images = pixels.chunks_exact(rows * cols * 3).map(|c| RgbImage { width: cols as u32, height: rows as u32, data: c.to_vec() }).collect();
+        let images =
+            pixels.chunks_exact(rows * cols * 3).map(|c| RgbImage { width: cols as u32, height: rows as u32, data: c.to_vec() }).collect();
         let (mech, _) = file.i64("mechanism")?;
         let n = mech.len();
         let (policy, pshape) = file.u8("policy")?;

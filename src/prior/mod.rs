@@ -74,12 +74,20 @@ pub fn save_checkpoint(net: &PriorNet, path: &Path, domain: MechanismKind, extra
     meta.insert("image_rows".into(), network::IMAGE_ROWS.to_string());
     meta.insert("image_cols".into(), network::IMAGE_COLS.to_string());
     meta.insert("git_hash".into(), crate::GIT_HASH.into());
+    if let Some(a) = net.action_affine() {
+        meta.insert("action_affine".into(), serde_json::to_string(a).unwrap_or_default());
+    }
     store::write(path, arrays, meta)?;
     Ok(())
 }
 
 /// Loads a checkpoint, checking version, domain (when given) and every parameter's shape.
-pub fn load_checkpoint(path: &Path, expect_domain: Option<MechanismKind>, config: &Config, device: Device) -> Result<(PriorNet, CheckpointInfo), PriorError> {
+pub fn load_checkpoint(
+    path: &Path,
+    expect_domain: Option<MechanismKind>,
+    config: &Config,
+    device: Device,
+) -> Result<(PriorNet, CheckpointInfo), PriorError> {
     let file = Loaded::open(path)?;
     let p = file.path().to_string();
     let version = file.meta("format_version")?;
@@ -96,7 +104,9 @@ pub fn load_checkpoint(path: &Path, expect_domain: Option<MechanismKind>, config
     {
         return Err(PriorError::Domain { path: p, got: domain.name().into(), expected: d.name().into() });
     }
-    let parse = |k: &str| -> Result<i64, PriorError> { file.meta(k)?.parse().map_err(|_| StoreError::Metadata { path: p.clone(), key: k.into() }.into()) };
+    let parse = |k: &str| -> Result<i64, PriorError> {
+        file.meta(k)?.parse().map_err(|_| StoreError::Metadata { path: p.clone(), key: k.into() }.into())
+    };
     let hidden = parse("hidden")?;
     let (rows, cols) = (parse("image_rows")?, parse("image_cols")?);
     if hidden < 1 || hidden > 4096 || rows != network::IMAGE_ROWS || cols != network::IMAGE_COLS {
@@ -119,6 +129,11 @@ pub fn load_checkpoint(path: &Path, expect_domain: Option<MechanismKind>, config
         Ok(())
     })?;
     net.vs.set_kind(Kind::Float);
+    if let Some(text) = file.metadata()?.get("action_affine") {
+        let affine: [(Vec<f64>, Vec<f64>); 2] =
+            serde_json::from_str(text).map_err(|_| StoreError::Metadata { path: p.clone(), key: "action_affine".into() })?;
+        net.set_action_affine(Some(affine));
+    }
     let info = CheckpointInfo { domain, hidden, image_rows: rows, image_cols: cols, extra: file.metadata()? };
     Ok((net, info))
 }
@@ -136,7 +151,8 @@ pub struct NetworkPrior {
 impl NetworkPrior {
     pub fn new(net: &PriorNet, policy: PolicyType, image: &RgbImage, config: &Config) -> Self {
         let (z, kp) = tch::no_grad(|| net.encode_images(&image_tensor(image, &config.camera).unsqueeze(0).to_device(net.vs.device())));
-        let z_im: Vec<f64> = Vec::<f32>::try_from(z.to_device(Device::Cpu).flatten(0, -1)).unwrap_or_default().into_iter().map(f64::from).collect();
+        let z_im: Vec<f64> =
+            Vec::<f32>::try_from(z.to_device(Device::Cpu).flatten(0, -1)).unwrap_or_default().into_iter().map(f64::from).collect();
         let kp: Vec<f32> = Vec::<f32>::try_from(kp.to_device(Device::Cpu).flatten(0, -1)).unwrap_or_default();
         let head = net.head_weights().for_image(&z_im);
         NetworkPrior { policy, z_im, keypoints: kp.chunks_exact(2).map(|c| [c[0] as f64, c[1] as f64]).collect(), head }
@@ -177,7 +193,10 @@ mod tests {
                 }
             }
             ds.images.push(img);
-            ds.mechanisms.push(Mechanism { seed: k as u64, params: MechanismParams::Slider(SliderParams { x_offset: 0.0, z_offset: 0.0, range: 0.2, angle: cx as f64 / 116.0 * 3.0 }) });
+            ds.mechanisms.push(Mechanism {
+                seed: k as u64,
+                params: MechanismParams::Slider(SliderParams { x_offset: 0.0, z_offset: 0.0, range: 0.2, angle: cx as f64 / 116.0 * 3.0 }),
+            });
             for _ in 0..m {
                 let pitch: f64 = rng.random_range(-3.1..0.0);
                 let q: f64 = rng.random_range(-0.25..0.25);
@@ -200,7 +219,14 @@ mod tests {
     fn overfits_a_tiny_dataset() {
         let c = Config::default();
         let ds = synthetic(3, 16);
-        let opts = TrainOptions { epochs: 120, validation_fraction: 0.0, batching: Batching::Grouped, mechanisms_per_batch: 3, validate_every: 1, ..TrainOptions::from_config(&c) };
+        let opts = TrainOptions {
+            epochs: 120,
+            validation_fraction: 0.0,
+            batching: Batching::Grouped,
+            mechanisms_per_batch: 3,
+            validate_every: 1,
+            ..TrainOptions::from_config(&c)
+        };
         let (_, logs) = train(&ds, &c, &opts, Device::Cpu, &mut |_| {}).unwrap();
         let (first, last) = (logs[0].train_loss, logs.last().unwrap().train_loss);
         assert!(last * 10.0 < first, "loss {first} -> {last}");
@@ -238,7 +264,10 @@ mod tests {
         let mut meta = file.metadata().unwrap();
         meta.insert("hidden".into(), "16".into());
         let vars = net.vs.variables();
-        let data: Vec<(String, Vec<f32>, Vec<usize>)> = vars.iter().map(|(n, t)| (n.clone(), Vec::<f32>::try_from(t.flatten(0, -1)).unwrap(), t.size().iter().map(|&s| s as usize).collect())).collect();
+        let data: Vec<(String, Vec<f32>, Vec<usize>)> = vars
+            .iter()
+            .map(|(n, t)| (n.clone(), Vec::<f32>::try_from(t.flatten(0, -1)).unwrap(), t.size().iter().map(|&s| s as usize).collect()))
+            .collect();
         let arrays = data.iter().map(|(n, v, s)| (n.clone(), store::Array::F32(v, s.clone()))).collect();
         let mismatched = dir.join("mismatched.safetensors");
         store::write(&mismatched, arrays, meta).unwrap();
@@ -251,26 +280,37 @@ mod tests {
     #[test]
     fn batched_rust_head_equals_tch_forward_and_its_gradient() {
         let c = Config::default();
-        let net = PriorNet::new(Device::Cpu, 16, c.network.kernel_size, 1.0);
-        let ds = synthetic(1, 20);
-        let prior = NetworkPrior::new(&net, PolicyType::Prismatic, &ds.images[0], &c);
-        let xs: Vec<f64> = ds.samples.iter().flat_map(|s| s.params.clone()).collect();
-        let mut batched = vec![0.0; ds.samples.len()];
-        prior.mean_batch(&xs, 2, &mut batched);
-        let img = image_tensor(&ds.images[0], &c.camera).unsqueeze(0);
-        for (i, s) in ds.samples.iter().enumerate() {
-            let a = Tensor::from_slice(&s.params.iter().map(|&v| v as f32).collect::<Vec<_>>()).reshape([1, 2]);
-            let one = tch::no_grad(|| net.forward(PolicyType::Prismatic, &a, &img)).double_value(&[0]);
-            assert!((one - batched[i]).abs() < 1e-5, "sample {i}: tch {one} vs batched {}", batched[i]);
-            let mut g = [0.0; 2];
-            prior.mean_and_gradient(&s.params, &mut g);
-            for j in 0..2 {
-                let h = 1e-5;
-                let (mut p, mut m) = (s.params.clone(), s.params.clone());
-                p[j] += h;
-                m[j] -= h;
-                let fd = (prior.mean(&p) - prior.mean(&m)) / (2.0 * h);
-                assert!((fd - g[j]).abs() < 1e-6 + 1e-4 * fd.abs(), "gradient {j}: {} vs {fd}", g[j]);
+        for normalise in [false, true] {
+            let mut net = PriorNet::new(Device::Cpu, 16, c.network.kernel_size, 1.0);
+            if normalise {
+                net.set_action_normalisation(&c.actions);
+                // Round trip through a checkpoint keeps the normalisation.
+                let path = std::env::temp_dir().join(format!("articulate-norm-{}.safetensors", std::process::id()));
+                save_checkpoint(&net, &path, MechanismKind::Slider, HashMap::new()).unwrap();
+                let (back, _) = load_checkpoint(&path, None, &c, Device::Cpu).unwrap();
+                assert_eq!(back.action_affine(), net.action_affine());
+                let _ = std::fs::remove_file(&path);
+            }
+            let ds = synthetic(1, 20);
+            let prior = NetworkPrior::new(&net, PolicyType::Prismatic, &ds.images[0], &c);
+            let xs: Vec<f64> = ds.samples.iter().flat_map(|s| s.params.clone()).collect();
+            let mut batched = vec![0.0; ds.samples.len()];
+            prior.mean_batch(&xs, 2, &mut batched);
+            let img = image_tensor(&ds.images[0], &c.camera).unsqueeze(0);
+            for (i, s) in ds.samples.iter().enumerate() {
+                let a = Tensor::from_slice(&s.params.iter().map(|&v| v as f32).collect::<Vec<_>>()).reshape([1, 2]);
+                let one = tch::no_grad(|| net.forward(PolicyType::Prismatic, &a, &img)).double_value(&[0]);
+                assert!((one - batched[i]).abs() < 1e-5, "sample {i}: tch {one} vs batched {}", batched[i]);
+                let mut g = [0.0; 2];
+                prior.mean_and_gradient(&s.params, &mut g);
+                for j in 0..2 {
+                    let h = 1e-5;
+                    let (mut p, mut m) = (s.params.clone(), s.params.clone());
+                    p[j] += h;
+                    m[j] -= h;
+                    let fd = (prior.mean(&p) - prior.mean(&m)) / (2.0 * h);
+                    assert!((fd - g[j]).abs() < 1e-6 + 1e-4 * fd.abs(), "gradient {j}: {} vs {fd}", g[j]);
+                }
             }
         }
     }
@@ -286,7 +326,13 @@ mod tests {
             net.vs.trainable_variables().iter_mut().for_each(|t| t.zero_grad());
             let loss = batch_loss_for_test(&net, &ds, &c, PolicyType::Prismatic, &batch, grouped);
             loss.backward();
-            let g: Vec<Vec<f32>> = net.vs.trainable_variables().iter().filter(|t| t.grad().defined()).map(|t| Vec::<f32>::try_from(t.grad().flatten(0, -1)).unwrap()).collect();
+            let g: Vec<Vec<f32>> = net
+                .vs
+                .trainable_variables()
+                .iter()
+                .filter(|t| t.grad().defined())
+                .map(|t| Vec::<f32>::try_from(t.grad().flatten(0, -1)).unwrap())
+                .collect();
             (loss.double_value(&[]), g)
         };
         let (la, ga) = grads(true);

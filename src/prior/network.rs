@@ -24,6 +24,8 @@ pub struct PriorNet {
     fc1: nn::Linear,
     fc2: nn::Linear,
     fc5: nn::Linear,
+    /// Per policy type (mid, half-width) of the action normalisation, when on.
+    action_affine: Option<[(Vec<f64>, Vec<f64>); 2]>,
 }
 
 /// Image size the network expects (rows, columns), before its first-row/column crop.
@@ -56,7 +58,24 @@ impl PriorNet {
         let fc1 = nn::linear(&root / "fc1", 4 * hidden, 4 * hidden, Default::default());
         let fc2 = nn::linear(&root / "fc2", 4 * hidden, 2 * hidden, Default::default());
         let fc5 = nn::linear(&root / "fc5", 2 * hidden, 1, Default::default());
-        PriorNet { vs, hidden, conv1, conv2, temperature, scale, image_fc, encoders, fc1, fc2, fc5 }
+        PriorNet { vs, hidden, conv1, conv2, temperature, scale, image_fc, encoders, fc1, fc2, fc5, action_affine: None }
+    }
+
+    /// Normalises action inputs to [−1, 1] by these bounds (`network.normalise_actions`).
+    pub fn set_action_normalisation(&mut self, bounds: &crate::config::ActionBounds) {
+        let affine = [PolicyType::Prismatic, PolicyType::Revolute].map(|p| {
+            let b = p.bounds(bounds);
+            (b.iter().map(|v| 0.5 * (v[0] + v[1])).collect(), b.iter().map(|v| 0.5 * (v[1] - v[0])).collect())
+        });
+        self.action_affine = Some(affine);
+    }
+
+    pub fn action_affine(&self) -> Option<&[(Vec<f64>, Vec<f64>); 2]> {
+        self.action_affine.as_ref()
+    }
+
+    pub fn set_action_affine(&mut self, affine: Option<[(Vec<f64>, Vec<f64>); 2]>) {
+        self.action_affine = affine;
     }
 
     pub fn parameter_count(&self) -> i64 {
@@ -86,6 +105,16 @@ impl PriorNet {
     /// Prediction for actions (N × n) with their image embeddings (N × 2h).
     pub fn head(&self, policy: PolicyType, actions: &Tensor, z_im: &Tensor) -> Tensor {
         let (l0, l2) = &self.encoders[policy.index()];
+        let normalised;
+        let actions = match &self.action_affine {
+            Some(a) => {
+                let (mid, half) = &a[policy.index()];
+                let f = |v: &Vec<f64>| Tensor::from_slice(&v.iter().map(|&x| x as f32).collect::<Vec<_>>()).to_device(actions.device());
+                normalised = (actions - f(mid)) / f(half);
+                &normalised
+            }
+            None => actions,
+        };
         let z_a = l2.forward(&l0.forward(actions).relu());
         let x = Tensor::cat(&[z_a, z_im.shallow_clone()], 1);
         let x = self.fc1.forward(&x).relu();
@@ -102,11 +131,23 @@ impl PriorNet {
     /// Weights of the action encoders and head as plain arrays, for evaluation without tch.
     pub fn head_weights(&self) -> HeadWeights {
         let lin = |l: &nn::Linear| Dense::from_tensors(&l.ws, l.bs.as_ref());
+        // The normalisation x' = (x − mid)/half folds into the first encoder layer.
+        let first = |k: usize| {
+            let mut d = lin(&self.encoders[k].0);
+            if let Some(a) = &self.action_affine {
+                let (mid, half) = &a[k];
+                for o in 0..d.outputs {
+                    for i in 0..d.inputs {
+                        let w = d.w[o * d.inputs + i] / half[i];
+                        d.w[o * d.inputs + i] = w;
+                        d.b[o] -= w * mid[i];
+                    }
+                }
+            }
+            d
+        };
         HeadWeights {
-            encoders: [
-                (lin(&self.encoders[0].0), lin(&self.encoders[0].1)),
-                (lin(&self.encoders[1].0), lin(&self.encoders[1].1)),
-            ],
+            encoders: [(first(0), lin(&self.encoders[0].1)), (first(1), lin(&self.encoders[1].1))],
             fc1: lin(&self.fc1),
             fc2: lin(&self.fc2),
             fc5: lin(&self.fc5),
@@ -142,8 +183,11 @@ impl Dense {
     fn from_tensors(w: &Tensor, b: Option<&Tensor>) -> Self {
         let size = w.size();
         let (outputs, inputs) = (size[0] as usize, size[1] as usize);
-        let w: Vec<f64> = Vec::<f32>::try_from(w.to_kind(Kind::Float).flatten(0, -1)).unwrap_or_default().into_iter().map(f64::from).collect();
-        let b = b.map(|b| Vec::<f32>::try_from(b.to_kind(Kind::Float)).unwrap_or_default().into_iter().map(f64::from).collect()).unwrap_or_else(|| vec![0.0; outputs]);
+        let w: Vec<f64> =
+            Vec::<f32>::try_from(w.to_kind(Kind::Float).flatten(0, -1)).unwrap_or_default().into_iter().map(f64::from).collect();
+        let b = b
+            .map(|b| Vec::<f32>::try_from(b.to_kind(Kind::Float)).unwrap_or_default().into_iter().map(f64::from).collect())
+            .unwrap_or_else(|| vec![0.0; outputs]);
         Dense { w, b, inputs, outputs }
     }
 

@@ -44,7 +44,8 @@ pub fn write(path: &Path, arrays: Vec<(String, Array<'_>)>, metadata: HashMap<St
         .map(|(n, b, d, s)| TensorView::new(*d, s.clone(), b).map(|v| (n.clone(), v)))
         .collect::<Result<_, _>>()
         .map_err(|e| StoreError::Corrupt { path: path.display().to_string(), detail: e.to_string() })?;
-    let bytes = safetensors::serialize(views, Some(metadata)).map_err(|e| StoreError::Corrupt { path: path.display().to_string(), detail: e.to_string() })?;
+    let bytes = safetensors::serialize(views, Some(metadata))
+        .map_err(|e| StoreError::Corrupt { path: path.display().to_string(), detail: e.to_string() })?;
     let tmp = path.with_extension("safetensors.tmp");
     let werr = |source| StoreError::Write { path: path.display().to_string(), source };
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -77,7 +78,8 @@ impl Loaded {
     }
 
     pub fn metadata(&self) -> Result<HashMap<String, String>, StoreError> {
-        let (_, meta) = SafeTensors::read_metadata(&self.bytes).map_err(|e| StoreError::Corrupt { path: self.path.clone(), detail: e.to_string() })?;
+        let (_, meta) =
+            SafeTensors::read_metadata(&self.bytes).map_err(|e| StoreError::Corrupt { path: self.path.clone(), detail: e.to_string() })?;
         Ok(meta.metadata().clone().unwrap_or_default())
     }
 
@@ -93,7 +95,13 @@ impl Loaded {
         let st = self.parsed()?;
         let v = st.tensor(name).map_err(|_| StoreError::Missing { path: self.path.clone(), name: name.into() })?;
         if v.dtype() != dtype {
-            return Err(StoreError::Mismatch { path: self.path.clone(), name: name.into(), got: format!("{:?}", v.dtype()), shape: v.shape().to_vec(), expected: format!("{dtype:?}") });
+            return Err(StoreError::Mismatch {
+                path: self.path.clone(),
+                name: name.into(),
+                got: format!("{:?}", v.dtype()),
+                shape: v.shape().to_vec(),
+                expected: format!("{dtype:?}"),
+            });
         }
         Ok((v.data().to_vec(), v.shape().to_vec()))
     }
@@ -115,7 +123,13 @@ impl Loaded {
     /// Checks a tensor's shape.
     pub fn expect_shape(&self, name: &str, shape: &[usize], got: &[usize], dtype: &str) -> Result<(), StoreError> {
         if shape != got {
-            return Err(StoreError::Mismatch { path: self.path.clone(), name: name.into(), got: dtype.into(), shape: got.to_vec(), expected: format!("{dtype} {shape:?}") });
+            return Err(StoreError::Mismatch {
+                path: self.path.clone(),
+                name: name.into(),
+                got: dtype.into(),
+                shape: got.to_vec(),
+                expected: format!("{dtype} {shape:?}"),
+            });
         }
         Ok(())
     }

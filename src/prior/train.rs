@@ -11,9 +11,9 @@ use super::dataset::Dataset;
 use super::network::{PriorNet, image_tensor};
 use crate::action::PolicyType;
 use crate::config::Config;
+use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
-use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 use tch::nn::OptimizerConfig;
 use tch::{Device, Kind, Tensor};
@@ -41,6 +41,7 @@ pub struct TrainOptions {
     pub hidden: i64,
     pub threads: i32,
     pub validate_every: usize,
+    pub normalise_actions: bool,
 }
 
 impl TrainOptions {
@@ -58,6 +59,7 @@ impl TrainOptions {
             hidden: config.network.hidden,
             threads: 2,
             validate_every: t.validate_every.max(1),
+            normalise_actions: config.network.normalise_actions,
         }
     }
 }
@@ -80,7 +82,8 @@ struct Tensors {
 
 fn tensors(ds: &Dataset, config: &Config, device: Device) -> Tensors {
     let imgs: Vec<Tensor> = ds.images.iter().map(|i| image_tensor(i, &config.camera)).collect();
-    let images = if imgs.is_empty() { Tensor::zeros([0, 3, 118, 116], (Kind::Float, device)) } else { Tensor::stack(&imgs, 0).to_device(device) };
+    let images =
+        if imgs.is_empty() { Tensor::zeros([0, 3, 118, 116], (Kind::Float, device)) } else { Tensor::stack(&imgs, 0).to_device(device) };
     let mut index = [vec![], vec![]];
     for (i, s) in ds.samples.iter().enumerate() {
         index[s.policy.index()].push(i);
@@ -90,7 +93,14 @@ fn tensors(ds: &Dataset, config: &Config, device: Device) -> Tensors {
 
 /// Loss of one batch: samples (indices into the dataset, one policy type).
 #[cfg(test)]
-pub(crate) fn batch_loss_for_test(net: &PriorNet, ds: &Dataset, config: &Config, policy: PolicyType, batch: &[usize], grouped: bool) -> Tensor {
+pub(crate) fn batch_loss_for_test(
+    net: &PriorNet,
+    ds: &Dataset,
+    config: &Config,
+    policy: PolicyType,
+    batch: &[usize],
+    grouped: bool,
+) -> Tensor {
     let t = tensors(ds, config, Device::Cpu);
     batch_loss(net, ds, &t, policy, batch, grouped, Device::Cpu)
 }
@@ -119,7 +129,13 @@ fn batch_loss(net: &PriorNet, ds: &Dataset, t: &Tensors, policy: PolicyType, bat
 }
 
 /// Batches for one epoch, each of a single policy type.
-fn epoch_batches(ds: &Dataset, t: &Tensors, train_mechs: usize, opts: &TrainOptions, rng: &mut ChaCha8Rng) -> Vec<(PolicyType, Vec<usize>)> {
+fn epoch_batches(
+    ds: &Dataset,
+    t: &Tensors,
+    train_mechs: usize,
+    opts: &TrainOptions,
+    rng: &mut ChaCha8Rng,
+) -> Vec<(PolicyType, Vec<usize>)> {
     let mut out = vec![];
     for policy in [PolicyType::Prismatic, PolicyType::Revolute] {
         let idx: Vec<usize> = t.index[policy.index()].iter().copied().filter(|&i| ds.samples[i].mechanism < train_mechs).collect();
@@ -180,16 +196,25 @@ fn validation_loss_with(net: &PriorNet, ds: &Dataset, t: &Tensors, first_val: us
 
 /// Trains from scratch; returns the best-validation network (the last one without a
 /// validation split) and the per-epoch log. `on_epoch` sees each epoch's log as it ends.
-pub fn train(ds: &Dataset, config: &Config, opts: &TrainOptions, device: Device, on_epoch: &mut dyn FnMut(&EpochLog)) -> Result<(PriorNet, Vec<EpochLog>), PriorError> {
+pub fn train(
+    ds: &Dataset,
+    config: &Config,
+    opts: &TrainOptions,
+    device: Device,
+    on_epoch: &mut dyn FnMut(&EpochLog),
+) -> Result<(PriorNet, Vec<EpochLog>), PriorError> {
     if ds.samples.is_empty() {
         return Err(PriorError::Dataset { path: "(in memory)".into(), detail: "no interactions to train on".into() });
     }
     tch::manual_seed(opts.seed as i64);
     tch::set_num_threads(opts.threads);
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
-    let net = PriorNet::new(device, opts.hidden, config.network.kernel_size, config.network.initial_temperature);
-    let best = PriorNet::new(device, opts.hidden, config.network.kernel_size, config.network.initial_temperature);
-    let mut best_vs = best;
+    let mut net = PriorNet::new(device, opts.hidden, config.network.kernel_size, config.network.initial_temperature);
+    let mut best_vs = PriorNet::new(device, opts.hidden, config.network.kernel_size, config.network.initial_temperature);
+    if opts.normalise_actions {
+        net.set_action_normalisation(&config.actions);
+        best_vs.set_action_normalisation(&config.actions);
+    }
     let mut opt = tch::nn::Adam::default().build(&net.vs, opts.learning_rate)?;
     let l = ds.mechanisms.len();
     let n_val = ((l as f64) * opts.validation_fraction).round() as usize;

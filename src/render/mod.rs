@@ -107,7 +107,10 @@ pub struct ContextRenderPlugin;
 impl Plugin for ContextRenderPlugin {
     fn build(&self, app: &mut App) {
         app.add_plugins(MaterialPlugin::<FlatMaterial>::default());
-        let _ = app.world_mut().resource_mut::<Assets<Shader>>().insert(&FLAT_SHADER, Shader::from_wgsl(include_str!("../../shaders/flat.wgsl"), "shaders/flat.wgsl"));
+        let _ = app
+            .world_mut()
+            .resource_mut::<Assets<Shader>>()
+            .insert(&FLAT_SHADER, Shader::from_wgsl(include_str!("../../shaders/flat.wgsl"), "shaders/flat.wgsl"));
     }
 }
 
@@ -363,7 +366,6 @@ impl ContextRenderer {
     }
 }
 
-
 /// The flat-colour meshes and materials every context scene uses.
 pub fn insert_context_assets(world: &mut World, config: &Config) {
     let cube = world.resource_mut::<Assets<Mesh>>().add(Cuboid::new(1.0, 1.0, 1.0));
@@ -382,36 +384,38 @@ pub fn spawn_context_camera(world: &mut World, config: &Config, target: Handle<I
     let cam = &config.camera;
     let eye = Vec3::from_array(cam.eye.map(|v| v as f32));
     let look = Vec3::from_array(cam.target.map(|v| v as f32));
-    world.spawn((
-                Camera3d::default(),
-                Camera {
-                    clear_color: ClearColorConfig::Custom(Color::srgb_u8(SKY[0], SKY[1], SKY[2])),
-                    // A sub-pixel shift of the whole view reproduces the reference's pixel sampling.
-                    sub_camera_view: Some(bevy::camera::SubCameraView {
-                        full_size: UVec2::new(cam.width, cam.height),
-                        offset: Vec2::new(cam.sample_offset_px[0] as f32, cam.sample_offset_px[1] as f32),
-                        size: UVec2::new(cam.width, cam.height),
-                    }),
-                    order: slot as isize,
-                    ..default()
-                },
-                RenderTarget::Image(target.clone().into()),
-                Projection::Perspective(PerspectiveProjection {
-                    fov: (cam.vertical_fov_deg as f32).to_radians(),
-                    aspect_ratio: cam.width as f32 / cam.height as f32,
-                    near: 0.01,
-                    far: 100.0,
-                    ..default()
+    world
+        .spawn((
+            Camera3d::default(),
+            Camera {
+                clear_color: ClearColorConfig::Custom(Color::srgb_u8(SKY[0], SKY[1], SKY[2])),
+                // A sub-pixel shift of the whole view reproduces the reference's pixel sampling.
+                sub_camera_view: Some(bevy::camera::SubCameraView {
+                    full_size: UVec2::new(cam.width, cam.height),
+                    offset: Vec2::new(cam.sample_offset_px[0] as f32, cam.sample_offset_px[1] as f32),
+                    size: UVec2::new(cam.width, cam.height),
                 }),
-                Transform::from_translation(eye).looking_at(look, Vec3::Z),
-                Msaa::Off,
-                Tonemapping::None,
-                DebandDither::Disabled,
-                RenderLayers::layer(slot + 1),
-                // GPU-driven indirect drawing adds compute passes per view, which dominate
-                // small frames on a software rasteriser.
-                bevy::render::view::NoIndirectDrawing,
-            )).id()
+                order: slot as isize,
+                ..default()
+            },
+            RenderTarget::Image(target.clone().into()),
+            Projection::Perspective(PerspectiveProjection {
+                fov: (cam.vertical_fov_deg as f32).to_radians(),
+                aspect_ratio: cam.width as f32 / cam.height as f32,
+                near: 0.01,
+                far: 100.0,
+                ..default()
+            }),
+            Transform::from_translation(eye).looking_at(look, Vec3::Z),
+            Msaa::Off,
+            Tonemapping::None,
+            DebandDither::Disabled,
+            RenderLayers::layer(slot + 1),
+            // GPU-driven indirect drawing adds compute passes per view, which dominate
+            // small frames on a software rasteriser.
+            bevy::render::view::NoIndirectDrawing,
+        ))
+        .id()
 }
 
 /// Removes the context scene of `slot`.

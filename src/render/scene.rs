@@ -57,13 +57,31 @@ pub struct Primitive {
 pub fn busybox_scene(m: &Mechanism, config: &Config) -> Vec<Primitive> {
     let [board, base] = geometry::busybox_boxes(config);
     let mut out = vec![
-        Primitive { shape: Shape::Box { size: board.half_extents * 2.0 }, role: Role::Board, moving: false, translation: board.centre, rotation: board.rotation },
-        Primitive { shape: Shape::Box { size: base.half_extents * 2.0 }, role: Role::Base, moving: false, translation: base.centre, rotation: base.rotation },
+        Primitive {
+            shape: Shape::Box { size: board.half_extents * 2.0 },
+            role: Role::Board,
+            moving: false,
+            translation: board.centre,
+            rotation: board.rotation,
+        },
+        Primitive {
+            shape: Shape::Box { size: base.half_extents * 2.0 },
+            role: Role::Base,
+            moving: false,
+            translation: base.centre,
+            rotation: base.rotation,
+        },
     ];
     match &m.params {
         MechanismParams::Slider(s) => {
             let track = geometry::slider_track(config, s);
-            out.push(Primitive { shape: Shape::Box { size: track.half_extents * 2.0 }, role: Role::Track, moving: false, translation: track.centre, rotation: track.rotation });
+            out.push(Primitive {
+                shape: Shape::Box { size: track.half_extents * 2.0 },
+                role: Role::Track,
+                moving: false,
+                translation: track.centre,
+                rotation: track.rotation,
+            });
             out.push(Primitive {
                 shape: Shape::Cylinder { radius: config.slider.handle_radius, length: config.slider.handle_length },
                 role: Role::SliderHandle,
