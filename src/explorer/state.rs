@@ -298,8 +298,14 @@ impl ExplorerState {
         }
     }
 
+    /// The step after which the best-estimate test first succeeded (interactions-to-success).
+    pub fn success_step(&self) -> Option<usize> {
+        let e = self.config.protocol.success_regret;
+        self.history.iter().position(|h| h.best.as_ref().is_some_and(|(_, r)| *r < e)).map(|i| i + 1)
+    }
+
     pub fn succeeded(&self) -> bool {
-        self.history.last().and_then(|h| h.best.as_ref()).is_some_and(|(_, r)| *r < self.config.protocol.success_regret)
+        self.success_step().is_some()
     }
 
     /// Steps shown: all, or the first k when scrubbed.

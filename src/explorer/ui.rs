@@ -252,7 +252,10 @@ fn status_line(ui: &mut egui::Ui, state: &ExplorerState, frame: Option<f32>) {
     let last = state.history.last();
     let reward = last.map(|h| format!("{:.3} m", h.result.net_motion)).unwrap_or_else(|| "—".into());
     let regret = last.and_then(|h| h.best.as_ref()).map(|(_, r)| format!("{r:.3}")).unwrap_or_else(|| "—".into());
-    let success = if state.succeeded() { "SUCCESS" } else { "not yet" };
+    let success = match state.success_step() {
+        Some(k) => format!("SUCCESS after {k}"),
+        None => "not yet".to_string(),
+    };
     ui.monospace(format!("interactions {n} · last reward {reward}\nbest-estimate regret {regret} · {success}"));
     if let Some(dt) = frame {
         ui.small(format!("{:.0} fps", 1.0 / dt.max(1e-6)));
