@@ -256,6 +256,24 @@ fn pooled(units: &[Unit], f: impl Fn(&Unit) -> bool, value: impl Fn(&EvalOutcome
     Some((super::quantile(&v, 0.5), super::quantile(&v, 0.25), super::quantile(&v, 0.75)))
 }
 
+/// (L, median, q25, q75) of `value` pooled over models and mechanisms, for each L with data.
+fn band_vs_l(
+    exp: &ExperimentConfig,
+    units: &[Unit],
+    domain: MechanismKind,
+    agent: AgentKind,
+    strategy: Strategy,
+    value: impl Fn(&EvalOutcome) -> f64 + Copy,
+) -> Vec<(f64, f64, f64, f64)> {
+    exp.ls
+        .iter()
+        .filter_map(|&l| {
+            pooled(units, |u| u.domain == domain && u.agent == agent && u.strategy == Some(strategy) && u.l == Some(l), value)
+                .map(|(m, a, b)| (l as f64, m, a, b))
+        })
+        .collect()
+}
+
 /// results.json / results.csv and the PNG figures.
 pub fn write_results(exp: &ExperimentConfig, units: &[Unit], out: &Path) -> Result<(), BoxError> {
     use plotters::style::RGBColor;
@@ -294,18 +312,7 @@ pub fn write_results(exp: &ExperimentConfig, units: &[Unit], out: &Path) -> Resu
         // Fig. "regret": interactions-to-success vs L for CPP, per data strategy, with baselines.
         let mut series = vec![];
         for &s in &exp.strategies {
-            let points: Vec<(f64, f64, f64, f64)> = exp
-                .ls
-                .iter()
-                .filter_map(|&l| {
-                    pooled(
-                        units,
-                        |u| u.domain == domain && u.agent == AgentKind::Cpp && u.strategy == Some(s) && u.l == Some(l),
-                        |o| o.interactions as f64,
-                    )
-                    .map(|(m, a, b)| (l as f64, m, a, b))
-                })
-                .collect();
+            let points = band_vs_l(exp, units, domain, AgentKind::Cpp, s, |o| o.interactions as f64);
             if !points.is_empty() {
                 series.push(super::plots::Series {
                     label: format!("CPP, trained on {} data", strategy_name(s)),
@@ -342,18 +349,7 @@ pub fn write_results(exp: &ExperimentConfig, units: &[Unit], out: &Path) -> Resu
             (AgentKind::CppT, format!("CPP, T = {}", exp.t), RGBColor(214, 39, 40)),
         ] {
             for &s in &exp.strategies {
-                let points: Vec<(f64, f64, f64, f64)> = exp
-                    .ls
-                    .iter()
-                    .filter_map(|&l| {
-                        pooled(
-                            units,
-                            |u| u.domain == domain && u.agent == agent && u.strategy == Some(s) && u.l == Some(l),
-                            |o| o.final_regret.max(0.0),
-                        )
-                        .map(|(m, a, b)| (l as f64, m, a, b))
-                    })
-                    .collect();
+                let points = band_vs_l(exp, units, domain, agent, s, |o| o.final_regret.max(0.0));
                 if !points.is_empty() {
                     let c = if s == Strategy::Random { RGBColor(colour.0 / 2 + 60, colour.1 / 2 + 60, colour.2 / 2 + 60) } else { colour };
                     series.push(super::plots::Series {
