@@ -351,9 +351,8 @@ pub fn run_headless(options: ExplorerOptions, steps: usize, dir: &std::path::Pat
         crate::render::wait_for_gpu(app.world());
         *frames += 1;
     };
-    let settle = |app: &mut App, frames: &mut usize, update: &mut dyn FnMut(&mut App, &mut usize)| -> f64 {
+    let settle = |app: &mut App, frames: &mut usize, update: &mut dyn FnMut(&mut App, &mut usize)| {
         // Until the prior is encoded (if needed) and the heatmaps are up to date.
-        let t0 = std::time::Instant::now();
         for _ in 0..200 {
             update(app, frames);
             let s = app.world().resource::<ExplorerState>();
@@ -363,21 +362,19 @@ pub fn run_headless(options: ExplorerOptions, steps: usize, dir: &std::path::Pat
                 break;
             }
         }
-        t0.elapsed().as_secs_f64() * 1e3
     };
     for _ in 0..5 {
         update(&mut app, &mut frames);
     }
     settle(&mut app, &mut frames, &mut update);
     let mut shots = vec![];
-    let mut heatmap_ms = vec![];
     for step in 1..=steps {
         {
             let mut s = app.world_mut().resource_mut::<ExplorerState>();
             s.start_step();
             s.complete_step();
         }
-        heatmap_ms.push(settle(&mut app, &mut frames, &mut update));
+        settle(&mut app, &mut frames, &mut update);
         // Two more frames so egui shows the new state, then capture.
         update(&mut app, &mut frames);
         update(&mut app, &mut frames);
@@ -389,7 +386,6 @@ pub fn run_headless(options: ExplorerOptions, steps: usize, dir: &std::path::Pat
         shots.push(path);
     }
     let mean_frame_ms = t_all.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;
-    let _ = heatmap_ms;
     let latency = app.world().resource::<heatmap::HeatmapLatency>().0.clone();
     Ok(HeadlessReport { screenshots: shots, frames, mean_frame_ms, heatmap_update_ms: latency })
 }

@@ -114,10 +114,6 @@ impl Plugin for ContextRenderPlugin {
     }
 }
 
-/// Marks entities of the current mechanism so they can be replaced by the next one.
-#[derive(Component)]
-struct SceneEntity;
-
 use bevy::camera::visibility::RenderLayers;
 
 #[derive(Resource)]
@@ -207,18 +203,23 @@ pub fn wait_for_captures(app: &mut App, slots: &[Captured], max_updates: usize) 
     for _ in 0..max_updates {
         app.update();
         wait_for_gpu(app.world());
-        for (slot, out) in slots.iter().zip(images.iter_mut()) {
-            if out.is_none()
-                && let Some(img) = slot.lock().ok().and_then(|mut s| s.take())
-            {
-                *out = Some(rgba_to_rgb(img));
-            }
-        }
-        if images.iter().all(Option::is_some) {
+        if take_ready(slots, &mut images) {
             return Ok(images.into_iter().flatten().collect());
         }
     }
     Err(RenderError::NoFrame { updates: max_updates })
+}
+
+/// Moves every capture that has arrived into `images`; true once all have.
+fn take_ready(slots: &[Captured], images: &mut [Option<RgbImage>]) -> bool {
+    for (slot, out) in slots.iter().zip(images.iter_mut()) {
+        if out.is_none()
+            && let Some(img) = slot.lock().ok().and_then(|mut s| s.take())
+        {
+            *out = Some(rgba_to_rgb(img));
+        }
+    }
+    images.iter().all(Option::is_some)
 }
 
 pub fn rgba_to_rgb(img: Image) -> RgbImage {
@@ -250,7 +251,7 @@ pub fn shows_board(img: &RgbImage, config: &Config) -> bool {
 /// Background colour outside the busybox (never part of the network's crop).
 pub const SKY: [u8; 3] = [200, 214, 229];
 
-/// Which slot a scene entity belongs to.
+/// Which slot a context-scene entity belongs to (so the next mechanism can replace it).
 #[derive(Component)]
 struct Slot(usize);
 
@@ -299,16 +300,10 @@ impl ContextRenderer {
             self.app.update();
             wait_for_gpu(self.app.world());
         }
+        // The last chunk's readbacks may already be in; otherwise keep pumping.
         let mut images: Vec<Option<RgbImage>> = vec![None; slots.len()];
         for _ in 0..16 {
-            for (slot, out) in slots.iter().zip(images.iter_mut()) {
-                if out.is_none()
-                    && let Some(img) = slot.lock().ok().and_then(|mut s| s.take())
-                {
-                    *out = Some(rgba_to_rgb(img));
-                }
-            }
-            if images.iter().all(Option::is_some) {
+            if take_ready(&slots, &mut images) {
                 return Ok(images.into_iter().flatten().collect());
             }
             self.app.update();
@@ -442,13 +437,12 @@ pub fn spawn_flat_scene(world: &mut World, m: &Mechanism, config: &Config, slot:
             Shape::Cylinder { .. } => cylinder.clone(),
         };
         let mat = materials.iter().find(|(r, _)| *r == p.role).map(|(_, h)| h.clone()).unwrap_or_default();
-        world.spawn((Mesh3d(mesh), MeshMaterial3d(mat), transform, SceneEntity, Slot(slot), layer.clone()));
+        world.spawn((Mesh3d(mesh), MeshMaterial3d(mat), transform, Slot(slot), layer.clone()));
     }
     world.spawn((
         Mesh3d(cube),
         MeshMaterial3d(floor),
         Transform::from_xyz(0.0, 0.0, -0.0005).with_scale(Vec3::new(6.0, 6.0, 0.001)),
-        SceneEntity,
         Slot(slot),
         layer,
     ));
