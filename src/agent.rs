@@ -221,6 +221,50 @@ pub struct EvalOutcome {
     pub tests: usize,
 }
 
+/// CPP, NN-only and CPP-T outcomes from one CPP session. Tests never become GP data and the
+/// search is deterministic, so CPP's session after k exploration steps is the state CPP-T
+/// reaches with T = k: NN-only is its test at 0, CPP-T its test at T, CPP its first success.
+/// The session runs to the later of CPP's stop and T; tests between are skipped once CPP
+/// has stopped (they change nothing). Equal to three separate runs (tested).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct CppFamilyOutcome {
+    pub cpp: EvalOutcome,
+    pub nn_only: EvalOutcome,
+    pub cpp_t: EvalOutcome,
+}
+
+pub fn evaluate_cpp_family(session: &mut Session, cap: usize, t: usize) -> Result<CppFamilyOutcome, AgentError> {
+    let success_regret = session.config.protocol.success_regret;
+    let seed = session.mechanism.seed;
+    let fixed = |ix: usize, r: f64| EvalOutcome { seed, interactions: ix, success: r < success_regret, final_regret: r, tests: 1 };
+    let (mut cpp, mut nn_only, mut cpp_t) = (None, None, None);
+    loop {
+        let ix = session.steps.len();
+        if cpp.is_none() || ix == t {
+            let regret = session.test()?.result.regret;
+            if ix == 0 {
+                nn_only = Some(fixed(0, regret));
+            }
+            if ix == t {
+                cpp_t = Some(fixed(t, regret));
+            }
+            if cpp.is_none() && (regret < success_regret || ix >= cap) {
+                cpp = Some(EvalOutcome {
+                    seed,
+                    interactions: ix,
+                    success: regret < success_regret,
+                    final_regret: regret,
+                    tests: session.tests.len(),
+                });
+            }
+        }
+        if let (Some(cpp), Some(nn_only), Some(cpp_t)) = (&cpp, &nn_only, &cpp_t) {
+            return Ok(CppFamilyOutcome { cpp: cpp.clone(), nn_only: nn_only.clone(), cpp_t: cpp_t.clone() });
+        }
+        session.explore_step()?;
+    }
+}
+
 /// §8.5: test, stop on success or at the cap, else explore once; repeat. For NN-only, T = 0:
 /// one test of the prior's argmax. For CPP-T, T exploration steps then one test.
 pub fn evaluate_mechanism(session: &mut Session, cap: usize, t: Option<usize>) -> Result<EvalOutcome, AgentError> {
@@ -250,5 +294,43 @@ pub fn evaluate_mechanism(session: &mut Session, cap: usize, t: Option<usize>) -
             });
         }
         session.explore_step()?;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mechanism::MechanismKind;
+
+    /// A smooth prior that is informative but wrong in places, so sessions take several steps.
+    struct Wavy;
+    impl PriorMean for Wavy {
+        fn mean_batch(&self, xs: &[f64], dim: usize, out: &mut [f64]) {
+            for (i, o) in out.iter_mut().enumerate() {
+                let x = &xs[i * dim..(i + 1) * dim];
+                *o = 0.08 * (2.0 * x[0]).sin().abs() * (1.0 + x[dim - 1]);
+            }
+        }
+    }
+
+    fn standalone(kind: AgentKind, m: Mechanism, c: &Config, t: usize) -> EvalOutcome {
+        let mut s = Session::new(kind, m, c, Some(Arc::new(Wavy)), 200).unwrap();
+        evaluate_mechanism(&mut s, c.protocol.max_interactions, Some(t)).unwrap()
+    }
+
+    #[test]
+    fn one_cpp_session_gives_the_same_outcomes_as_three_separate_runs() {
+        let mut c = Config::default();
+        c.protocol.max_interactions = 15;
+        for (domain, seed) in [(MechanismKind::Slider, 11), (MechanismKind::Slider, 12), (MechanismKind::Door, 13)] {
+            for t in [3, 20] {
+                let m = Mechanism::from_seed(domain, seed, &c);
+                let mut s = Session::new(AgentKind::Cpp, m, &c, Some(Arc::new(Wavy)), 200).unwrap();
+                let family = evaluate_cpp_family(&mut s, c.protocol.max_interactions, t).unwrap();
+                assert_eq!(family.cpp, standalone(AgentKind::Cpp, m, &c, t), "{domain} {seed} T={t}");
+                assert_eq!(family.nn_only, standalone(AgentKind::NnOnly, m, &c, t), "{domain} {seed} T={t}");
+                assert_eq!(family.cpp_t, standalone(AgentKind::CppT, m, &c, t), "{domain} {seed} T={t}");
+            }
+        }
     }
 }

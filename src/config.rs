@@ -368,11 +368,29 @@ pub struct TrainingConfig {
     /// (the reference validates every 5 and saves nothing when epochs < 5).
     pub validate_every: usize,
     pub seed: u64,
+    /// Grouped batching (not the reference's per-interaction batches): each batch holds this
+    /// many mechanisms with `interactions_per_mechanism` of their interactions, and each image
+    /// is encoded once per batch. The image encoder dominates the cost, so the cost per epoch
+    /// is proportional to samples / interactions_per_mechanism.
+    pub mechanisms_per_batch: usize,
+    pub interactions_per_mechanism: usize,
+    /// libtorch intra-op threads for one training (the protocol trains several at once with 1).
+    pub threads: usize,
 }
 
 impl Default for TrainingConfig {
     fn default() -> Self {
-        Self { learning_rate: 1e-3, batch_size: 16, epochs: 10, validation_fraction: 0.2, validate_every: 5, seed: 0 }
+        Self {
+            learning_rate: 1e-3,
+            batch_size: 16,
+            epochs: 10,
+            validation_fraction: 0.2,
+            validate_every: 5,
+            seed: 0,
+            mechanisms_per_batch: 4,
+            interactions_per_mechanism: 25,
+            threads: 2,
+        }
     }
 }
 
@@ -503,8 +521,15 @@ impl Config {
             ));
         }
         check_positive("training.learning_rate", self.training.learning_rate)?;
-        if self.training.batch_size == 0 {
-            return Err(invalid("training.batch_size", 0, "must be at least 1"));
+        for (field, v) in [
+            ("training.batch_size", self.training.batch_size),
+            ("training.mechanisms_per_batch", self.training.mechanisms_per_batch),
+            ("training.interactions_per_mechanism", self.training.interactions_per_mechanism),
+            ("training.threads", self.training.threads),
+        ] {
+            if v == 0 {
+                return Err(invalid(field, 0, "must be at least 1"));
+            }
         }
         if !(self.training.validation_fraction >= 0.0 && self.training.validation_fraction < 1.0) {
             return Err(invalid("training.validation_fraction", self.training.validation_fraction, "must be in [0, 1)"));

@@ -129,12 +129,15 @@ enum Command {
         seed: Option<u64>,
         #[arg(long, value_enum, default_value_t = Batching::Grouped)]
         batching: Batching,
-        /// Grouped batching: mechanisms per batch.
-        #[arg(long, default_value_t = 4)]
-        mechanisms_per_batch: usize,
-        /// Grouped batching: interactions of each mechanism per batch.
-        #[arg(long, default_value_t = 25)]
-        interactions_per_mechanism: usize,
+        /// Grouped batching: mechanisms per batch (default `training.mechanisms_per_batch`).
+        #[arg(long)]
+        mechanisms_per_batch: Option<usize>,
+        /// Grouped batching: interactions of each mechanism per batch (default `training.interactions_per_mechanism`).
+        #[arg(long)]
+        interactions_per_mechanism: Option<usize>,
+        /// libtorch threads (default `training.threads`).
+        #[arg(long)]
+        threads: Option<i32>,
         /// Normalise action inputs to [−1, 1] (`network.normalise_actions`; the reference feeds them raw).
         #[arg(long)]
         normalise_actions: bool,
@@ -323,6 +326,7 @@ fn run() -> Result<()> {
             batching,
             mechanisms_per_batch,
             interactions_per_mechanism,
+            threads,
             normalise_actions,
             l,
             m,
@@ -335,8 +339,9 @@ fn run() -> Result<()> {
             opts.hidden = hidden.unwrap_or(opts.hidden);
             opts.seed = seed.unwrap_or(opts.seed);
             opts.batching = batching;
-            opts.mechanisms_per_batch = mechanisms_per_batch;
-            opts.interactions_per_mechanism = interactions_per_mechanism;
+            opts.mechanisms_per_batch = mechanisms_per_batch.unwrap_or(opts.mechanisms_per_batch).max(1);
+            opts.interactions_per_mechanism = interactions_per_mechanism.unwrap_or(opts.interactions_per_mechanism).max(1);
+            opts.threads = threads.unwrap_or(opts.threads).max(1);
             opts.normalise_actions |= normalise_actions;
             let bar = progress_bar(opts.epochs as u64, &format!("train on {} interactions", ds.samples.len()));
             let meta = std::collections::HashMap::from([("dataset".to_string(), data.display().to_string())]);

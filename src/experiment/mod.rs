@@ -82,6 +82,27 @@ pub fn evaluate(
         .collect()
 }
 
+/// CPP, NN-only and CPP-T on the same mechanisms from one CPP session each
+/// ([`crate::agent::evaluate_cpp_family`]); `priors[i]` as in [`evaluate`].
+pub fn evaluate_cpp_family(
+    domain: MechanismKind,
+    seed_start: u64,
+    count: usize,
+    t: usize,
+    config: &Config,
+    priors: &[Arc<dyn PriorMean>],
+) -> Result<Vec<crate::agent::CppFamilyOutcome>, AgentError> {
+    (0..count as u64)
+        .into_par_iter()
+        .map(|i| {
+            let m = Mechanism::from_seed(domain, seed_start + i, config);
+            let prior = priors.get(i as usize).cloned();
+            let mut s = Session::new(AgentKind::Cpp, m, config, prior, config.search.candidates_evaluate)?;
+            crate::agent::evaluate_cpp_family(&mut s, config.protocol.max_interactions, t)
+        })
+        .collect()
+}
+
 /// The results file of `articulate evaluate`.
 pub fn evaluation_json(spec: &EvaluateSpec, config: &Config, outcomes: &[EvalOutcome]) -> serde_json::Value {
     serde_json::json!({

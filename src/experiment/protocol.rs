@@ -38,6 +38,9 @@ fn d_t() -> usize {
 fn d_eval_seed() -> u64 {
     1_000_000
 }
+fn d_workers() -> usize {
+    1
+}
 
 /// An experiment file (`experiments/NAME.toml`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -65,6 +68,11 @@ pub struct ExperimentConfig {
     pub t: usize,
     #[serde(default = "d_eval_seed")]
     pub eval_seed_start: u64,
+    /// Trainings run side by side, one libtorch thread each (same results as one at a time).
+    /// On this 2-core machine one training with 2 threads is as fast as two with 1 (27.5 s
+    /// vs 29.3 s each at L = 100), so the default is 1; machines with many cores gain.
+    #[serde(default = "d_workers")]
+    pub training_workers: usize,
     /// Output folder (default runs/experiments/NAME).
     #[serde(default)]
     pub out: Option<PathBuf>,
@@ -102,7 +110,11 @@ pub struct Unit {
     pub model: Option<usize>,
     pub l: Option<usize>,
     pub outcomes: Vec<EvalOutcome>,
+    /// Wall time of the evaluation; for a shared session, of the one pass behind all prior agents.
     pub seconds: f64,
+    /// CPP, NN-only and CPP-T read from one CPP session per mechanism.
+    #[serde(default)]
+    pub shared_session: bool,
 }
 
 /// Training data seeds: model k uses seeds k·100,000 onwards (never the evaluation seeds).
@@ -119,6 +131,7 @@ fn strategy_name(s: Strategy) -> &'static str {
 
 /// Runs (or resumes) the whole protocol; returns all units.
 pub fn run(exp: &ExperimentConfig, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit>, BoxError> {
+    let session = std::time::Instant::now();
     let out = exp.out_dir();
     std::fs::create_dir_all(out.join("units"))?;
     let config = &exp.config;
@@ -137,7 +150,9 @@ pub fn run(exp: &ExperimentConfig, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit
                 let t0 = std::time::Instant::now();
                 let spec = EvaluateSpec { domain, agent, seed_start: exp.eval_seed_start, count: exp.n, t: None, prior: None };
                 let outcomes = evaluate(&spec, config, None, &|_| {})?;
-                Ok(Unit { domain, agent, strategy: None, model: None, l: None, outcomes, seconds: t0.elapsed().as_secs_f64() })
+                let seconds = t0.elapsed().as_secs_f64();
+                note_time(&out, "evaluate-baselines", &format!("{domain}-{}", agent.name()), None, seconds)?;
+                Ok(Unit { domain, agent, strategy: None, model: None, l: None, outcomes, seconds, shared_session: false })
             })?;
             log(&format!(
                 "{domain} baseline {}: median {}",
@@ -162,53 +177,71 @@ pub fn run(exp: &ExperimentConfig, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit
                     let ds =
                         super::dataset_from(domain, serde_json::json!({"collect": spec, "git_hash": crate::GIT_HASH}), &collected, images);
                     ds.save(&data_dir)?;
+                    note_time(&out, "collect", &tag, None, t0.elapsed().as_secs_f64())?;
                     log(&format!("{tag}: collected {} × {} in {:.1} s", exp.l_max(), exp.m, t0.elapsed().as_secs_f64()));
                     ds
                 };
+                let ckpt_of = |l: usize| out.join("models").join(format!("{tag}-L{l}.safetensors"));
+                let mut missing: Vec<usize> = exp.ls.iter().copied().filter(|&l| !ckpt_of(l).exists()).collect();
+                missing.sort_unstable_by(|a, b| b.cmp(a));
+                train_all(exp, &dataset, &tag, model, &missing, &ckpt_of, log)?;
                 for &l in &exp.ls {
-                    let ckpt = out.join("models").join(format!("{tag}-L{l}.safetensors"));
-                    if !ckpt.exists() {
-                        let t0 = std::time::Instant::now();
-                        let ds = dataset.prefix(l, exp.m);
-                        let opts = TrainOptions { epochs: exp.epochs, seed: model as u64, ..TrainOptions::from_config(config) };
-                        super::train_to_checkpoint(
-                            &ds,
-                            config,
-                            &opts,
-                            &ckpt,
-                            HashMap::from([("dataset".to_string(), tag.clone())]),
-                            &mut |_| {},
-                        )?;
-                        log(&format!("{tag} L={l}: trained in {:.1} s", t0.elapsed().as_secs_f64()));
-                    }
+                    let ckpt = ckpt_of(l);
+                    let unit_path = |agent: AgentKind| out.join("units").join(format!("{tag}-L{l}-{}.json", agent.name()));
                     let mut priors: Option<Vec<Arc<dyn PriorMean>>> = None;
-                    for &agent in &exp.agents {
-                        let path = out.join("units").join(format!("{tag}-L{l}-{}.json", agent.name()));
-                        let unit = cached(&path, || {
-                            let t0 = std::time::Instant::now();
-                            if priors.is_none() {
-                                if eval_images.is_none() {
-                                    let r = renderer.get_or_insert(ContextRenderer::new(config)?);
-                                    eval_images = Some(r.render_context_batch(&eval_mechs)?);
-                                }
-                                let (net, _) = load_checkpoint(&ckpt, Some(domain), config, tch::Device::Cpu)?;
-                                let policy = PolicyType::matched(domain);
-                                let imgs = eval_images.as_ref().expect("rendered");
-                                priors = Some(
-                                    imgs.iter()
-                                        .map(|img| Arc::new(NetworkPrior::new(&net, policy, img, config)) as Arc<dyn PriorMean>)
-                                        .collect(),
-                                );
-                            }
-                            let spec = EvaluateSpec {
+                    let mut load_priors = |renderer: &mut Option<ContextRenderer>| -> Result<Vec<Arc<dyn PriorMean>>, BoxError> {
+                        if let Some(p) = &priors {
+                            return Ok(p.clone());
+                        }
+                        if eval_images.is_none() {
+                            let r = match renderer {
+                                Some(r) => r,
+                                None => renderer.insert(ContextRenderer::new(config)?),
+                            };
+                            eval_images = Some(r.render_context_batch(&eval_mechs)?);
+                        }
+                        let (net, _) = load_checkpoint(&ckpt, Some(domain), config, tch::Device::Cpu)?;
+                        let policy = PolicyType::matched(domain);
+                        let imgs = eval_images.as_ref().expect("rendered");
+                        let p: Vec<Arc<dyn PriorMean>> =
+                            imgs.iter().map(|img| Arc::new(NetworkPrior::new(&net, policy, img, config)) as Arc<dyn PriorMean>).collect();
+                        priors = Some(p.clone());
+                        Ok(p)
+                    };
+                    // CPP, NN-only and CPP-T come from one CPP session per mechanism (equal to
+                    // separate runs, see `agent::evaluate_cpp_family`): computed together when any is missing.
+                    let family: Vec<AgentKind> = exp.agents.iter().copied().filter(|a| a.uses_prior()).collect();
+                    if family.iter().any(|&a| read_unit(&unit_path(a)).is_none()) {
+                        let t0 = std::time::Instant::now();
+                        let p = load_priors(&mut renderer)?;
+                        let outcomes = super::evaluate_cpp_family(domain, exp.eval_seed_start, exp.n, exp.t, config, &p)?;
+                        let seconds = t0.elapsed().as_secs_f64();
+                        note_time(&out, "evaluate-prior-agents", &tag, Some(l), seconds)?;
+                        for &agent in &family {
+                            let pick = |f: &crate::agent::CppFamilyOutcome| match agent {
+                                AgentKind::NnOnly => f.nn_only.clone(),
+                                AgentKind::CppT => f.cpp_t.clone(),
+                                _ => f.cpp.clone(),
+                            };
+                            let unit = Unit {
                                 domain,
                                 agent,
-                                seed_start: exp.eval_seed_start,
-                                count: exp.n,
-                                t: Some(exp.t),
-                                prior: Some(ckpt.display().to_string()),
+                                strategy: Some(strategy),
+                                model: Some(model),
+                                l: Some(l),
+                                outcomes: outcomes.iter().map(pick).collect(),
+                                seconds,
+                                shared_session: true,
                             };
-                            let outcomes = evaluate(&spec, config, priors.as_deref(), &|_| {})?;
+                            write_atomic(&unit_path(agent), &serde_json::to_string(&unit)?)?;
+                        }
+                    }
+                    for &agent in &exp.agents {
+                        let unit = cached(&unit_path(agent), || {
+                            let t0 = std::time::Instant::now();
+                            let spec =
+                                EvaluateSpec { domain, agent, seed_start: exp.eval_seed_start, count: exp.n, t: Some(exp.t), prior: None };
+                            let outcomes = evaluate(&spec, config, None, &|_| {})?;
                             Ok(Unit {
                                 domain,
                                 agent,
@@ -217,13 +250,15 @@ pub fn run(exp: &ExperimentConfig, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit
                                 l: Some(l),
                                 outcomes,
                                 seconds: t0.elapsed().as_secs_f64(),
+                                shared_session: false,
                             })
                         })?;
                         log(&format!(
-                            "{tag} L={l} {}: median {} ({:.1} s)",
+                            "{tag} L={l} {}: median {} ({:.1} s{})",
                             agent.name(),
                             Summary::of(&unit.outcomes, config.protocol.max_interactions).median,
-                            unit.seconds
+                            unit.seconds,
+                            if unit.shared_session { ", one session shared by the prior agents" } else { "" }
                         ));
                         units.push(unit);
                     }
@@ -231,15 +266,90 @@ pub fn run(exp: &ExperimentConfig, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit
             }
         }
     }
+    note_time(&out, "wall-clock (this run)", &exp.name, None, session.elapsed().as_secs_f64())?;
     write_results(exp, &units, &out)?;
     Ok(units)
 }
 
+/// Trains a model for each L in `ls` (largest first), `exp.training_workers` at a time.
+fn train_all(
+    exp: &ExperimentConfig,
+    dataset: &Dataset,
+    tag: &str,
+    model: usize,
+    ls: &[usize],
+    ckpt_of: &(dyn Fn(usize) -> PathBuf + Sync),
+    log: &mut dyn FnMut(&str),
+) -> Result<(), BoxError> {
+    let config = &exp.config;
+    let workers = exp.training_workers.clamp(1, ls.len().max(1));
+    let threads = if workers > 1 { 1 } else { config.training.threads as i32 };
+    let queue = std::sync::Mutex::new(ls.to_vec());
+    let (tx, rx) = std::sync::mpsc::channel::<Result<String, BoxError>>();
+    std::thread::scope(|scope| {
+        for _ in 0..workers {
+            let (tx, queue) = (tx.clone(), &queue);
+            scope.spawn(move || {
+                loop {
+                    let Some(l) = queue.lock().ok().and_then(|mut q| if q.is_empty() { None } else { Some(q.remove(0)) }) else {
+                        break;
+                    };
+                    let t0 = std::time::Instant::now();
+                    let ds = dataset.prefix(l, exp.m);
+                    let opts = TrainOptions { epochs: exp.epochs, seed: model as u64, threads, ..TrainOptions::from_config(config) };
+                    let meta = HashMap::from([("dataset".to_string(), tag.to_string())]);
+                    let done = super::train_to_checkpoint(&ds, config, &opts, &ckpt_of(l), meta, &mut |_| {}).and_then(|_| {
+                        let seconds = t0.elapsed().as_secs_f64();
+                        note_time(&exp.out_dir(), "train", tag, Some(l), seconds)?;
+                        Ok(format!("{tag} L={l}: trained in {seconds:.1} s"))
+                    });
+                    let failed = done.is_err();
+                    if tx.send(done).is_err() || failed {
+                        break;
+                    }
+                }
+            });
+        }
+        drop(tx);
+        for message in rx {
+            log(&message?);
+        }
+        Ok(())
+    })
+}
+
+/// Appends one timed piece of work to `timings.jsonl` (work loaded from disk is not timed again).
+fn note_time(out: &Path, phase: &str, tag: &str, l: Option<usize>, seconds: f64) -> Result<(), BoxError> {
+    use std::io::Write;
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
+    let line = serde_json::json!({"phase": phase, "tag": tag, "L": l, "seconds": seconds});
+    let mut f = std::fs::OpenOptions::new().create(true).append(true).open(out.join("timings.jsonl"))?;
+    writeln!(f, "{line}")?;
+    Ok(())
+}
+
+/// Seconds per phase summed over `timings.jsonl` (all sessions of a resumed run).
+fn timing_totals(out: &Path) -> serde_json::Map<String, serde_json::Value> {
+    let mut totals = serde_json::Map::new();
+    for line in std::fs::read_to_string(out.join("timings.jsonl")).unwrap_or_default().lines() {
+        if let Ok(v) = serde_json::from_str::<serde_json::Value>(line)
+            && let (Some(phase), Some(s)) = (v["phase"].as_str(), v["seconds"].as_f64())
+        {
+            let t = totals.entry(phase.to_string()).or_insert(serde_json::json!(0.0));
+            *t = serde_json::json!(t.as_f64().unwrap_or(0.0) + s);
+        }
+    }
+    totals
+}
+
+fn read_unit(path: &Path) -> Option<Unit> {
+    serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
+}
+
 /// Loads a unit from `path`, or computes and writes it.
 fn cached(path: &Path, compute: impl FnOnce() -> Result<Unit, BoxError>) -> Result<Unit, BoxError> {
-    if let Ok(text) = std::fs::read_to_string(path)
-        && let Ok(u) = serde_json::from_str::<Unit>(&text)
-    {
+    if let Some(u) = read_unit(path) {
         return Ok(u);
     }
     let u = compute()?;
@@ -301,7 +411,8 @@ pub fn write_results(exp: &ExperimentConfig, units: &[Unit], out: &Path) -> Resu
         summary.push(serde_json::json!({"domain": u.domain, "agent": u.agent, "strategy": u.strategy, "model": u.model, "L": u.l,
             "summary": Summary::of(&u.outcomes, cap), "seconds": u.seconds}));
     }
-    let results = serde_json::json!({"experiment": exp, "git_hash": crate::GIT_HASH, "counting": super::COUNTING, "units": summary});
+    let results = serde_json::json!({"experiment": exp, "git_hash": crate::GIT_HASH, "counting": super::COUNTING,
+        "seconds_per_phase": timing_totals(out), "units": summary});
     write_atomic(&out.join("results.json"), &serde_json::to_string_pretty(&results)?)?;
     std::fs::create_dir_all(out.join("plots"))?;
     let colours = |s: Strategy| match s {

@@ -15,7 +15,7 @@ use crate::config::Config;
 use crate::gp::PriorMean;
 use crate::mechanism::MechanismKind;
 use crate::render::RgbImage;
-use network::{HeadWeights, PriorNet, image_tensor};
+use network::{ImageHead, PriorNet, image_tensor};
 use std::collections::HashMap;
 use std::path::Path;
 use store::{Loaded, StoreError};
@@ -145,7 +145,7 @@ pub struct NetworkPrior {
     pub z_im: Vec<f64>,
     /// Spatial-softmax keypoints in [−1, 1] (x, y), for drawing on the context image.
     pub keypoints: Vec<[f64; 2]>,
-    head: HeadWeights,
+    head: ImageHead,
 }
 
 impl NetworkPrior {
@@ -154,7 +154,7 @@ impl NetworkPrior {
         let z_im: Vec<f64> =
             Vec::<f32>::try_from(z.to_device(Device::Cpu).flatten(0, -1)).unwrap_or_default().into_iter().map(f64::from).collect();
         let kp: Vec<f32> = Vec::<f32>::try_from(kp.to_device(Device::Cpu).flatten(0, -1)).unwrap_or_default();
-        let head = net.head_weights().for_image(&z_im);
+        let head = net.head_weights().for_image(policy, &z_im);
         NetworkPrior { policy, z_im, keypoints: kp.chunks_exact(2).map(|c| [c[0] as f64, c[1] as f64]).collect(), head }
     }
 }
@@ -162,12 +162,12 @@ impl NetworkPrior {
 impl PriorMean for NetworkPrior {
     fn mean_batch(&self, xs: &[f64], dim: usize, out: &mut [f64]) {
         for (i, o) in out.iter_mut().enumerate() {
-            *o = self.head.eval(self.policy, &xs[i * dim..(i + 1) * dim], &[], None);
+            *o = self.head.eval(&xs[i * dim..(i + 1) * dim], None);
         }
     }
 
     fn mean_and_gradient(&self, x: &[f64], grad: &mut [f64]) -> Option<f64> {
-        Some(self.head.eval(self.policy, x, &[], Some(grad)))
+        Some(self.head.eval(x, Some(grad)))
     }
 }
 

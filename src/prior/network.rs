@@ -170,7 +170,7 @@ pub fn image_tensor(img: &RgbImage, cam: &CameraConfig) -> Tensor {
     Tensor::from_slice(&data).reshape([3, h as i64, w as i64])
 }
 
-/// A dense layer y = W x + b, row-major W (out × in).
+/// A dense layer y = W x + b, row-major W (out × in), as read from the network.
 #[derive(Debug, Clone)]
 pub struct Dense {
     pub w: Vec<f64>,
@@ -191,39 +191,12 @@ impl Dense {
         Dense { w, b, inputs, outputs }
     }
 
-    fn apply(&self, x: &[f64], out: &mut Vec<f64>) {
-        out.clear();
-        for o in 0..self.outputs {
-            let row = &self.w[o * self.inputs..(o + 1) * self.inputs];
-            out.push(self.b[o] + crate::gp::dot(row, x));
-        }
-    }
-
-    /// Back-propagates dL/dy into dL/dx.
-    fn backward(&self, dy: &[f64], dx: &mut Vec<f64>) {
-        dx.clear();
-        dx.resize(self.inputs, 0.0);
-        for o in 0..self.outputs {
-            let row = &self.w[o * self.inputs..(o + 1) * self.inputs];
-            crate::gp::axpy(-dy[o], row, dx);
-        }
-    }
-
-    /// The layer with its last inputs fixed to `tail`: their contribution moves into the bias.
-    fn with_fixed_tail(&self, tail: &[f64]) -> Dense {
-        let keep = self.inputs - tail.len();
-        let mut w = Vec::with_capacity(self.outputs * keep);
-        let mut b = self.b.clone();
-        for o in 0..self.outputs {
-            let row = &self.w[o * self.inputs..(o + 1) * self.inputs];
-            w.extend_from_slice(&row[..keep]);
-            b[o] += crate::gp::dot(&row[keep..], tail);
-        }
-        Dense { w, b, inputs: keep, outputs: self.outputs }
+    fn weight(&self, o: usize, i: usize) -> f64 {
+        self.w[o * self.inputs + i]
     }
 }
 
-/// The head in plain Rust: prediction and its gradient with respect to the action.
+/// The head's weights in plain Rust; [`HeadWeights::for_image`] specialises them to one image.
 #[derive(Debug, Clone)]
 pub struct HeadWeights {
     pub encoders: [(Dense, Dense); 2],
@@ -233,40 +206,122 @@ pub struct HeadWeights {
 }
 
 impl HeadWeights {
-    /// The head for one image: fc1's image half folded into its bias (it is the same for every
-    /// action), which halves fc1's work per evaluation.
-    pub fn for_image(&self, z_im: &[f64]) -> HeadWeights {
-        HeadWeights { encoders: self.encoders.clone(), fc1: self.fc1.with_fixed_tail(z_im), fc2: self.fc2.clone(), fc5: self.fc5.clone() }
+    /// The head for one image and policy type. Two exact foldings make it cheap enough to be
+    /// called inside every L-BFGS iteration: fc1's image half is constant, so it moves into
+    /// the bias; and the action encoder's second layer is linear and feeds fc1's action half
+    /// directly, so the two matrices multiply into one (W₁ₐ·W₂, 4h × 2h).
+    pub fn for_image(&self, policy: PolicyType, z_im: &[f64]) -> ImageHead {
+        let (e0, e2) = &self.encoders[policy.index()];
+        let (za, zi) = (e2.outputs, z_im.len());
+        debug_assert_eq!(self.fc1.inputs, za + zi);
+        let mut w = vec![0.0; self.fc1.outputs * e2.inputs];
+        let mut b = self.fc1.b.clone();
+        for o in 0..self.fc1.outputs {
+            for k in 0..za {
+                let w1 = self.fc1.weight(o, k);
+                b[o] += w1 * e2.b[k];
+                for i in 0..e2.inputs {
+                    w[o * e2.inputs + i] += w1 * e2.weight(k, i);
+                }
+            }
+            for (k, z) in z_im.iter().enumerate() {
+                b[o] += self.fc1.weight(o, za + k) * z;
+            }
+        }
+        let fc1 = Dense { w, b, inputs: e2.inputs, outputs: self.fc1.outputs };
+        ImageHead {
+            e0: Columns::from(e0),
+            fc1: Columns::from(&fc1),
+            fc2: Columns::from(&self.fc2),
+            w5: self.fc5.w.clone(),
+            b5: self.fc5.b.first().copied().unwrap_or(0.0),
+        }
+    }
+}
+
+/// A dense layer stored column by column (Wᵀ, in × out): the forward pass adds one column per
+/// non-zero input (ReLU zeros are skipped) and the backward pass is one dot product per input.
+#[derive(Debug, Clone)]
+struct Columns {
+    wt: Vec<f64>,
+    b: Vec<f64>,
+    outputs: usize,
+}
+
+impl From<&Dense> for Columns {
+    fn from(d: &Dense) -> Self {
+        let mut wt = vec![0.0; d.inputs * d.outputs];
+        for o in 0..d.outputs {
+            for i in 0..d.inputs {
+                wt[i * d.outputs + o] = d.weight(o, i);
+            }
+        }
+        Columns { wt, b: d.b.clone(), outputs: d.outputs }
+    }
+}
+
+impl Columns {
+    fn column(&self, i: usize) -> &[f64] {
+        &self.wt[i * self.outputs..(i + 1) * self.outputs]
     }
 
-    /// f(x) and, if `grad` is given, ∂f/∂x. `z_im` is the image embedding, or empty for a head
-    /// made by [`HeadWeights::for_image`].
-    pub fn eval(&self, policy: PolicyType, x: &[f64], z_im: &[f64], grad: Option<&mut [f64]>) -> f64 {
-        let (e0, e2) = &self.encoders[policy.index()];
-        let (mut a0, mut a1, mut h1, mut h2, mut out) = (vec![], vec![], vec![], vec![], vec![]);
-        e0.apply(x, &mut a0);
-        let r0: Vec<f64> = a0.iter().map(|v| v.max(0.0)).collect();
-        e2.apply(&r0, &mut a1);
-        let cat: Vec<f64> = a1.iter().chain(z_im).copied().collect();
-        self.fc1.apply(&cat, &mut h1);
-        let r1: Vec<f64> = h1.iter().map(|v| v.max(0.0)).collect();
-        self.fc2.apply(&r1, &mut h2);
-        let r2: Vec<f64> = h2.iter().map(|v| v.max(0.0)).collect();
-        self.fc5.apply(&r2, &mut out);
-        if let Some(g) = grad {
-            let mut d = vec![];
-            let mut tmp = vec![];
-            self.fc5.backward(&[1.0], &mut d);
-            let d2: Vec<f64> = d.iter().zip(&h2).map(|(d, h)| if *h > 0.0 { *d } else { 0.0 }).collect();
-            self.fc2.backward(&d2, &mut tmp);
-            let d1: Vec<f64> = tmp.iter().zip(&h1).map(|(d, h)| if *h > 0.0 { *d } else { 0.0 }).collect();
-            self.fc1.backward(&d1, &mut d);
-            let da1 = &d[..a1.len()];
-            e2.backward(da1, &mut tmp);
-            let d0: Vec<f64> = tmp.iter().zip(&a0).map(|(d, a)| if *a > 0.0 { *d } else { 0.0 }).collect();
-            e0.backward(&d0, &mut d);
-            g.copy_from_slice(&d[..g.len()]);
+    fn forward(&self, x: &[f64], y: &mut [f64]) {
+        y.copy_from_slice(&self.b);
+        for (i, &xi) in x.iter().enumerate() {
+            if xi != 0.0 {
+                // `axpy` subtracts: y −= α·x.
+                crate::gp::axpy(-xi, self.column(i), y);
+            }
         }
-        out[0]
+    }
+
+    /// dx = Wᵀ dy, masked to the inputs that were positive (`mask`, the ReLU'd inputs).
+    fn backward_masked(&self, dy: &[f64], mask: &[f64], dx: &mut [f64]) {
+        for (i, d) in dx.iter_mut().enumerate() {
+            *d = if mask[i] > 0.0 { crate::gp::dot(self.column(i), dy) } else { 0.0 };
+        }
+    }
+}
+
+/// The head specialised to one image (see [`HeadWeights::for_image`]): prediction and its
+/// gradient with respect to the action, with one allocation per call.
+#[derive(Debug, Clone)]
+pub struct ImageHead {
+    e0: Columns,
+    fc1: Columns,
+    fc2: Columns,
+    w5: Vec<f64>,
+    b5: f64,
+}
+
+impl ImageHead {
+    /// f(x) and, if `grad` is given, ∂f/∂x.
+    pub fn eval(&self, x: &[f64], grad: Option<&mut [f64]>) -> f64 {
+        let (n0, n1, n2) = (self.e0.outputs, self.fc1.outputs, self.fc2.outputs);
+        let mut buf = vec![0.0; 2 * (n0 + n1 + n2)];
+        let (r0, rest) = buf.split_at_mut(n0);
+        let (h1, rest) = rest.split_at_mut(n1);
+        let (h2, rest) = rest.split_at_mut(n2);
+        let relu = |v: &mut [f64]| v.iter_mut().for_each(|a| *a = a.max(0.0));
+        self.e0.forward(x, r0);
+        relu(r0);
+        self.fc1.forward(r0, h1);
+        relu(h1);
+        self.fc2.forward(h1, h2);
+        relu(h2);
+        let out = self.b5 + crate::gp::dot(&self.w5, h2);
+        if let Some(g) = grad {
+            let (d0, rest) = rest.split_at_mut(n0);
+            let (d1, d2) = rest.split_at_mut(n1);
+            for (k, d) in d2.iter_mut().enumerate() {
+                *d = if h2[k] > 0.0 { self.w5[k] } else { 0.0 };
+            }
+            self.fc2.backward_masked(d2, h1, d1);
+            self.fc1.backward_masked(d1, r0, d0);
+            for (j, gj) in g.iter_mut().enumerate() {
+                *gj = crate::gp::dot(self.e0.column(j), d0);
+            }
+        }
+        out
     }
 }

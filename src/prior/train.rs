@@ -51,13 +51,13 @@ impl TrainOptions {
             epochs: t.epochs,
             batch_size: t.batch_size,
             batching: Batching::Grouped,
-            mechanisms_per_batch: 4,
-            interactions_per_mechanism: 25,
+            mechanisms_per_batch: t.mechanisms_per_batch,
+            interactions_per_mechanism: t.interactions_per_mechanism,
             learning_rate: t.learning_rate,
             validation_fraction: t.validation_fraction,
             seed: t.seed,
             hidden: config.network.hidden,
-            threads: 2,
+            threads: t.threads as i32,
             validate_every: t.validate_every.max(1),
             normalise_actions: config.network.normalise_actions,
         }
@@ -206,11 +206,18 @@ pub fn train(
     if ds.samples.is_empty() {
         return Err(PriorError::Dataset { path: "(in memory)".into(), detail: "no interactions to train on".into() });
     }
-    tch::manual_seed(opts.seed as i64);
+    // libtorch's intra-op thread count is per calling thread (OpenMP), so set it here.
     tch::set_num_threads(opts.threads);
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
-    let mut net = PriorNet::new(device, opts.hidden, config.network.kernel_size, config.network.initial_temperature);
-    let mut best_vs = PriorNet::new(device, opts.hidden, config.network.kernel_size, config.network.initial_temperature);
+    // Initialisation draws from libtorch's one global generator: hold a lock from seeding to
+    // the last draw so that trainings running side by side initialise exactly as alone.
+    static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let (mut net, mut best_vs) = {
+        let _guard = INIT.lock().unwrap_or_else(|e| e.into_inner());
+        tch::manual_seed(opts.seed as i64);
+        let new = || PriorNet::new(device, opts.hidden, config.network.kernel_size, config.network.initial_temperature);
+        (new(), new())
+    };
     if opts.normalise_actions {
         net.set_action_normalisation(&config.actions);
         best_vs.set_action_normalisation(&config.actions);
