@@ -219,6 +219,9 @@ pub struct EvalOutcome {
     /// Regret of the last test.
     pub final_regret: f64,
     pub tests: usize,
+    /// Parameters of the last test's action (for diagnosing the prior and the search).
+    #[serde(default)]
+    pub final_action: Vec<f64>,
 }
 
 /// CPP, NN-only and CPP-T outcomes from one CPP session. Tests never become GP data and the
@@ -236,17 +239,25 @@ pub struct CppFamilyOutcome {
 pub fn evaluate_cpp_family(session: &mut Session, cap: usize, t: usize) -> Result<CppFamilyOutcome, AgentError> {
     let success_regret = session.config.protocol.success_regret;
     let seed = session.mechanism.seed;
-    let fixed = |ix: usize, r: f64| EvalOutcome { seed, interactions: ix, success: r < success_regret, final_regret: r, tests: 1 };
+    let fixed = |ix: usize, r: f64, a: &[f64]| EvalOutcome {
+        seed,
+        interactions: ix,
+        success: r < success_regret,
+        final_regret: r,
+        tests: 1,
+        final_action: a.to_vec(),
+    };
     let (mut cpp, mut nn_only, mut cpp_t) = (None, None, None);
     loop {
         let ix = session.steps.len();
         if cpp.is_none() || ix == t {
-            let regret = session.test()?.result.regret;
+            let test = &session.test()?.result;
+            let (regret, action) = (test.regret, test.action.params.clone());
             if ix == 0 {
-                nn_only = Some(fixed(0, regret));
+                nn_only = Some(fixed(0, regret, &action));
             }
             if ix == t {
-                cpp_t = Some(fixed(t, regret));
+                cpp_t = Some(fixed(t, regret, &action));
             }
             if cpp.is_none() && (regret < success_regret || ix >= cap) {
                 cpp = Some(EvalOutcome {
@@ -255,6 +266,7 @@ pub fn evaluate_cpp_family(session: &mut Session, cap: usize, t: usize) -> Resul
                     success: regret < success_regret,
                     final_regret: regret,
                     tests: session.tests.len(),
+                    final_action: action,
                 });
             }
         }
@@ -278,12 +290,21 @@ pub fn evaluate_mechanism(session: &mut Session, cap: usize, t: Option<usize>) -
         for _ in 0..t {
             session.explore_step()?;
         }
-        let r = session.test()?.result.regret;
-        return Ok(EvalOutcome { seed: session.mechanism.seed, interactions: t, success: r < success_regret, final_regret: r, tests: 1 });
+        let test = &session.test()?.result;
+        let (r, final_action) = (test.regret, test.action.params.clone());
+        return Ok(EvalOutcome {
+            seed: session.mechanism.seed,
+            interactions: t,
+            success: r < success_regret,
+            final_regret: r,
+            tests: 1,
+            final_action,
+        });
     }
     loop {
         let ix = session.steps.len();
-        let regret = session.test()?.result.regret;
+        let test = &session.test()?.result;
+        let (regret, final_action) = (test.regret, test.action.params.clone());
         if regret < success_regret || ix >= cap {
             return Ok(EvalOutcome {
                 seed: session.mechanism.seed,
@@ -291,6 +312,7 @@ pub fn evaluate_mechanism(session: &mut Session, cap: usize, t: Option<usize>) -
                 success: regret < success_regret,
                 final_regret: regret,
                 tests: session.tests.len(),
+                final_action,
             });
         }
         session.explore_step()?;

@@ -446,3 +446,35 @@ fn tiny_experiment_runs_and_resumes_to_the_same_results() {
     assert_eq!(first, resumed, "the resumed run differs from the uninterrupted one");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+// ---------------------------------------------------------------------------------------------
+// Agents on a fixed set of novel sliders: the ordering the method rests on, and determinism
+
+#[test]
+fn cpp_beats_gp_ucb_beats_random_on_sliders_and_repeats_exactly() {
+    let dir = std::env::temp_dir().join(format!("articulate-agents-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let evaluate = |agent: &str, file: &str| -> serde_json::Value {
+        let path = dir.join(file);
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_articulate"))
+            .args(["evaluate", "--domain", "slider", "--agent", agent, "--seed-start", "1000000", "--count", "30", "--json"])
+            .arg(&path)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{agent}: {}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap()
+    };
+    // CPP uses the shipped prior (L = 100, M = 100, GP-UCB data), as `evaluate` does by default.
+    let (cpp, gp, random) = (evaluate("cpp", "cpp.json"), evaluate("gp-ucb", "gp.json"), evaluate("random", "random.json"));
+    let stat = |v: &serde_json::Value, k: &str| v["summary"][k].as_f64().unwrap();
+    for k in ["median", "mean"] {
+        assert!(stat(&cpp, k) < stat(&gp, k), "{k}: CPP {} vs GP-UCB {}", stat(&cpp, k), stat(&gp, k));
+        assert!(stat(&gp, k) < stat(&random, k), "{k}: GP-UCB {} vs Random {}", stat(&gp, k), stat(&random, k));
+    }
+    assert_eq!(cpp["per_mechanism"].as_array().unwrap().len(), 30);
+    assert!(cpp["config"]["counting"].as_str().unwrap().contains("before the best-estimate test"));
+    // The same seeds twice: byte-identical results files.
+    evaluate("cpp", "cpp-again.json");
+    assert_eq!(std::fs::read(dir.join("cpp.json")).unwrap(), std::fs::read(dir.join("cpp-again.json")).unwrap());
+    let _ = std::fs::remove_dir_all(&dir);
+}

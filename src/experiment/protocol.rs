@@ -384,6 +384,40 @@ fn band_vs_l(
         .collect()
 }
 
+/// Per (domain, agent, strategy, L): interactions and final regret pooled over models and
+/// mechanisms (median, 25 %, 75 %) and the success count: the numbers behind the figures.
+fn pooled_table(units: &[Unit]) -> String {
+    let mut csv = String::from("domain,agent,strategy,L,count,successes,median,q25,q75,regret_median,regret_q25,regret_q75\n");
+    let mut keys: Vec<(MechanismKind, AgentKind, Option<Strategy>, Option<usize>)> = vec![];
+    for u in units {
+        let k = (u.domain, u.agent, u.strategy, u.l);
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    for (domain, agent, strategy, l) in keys {
+        let sel = |u: &Unit| u.domain == domain && u.agent == agent && u.strategy == strategy && u.l == l;
+        let count: usize = units.iter().filter(|u| sel(u)).map(|u| u.outcomes.len()).sum();
+        let successes: usize = units.iter().filter(|u| sel(u)).flat_map(|u| &u.outcomes).filter(|o| o.success).count();
+        let (Some(i), Some(r)) = (pooled(units, sel, |o| o.interactions as f64), pooled(units, sel, |o| o.final_regret.max(0.0))) else {
+            continue;
+        };
+        csv.push_str(&format!(
+            "{domain},{},{},{},{count},{successes},{},{},{},{:.4},{:.4},{:.4}\n",
+            agent.name(),
+            strategy.map(strategy_name).unwrap_or("-"),
+            l.map(|l| l.to_string()).unwrap_or_else(|| "-".into()),
+            i.0,
+            i.1,
+            i.2,
+            r.0,
+            r.1,
+            r.2
+        ));
+    }
+    csv
+}
+
 /// results.json / results.csv and the PNG figures.
 pub fn write_results(exp: &ExperimentConfig, units: &[Unit], out: &Path) -> Result<(), BoxError> {
     use plotters::style::RGBColor;
@@ -414,6 +448,7 @@ pub fn write_results(exp: &ExperimentConfig, units: &[Unit], out: &Path) -> Resu
     let results = serde_json::json!({"experiment": exp, "git_hash": crate::GIT_HASH, "counting": super::COUNTING,
         "seconds_per_phase": timing_totals(out), "units": summary});
     write_atomic(&out.join("results.json"), &serde_json::to_string_pretty(&results)?)?;
+    write_atomic(&out.join("pooled.csv"), &pooled_table(units))?;
     std::fs::create_dir_all(out.join("plots"))?;
     let colours = |s: Strategy| match s {
         Strategy::GpUcb => RGBColor(214, 39, 40),
