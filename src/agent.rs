@@ -224,6 +224,13 @@ pub struct EvalOutcome {
     pub final_action: Vec<f64>,
 }
 
+impl EvalOutcome {
+    /// The outcome read off a test after `interactions` exploration actions.
+    fn after_test(seed: u64, interactions: usize, regret: f64, final_action: Vec<f64>, tests: usize, success_regret: f64) -> Self {
+        EvalOutcome { seed, interactions, success: regret < success_regret, final_regret: regret, tests, final_action }
+    }
+}
+
 /// CPP, NN-only and CPP-T outcomes from one CPP session. Tests never become GP data and the
 /// search is deterministic, so CPP's session after k exploration steps is the state CPP-T
 /// reaches with T = k: NN-only is its test at 0, CPP-T its test at T, CPP its first success.
@@ -239,14 +246,7 @@ pub struct CppFamilyOutcome {
 pub fn evaluate_cpp_family(session: &mut Session, cap: usize, t: usize) -> Result<CppFamilyOutcome, AgentError> {
     let success_regret = session.config.protocol.success_regret;
     let seed = session.mechanism.seed;
-    let fixed = |ix: usize, r: f64, a: &[f64]| EvalOutcome {
-        seed,
-        interactions: ix,
-        success: r < success_regret,
-        final_regret: r,
-        tests: 1,
-        final_action: a.to_vec(),
-    };
+    let fixed = |ix: usize, r: f64, a: &[f64]| EvalOutcome::after_test(seed, ix, r, a.to_vec(), 1, success_regret);
     let (mut cpp, mut nn_only, mut cpp_t) = (None, None, None);
     loop {
         let ix = session.steps.len();
@@ -260,14 +260,7 @@ pub fn evaluate_cpp_family(session: &mut Session, cap: usize, t: usize) -> Resul
                 cpp_t = Some(fixed(t, regret, &action));
             }
             if cpp.is_none() && (regret < success_regret || ix >= cap) {
-                cpp = Some(EvalOutcome {
-                    seed,
-                    interactions: ix,
-                    success: regret < success_regret,
-                    final_regret: regret,
-                    tests: session.tests.len(),
-                    final_action: action,
-                });
+                cpp = Some(EvalOutcome::after_test(seed, ix, regret, action, session.tests.len(), success_regret));
             }
         }
         if let (Some(cpp), Some(nn_only), Some(cpp_t)) = (&cpp, &nn_only, &cpp_t) {
@@ -292,28 +285,14 @@ pub fn evaluate_mechanism(session: &mut Session, cap: usize, t: Option<usize>) -
         }
         let test = &session.test()?.result;
         let (r, final_action) = (test.regret, test.action.params.clone());
-        return Ok(EvalOutcome {
-            seed: session.mechanism.seed,
-            interactions: t,
-            success: r < success_regret,
-            final_regret: r,
-            tests: 1,
-            final_action,
-        });
+        return Ok(EvalOutcome::after_test(session.mechanism.seed, t, r, final_action, 1, success_regret));
     }
     loop {
         let ix = session.steps.len();
         let test = &session.test()?.result;
         let (regret, final_action) = (test.regret, test.action.params.clone());
         if regret < success_regret || ix >= cap {
-            return Ok(EvalOutcome {
-                seed: session.mechanism.seed,
-                interactions: ix,
-                success: regret < success_regret,
-                final_regret: regret,
-                tests: session.tests.len(),
-                final_action,
-            });
+            return Ok(EvalOutcome::after_test(session.mechanism.seed, ix, regret, final_action, session.tests.len(), success_regret));
         }
         session.explore_step()?;
     }

@@ -172,8 +172,7 @@ pub fn run(exp: &ExperimentConfig, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit
                     let spec = CollectSpec { domain, strategy, mechanisms: exp.l_max(), interactions: exp.m, seed_start: data_seed(model) };
                     let collected = super::collect(&spec, config, &data_dir.join("collect-log.jsonl"), &|_| {})?;
                     let mechs: Vec<Mechanism> = collected.iter().map(|c| c.mechanism).collect();
-                    let r = renderer.get_or_insert(ContextRenderer::new(config)?);
-                    let images = r.render_context_batch(&mechs)?;
+                    let images = renderer_in(&mut renderer, config)?.render_context_batch(&mechs)?;
                     let ds =
                         super::dataset_from(domain, serde_json::json!({"collect": spec, "git_hash": crate::GIT_HASH}), &collected, images);
                     ds.save(&data_dir)?;
@@ -188,33 +187,22 @@ pub fn run(exp: &ExperimentConfig, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit
                 for &l in &exp.ls {
                     let ckpt = ckpt_of(l);
                     let unit_path = |agent: AgentKind| out.join("units").join(format!("{tag}-L{l}-{}.json", agent.name()));
-                    let mut priors: Option<Vec<Arc<dyn PriorMean>>> = None;
-                    let mut load_priors = |renderer: &mut Option<ContextRenderer>| -> Result<Vec<Arc<dyn PriorMean>>, BoxError> {
-                        if let Some(p) = &priors {
-                            return Ok(p.clone());
-                        }
-                        if eval_images.is_none() {
-                            let r = match renderer {
-                                Some(r) => r,
-                                None => renderer.insert(ContextRenderer::new(config)?),
-                            };
-                            eval_images = Some(r.render_context_batch(&eval_mechs)?);
-                        }
-                        let (net, _) = load_checkpoint(&ckpt, Some(domain), config, tch::Device::Cpu)?;
-                        let policy = PolicyType::matched(domain);
-                        let imgs = eval_images.as_ref().expect("rendered");
-                        let p: Vec<Arc<dyn PriorMean>> =
-                            imgs.iter().map(|img| Arc::new(NetworkPrior::new(&net, policy, img, config)) as Arc<dyn PriorMean>).collect();
-                        priors = Some(p.clone());
-                        Ok(p)
-                    };
                     // CPP, NN-only and CPP-T come from one CPP session per mechanism (equal to
                     // separate runs, see `agent::evaluate_cpp_family`): computed together when any is missing.
                     let family: Vec<AgentKind> = exp.agents.iter().copied().filter(|a| a.uses_prior()).collect();
                     if family.iter().any(|&a| read_unit(&unit_path(a)).is_none()) {
                         let t0 = std::time::Instant::now();
-                        let p = load_priors(&mut renderer)?;
-                        let outcomes = super::evaluate_cpp_family(domain, exp.eval_seed_start, exp.n, exp.t, config, &p)?;
+                        if eval_images.is_none() {
+                            eval_images = Some(renderer_in(&mut renderer, config)?.render_context_batch(&eval_mechs)?);
+                        }
+                        let (net, _) = load_checkpoint(&ckpt, Some(domain), config, tch::Device::Cpu)?;
+                        let policy = PolicyType::matched(domain);
+                        let priors: Vec<Arc<dyn PriorMean>> = eval_images
+                            .iter()
+                            .flatten()
+                            .map(|img| Arc::new(NetworkPrior::new(&net, policy, img, config)) as Arc<dyn PriorMean>)
+                            .collect();
+                        let outcomes = super::evaluate_cpp_family(domain, exp.eval_seed_start, exp.n, exp.t, config, &priors)?;
                         let seconds = t0.elapsed().as_secs_f64();
                         note_time(&out, "evaluate-prior-agents", &tag, Some(l), seconds)?;
                         for &agent in &family {
@@ -269,6 +257,14 @@ pub fn run(exp: &ExperimentConfig, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit
     note_time(&out, "wall-clock (this run)", &exp.name, None, session.elapsed().as_secs_f64())?;
     write_results(exp, &units, &out)?;
     Ok(units)
+}
+
+/// The renderer, started on first use (a bevy app: worth starting once per run).
+fn renderer_in<'a>(slot: &'a mut Option<ContextRenderer>, config: &Config) -> Result<&'a mut ContextRenderer, BoxError> {
+    if slot.is_none() {
+        *slot = Some(ContextRenderer::new(config)?);
+    }
+    Ok(slot.as_mut().expect("just set"))
 }
 
 /// Trains a model for each L in `ls` (largest first), `exp.training_workers` at a time.
