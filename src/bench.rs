@@ -276,9 +276,7 @@ pub fn run(config: &Config, json_out: bool, file: Option<PathBuf>, skip: &[Strin
         }
     }
     if let Some(path) = file {
-        let tmp = path.with_extension("json.tmp");
-        std::fs::write(&tmp, &text)?;
-        std::fs::rename(&tmp, &path)?;
+        articulate::fsutil::write_atomic(&path, &text)?;
     }
     Ok(())
 }

@@ -294,6 +294,10 @@ pub struct GpConfig {
     /// σ includes the white-noise variance (sklearn's behaviour, the reference).
     pub std_includes_noise: bool,
     pub beta: f64,
+    /// Named improvement (off: the reference): the prismatic kernel also correlates (p, q) with
+    /// (p ± π, −q), the same motion on the other side of the pitch bounds, so that the GP sees
+    /// across the seam at pitch −π ≡ 0 (see `gp::Kernel::seam_symmetric`).
+    pub prismatic_seam_symmetric: bool,
 }
 
 impl Default for GpConfig {
@@ -308,6 +312,7 @@ impl Default for GpConfig {
             jitter: 1e-10,
             std_includes_noise: true,
             beta: 2.0,
+            prismatic_seam_symmetric: false,
         }
     }
 }
@@ -376,6 +381,10 @@ pub struct TrainingConfig {
     pub interactions_per_mechanism: usize,
     /// libtorch intra-op threads for one training (the protocol trains several at once with 1).
     pub threads: usize,
+    /// Training-data augmentation (named improvement; the reference has none, §3.3):
+    /// `"symmetry"` shows each mechanism's interactions under random exact board symmetries
+    /// (see `prior::augment`).
+    pub augment: Augment,
 }
 
 impl Default for TrainingConfig {
@@ -390,8 +399,20 @@ impl Default for TrainingConfig {
             mechanisms_per_batch: 4,
             interactions_per_mechanism: 25,
             threads: 2,
+            augment: Augment::None,
         }
     }
+}
+
+/// `training.augment`: which training-data augmentation to use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Augment {
+    /// The reference: every interaction seen with its own image only.
+    #[default]
+    None,
+    /// Random board symmetries per mechanism and batch (this module).
+    Symmetry,
 }
 
 /// §7, §10: success, caps and the evaluation protocol.

@@ -3,6 +3,7 @@
 //! A simulated robot opens sliders and doors it has never seen, by learning from images which
 //! actions are likely to work. Modules follow the domain:
 //!
+//! - [`fsutil`]: the bottom layer of small utilities (atomic writes);
 //! - [`config`]: every number of the reference system, in one serde struct;
 //! - [`mechanism`]: busyboxes with one slider or door, drawn from a seed;
 //! - [`action`]: parameterised prismatic / revolute actions and their trajectories;
@@ -19,6 +20,7 @@ pub mod agent;
 pub mod config;
 pub mod experiment;
 pub mod explorer;
+pub mod fsutil;
 pub mod gp;
 pub mod mechanism;
 pub mod prior;

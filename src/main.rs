@@ -141,6 +141,9 @@ enum Command {
         /// Normalise action inputs to [−1, 1] (`network.normalise_actions`; the reference feeds them raw).
         #[arg(long)]
         normalise_actions: bool,
+        /// Training-data augmentation (default `training.augment`, none as the reference).
+        #[arg(long, value_enum)]
+        augment: Option<articulate::config::Augment>,
         /// Use only the first L mechanisms and M interactions of each.
         #[arg(long)]
         l: Option<usize>,
@@ -194,12 +197,31 @@ fn load_config(path: &Option<PathBuf>) -> Result<Config> {
 }
 
 fn main() {
+    private_runtime_dir();
     if let Err(e) = run() {
         eprintln!("error: {e}");
         for cause in e.chain().skip(1) {
             eprintln!("  caused by: {cause}");
         }
         std::process::exit(1);
+    }
+}
+
+/// winit and wgpu warn "XDG_RUNTIME_DIR is invalid or not set" on every render when the
+/// variable is missing (a plain `cargo run`, CI): point it at the folder the Makefile uses.
+fn private_runtime_dir() {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_some() {
+        return;
+    }
+    let dir = std::env::temp_dir().join("articulate-xdg");
+    let made = std::fs::create_dir_all(&dir).and_then(|()| {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700))
+    });
+    match made {
+        // SAFETY: called first thing in `main`, before any other thread exists.
+        Ok(()) => unsafe { std::env::set_var("XDG_RUNTIME_DIR", &dir) },
+        Err(e) => eprintln!("warning: cannot make a runtime folder {}: {e}", dir.display()),
     }
 }
 
@@ -328,6 +350,7 @@ fn run() -> Result<()> {
             interactions_per_mechanism,
             threads,
             normalise_actions,
+            augment,
             l,
             m,
         } => {
@@ -343,6 +366,7 @@ fn run() -> Result<()> {
             opts.interactions_per_mechanism = interactions_per_mechanism.unwrap_or(opts.interactions_per_mechanism).max(1);
             opts.threads = threads.unwrap_or(opts.threads).max(1);
             opts.normalise_actions |= normalise_actions;
+            opts.augment = augment.unwrap_or(opts.augment);
             let bar = progress_bar(opts.epochs as u64, &format!("train on {} interactions", ds.samples.len()));
             let meta = std::collections::HashMap::from([("dataset".to_string(), data.display().to_string())]);
             let logs = articulate::experiment::train_to_checkpoint(&ds, &config, &opts, &out, meta, &mut |e| {

@@ -15,7 +15,7 @@ use std::path::PathBuf;
 fn fixture_dir() -> PathBuf {
     match std::env::var_os("ARTICULATE_GP_FIXTURES") {
         Some(d) => PathBuf::from(d),
-        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/fixtures/gp"),
+        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/gp"),
     }
 }
 
@@ -51,6 +51,7 @@ fn gp_fixtures() {
             length_scales: vec1(&k["length_scales"]),
             noise_variance: k["noise_variance"].as_f64().unwrap(),
             jitter: k["diagonal_jitter"].as_f64().unwrap(),
+            seam_symmetric: false,
         };
         let mut gp = Gp::new(kernel);
         let (xs, ys, ps) = (vec2(&d["train_x"]), vec1(&d["train_y"]), vec1(&d["prior_train"]));
@@ -332,6 +333,52 @@ mod render {
         let together = renderer.render_context_batch(&batch).unwrap();
         for (i, m) in batch.iter().enumerate().step_by(7) {
             assert_eq!(together[i], renderer.render_context(m).unwrap(), "batch image {i} differs from its single render");
+        }
+    }
+    /// `training.augment = "symmetry"` is exact: an augmented image is (up to resampling at
+    /// edges) the render of the transformed mechanism, and the transformed action moves the
+    /// transformed mechanism as far as the original action moved the original.
+    #[test]
+    fn symmetry_augmentation_matches_a_real_render_and_a_real_rollout() {
+        use articulate::prior::augment::BoardSymmetry;
+        use rand::SeedableRng;
+        let c = Config::default();
+        let mut renderer = ContextRenderer::new(&c).expect("a GPU adapter (mesa-vulkan-drivers)");
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let differing = |a: &RgbImage, b: &RgbImage| a.data.chunks(3).zip(b.data.chunks(3)).filter(|(x, y)| x != y).count();
+        for seed in 0..8u64 {
+            for kind in [MechanismKind::Slider, MechanismKind::Door] {
+                let m = Mechanism::from_seed(kind, 100 + seed, &c);
+                let g = BoardSymmetry::draw(&mut rng, &m, &c);
+                let moved = g.apply_mechanism(&m, &c);
+                let (img, truth) = (renderer.render_context(&m).unwrap(), renderer.render_context(&moved).unwrap());
+                let augmented = g.apply_image(&img, &c);
+                // The mechanism's own pixels: what an error in the transformation would move.
+                let board = Role::Board.flat_rgb(&c);
+                let own = truth.data.chunks(3).filter(|p| *p != board).count();
+                let (bad, control) = (differing(&augmented, &truth), differing(&img, &truth));
+                eprintln!("{kind} {seed} {g:?}: {bad} pixels differ from the render ({own} mechanism pixels; untransformed {control})");
+                assert!(bad * 5 <= own, "{kind} {seed} {g:?}: {bad} of {own} pixels differ");
+                if g != BoardSymmetry::IDENTITY {
+                    assert!(control > 2 * bad, "{kind} {seed}: the untransformed image is as close ({control} vs {bad})");
+                }
+                // Physics: the ground truth and two random actions, moved along.
+                let policy = PolicyType::matched(kind);
+                let mut actions = vec![Action::ground_truth(&m, &c)];
+                actions.extend((0..2).map(|_| Action::random(policy, &mut rng, &c.actions)));
+                for a in actions {
+                    let mut params = a.params.clone();
+                    g.apply_action(policy, &mut params);
+                    let b = Action::new(policy, params, &c.actions).unwrap();
+                    let (r0, r1) = (sim::execute(&m, &a, &c).unwrap(), sim::execute(&moved, &b, &c).unwrap());
+                    assert!(
+                        (r0.net_motion - r1.net_motion).abs() < 2e-3 + 0.02 * r0.net_motion,
+                        "{kind} {seed} {g:?}: {a:?} moved {} but {b:?} moved the transformed mechanism {}",
+                        r0.net_motion,
+                        r1.net_motion
+                    );
+                }
+            }
         }
     }
 }

@@ -114,12 +114,7 @@ pub fn evaluation_json(spec: &EvaluateSpec, config: &Config, outcomes: &[EvalOut
 
 /// Writes `text` to `path` atomically (temp file in the same folder, then rename).
 pub fn write_atomic(path: &Path, text: &str) -> std::io::Result<()> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)?;
-    }
-    let tmp = path.with_extension(format!("{}.tmp", path.extension().and_then(|e| e.to_str()).unwrap_or("out")));
-    std::fs::write(&tmp, text)?;
-    std::fs::rename(&tmp, path)
+    crate::fsutil::write_atomic(path, text)
 }
 
 #[cfg(test)]

@@ -100,6 +100,13 @@ pub struct Kernel {
     pub length_scales: Vec<f64>,
     pub noise_variance: f64,
     pub jitter: f64,
+    /// 2-D prismatic kernel only: k(a, b) + k(a, g b) + k(a, g⁻¹ b) with g(p, q) = (p + π, −q).
+    /// The squared exponential is invariant under g (an isometry), and with pitch length scales
+    /// far below π the further images are below f64 resolution, so this is the kernel of
+    /// functions that take equal values on equal motions. Each point's own images lie ≥ π away,
+    /// so the prior variance stays σ_f².
+    #[serde(default)]
+    pub seam_symmetric: bool,
 }
 
 impl Kernel {
@@ -108,7 +115,31 @@ impl Kernel {
             PolicyType::Prismatic => gp.prismatic_length_scales.clone(),
             PolicyType::Revolute => gp.revolute_length_scales.clone(),
         };
-        Kernel { signal_variance: gp.signal_variance, length_scales, noise_variance: gp.noise_variance, jitter: gp.jitter }
+        Kernel {
+            signal_variance: gp.signal_variance,
+            length_scales,
+            noise_variance: gp.noise_variance,
+            jitter: gp.jitter,
+            seam_symmetric: policy == PolicyType::Prismatic && gp.prismatic_seam_symmetric,
+        }
+    }
+
+    /// The point b and, for the seam-symmetric kernel, its images g b and g⁻¹ b.
+    fn images(&self, b: &[f64]) -> impl Iterator<Item = [f64; 2]> + '_ {
+        let (p, q) = (b[0], b.get(1).copied().unwrap_or(0.0));
+        let n = if self.seam_symmetric { 3 } else { 0 };
+        [[p, q], [p + std::f64::consts::PI, -q], [p - std::f64::consts::PI, -q]].into_iter().take(n)
+    }
+
+    /// The plain squared exponential.
+    #[inline]
+    fn se(&self, a: &[f64], b: &[f64]) -> f64 {
+        let mut s = 0.0;
+        for ((x, y), l) in a.iter().zip(b).zip(&self.length_scales) {
+            let d = (x - y) / l;
+            s += d * d;
+        }
+        self.signal_variance * (-0.5 * s).exp()
     }
 
     pub fn dim(&self) -> usize {
@@ -117,12 +148,18 @@ impl Kernel {
 
     #[inline]
     pub fn k(&self, a: &[f64], b: &[f64]) -> f64 {
-        let mut s = 0.0;
-        for ((x, y), l) in a.iter().zip(b).zip(&self.length_scales) {
-            let d = (x - y) / l;
-            s += d * d;
+        if self.seam_symmetric { self.images(b).map(|g| self.se(a, &g)).sum() } else { self.se(a, b) }
+    }
+
+    /// Adds ∂k(b, x)/∂x, scaled by `scale`, to `grad` (for the seam-symmetric kernel).
+    fn add_gradient(&self, b: &[f64], x: &[f64], scale: f64, grad: &mut [f64]) {
+        for g in self.images(b) {
+            let k = self.se(x, &g);
+            for (j, gj) in grad.iter_mut().enumerate() {
+                let l = self.length_scales[j];
+                *gj += scale * k * -(x[j] - g[j]) / (l * l);
+            }
         }
-        self.signal_variance * (-0.5 * s).exp()
     }
 }
 
@@ -439,7 +476,13 @@ impl Gp {
         let std = var.sqrt();
         self.solve_upper(&mut w); // w = K⁻¹ k*
         // ∂k_i/∂x_d = −k_i (x_d − x_i,d)/ℓ_d²; ∂μ = Σ α_i ∂k_i; ∂σ² = −2 Σ w_i ∂k_i.
-        for i in 0..n {
+        if self.kernel.seam_symmetric {
+            for i in 0..n {
+                self.kernel.add_gradient(self.point(i), x, self.alpha[i], dmean);
+                self.kernel.add_gradient(self.point(i), x, -2.0 * w[i], dstd);
+            }
+        }
+        for i in (0..n).filter(|_| !self.kernel.seam_symmetric) {
             let p = self.point(i);
             let ai = self.alpha[i] * kstar[i];
             let wi = w[i] * kstar[i];
@@ -466,7 +509,7 @@ mod tests {
     use super::*;
 
     fn kernel2() -> Kernel {
-        Kernel { signal_variance: 0.005, length_scales: vec![0.1, 0.1], noise_variance: 1e-5, jitter: 1e-10 }
+        Kernel { signal_variance: 0.005, length_scales: vec![0.1, 0.1], noise_variance: 1e-5, jitter: 1e-10, seam_symmetric: false }
     }
 
     fn data(n: usize) -> Vec<([f64; 2], f64)> {
@@ -498,9 +541,15 @@ mod tests {
 
     #[test]
     fn gradients_match_finite_differences() {
-        for kernel in
-            [kernel2(), Kernel { signal_variance: 0.005, length_scales: vec![0.628, 0.009, 0.157], noise_variance: 1e-5, jitter: 1e-10 }]
-        {
+        let seam = Kernel { seam_symmetric: true, ..kernel2() };
+        let door = Kernel {
+            signal_variance: 0.005,
+            length_scales: vec![0.628, 0.009, 0.157],
+            noise_variance: 1e-5,
+            jitter: 1e-10,
+            seam_symmetric: false,
+        };
+        for kernel in [kernel2(), door, seam] {
             let d = kernel.dim();
             let mut gp = Gp::new(kernel);
             let mut rng = crate::mechanism::rng_for(5, 0);
@@ -527,9 +576,39 @@ mod tests {
     }
 
     #[test]
+    fn seam_symmetric_kernel_sees_the_same_motion_across_the_pitch_bounds() {
+        use std::f64::consts::PI;
+        let (mut plain, mut seam) = (Gp::new(kernel2()), Gp::new(Kernel { seam_symmetric: true, ..kernel2() }));
+        // Data just inside pitch −π; queries at the same motions written just inside pitch 0.
+        for (p, q, y) in [(-PI + 0.02, 0.2, 0.08), (-PI + 0.05, -0.1, 0.03), (-1.5, 0.1, 0.01)] {
+            plain.add(&[p, q], y).unwrap();
+            seam.add(&[p, q], y).unwrap();
+        }
+        for (p, q) in [(-PI + 0.02, 0.2), (-PI + 0.04, -0.12), (-1.4, 0.05)] {
+            let (a, b) = (seam.predict(&[p, q]), seam.predict(&[p + PI, -q]));
+            assert!((a.mean - b.mean).abs() < 1e-12 && (a.var_latent - b.var_latent).abs() < 1e-12, "({p}, {q}): {a:?} vs {b:?}");
+        }
+        // The plain kernel knows nothing across the seam; the prior variance is unchanged.
+        let far = plain.predict(&[0.02, -0.2]);
+        assert!(far.mean.abs() < 1e-9 && (far.var_latent - 0.005).abs() < 1e-9, "{far:?}");
+        let fresh = Gp::new(Kernel { seam_symmetric: true, ..kernel2() });
+        assert!((fresh.kernel().k(&[-1.0, 0.1], &[-1.0, 0.1]) - 0.005).abs() < 1e-15);
+        // Only the prismatic kernel becomes symmetric.
+        let gp = crate::config::GpConfig { prismatic_seam_symmetric: true, ..Default::default() };
+        assert!(Kernel::for_policy(PolicyType::Prismatic, &gp).seam_symmetric);
+        assert!(!Kernel::for_policy(PolicyType::Revolute, &gp).seam_symmetric);
+    }
+
+    #[test]
     fn duplicates_and_singular_kernels_never_give_nan() {
         // Zero noise and zero jitter: exact duplicates make K singular.
-        let mut gp = Gp::new(Kernel { signal_variance: 0.005, length_scales: vec![0.1, 0.1], noise_variance: 0.0, jitter: 0.0 });
+        let mut gp = Gp::new(Kernel {
+            signal_variance: 0.005,
+            length_scales: vec![0.1, 0.1],
+            noise_variance: 0.0,
+            jitter: 0.0,
+            seam_symmetric: false,
+        });
         for _ in 0..5 {
             gp.add(&[-1.0, 0.1], 0.02).unwrap();
         }

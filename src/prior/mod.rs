@@ -5,6 +5,7 @@
 //! evaluated in plain Rust ([`network::HeadWeights`]) for thousands of candidate actions,
 //! with exact gradients, so the GP search never waits on libtorch.
 
+pub mod augment;
 pub mod dataset;
 pub mod network;
 pub mod store;
@@ -230,6 +231,21 @@ mod tests {
         let (_, logs) = train(&ds, &c, &opts, Device::Cpu, &mut |_| {}).unwrap();
         let (first, last) = (logs[0].train_loss, logs.last().unwrap().train_loss);
         assert!(last * 10.0 < first, "loss {first} -> {last}");
+    }
+
+    #[test]
+    fn symmetry_augmentation_changes_training_and_repeats_exactly() {
+        use crate::config::Augment;
+        let c = Config::default();
+        let ds = synthetic(3, 8);
+        let run = |augment| {
+            let opts = TrainOptions { epochs: 2, validation_fraction: 0.0, threads: 1, augment, ..TrainOptions::from_config(&c) };
+            train(&ds, &c, &opts, Device::Cpu, &mut |_| {}).unwrap().1.iter().map(|e| e.train_loss).collect::<Vec<_>>()
+        };
+        let (a, b, none) = (run(Augment::Symmetry), run(Augment::Symmetry), run(Augment::None));
+        assert_eq!(a, b, "same seed, same augmented training");
+        assert_ne!(a, none, "the augmentation must change what the network sees");
+        assert!(a.iter().all(|l| l.is_finite()));
     }
 
     #[test]

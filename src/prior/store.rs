@@ -46,13 +46,7 @@ pub fn write(path: &Path, arrays: Vec<(String, Array<'_>)>, metadata: HashMap<St
         .map_err(|e| StoreError::Corrupt { path: path.display().to_string(), detail: e.to_string() })?;
     let bytes = safetensors::serialize(views, Some(metadata))
         .map_err(|e| StoreError::Corrupt { path: path.display().to_string(), detail: e.to_string() })?;
-    let tmp = path.with_extension("safetensors.tmp");
-    let werr = |source| StoreError::Write { path: path.display().to_string(), source };
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(werr)?;
-    }
-    std::fs::write(&tmp, bytes).map_err(werr)?;
-    std::fs::rename(&tmp, path).map_err(werr)
+    crate::fsutil::write_atomic(path, bytes).map_err(|source| StoreError::Write { path: path.display().to_string(), source })
 }
 
 /// A loaded file: its bytes, parsed on access.

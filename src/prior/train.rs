@@ -7,6 +7,7 @@
 //! the same loss for the same batch; Grouped is far cheaper per sample.
 
 use super::PriorError;
+use super::augment::{Augment, BoardSymmetry};
 use super::dataset::Dataset;
 use super::network::{PriorNet, image_tensor};
 use crate::action::PolicyType;
@@ -42,6 +43,7 @@ pub struct TrainOptions {
     pub threads: i32,
     pub validate_every: usize,
     pub normalise_actions: bool,
+    pub augment: Augment,
 }
 
 impl TrainOptions {
@@ -60,6 +62,7 @@ impl TrainOptions {
             threads: t.threads as i32,
             validate_every: t.validate_every.max(1),
             normalise_actions: config.network.normalise_actions,
+            augment: t.augment,
         }
     }
 }
@@ -105,27 +108,79 @@ pub(crate) fn batch_loss_for_test(
     batch_loss(net, ds, &t, policy, batch, grouped, Device::Cpu)
 }
 
+/// One batch's symmetry per mechanism (`training.augment`); `None` trains on the data as is.
+type BatchSymmetries = Option<std::collections::HashMap<usize, BoardSymmetry>>;
+
 fn batch_loss(net: &PriorNet, ds: &Dataset, t: &Tensors, policy: PolicyType, batch: &[usize], grouped: bool, device: Device) -> Tensor {
+    augmented_batch_loss(net, ds, t, policy, batch, grouped, device, &None, None)
+}
+
+/// The batch's loss; with symmetries, each mechanism's image and actions are transformed
+/// together (`config` is then needed for the camera model).
+#[allow(clippy::too_many_arguments)]
+fn augmented_batch_loss(
+    net: &PriorNet,
+    ds: &Dataset,
+    t: &Tensors,
+    policy: PolicyType,
+    batch: &[usize],
+    grouped: bool,
+    device: Device,
+    symmetries: &BatchSymmetries,
+    config: Option<&Config>,
+) -> Tensor {
     let dim = policy.dim() as i64;
-    let flat: Vec<f32> = batch.iter().flat_map(|&i| ds.samples[i].params.iter().map(|&v| v as f32)).collect();
+    let flat: Vec<f32> = batch
+        .iter()
+        .flat_map(|&i| {
+            let s = &ds.samples[i];
+            let mut params = s.params.clone();
+            if let Some(g) = symmetries.as_ref().and_then(|m| m.get(&s.mechanism)) {
+                g.apply_action(policy, &mut params);
+            }
+            params.into_iter().map(|v| v as f32)
+        })
+        .collect();
     let actions = Tensor::from_slice(&flat).reshape([-1, dim]).to_device(device);
     let y: Vec<f32> = batch.iter().map(|&i| ds.samples[i].net_motion as f32).collect();
     let y = Tensor::from_slice(&y).to_device(device);
     let mechs: Vec<i64> = batch.iter().map(|&i| ds.samples[i].mechanism as i64).collect();
+    let mut unique = mechs.clone();
+    unique.sort_unstable();
+    unique.dedup();
+    let local: Vec<i64> = mechs.iter().map(|m| unique.binary_search(m).unwrap_or(0) as i64).collect();
+    let local = Tensor::from_slice(&local).to_device(device);
+    let imgs = match (symmetries, config) {
+        (Some(g), Some(config)) => {
+            let imgs: Vec<Tensor> = unique
+                .iter()
+                .map(|&m| {
+                    let m = m as usize;
+                    let sym = g.get(&m).copied().unwrap_or(BoardSymmetry::IDENTITY);
+                    image_tensor(&sym.apply_image(&ds.images[m], config), &config.camera)
+                })
+                .collect();
+            Tensor::stack(&imgs, 0).to_device(device)
+        }
+        _ => t.images.index_select(0, &Tensor::from_slice(&unique).to_device(device)),
+    };
     let pred = if grouped {
-        let mut unique = mechs.clone();
-        unique.sort_unstable();
-        unique.dedup();
-        let local: Vec<i64> = mechs.iter().map(|m| unique.binary_search(m).unwrap_or(0) as i64).collect();
-        let imgs = t.images.index_select(0, &Tensor::from_slice(&unique).to_device(device));
         let (z, _) = net.encode_images(&imgs);
-        let z = z.index_select(0, &Tensor::from_slice(&local).to_device(device));
-        net.head(policy, &actions, &z)
+        net.head(policy, &actions, &z.index_select(0, &local))
     } else {
-        let imgs = t.images.index_select(0, &Tensor::from_slice(&mechs).to_device(device));
-        net.forward(policy, &actions, &imgs)
+        net.forward(policy, &actions, &imgs.index_select(0, &local))
     };
     (pred - y).square().mean(Kind::Float)
+}
+
+/// A random symmetry for each mechanism of the batch, from the augmentation's own stream.
+fn draw_symmetries(ds: &Dataset, batch: &[usize], config: &Config, rng: &mut ChaCha8Rng) -> BatchSymmetries {
+    let mut out = std::collections::HashMap::new();
+    for &i in batch {
+        let m = ds.samples[i].mechanism;
+        out.entry(m).or_insert_with(|| BoardSymmetry::draw(rng, &ds.mechanisms[m], config));
+    }
+    Some(out)
 }
 
 /// Batches for one epoch, each of a single policy type.
@@ -209,6 +264,8 @@ pub fn train(
     // libtorch's intra-op thread count is per calling thread (OpenMP), so set it here.
     tch::set_num_threads(opts.threads);
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+    // Its own stream, so that `augment = none` draws exactly the batches it always drew.
+    let mut augment_rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0xA06_0E47);
     // Initialisation draws from libtorch's one global generator: hold a lock from seeding to
     // the last draw so that trainings running side by side initialise exactly as alone.
     static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
@@ -234,7 +291,14 @@ pub fn train(
         let batches = epoch_batches(ds, &t, first_val, opts, &mut rng);
         let (mut sum, mut samples) = (0.0, 0);
         for (policy, batch) in &batches {
-            let loss = batch_loss(&net, ds, &t, *policy, batch, opts.batching == Batching::Grouped, device);
+            let grouped = opts.batching == Batching::Grouped;
+            let loss = match opts.augment {
+                Augment::None => batch_loss(&net, ds, &t, *policy, batch, grouped, device),
+                Augment::Symmetry => {
+                    let g = draw_symmetries(ds, batch, config, &mut augment_rng);
+                    augmented_batch_loss(&net, ds, &t, *policy, batch, grouped, device, &g, Some(config))
+                }
+            };
             opt.backward_step(&loss);
             sum += loss.double_value(&[]);
             samples += batch.len();

@@ -77,12 +77,17 @@ impl RgbImage {
 
     /// Writes a PNG atomically (temp file + rename).
     pub fn save_png(&self, path: &Path) -> Result<(), RenderError> {
-        let tmp = path.with_extension("png.tmp");
-        let err = |source| RenderError::Write { path: path.display().to_string(), source };
-        image::save_buffer_with_format(&tmp, &self.data, self.width, self.height, image::ExtendedColorType::Rgb8, image::ImageFormat::Png)
-            .map_err(err)?;
-        std::fs::rename(&tmp, path).map_err(|e| err(image::ImageError::IoError(e)))?;
-        Ok(())
+        crate::fsutil::write_atomic_with(path, |tmp| {
+            image::save_buffer_with_format(
+                tmp,
+                &self.data,
+                self.width,
+                self.height,
+                image::ExtendedColorType::Rgb8,
+                image::ImageFormat::Png,
+            )
+        })
+        .map_err(|source| RenderError::Write { path: path.display().to_string(), source })
     }
 }
 

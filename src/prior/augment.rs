@@ -1,0 +1,279 @@
+//! Exact symmetry augmentation of training data (named option `training.augment = "symmetry"`).
+//!
+//! The physics has no gravity (spec §6) and rewards depend only on the action relative to the
+//! mechanism, so rotating a whole mechanism about the camera's optical axis (which is
+//! perpendicular to the board) or mirroring it in the vertical plane through that axis, and
+//! transforming each action the same way, leaves every reward unchanged. Both transformations
+//! commute with the pinhole projection (§3.1), so the context image of the transformed
+//! mechanism is the original image rotated / mirrored about the principal point: exact for
+//! every depth, parallax included. One interaction thus labels a whole family of images.
+//!
+//! Sliders use every rotation and the mirror (the group O(2)); doors use the rotation by π and
+//! the mirror (hinges stay vertical, as in the test distribution). A transformation that would
+//! move the mechanism out of the crop is redrawn.
+
+use crate::action::PolicyType;
+pub use crate::config::Augment;
+use crate::config::Config;
+use crate::mechanism::{Mechanism, MechanismKind, MechanismParams};
+use crate::render::RgbImage;
+use bevy::math::DVec3;
+use rand::Rng;
+use std::f64::consts::{PI, TAU};
+
+/// A board symmetry: rotation by `rotation` (world angle, from +x towards +z) about the optical
+/// axis, then, if `mirror`, the reflection x → −x.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoardSymmetry {
+    pub rotation: f64,
+    pub mirror: bool,
+}
+
+/// Redraws before falling back to the identity when a mechanism sits near the crop's edge.
+const MAX_DRAWS: usize = 16;
+/// Pixels of margin the transformed mechanism keeps from the crop's edge.
+const MARGIN_PX: f64 = 2.0;
+
+impl BoardSymmetry {
+    pub const IDENTITY: BoardSymmetry = BoardSymmetry { rotation: 0.0, mirror: false };
+
+    /// A random symmetry of the domain's group that keeps `m` inside the crop.
+    pub fn draw(rng: &mut impl Rng, m: &Mechanism, config: &Config) -> BoardSymmetry {
+        let frame = CropFrame::new(config);
+        for _ in 0..MAX_DRAWS {
+            let rotation = match m.kind() {
+                MechanismKind::Slider => rng.random_range(0.0..TAU),
+                MechanismKind::Door => {
+                    if rng.random_bool(0.5) {
+                        PI
+                    } else {
+                        0.0
+                    }
+                }
+            };
+            let g = BoardSymmetry { rotation, mirror: rng.random_bool(0.5) };
+            if frame.keeps_inside(&g, m, config) {
+                return g;
+            }
+        }
+        BoardSymmetry::IDENTITY
+    }
+
+    /// The image offset (Δcol, Δrow) from the principal point maps to this under the symmetry.
+    /// World +x is image-left and +z image-up (§3.1), so a world rotation by β is the image
+    /// rotation by β in (col, row) coordinates and the mirror negates the column offset.
+    fn image_forward(&self, d: (f64, f64)) -> (f64, f64) {
+        let (s, c) = self.rotation.sin_cos();
+        let (x, y) = (c * d.0 - s * d.1, s * d.0 + c * d.1);
+        if self.mirror { (-x, y) } else { (x, y) }
+    }
+
+    fn image_inverse(&self, d: (f64, f64)) -> (f64, f64) {
+        let d = if self.mirror { (-d.0, d.1) } else { d };
+        let (s, c) = self.rotation.sin_cos();
+        (c * d.0 + s * d.1, -s * d.0 + c * d.1)
+    }
+
+    /// The context image of the transformed mechanism: nearest-pixel resampling about the
+    /// principal point; pixels from outside the crop are board, as the crop shows only board.
+    pub fn apply_image(&self, img: &RgbImage, config: &Config) -> RgbImage {
+        if *self == BoardSymmetry::IDENTITY {
+            return img.clone();
+        }
+        let frame = CropFrame::new(config);
+        let board = crate::render::scene::Role::Board.flat_rgb(config);
+        let (w, h) = (img.width as usize, img.height as usize);
+        let mut data = Vec::with_capacity(img.data.len());
+        for r in 0..h {
+            for c in 0..w {
+                let (dc, dr) = self.image_inverse((c as f64 - frame.centre.0, r as f64 - frame.centre.1));
+                let (sc, sr) = ((frame.centre.0 + dc).round(), (frame.centre.1 + dr).round());
+                let inside = sc >= 0.0 && sr >= 0.0 && (sc as usize) < w && (sr as usize) < h;
+                let px = if inside { img.pixel(sc as u32, sr as u32) } else { board };
+                data.extend_from_slice(&px);
+            }
+        }
+        RgbImage { width: img.width, height: img.height, data }
+    }
+
+    /// The action that does to the transformed mechanism what `params` did to the original.
+    /// Prismatic pitch p has motion direction at world angle −p, revolute pitch p a hinge axis
+    /// at π/2 − p: the rotation subtracts β from both; the mirror maps a prismatic p to −π − p
+    /// and a revolute p to π − p (the hinge axis is an axial vector). Prismatic actions are
+    /// brought back into [−π, 0] with (p ± π, −q) ≡ (p, q); revolute pitch into [0, 2π).
+    pub fn apply_action(&self, policy: PolicyType, params: &mut [f64]) {
+        let mut p = params[0] - self.rotation;
+        if self.mirror {
+            p = match policy {
+                PolicyType::Prismatic => -PI - p,
+                PolicyType::Revolute => PI - p,
+            };
+        }
+        match policy {
+            PolicyType::Prismatic => {
+                let q = params.len() - 1;
+                while p < -PI {
+                    p += PI;
+                    params[q] = -params[q];
+                }
+                while p > 0.0 {
+                    p -= PI;
+                    params[q] = -params[q];
+                }
+            }
+            PolicyType::Revolute => p = p.rem_euclid(TAU),
+        }
+        params[0] = p;
+    }
+
+    /// The transformed mechanism itself (for tests against a real render and a real rollout).
+    pub fn apply_mechanism(&self, m: &Mechanism, config: &Config) -> Mechanism {
+        let axis = CropFrame::axis_board(config);
+        let (s, c) = self.rotation.sin_cos();
+        let map = |x: f64, z: f64| {
+            let (dx, dz) = (x - axis.0, z - axis.1);
+            let (rx, rz) = (c * dx - s * dz, s * dx + c * dz);
+            (if self.mirror { -rx } else { rx } + axis.0, rz + axis.1)
+        };
+        let params = match &m.params {
+            MechanismParams::Slider(sp) => {
+                let mut out = *sp;
+                (out.x_offset, out.z_offset) = map(sp.x_offset, sp.z_offset);
+                let a = sp.angle + self.rotation;
+                out.angle = (if self.mirror { PI - a } else { a }).rem_euclid(PI);
+                MechanismParams::Slider(out)
+            }
+            MechanismParams::Door(d) => {
+                // Only the rotation by π and the mirror keep a door's hinge vertical.
+                let half_turn = (self.rotation - PI).abs() < 1e-9;
+                assert!(half_turn || self.rotation.abs() < 1e-9, "a door has no symmetry rotating by {}", self.rotation);
+                let mut out = *d;
+                (out.x_offset, out.z_offset) = map(d.x_offset, d.z_offset);
+                out.flipped = d.flipped ^ self.mirror ^ half_turn;
+                if half_turn {
+                    out.handle_offset_z = -d.handle_offset_z;
+                }
+                MechanismParams::Door(out)
+            }
+        };
+        Mechanism { seed: m.seed, params }
+    }
+}
+
+/// Where the optical axis meets the crop, and the scale at the board face.
+struct CropFrame {
+    /// Crop pixel index (col, row) of the principal point.
+    centre: (f64, f64),
+    cols: f64,
+    rows: f64,
+}
+
+impl CropFrame {
+    fn new(config: &Config) -> Self {
+        let cam = &config.camera;
+        let axis = DVec3::new(cam.eye[0], cam.eye[1] - 1.0, cam.eye[2]);
+        let (u, v) = crate::render::project(config, axis);
+        // Pixel (c, r) samples (c + ½ + offset_x, r + ½ + offset_y).
+        let col = u - 0.5 - cam.sample_offset_px[0] - cam.crop_cols[0] as f64;
+        let row = v - 0.5 - cam.sample_offset_px[1] - cam.crop_rows[0] as f64;
+        CropFrame {
+            centre: (col, row),
+            cols: (cam.crop_cols[1] - cam.crop_cols[0]) as f64,
+            rows: (cam.crop_rows[1] - cam.crop_rows[0]) as f64,
+        }
+    }
+
+    /// Board coordinates (x, z) of the optical axis.
+    fn axis_board(config: &Config) -> (f64, f64) {
+        let (e, c) = (config.camera.eye, config.busybox.board_centre);
+        (e[0] - c[0], e[2] - c[2])
+    }
+
+    /// Crop pixel index of a board-face point (board coordinates).
+    fn pixel(config: &Config, x: f64, z: f64) -> (f64, f64) {
+        let cam = &config.camera;
+        let p = crate::mechanism::geometry::world_from_board(config, x, config.busybox.thickness / 2.0, z);
+        let (u, v) = crate::render::project(config, p);
+        (u - 0.5 - cam.sample_offset_px[0] - cam.crop_cols[0] as f64, v - 0.5 - cam.sample_offset_px[1] - cam.crop_rows[0] as f64)
+    }
+
+    /// Whether the corners of the mechanism's bounding box stay inside the crop.
+    fn keeps_inside(&self, g: &BoardSymmetry, m: &Mechanism, config: &Config) -> bool {
+        let b = match &m.params {
+            MechanismParams::Slider(s) => s.bounding_box(config),
+            MechanismParams::Door(d) => d.bounding_box(),
+        };
+        [(b.x[0], b.z[0]), (b.x[0], b.z[1]), (b.x[1], b.z[0]), (b.x[1], b.z[1])].iter().all(|&(x, z)| {
+            let (c, r) = Self::pixel(config, x, z);
+            let (dc, dr) = g.image_forward((c - self.centre.0, r - self.centre.1));
+            let (c, r) = (self.centre.0 + dc, self.centre.1 + dr);
+            // The network drops the first row and column (§9.1).
+            c >= 1.0 + MARGIN_PX && r >= 1.0 + MARGIN_PX && c <= self.cols - 1.0 - MARGIN_PX && r <= self.rows - 1.0 - MARGIN_PX
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn g(rotation: f64, mirror: bool) -> BoardSymmetry {
+        BoardSymmetry { rotation, mirror }
+    }
+
+    #[test]
+    fn principal_point_is_where_the_camera_model_puts_it() {
+        // §3.1: principal point (102.5, 77) of the full frame, sampled at (c, r + 1): crop (58.5, 69).
+        let f = CropFrame::new(&Config::default());
+        assert!((f.centre.0 - 58.5).abs() < 1e-9 && (f.centre.1 - 69.0).abs() < 1e-9, "{:?}", f.centre);
+    }
+
+    #[test]
+    fn slider_ground_truth_maps_to_the_transformed_sliders_ground_truth() {
+        let config = Config::default();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for seed in 0..50 {
+            let m = Mechanism::from_seed(MechanismKind::Slider, seed, &config);
+            let sym = BoardSymmetry::draw(&mut rng, &m, &config);
+            let MechanismParams::Slider(s) = &m.params else { unreachable!() };
+            let MechanismParams::Slider(t) = &sym.apply_mechanism(&m, &config).params else { unreachable!() };
+            // Ground truth pitch is −a (mod π); the mapped action must be the new slider's.
+            let mut a = [-s.angle, 0.2];
+            sym.apply_action(PolicyType::Prismatic, &mut a);
+            let err = (a[0] + t.angle).rem_euclid(PI);
+            assert!(err.min(PI - err) < 1e-9, "seed {seed}: {sym:?} pitch {} for angle {}", a[0], t.angle);
+            assert!((-PI..=0.0).contains(&a[0]) && (a[1].abs() - 0.2).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn door_ground_truth_maps_to_the_transformed_doors_ground_truth() {
+        let config = Config::default();
+        let m = Mechanism::from_seed(MechanismKind::Door, 7, &config);
+        let MechanismParams::Door(d) = &m.params else { unreachable!() };
+        for sym in [g(0.0, true), g(PI, false), g(PI, true)] {
+            let MechanismParams::Door(t) = &sym.apply_mechanism(&m, &config).params else { unreachable!() };
+            // Ground truth pitch: π if not flipped, 0 if flipped (§4.3).
+            let truth = |flipped: bool| if flipped { 0.0 } else { PI };
+            let mut a = [truth(d.flipped), 0.1, -1.0];
+            sym.apply_action(PolicyType::Revolute, &mut a);
+            let err = (a[0] - truth(t.flipped)).rem_euclid(TAU);
+            assert!(err.min(TAU - err) < 1e-9, "{sym:?}: {} vs flipped {}", a[0], t.flipped);
+        }
+    }
+
+    #[test]
+    fn inverse_undoes_forward_and_identity_changes_nothing() {
+        for sym in [g(0.7, false), g(2.0, true), g(PI, true)] {
+            let d = sym.image_inverse(sym.image_forward((3.0, -5.0)));
+            assert!((d.0 - 3.0).abs() < 1e-12 && (d.1 + 5.0).abs() < 1e-12);
+        }
+        let config = Config::default();
+        let img = RgbImage { width: 116, height: 118, data: (0..116 * 118 * 3).map(|i| (i % 251) as u8).collect() };
+        assert_eq!(BoardSymmetry::IDENTITY.apply_image(&img, &config), img);
+        let mut a = [-1.0, 0.1];
+        BoardSymmetry::IDENTITY.apply_action(PolicyType::Prismatic, &mut a);
+        assert_eq!(a, [-1.0, 0.1]);
+    }
+}
