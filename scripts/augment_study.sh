@@ -7,7 +7,7 @@
 #
 # DOMAIN slider|door; L training mechanisms (seeds 0..L-1, M = 100 GP-UCB interactions each);
 # SEED_START the first of 50 evaluation seeds (validation: 900000; test: 1000000, 2000000).
-# A RECIPE is NAME:EPOCHS:AUGMENT:NORMALISE (e.g. plus:30:symmetry:1). Output under
+# A RECIPE is NAME:EPOCHS:AUGMENT:NORMALISE[:SCHEDULE[:EXTRA-TRAIN-FLAGS]] (e.g. plus:100:symmetry:1:cosine). Output under
 # runs/augment/DOMAIN-L/; data and trained priors are reused when present.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -20,9 +20,11 @@ root=runs/augment/$domain-$l
 data=runs/augment/data-$domain-$l
 [[ -f $data/dataset.json ]] || "$bin" collect --domain "$domain" --mechanisms "$l" --interactions 100 --out "$data"
 for recipe in "${recipes[@]}"; do
-    IFS=: read -r name epochs augment normalise <<<"$recipe"
+    IFS=: read -r name epochs augment normalise schedule extra <<<"$recipe"
     prior=$root/$name.safetensors
-    flags=(--epochs "$epochs" --augment "$augment")
+    flags=(--epochs "$epochs" --augment "$augment" --schedule "${schedule:-constant}")
+    # shellcheck disable=SC2206
+    [[ -n ${extra:-} ]] && flags+=($extra)
     [[ $normalise == 1 ]] && flags+=(--normalise-actions)
     [[ -f $prior ]] || "$bin" train --data "$data" --out "$prior" "${flags[@]}"
     for t in 10; do

@@ -353,11 +353,22 @@ pub struct NetworkConfig {
     /// Map each action parameter to [−1, 1] by its bounds before the action encoder. The
     /// reference feeds raw parameters (off by default), where the door radius spans only 0.095.
     pub normalise_actions: bool,
+    /// Named improvement: the action encoder's input (raw: the reference).
+    pub action_features: ActionFeatures,
+    /// Named improvement: how image and action embeddings combine (concat: the reference).
+    pub conditioning: Conditioning,
 }
 
 impl Default for NetworkConfig {
     fn default() -> Self {
-        Self { hidden: 16, kernel_size: 7, initial_temperature: 1.0, normalise_actions: false }
+        Self {
+            hidden: 16,
+            kernel_size: 7,
+            initial_temperature: 1.0,
+            normalise_actions: false,
+            action_features: ActionFeatures::Raw,
+            conditioning: Conditioning::Concat,
+        }
     }
 }
 
@@ -385,6 +396,8 @@ pub struct TrainingConfig {
     /// `"symmetry"` shows each mechanism's interactions under random exact board symmetries
     /// (see `prior::augment`).
     pub augment: Augment,
+    /// Learning-rate schedule over the epochs (named improvement; the reference: constant).
+    pub schedule: Schedule,
 }
 
 impl Default for TrainingConfig {
@@ -400,6 +413,7 @@ impl Default for TrainingConfig {
             interactions_per_mechanism: 25,
             threads: 2,
             augment: Augment::None,
+            schedule: Schedule::Constant,
         }
     }
 }
@@ -413,6 +427,52 @@ pub enum Augment {
     None,
     /// Random board symmetries per mechanism and batch (this module).
     Symmetry,
+}
+
+/// `network.action_features`: what the action encoder sees (see `prior::features`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum ActionFeatures {
+    /// The action vector as it is (the reference).
+    #[default]
+    Raw,
+    /// Prismatic: the displacement q·(cos p, −sin p)/q_max; revolute: (cos p, sin p, r, q).
+    SeamFree,
+}
+
+/// `network.conditioning`: how the image embedding meets the action embedding.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Conditioning {
+    /// [z_a, z_im] into the head (the reference).
+    #[default]
+    Concat,
+    /// FiLM: z_a ← (1 + γ(z_im)) ⊙ z_a + β(z_im) before the concatenation, so that the head
+    /// can form products of action and image features ("the angle between the commanded
+    /// direction and the track seen") instead of approximating them with ReLUs.
+    Film,
+}
+
+/// `training.schedule`: the learning rate of each epoch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Schedule {
+    /// Adam at `learning_rate` throughout (the reference).
+    #[default]
+    Constant,
+    /// Cosine decay from `learning_rate` to 0 over the epochs: late epochs average out the
+    /// batch noise, which a constant rate leaves in the final validation error.
+    Cosine,
+}
+
+impl Schedule {
+    /// The rate of `epoch` (1-based) of `epochs`.
+    pub fn rate(self, base: f64, epoch: usize, epochs: usize) -> f64 {
+        match self {
+            Schedule::Constant => base,
+            Schedule::Cosine => base * 0.5 * (1.0 + (std::f64::consts::PI * (epoch - 1) as f64 / epochs.max(1) as f64).cos()),
+        }
+    }
 }
 
 /// §7, §10: success, caps and the evaluation protocol.

@@ -144,6 +144,18 @@ enum Command {
         /// Training-data augmentation (default `training.augment`, none as the reference).
         #[arg(long, value_enum)]
         augment: Option<articulate::config::Augment>,
+        /// Learning-rate schedule (default `training.schedule`, constant as the reference).
+        #[arg(long, value_enum)]
+        schedule: Option<articulate::config::Schedule>,
+        /// Action encoder input (default `network.action_features`, raw as the reference).
+        #[arg(long, value_enum)]
+        action_features: Option<articulate::config::ActionFeatures>,
+        /// Image-action conditioning (default `network.conditioning`, concat as the reference).
+        #[arg(long, value_enum)]
+        conditioning: Option<articulate::config::Conditioning>,
+        /// Initial spatial-softmax temperature (default `network.initial_temperature`, 1.0).
+        #[arg(long)]
+        temperature: Option<f64>,
         /// Use only the first L mechanisms and M interactions of each.
         #[arg(long)]
         l: Option<usize>,
@@ -351,11 +363,20 @@ fn run() -> Result<()> {
             threads,
             normalise_actions,
             augment,
+            schedule,
+            action_features,
+            conditioning,
+            temperature,
             l,
             m,
         } => {
             let ds = Dataset::load(&data)?;
             let ds = ds.prefix(l.unwrap_or(usize::MAX), m.unwrap_or(usize::MAX));
+            let mut config = config;
+            let n = &mut config.network;
+            n.action_features = action_features.unwrap_or(n.action_features);
+            n.conditioning = conditioning.unwrap_or(n.conditioning);
+            n.initial_temperature = temperature.unwrap_or(n.initial_temperature);
             let mut opts = TrainOptions::from_config(&config);
             opts.epochs = epochs.unwrap_or(opts.epochs);
             opts.batch_size = batch_size.unwrap_or(opts.batch_size);
@@ -367,6 +388,7 @@ fn run() -> Result<()> {
             opts.threads = threads.unwrap_or(opts.threads).max(1);
             opts.normalise_actions |= normalise_actions;
             opts.augment = augment.unwrap_or(opts.augment);
+            opts.schedule = schedule.unwrap_or(opts.schedule);
             let bar = progress_bar(opts.epochs as u64, &format!("train on {} interactions", ds.samples.len()));
             let meta = std::collections::HashMap::from([("dataset".to_string(), data.display().to_string())]);
             let logs = articulate::experiment::train_to_checkpoint(&ds, &config, &opts, &out, meta, &mut |e| {

@@ -7,12 +7,13 @@
 
 pub mod augment;
 pub mod dataset;
+pub mod features;
 pub mod network;
 pub mod store;
 pub mod train;
 
 use crate::action::PolicyType;
-use crate::config::Config;
+use crate::config::{ActionBounds, ActionFeatures, Conditioning, Config};
 use crate::gp::PriorMean;
 use crate::mechanism::MechanismKind;
 use crate::render::RgbImage;
@@ -76,10 +77,23 @@ pub fn save_checkpoint(net: &PriorNet, path: &Path, domain: MechanismKind, extra
     meta.insert("image_cols".into(), network::IMAGE_COLS.to_string());
     meta.insert("git_hash".into(), crate::GIT_HASH.into());
     if let Some(a) = net.action_affine() {
-        meta.insert("action_affine".into(), serde_json::to_string(a).unwrap_or_default());
+        meta.insert("action_affine".into(), meta_json(a, path)?);
+    }
+    // Written only when they differ from the reference, so faithful checkpoints stay as they were.
+    if net.features != ActionFeatures::Raw {
+        meta.insert("action_features".into(), meta_json(&net.features, path)?);
+        meta.insert("feature_bounds".into(), meta_json(&net.feature_bounds, path)?);
+    }
+    if net.conditioning() != Conditioning::Concat {
+        meta.insert("conditioning".into(), meta_json(&net.conditioning(), path)?);
     }
     store::write(path, arrays, meta)?;
     Ok(())
+}
+
+/// A metadata value as JSON text.
+fn meta_json(v: &impl serde::Serialize, path: &Path) -> Result<String, PriorError> {
+    serde_json::to_string(v).map_err(|e| StoreError::Corrupt { path: path.display().to_string(), detail: e.to_string() }.into())
 }
 
 /// Loads a checkpoint, checking version, domain (when given) and every parameter's shape.
@@ -113,7 +127,29 @@ pub fn load_checkpoint(
     if hidden < 1 || hidden > 4096 || rows != network::IMAGE_ROWS || cols != network::IMAGE_COLS {
         return Err(StoreError::Metadata { path: p, key: "hidden/image_rows/image_cols".into() }.into());
     }
-    let mut net = PriorNet::new(device, hidden, config.network.kernel_size, config.network.initial_temperature);
+    let all = file.metadata()?;
+    let read = |key: &str| -> Result<Option<serde_json::Value>, PriorError> {
+        all.get(key)
+            .map(|t| serde_json::from_str(t).map_err(|_| StoreError::Metadata { path: p.clone(), key: key.into() }.into()))
+            .transpose()
+    };
+    fn typed<T: serde::de::DeserializeOwned>(p: &str, key: &str, v: serde_json::Value) -> Result<T, PriorError> {
+        serde_json::from_value(v).map_err(|_| StoreError::Metadata { path: p.into(), key: key.into() }.into())
+    }
+    let features: ActionFeatures = read("action_features")?.map(|v| typed(&p, "action_features", v)).transpose()?.unwrap_or_default();
+    let conditioning: Conditioning = read("conditioning")?.map(|v| typed(&p, "conditioning", v)).transpose()?.unwrap_or_default();
+    let bounds: ActionBounds = match read("feature_bounds")? {
+        Some(v) => typed(&p, "feature_bounds", v)?,
+        None => config.actions.clone(),
+    };
+    let arch = network::Architecture {
+        hidden,
+        kernel: config.network.kernel_size,
+        initial_temperature: config.network.initial_temperature,
+        features,
+        conditioning,
+    };
+    let mut net = PriorNet::build(device, &arch, &bounds);
     let mut vars = net.vs.variables();
     tch::no_grad(|| -> Result<(), PriorError> {
         for (name, var) in vars.iter_mut() {
@@ -326,6 +362,51 @@ mod tests {
                     m[j] -= h;
                     let fd = (prior.mean(&p) - prior.mean(&m)) / (2.0 * h);
                     assert!((fd - g[j]).abs() < 1e-6 + 1e-4 * fd.abs(), "gradient {j}: {} vs {fd}", g[j]);
+                }
+            }
+        }
+    }
+
+    /// Every named architecture: the plain-Rust head (FiLM folded, seam-free features chained)
+    /// equals the tch forward pass, its gradient equals finite differences, and a checkpoint
+    /// round trip keeps the architecture.
+    #[test]
+    fn named_architectures_agree_between_rust_and_tch_and_survive_a_checkpoint() {
+        use crate::config::{ActionFeatures, Conditioning};
+        use network::Architecture;
+        let c = Config::default();
+        let img = synthetic(1, 1).images.remove(0);
+        let mut rng = crate::mechanism::rng_for(4, 0);
+        for features in [ActionFeatures::Raw, ActionFeatures::SeamFree] {
+            for conditioning in [Conditioning::Concat, Conditioning::Film] {
+                let arch = Architecture { features, conditioning, ..Architecture::from_config(&c.network) };
+                tch::manual_seed(3);
+                let net = PriorNet::build(Device::Cpu, &arch, &c.actions);
+                let path =
+                    std::env::temp_dir().join(format!("articulate-arch-{}-{features:?}{conditioning:?}.safetensors", std::process::id()));
+                save_checkpoint(&net, &path, MechanismKind::Door, HashMap::new()).unwrap();
+                let (back, _) = load_checkpoint(&path, None, &c, Device::Cpu).unwrap();
+                let _ = std::fs::remove_file(&path);
+                assert_eq!((back.features, back.conditioning()), (features, conditioning));
+                for policy in [PolicyType::Prismatic, PolicyType::Revolute] {
+                    let prior = NetworkPrior::new(&back, policy, &img, &c);
+                    let t = image_tensor(&img, &c.camera).unsqueeze(0);
+                    for _ in 0..5 {
+                        let x: Vec<f64> = policy.bounds(&c.actions).iter().map(|b| rng.random_range(b[0]..b[1])).collect();
+                        let a = Tensor::from_slice(&x.iter().map(|&v| v as f32).collect::<Vec<_>>()).reshape([1, x.len() as i64]);
+                        let want = tch::no_grad(|| net.forward(policy, &a, &t)).double_value(&[0]);
+                        assert!((prior.mean(&x) - want).abs() < 1e-5, "{arch:?} {policy:?}: rust {} vs tch {want}", prior.mean(&x));
+                        let mut g = vec![0.0; x.len()];
+                        prior.mean_and_gradient(&x, &mut g);
+                        for j in 0..x.len() {
+                            let h = 1e-6;
+                            let (mut p, mut m) = (x.clone(), x.clone());
+                            p[j] += h;
+                            m[j] -= h;
+                            let fd = (prior.mean(&p) - prior.mean(&m)) / (2.0 * h);
+                            assert!((fd - g[j]).abs() < 1e-5 + 1e-3 * fd.abs(), "{arch:?} {policy:?} ∂/∂x{j}: {} vs {fd}", g[j]);
+                        }
+                    }
                 }
             }
         }

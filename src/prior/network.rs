@@ -6,8 +6,9 @@
 //! Linear(4h→4h), ReLU, Linear(4h→2h), ReLU, Linear(2h→1). The reference's unused fc3 / fc4
 //! layers are left out (24,600 parameters at h = 16 instead of 25,928).
 
+use super::features;
 use crate::action::PolicyType;
-use crate::config::CameraConfig;
+use crate::config::{ActionBounds, ActionFeatures, CameraConfig, Conditioning, NetworkConfig};
 use crate::render::RgbImage;
 use tch::nn::{self, Module};
 use tch::{Device, Kind, Tensor};
@@ -26,6 +27,33 @@ pub struct PriorNet {
     fc5: nn::Linear,
     /// Per policy type (mid, half-width) of the action normalisation, when on.
     action_affine: Option<[(Vec<f64>, Vec<f64>); 2]>,
+    /// FiLM conditioning (`network.conditioning = film`): z_im → (γ, β), 2h each.
+    film: Option<nn::Linear>,
+    pub features: ActionFeatures,
+    /// The bounds the seam-free features scale by.
+    pub feature_bounds: ActionBounds,
+}
+
+/// The network's shape: the reference's, or with the named improvements.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Architecture {
+    pub hidden: i64,
+    pub kernel: i64,
+    pub initial_temperature: f64,
+    pub features: ActionFeatures,
+    pub conditioning: Conditioning,
+}
+
+impl Architecture {
+    pub fn from_config(n: &NetworkConfig) -> Self {
+        Architecture {
+            hidden: n.hidden,
+            kernel: n.kernel_size,
+            initial_temperature: n.initial_temperature,
+            features: n.action_features,
+            conditioning: n.conditioning,
+        }
+    }
 }
 
 /// Image size the network expects (rows, columns), before its first-row/column crop.
@@ -39,7 +67,15 @@ impl std::fmt::Debug for PriorNet {
 }
 
 impl PriorNet {
+    /// The reference network (§9).
     pub fn new(device: Device, hidden: i64, kernel: i64, initial_temperature: f64) -> Self {
+        let arch = Architecture { hidden, kernel, initial_temperature, features: ActionFeatures::Raw, conditioning: Conditioning::Concat };
+        Self::build(device, &arch, &ActionBounds::default())
+    }
+
+    /// Any architecture; parameters are created in the reference's order, then the additions.
+    pub fn build(device: Device, arch: &Architecture, bounds: &ActionBounds) -> Self {
+        let Architecture { hidden, kernel, initial_temperature, .. } = *arch;
         let vs = nn::VarStore::new(device);
         let root = vs.root();
         let img = &root / "image_module";
@@ -54,11 +90,65 @@ impl PriorNet {
             let p = &pol / name / "model";
             (nn::linear(&p / "0", n, 2 * hidden, Default::default()), nn::linear(&p / "2", 2 * hidden, 2 * hidden, Default::default()))
         };
-        let encoders = [enc("Prismatic", 2), enc("Revolute", 3)];
+        let encoders = [
+            enc("Prismatic", features::dim(arch.features, PolicyType::Prismatic) as i64),
+            enc("Revolute", features::dim(arch.features, PolicyType::Revolute) as i64),
+        ];
         let fc1 = nn::linear(&root / "fc1", 4 * hidden, 4 * hidden, Default::default());
         let fc2 = nn::linear(&root / "fc2", 4 * hidden, 2 * hidden, Default::default());
         let fc5 = nn::linear(&root / "fc5", 2 * hidden, 1, Default::default());
-        PriorNet { vs, hidden, conv1, conv2, temperature, scale, image_fc, encoders, fc1, fc2, fc5, action_affine: None }
+        let film =
+            (arch.conditioning == Conditioning::Film).then(|| nn::linear(&root / "film", 2 * hidden, 4 * hidden, Default::default()));
+        PriorNet {
+            vs,
+            hidden,
+            conv1,
+            conv2,
+            temperature,
+            scale,
+            image_fc,
+            encoders,
+            fc1,
+            fc2,
+            fc5,
+            action_affine: None,
+            film,
+            features: arch.features,
+            feature_bounds: bounds.clone(),
+        }
+    }
+
+    pub fn conditioning(&self) -> Conditioning {
+        if self.film.is_some() { Conditioning::Film } else { Conditioning::Concat }
+    }
+
+    /// The encoder's input for raw actions (N × n): normalised, or the seam-free features
+    /// (the same formulas as [`features::apply`], as tensor operations; a test holds them equal).
+    fn encoder_input(&self, policy: PolicyType, actions: &Tensor) -> Tensor {
+        let col = |i: i64| actions.select(1, i);
+        match (self.features, policy) {
+            (ActionFeatures::Raw, _) => match &self.action_affine {
+                Some(a) => {
+                    let (mid, half) = &a[policy.index()];
+                    let f = |v: &Vec<f64>| Tensor::from_slice(&v.iter().map(|&x| x as f32).collect::<Vec<_>>()).to_device(actions.device());
+                    (actions - f(mid)) / f(half)
+                }
+                None => actions.shallow_clone(),
+            },
+            (ActionFeatures::SeamFree, PolicyType::Prismatic) => {
+                let b = &self.feature_bounds.prismatic_q;
+                let s = b[0].abs().max(b[1].abs());
+                let (p, q) = (col(0), col(1));
+                Tensor::stack(&[&q * p.cos() / s, -(&q * p.sin()) / s], 1)
+            }
+            (ActionFeatures::SeamFree, PolicyType::Revolute) => {
+                let (r, q) = (self.feature_bounds.revolute_radius, self.feature_bounds.revolute_q);
+                let p = col(0);
+                let rn = (col(1) - 0.5 * (r[0] + r[1])) / (0.5 * (r[1] - r[0]));
+                let qn = (col(2) - 0.5 * (q[0] + q[1])) / (0.5 * (q[1] - q[0]));
+                Tensor::stack(&[p.cos(), p.sin(), rn, qn], 1)
+            }
+        }
     }
 
     /// Normalises action inputs to [−1, 1] by these bounds (`network.normalise_actions`).
@@ -105,17 +195,12 @@ impl PriorNet {
     /// Prediction for actions (N × n) with their image embeddings (N × 2h).
     pub fn head(&self, policy: PolicyType, actions: &Tensor, z_im: &Tensor) -> Tensor {
         let (l0, l2) = &self.encoders[policy.index()];
-        let normalised;
-        let actions = match &self.action_affine {
-            Some(a) => {
-                let (mid, half) = &a[policy.index()];
-                let f = |v: &Vec<f64>| Tensor::from_slice(&v.iter().map(|&x| x as f32).collect::<Vec<_>>()).to_device(actions.device());
-                normalised = (actions - f(mid)) / f(half);
-                &normalised
-            }
-            None => actions,
-        };
-        let z_a = l2.forward(&l0.forward(actions).relu());
+        let mut z_a = l2.forward(&l0.forward(&self.encoder_input(policy, actions)).relu());
+        if let Some(film) = &self.film {
+            let gb = film.forward(z_im);
+            let h2 = 2 * self.hidden;
+            z_a = z_a * (gb.narrow(1, 0, h2) + 1.0) + gb.narrow(1, h2, h2);
+        }
         let x = Tensor::cat(&[z_a, z_im.shallow_clone()], 1);
         let x = self.fc1.forward(&x).relu();
         let x = self.fc2.forward(&x).relu();
@@ -134,7 +219,7 @@ impl PriorNet {
         // The normalisation x' = (x − mid)/half folds into the first encoder layer.
         let first = |k: usize| {
             let mut d = lin(&self.encoders[k].0);
-            if let Some(a) = &self.action_affine {
+            if let Some(a) = self.action_affine.as_ref().filter(|_| self.features == ActionFeatures::Raw) {
                 let (mid, half) = &a[k];
                 for o in 0..d.outputs {
                     for i in 0..d.inputs {
@@ -151,6 +236,9 @@ impl PriorNet {
             fc1: lin(&self.fc1),
             fc2: lin(&self.fc2),
             fc5: lin(&self.fc5),
+            film: self.film.as_ref().map(lin),
+            features: self.features,
+            feature_bounds: self.feature_bounds.clone(),
         }
     }
 }
@@ -203,6 +291,9 @@ pub struct HeadWeights {
     pub fc1: Dense,
     pub fc2: Dense,
     pub fc5: Dense,
+    pub film: Option<Dense>,
+    pub features: ActionFeatures,
+    pub feature_bounds: ActionBounds,
 }
 
 impl HeadWeights {
@@ -212,6 +303,23 @@ impl HeadWeights {
     /// directly, so the two matrices multiply into one (W₁ₐ·W₂, 4h × 2h).
     pub fn for_image(&self, policy: PolicyType, z_im: &[f64]) -> ImageHead {
         let (e0, e2) = &self.encoders[policy.index()];
+        // FiLM is constant per image: (1 + γ) ⊙ (W₂ r + b₂) + β scales W₂'s rows.
+        let filmed;
+        let e2 = match &self.film {
+            Some(film) => {
+                let gb: Vec<f64> =
+                    (0..film.outputs).map(|o| film.b[o] + (0..film.inputs).map(|i| film.weight(o, i) * z_im[i]).sum::<f64>()).collect();
+                let mut d = e2.clone();
+                for k in 0..d.outputs {
+                    let s = 1.0 + gb[k];
+                    d.w[k * d.inputs..(k + 1) * d.inputs].iter_mut().for_each(|w| *w *= s);
+                    d.b[k] = s * d.b[k] + gb[d.outputs + k];
+                }
+                filmed = d;
+                &filmed
+            }
+            None => e2,
+        };
         let (za, zi) = (e2.outputs, z_im.len());
         debug_assert_eq!(self.fc1.inputs, za + zi);
         let mut w = vec![0.0; self.fc1.outputs * e2.inputs];
@@ -235,6 +343,7 @@ impl HeadWeights {
             fc2: Columns::from(&self.fc2),
             w5: self.fc5.w.clone(),
             b5: self.fc5.b.first().copied().unwrap_or(0.0),
+            features: (self.features != ActionFeatures::Raw).then(|| (self.features, policy, self.feature_bounds.clone())),
         }
     }
 }
@@ -292,11 +401,32 @@ pub struct ImageHead {
     fc2: Columns,
     w5: Vec<f64>,
     b5: f64,
+    /// Seam-free features computed from the action first (none: the action is the input).
+    features: Option<(ActionFeatures, PolicyType, ActionBounds)>,
 }
 
 impl ImageHead {
     /// f(x) and, if `grad` is given, ∂f/∂x.
     pub fn eval(&self, x: &[f64], grad: Option<&mut [f64]>) -> f64 {
+        let Some((features, policy, bounds)) = &self.features else { return self.eval_input(x, grad) };
+        let m = features::dim(*features, *policy);
+        let mut f = vec![0.0; m];
+        let Some(g) = grad else {
+            features::apply(*features, *policy, bounds, x, &mut f, None);
+            return self.eval_input(&f, None);
+        };
+        let mut jac = vec![0.0; m * x.len()];
+        features::apply(*features, *policy, bounds, x, &mut f, Some(&mut jac));
+        let mut gf = vec![0.0; m];
+        let out = self.eval_input(&f, Some(&mut gf));
+        for (i, gi) in g.iter_mut().enumerate() {
+            *gi = (0..m).map(|k| gf[k] * jac[k * x.len() + i]).sum();
+        }
+        out
+    }
+
+    /// The head on the encoder's input.
+    fn eval_input(&self, x: &[f64], grad: Option<&mut [f64]>) -> f64 {
         let (n0, n1, n2) = (self.e0.outputs, self.fc1.outputs, self.fc2.outputs);
         let mut buf = vec![0.0; 2 * (n0 + n1 + n2)];
         let (r0, rest) = buf.split_at_mut(n0);

@@ -12,6 +12,7 @@ use super::dataset::Dataset;
 use super::network::{PriorNet, image_tensor};
 use crate::action::PolicyType;
 use crate::config::Config;
+use crate::config::Schedule;
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -44,6 +45,7 @@ pub struct TrainOptions {
     pub validate_every: usize,
     pub normalise_actions: bool,
     pub augment: Augment,
+    pub schedule: Schedule,
 }
 
 impl TrainOptions {
@@ -63,6 +65,7 @@ impl TrainOptions {
             validate_every: t.validate_every.max(1),
             normalise_actions: config.network.normalise_actions,
             augment: t.augment,
+            schedule: t.schedule,
         }
     }
 }
@@ -272,7 +275,8 @@ pub fn train(
     let (mut net, mut best_vs) = {
         let _guard = INIT.lock().unwrap_or_else(|e| e.into_inner());
         tch::manual_seed(opts.seed as i64);
-        let new = || PriorNet::new(device, opts.hidden, config.network.kernel_size, config.network.initial_temperature);
+        let arch = super::network::Architecture { hidden: opts.hidden, ..super::network::Architecture::from_config(&config.network) };
+        let new = || PriorNet::build(device, &arch, &config.actions);
         (new(), new())
     };
     if opts.normalise_actions {
@@ -288,6 +292,9 @@ pub fn train(
     let mut best_loss = f64::INFINITY;
     for epoch in 1..=opts.epochs {
         let t0 = std::time::Instant::now();
+        if opts.schedule != Schedule::Constant {
+            opt.set_lr(opts.schedule.rate(opts.learning_rate, epoch, opts.epochs));
+        }
         let batches = epoch_batches(ds, &t, first_val, opts, &mut rng);
         let (mut sum, mut samples) = (0.0, 0);
         for (policy, batch) in &batches {
