@@ -15,6 +15,7 @@ def row(path: pathlib.Path) -> str:
     succ = sum(1 for o in per if o["success"])
     regrets = sorted(o["final_regret"] for o in per)
     med_regret = regrets[len(regrets) // 2] if regrets else float("nan")
+    med_regret = 0.0 if abs(med_regret) < 0.005 else med_regret  # no "-0.00"
     return (
         f"| {path.stem} | {s['median']:g} ({s['q25']:g}–{s['q75']:g}) | {succ}/{len(per)} "
         f"| {med_regret:.2f} | {s['capped']} |"

@@ -10,10 +10,12 @@ use std::path::Path;
 /// Why a configuration could not be used.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("cannot read config file {path}: {source}")]
-    Read { path: String, source: std::io::Error },
-    #[error("config file {path} is not valid TOML for this version: {source}")]
-    Parse { path: String, source: toml::de::Error },
+    // The cause is part of the message and deliberately not a `source`: anyhow's chain would
+    // print it a second time.
+    #[error("cannot read config file {path}: {cause}")]
+    Read { path: String, cause: std::io::Error },
+    #[error("config file {path} is not valid TOML for this version: {cause}")]
+    Parse { path: String, cause: toml::de::Error },
     #[error("config value `{field}` = {value} is invalid: {why}")]
     Invalid { field: &'static str, value: String, why: &'static str },
 }
@@ -294,10 +296,10 @@ pub struct GpConfig {
     /// σ includes the white-noise variance (sklearn's behaviour, the reference).
     pub std_includes_noise: bool,
     pub beta: f64,
-    /// Named improvement (off: the reference): the prismatic kernel also correlates (p, q) with
-    /// (p ± π, −q), the same motion on the other side of the pitch bounds, so that the GP sees
-    /// across the seam at pitch −π ≡ 0 (see `gp::Kernel::seam_symmetric`).
-    pub prismatic_seam_symmetric: bool,
+    /// Named improvement (off: the reference): the kernels see across the seams of the action
+    /// parameterisation: a prismatic (p, q) is the motion (p ± π, −q), a revolute pitch is an
+    /// angle (p ≡ p ± 2π) (see `gp::Seam`).
+    pub seam_symmetric: bool,
 }
 
 impl Default for GpConfig {
@@ -312,7 +314,7 @@ impl Default for GpConfig {
             jitter: 1e-10,
             std_includes_noise: true,
             beta: 2.0,
-            prismatic_seam_symmetric: false,
+            seam_symmetric: false,
         }
     }
 }
@@ -512,12 +514,12 @@ fn check_positive(field: &'static str, v: f64) -> Result<(), ConfigError> {
 impl Config {
     /// Reads a TOML file; keys it does not name keep their reference defaults.
     pub fn from_toml_file(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read { path: path.display().to_string(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|cause| ConfigError::Read { path: path.display().to_string(), cause })?;
         Self::from_toml_str(&text, &path.display().to_string())
     }
 
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
-        let config: Config = toml::from_str(text).map_err(|source| ConfigError::Parse { path: origin.to_string(), source })?;
+        let config: Config = toml::from_str(text).map_err(|source| ConfigError::Parse { path: origin.to_string(), cause: source })?;
         config.validate()?;
         Ok(config)
     }
@@ -571,6 +573,17 @@ impl Config {
                 format!("{:?}", self.gp.revolute_length_scales),
                 "needs 3 values (pitch, radius, q)",
             ));
+        }
+        if self.gp.seam_symmetric {
+            let span = |b: [f64; 2]| b[1] - b[0];
+            let (pp, rp) = (span(self.actions.prismatic_pitch), span(self.actions.revolute_pitch));
+            if (pp - std::f64::consts::PI).abs() > 1e-9 || (rp - 2.0 * std::f64::consts::PI).abs() > 1e-9 {
+                return Err(invalid("gp.seam_symmetric", true, "needs pitch bounds spanning π (prismatic) and 2π (revolute)"));
+            }
+            let (lp, lr) = (self.gp.prismatic_length_scales[0], self.gp.revolute_length_scales[0]);
+            if lp > pp / 8.0 || lr > rp / 8.0 {
+                return Err(invalid("gp.seam_symmetric", true, "needs pitch length scales below 1/8 of the pitch span"));
+            }
         }
         for &l in self.gp.prismatic_length_scales.iter().chain(&self.gp.revolute_length_scales) {
             check_positive("gp.*_length_scales", l)?;

@@ -51,7 +51,7 @@ fn gp_fixtures() {
             length_scales: vec1(&k["length_scales"]),
             noise_variance: k["noise_variance"].as_f64().unwrap(),
             jitter: k["diagonal_jitter"].as_f64().unwrap(),
-            seam_symmetric: false,
+            seam: articulate::gp::Seam::None,
         };
         let mut gp = Gp::new(kernel);
         let (xs, ys, ps) = (vec2(&d["train_x"]), vec1(&d["train_y"]), vec1(&d["prior_train"]));
@@ -524,4 +524,25 @@ fn cpp_beats_gp_ucb_beats_random_on_sliders_and_repeats_exactly() {
     evaluate("cpp", "cpp-again.json");
     assert_eq!(std::fs::read(dir.join("cpp.json")).unwrap(), std::fs::read(dir.join("cpp-again.json")).unwrap());
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Shipped priors
+
+/// The priors in assets/ load for their domain and say how they were made (README, RESULTS).
+#[test]
+fn shipped_priors_load_and_record_their_recipe() {
+    use articulate::prior::load_checkpoint;
+    let c = Config::default();
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/priors");
+    for (dir, augment, epochs) in [("", "symmetry", 100), ("L100", "symmetry", 100), ("faithful-L100", "none", 10)] {
+        for kind in [MechanismKind::Slider, MechanismKind::Door] {
+            let path = root.join(dir).join(format!("{kind}.safetensors"));
+            let (_, info) = load_checkpoint(&path, Some(kind), &c, tch::Device::Cpu).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            let training: serde_json::Value = serde_json::from_str(&info.extra["training"]).unwrap();
+            assert_eq!(training["augment"], augment, "{}", path.display());
+            assert_eq!(training["epochs"], epochs, "{}", path.display());
+            assert_eq!(info.extra["mechanisms"], "100", "{}: trained on L = 100", path.display());
+        }
+    }
 }

@@ -208,6 +208,10 @@ pub fn train_to_checkpoint(
     meta.insert("training".into(), serde_json::to_string(opts)?);
     meta.insert("mechanisms".into(), ds.mechanisms.len().to_string());
     meta.insert("interactions".into(), ds.samples.len().to_string());
+    let best = logs.iter().map(|e| e.validation_loss).filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
+    if best.is_finite() {
+        meta.insert("best_validation_mse".into(), format!("{best:.4e}"));
+    }
     crate::prior::save_checkpoint(&net, path, ds.domain, meta)?;
     let csv: String = std::iter::once("epoch,train_loss,validation_loss,seconds,samples\n".to_string())
         .chain(logs.iter().map(|e| format!("{},{},{},{},{}\n", e.epoch, e.train_loss, e.validation_loss, e.seconds, e.samples)))

@@ -251,7 +251,7 @@ fn status_line(ui: &mut egui::Ui, state: &ExplorerState, frame: Option<f32>) {
     }
     let last = state.history.last();
     let reward = last.map(|h| format!("{:.3} m", h.result.net_motion)).unwrap_or_else(|| "—".into());
-    let regret = last.and_then(|h| h.best.as_ref()).map(|(_, r)| format!("{r:.3}")).unwrap_or_else(|| "—".into());
+    let regret = last.and_then(|h| h.best.as_ref()).map(|(_, r)| three_decimals(*r)).unwrap_or_else(|| "—".into());
     let success = match state.success_step() {
         Some(k) => format!("SUCCESS after {k}"),
         None => "not yet".to_string(),
@@ -467,4 +467,11 @@ pub fn keyboard_system(keys: Res<ButtonInput<KeyCode>>, mut state: ResMut<Explor
         let name = format!("screenshots/explorer-{}-{}-{}.png", state.domain, state.seed, state.history.len());
         commands.spawn(Screenshot::primary_window()).observe(save_to_disk(name));
     }
+}
+
+/// A value to three decimals without "−0.000": a door pulled a hair past 90° has a regret of
+/// −1e-5, which is zero at this precision.
+fn three_decimals(v: f64) -> String {
+    let s = format!("{v:.3}");
+    if s == "-0.000" { "0.000".into() } else { s }
 }

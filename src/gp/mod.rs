@@ -100,13 +100,24 @@ pub struct Kernel {
     pub length_scales: Vec<f64>,
     pub noise_variance: f64,
     pub jitter: f64,
-    /// 2-D prismatic kernel only: k(a, b) + k(a, g b) + k(a, g⁻¹ b) with g(p, q) = (p + π, −q).
-    /// The squared exponential is invariant under g (an isometry), and with pitch length scales
-    /// far below π the further images are below f64 resolution, so this is the kernel of
-    /// functions that take equal values on equal motions. Each point's own images lie ≥ π away,
-    /// so the prior variance stays σ_f².
+    /// The seam the kernel sees across (none: the reference).
     #[serde(default)]
-    pub seam_symmetric: bool,
+    pub seam: Seam,
+}
+
+/// Seams of the action parameterisation that the kernel can see across (`gp.seam_symmetric`).
+/// The kernel becomes k(a, b) + k(a, g b) + k(a, g⁻¹ b). The squared exponential is invariant
+/// under g (an isometry), and with pitch length scales far below the shift the further images
+/// are below f64 resolution, so this is the kernel of functions that take equal values on
+/// equal motions. A point's own images lie a whole shift away, so the prior variance stays σ_f².
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum Seam {
+    #[default]
+    None,
+    /// Prismatic: g(p, q) = (p + π, −q), the same motion written from the other pitch bound.
+    Prismatic,
+    /// Revolute: g(p, r, q) = (p + 2π, r, q), pitch being an angle.
+    Periodic,
 }
 
 impl Kernel {
@@ -120,15 +131,30 @@ impl Kernel {
             length_scales,
             noise_variance: gp.noise_variance,
             jitter: gp.jitter,
-            seam_symmetric: policy == PolicyType::Prismatic && gp.prismatic_seam_symmetric,
+            seam: match (gp.seam_symmetric, policy) {
+                (false, _) => Seam::None,
+                (true, PolicyType::Prismatic) => Seam::Prismatic,
+                (true, PolicyType::Revolute) => Seam::Periodic,
+            },
         }
     }
 
-    /// The point b and, for the seam-symmetric kernel, its images g b and g⁻¹ b.
-    fn images(&self, b: &[f64]) -> impl Iterator<Item = [f64; 2]> + '_ {
-        let (p, q) = (b[0], b.get(1).copied().unwrap_or(0.0));
-        let n = if self.seam_symmetric { 3 } else { 0 };
-        [[p, q], [p + std::f64::consts::PI, -q], [p - std::f64::consts::PI, -q]].into_iter().take(n)
+    /// The point b and its images g b and g⁻¹ b across the seam (the first `dim` entries;
+    /// action vectors have at most 3).
+    fn images(&self, b: &[f64]) -> [[f64; 3]; 3] {
+        use std::f64::consts::{PI, TAU};
+        let mut out = [[0.0; 3]; 3];
+        for v in out.iter_mut() {
+            v[..b.len()].copy_from_slice(b);
+        }
+        let (shift, flip) = if self.seam == Seam::Prismatic { (PI, true) } else { (TAU, false) };
+        out[1][0] += shift;
+        out[2][0] -= shift;
+        if flip {
+            out[1][1] = -out[1][1];
+            out[2][1] = -out[2][1];
+        }
+        out
     }
 
     /// The plain squared exponential.
@@ -148,13 +174,13 @@ impl Kernel {
 
     #[inline]
     pub fn k(&self, a: &[f64], b: &[f64]) -> f64 {
-        if self.seam_symmetric { self.images(b).map(|g| self.se(a, &g)).sum() } else { self.se(a, b) }
+        if self.seam == Seam::None { self.se(a, b) } else { self.images(b).iter().map(|g| self.se(a, &g[..b.len()])).sum() }
     }
 
     /// Adds ∂k(b, x)/∂x, scaled by `scale`, to `grad` (for the seam-symmetric kernel).
     fn add_gradient(&self, b: &[f64], x: &[f64], scale: f64, grad: &mut [f64]) {
         for g in self.images(b) {
-            let k = self.se(x, &g);
+            let k = self.se(x, &g[..b.len()]);
             for (j, gj) in grad.iter_mut().enumerate() {
                 let l = self.length_scales[j];
                 *gj += scale * k * -(x[j] - g[j]) / (l * l);
@@ -476,13 +502,13 @@ impl Gp {
         let std = var.sqrt();
         self.solve_upper(&mut w); // w = K⁻¹ k*
         // ∂k_i/∂x_d = −k_i (x_d − x_i,d)/ℓ_d²; ∂μ = Σ α_i ∂k_i; ∂σ² = −2 Σ w_i ∂k_i.
-        if self.kernel.seam_symmetric {
+        if self.kernel.seam != Seam::None {
             for i in 0..n {
                 self.kernel.add_gradient(self.point(i), x, self.alpha[i], dmean);
                 self.kernel.add_gradient(self.point(i), x, -2.0 * w[i], dstd);
             }
         }
-        for i in (0..n).filter(|_| !self.kernel.seam_symmetric) {
+        for i in (0..n).filter(|_| self.kernel.seam == Seam::None) {
             let p = self.point(i);
             let ai = self.alpha[i] * kstar[i];
             let wi = w[i] * kstar[i];
@@ -509,7 +535,7 @@ mod tests {
     use super::*;
 
     fn kernel2() -> Kernel {
-        Kernel { signal_variance: 0.005, length_scales: vec![0.1, 0.1], noise_variance: 1e-5, jitter: 1e-10, seam_symmetric: false }
+        Kernel { signal_variance: 0.005, length_scales: vec![0.1, 0.1], noise_variance: 1e-5, jitter: 1e-10, seam: Seam::None }
     }
 
     fn data(n: usize) -> Vec<([f64; 2], f64)> {
@@ -541,13 +567,13 @@ mod tests {
 
     #[test]
     fn gradients_match_finite_differences() {
-        let seam = Kernel { seam_symmetric: true, ..kernel2() };
+        let seam = Kernel { seam: Seam::Prismatic, ..kernel2() };
         let door = Kernel {
             signal_variance: 0.005,
             length_scales: vec![0.628, 0.009, 0.157],
             noise_variance: 1e-5,
             jitter: 1e-10,
-            seam_symmetric: false,
+            seam: Seam::None,
         };
         for kernel in [kernel2(), door, seam] {
             let d = kernel.dim();
@@ -578,7 +604,7 @@ mod tests {
     #[test]
     fn seam_symmetric_kernel_sees_the_same_motion_across_the_pitch_bounds() {
         use std::f64::consts::PI;
-        let (mut plain, mut seam) = (Gp::new(kernel2()), Gp::new(Kernel { seam_symmetric: true, ..kernel2() }));
+        let (mut plain, mut seam) = (Gp::new(kernel2()), Gp::new(Kernel { seam: Seam::Prismatic, ..kernel2() }));
         // Data just inside pitch −π; queries at the same motions written just inside pitch 0.
         for (p, q, y) in [(-PI + 0.02, 0.2, 0.08), (-PI + 0.05, -0.1, 0.03), (-1.5, 0.1, 0.01)] {
             plain.add(&[p, q], y).unwrap();
@@ -591,24 +617,25 @@ mod tests {
         // The plain kernel knows nothing across the seam; the prior variance is unchanged.
         let far = plain.predict(&[0.02, -0.2]);
         assert!(far.mean.abs() < 1e-9 && (far.var_latent - 0.005).abs() < 1e-9, "{far:?}");
-        let fresh = Gp::new(Kernel { seam_symmetric: true, ..kernel2() });
+        let fresh = Gp::new(Kernel { seam: Seam::Prismatic, ..kernel2() });
         assert!((fresh.kernel().k(&[-1.0, 0.1], &[-1.0, 0.1]) - 0.005).abs() < 1e-15);
         // Only the prismatic kernel becomes symmetric.
-        let gp = crate::config::GpConfig { prismatic_seam_symmetric: true, ..Default::default() };
-        assert!(Kernel::for_policy(PolicyType::Prismatic, &gp).seam_symmetric);
-        assert!(!Kernel::for_policy(PolicyType::Revolute, &gp).seam_symmetric);
+        let gp = crate::config::GpConfig { seam_symmetric: true, ..Default::default() };
+        assert_eq!(Kernel::for_policy(PolicyType::Prismatic, &gp).seam, Seam::Prismatic);
+        assert_eq!(Kernel::for_policy(PolicyType::Revolute, &gp).seam, Seam::Periodic);
+        assert_eq!(Kernel::for_policy(PolicyType::Revolute, &Default::default()).seam, Seam::None);
+        // Doors: pitch 0.05 and 2π − 0.05 are 0.1 rad apart.
+        let mut door = Gp::new(Kernel::for_policy(PolicyType::Revolute, &gp));
+        door.add(&[0.05, 0.1, -1.5], 0.1).unwrap();
+        let (a, b) = (door.predict(&[0.05, 0.1, -1.5]), door.predict(&[std::f64::consts::TAU + 0.05, 0.1, -1.5]));
+        assert!((a.mean - b.mean).abs() < 1e-12, "{a:?} {b:?}");
     }
 
     #[test]
     fn duplicates_and_singular_kernels_never_give_nan() {
         // Zero noise and zero jitter: exact duplicates make K singular.
-        let mut gp = Gp::new(Kernel {
-            signal_variance: 0.005,
-            length_scales: vec![0.1, 0.1],
-            noise_variance: 0.0,
-            jitter: 0.0,
-            seam_symmetric: false,
-        });
+        let mut gp =
+            Gp::new(Kernel { signal_variance: 0.005, length_scales: vec![0.1, 0.1], noise_variance: 0.0, jitter: 0.0, seam: Seam::None });
         for _ in 0..5 {
             gp.add(&[-1.0, 0.1], 0.02).unwrap();
         }

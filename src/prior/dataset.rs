@@ -120,7 +120,7 @@ impl Dataset {
             info: self.info.clone(),
         };
         let text = serde_json::to_string_pretty(&header).map_err(|e| err(e.to_string()))?;
-        crate::experiment::write_atomic(&dir.join("dataset.json"), &text).map_err(|e| err(e.to_string()))?;
+        crate::fsutil::write_atomic(&dir.join("dataset.json"), &text).map_err(|e| err(e.to_string()))?;
         Ok(())
     }
 
