@@ -279,8 +279,10 @@ fn prior_system(world: &mut World) {
         return;
     }
     let crop = full.crop(cam.crop_rows, cam.crop_cols);
-    if let Some(path) = std::env::var_os("ARTICULATE_DUMP_CONTEXT") {
-        let _ = crop.save_png(std::path::Path::new(&path));
+    if let Some(path) = std::env::var_os("ARTICULATE_DUMP_CONTEXT")
+        && let Err(e) = crop.save_png(std::path::Path::new(&path))
+    {
+        bevy::log::warn!("ARTICULATE_DUMP_CONTEXT: {e}");
     }
     let policy = crate::action::PolicyType::matched(domain);
     let prior = match world.non_send::<PriorNets>().0.get(&path) {
