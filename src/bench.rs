@@ -256,8 +256,8 @@ fn prior(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
 
 pub fn run(config: &Config, json_out: bool, file: Option<PathBuf>, skip: &[String]) -> Result<()> {
     let mut out = Map::new();
-    let groups: [(&str, fn(&Config, &mut Map<String, Value>) -> Result<()>); 5] =
-        [("physics", physics), ("physics_ecs", physics_ecs), ("gp", gp), ("render", render), ("prior", prior)];
+    type Group = (&'static str, fn(&Config, &mut Map<String, Value>) -> Result<()>);
+    let groups: [Group; 5] = [("physics", physics), ("physics_ecs", physics_ecs), ("gp", gp), ("render", render), ("prior", prior)];
     for (name, f) in groups {
         if skip.iter().any(|s| s == name) {
             continue;

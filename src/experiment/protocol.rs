@@ -286,10 +286,7 @@ fn train_all(
         for _ in 0..workers {
             let (tx, queue) = (tx.clone(), &queue);
             scope.spawn(move || {
-                loop {
-                    let Some(l) = queue.lock().ok().and_then(|mut q| if q.is_empty() { None } else { Some(q.remove(0)) }) else {
-                        break;
-                    };
+                while let Some(l) = queue.lock().ok().and_then(|mut q| if q.is_empty() { None } else { Some(q.remove(0)) }) {
                     let t0 = std::time::Instant::now();
                     let ds = dataset.prefix(l, exp.m);
                     let opts = TrainOptions { epochs: exp.epochs, seed: model as u64, threads, ..TrainOptions::from_config(config) };

@@ -237,6 +237,8 @@ pub fn upload(world: &mut World, values: &HeatmapValues, door: bool) {
 }
 
 /// sRGB viridis for egui (colour bar and markers), same polynomial as the shader.
+// The published polynomial's coefficients, kept digit for digit as in the shader.
+#[allow(clippy::excessive_precision)]
 pub fn viridis(t: f32) -> [u8; 3] {
     let t = t.clamp(0.0, 1.0);
     let c = [

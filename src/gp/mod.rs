@@ -407,7 +407,7 @@ impl Gp {
                     s -= row[k] * lj[k];
                 }
                 if i == j {
-                    if !(s > 0.0) || !s.is_finite() {
+                    if s.is_nan() || s <= 0.0 || s.is_infinite() {
                         return None;
                     }
                     row[j] = s.sqrt();
@@ -503,9 +503,9 @@ impl Gp {
         self.solve_upper(&mut w); // w = K⁻¹ k*
         // ∂k_i/∂x_d = −k_i (x_d − x_i,d)/ℓ_d²; ∂μ = Σ α_i ∂k_i; ∂σ² = −2 Σ w_i ∂k_i.
         if self.kernel.seam != Seam::None {
-            for i in 0..n {
-                self.kernel.add_gradient(self.point(i), x, self.alpha[i], dmean);
-                self.kernel.add_gradient(self.point(i), x, -2.0 * w[i], dstd);
+            for (i, (&wi, &ai)) in w.iter().zip(&self.alpha).enumerate() {
+                self.kernel.add_gradient(self.point(i), x, ai, dmean);
+                self.kernel.add_gradient(self.point(i), x, -2.0 * wi, dstd);
             }
         }
         for i in (0..n).filter(|_| self.kernel.seam == Seam::None) {

@@ -158,10 +158,10 @@ impl CandidateSet {
                 super::axpy(l[j], prev, &mut row);
             }
             let lii = l[i];
-            for c in 0..n_c {
-                row[c] /= lii;
-                self.sum_v2[c] += row[c] * row[c];
-                self.mean[c] += row[c] * z[i];
+            for ((r, s2), m) in row.iter_mut().zip(self.sum_v2.iter_mut()).zip(self.mean.iter_mut()).take(n_c) {
+                *r /= lii;
+                *s2 += *r * *r;
+                *m += *r * z[i];
             }
             self.v_rows.push(row);
         }

@@ -124,7 +124,7 @@ pub fn load_checkpoint(
     };
     let hidden = parse("hidden")?;
     let (rows, cols) = (parse("image_rows")?, parse("image_cols")?);
-    if hidden < 1 || hidden > 4096 || rows != network::IMAGE_ROWS || cols != network::IMAGE_COLS {
+    if !(1..=4096).contains(&hidden) || rows != network::IMAGE_ROWS || cols != network::IMAGE_COLS {
         return Err(StoreError::Metadata { path: p, key: "hidden/image_rows/image_cols".into() }.into());
     }
     let all = file.metadata()?;

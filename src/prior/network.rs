@@ -82,7 +82,7 @@ impl PriorNet {
         let conv = nn::ConvConfig { padding: 0, ..Default::default() };
         let conv1 = nn::conv2d(&img / "conv1", 3, hidden, kernel, conv);
         let conv2 = nn::conv2d(&img / "conv2", hidden, hidden, kernel, conv);
-        let temperature = (&img).var("temp", &[1], nn::Init::Const(initial_temperature));
+        let temperature = img.var("temp", &[1], nn::Init::Const(initial_temperature));
         let scale = nn::linear(&img / "scale", 2, 2, Default::default());
         let image_fc = nn::linear(&img / "fc2", 2 * hidden, 2 * hidden, Default::default());
         let pol = &root / "policy_modules";
