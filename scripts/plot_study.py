@@ -18,12 +18,13 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 # Okabe-Ito, colour-blind safe.
-COLOURS = {"faithful": "#000000", "noaug100c": "#E69F00", "aug100cn": "#0072B2", "aug100c": "#0072B2"}
+COLOURS = {"faithful": "#000000", "noaug100c": "#E69F00", "aug100cn": "#56B4E9", "aug100c": "#0072B2", "aug200cn": "#0072B2"}
 LABELS = {
     "faithful": "faithful (10 epochs, no augmentation)",
     "noaug100c": "100 epochs, cosine, no augmentation",
     "aug100cn": "100 epochs, cosine, symmetry augmentation",
     "aug100c": "100 epochs, cosine, symmetry augmentation",
+    "aug200cn": "200 epochs, cosine, symmetry augmentation",
 }
 
 
@@ -59,7 +60,7 @@ def outcome(path: pathlib.Path):
 def bars(root: pathlib.Path, out: pathlib.Path) -> None:
     """CPP interactions (median, quartiles) and NN-only / CPP-T successes per seed set."""
     sets = [("900000", "validation"), ("1000000", "test 1"), ("2000000", "test 2")]
-    recipes = {"slider": ["faithful", "aug100cn"], "door": ["faithful", "aug100c"]}
+    recipes = {"slider": ["faithful", "aug200cn"], "door": ["faithful", "aug100c"]}
     fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.6), dpi=150)
     for ax, (domain, names) in zip(axes, recipes.items()):
         x = 0
@@ -67,7 +68,7 @@ def bars(root: pathlib.Path, out: pathlib.Path) -> None:
         for seeds, set_name in sets:
             folder = root / f"{domain}-100" / f"eval-{seeds}"
             entries = [("GP-UCB (no prior)", folder / "gp-ucb.json", "#999999")] + [
-                ("CPP, faithful prior (10 epochs)" if n == "faithful" else "CPP, symmetry-augmented prior (100 epochs)",
+                ("CPP, faithful prior (10 epochs)" if n == "faithful" else "CPP, shipped symmetry-augmented prior",
                  folder / f"{n}-cpp.json", COLOURS[n])
                 for n in names
             ]
@@ -95,7 +96,7 @@ def bars(root: pathlib.Path, out: pathlib.Path) -> None:
 def main() -> None:
     root, out = pathlib.Path(sys.argv[1]), pathlib.Path(sys.argv[2])
     out.mkdir(parents=True, exist_ok=True)
-    curves(root, "slider", ["faithful", "noaug100c", "aug100cn"], out)
+    curves(root, "slider", ["faithful", "noaug100c", "aug100cn", "aug200cn"], out)
     curves(root, "door", ["faithful", "aug100c"], out)
     bars(root, out)
 

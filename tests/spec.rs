@@ -535,13 +535,14 @@ fn shipped_priors_load_and_record_their_recipe() {
     use articulate::prior::load_checkpoint;
     let c = Config::default();
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/priors");
-    for (dir, augment, epochs) in [("", "symmetry", 100), ("L100", "symmetry", 100), ("faithful-L100", "none", 10)] {
+    for (dir, augment, min_epochs) in [("", "symmetry", 100), ("L100", "symmetry", 100), ("faithful-L100", "none", 10)] {
         for kind in [MechanismKind::Slider, MechanismKind::Door] {
             let path = root.join(dir).join(format!("{kind}.safetensors"));
             let (_, info) = load_checkpoint(&path, Some(kind), &c, tch::Device::Cpu).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             let training: serde_json::Value = serde_json::from_str(&info.extra["training"]).unwrap();
             assert_eq!(training["augment"], augment, "{}", path.display());
-            assert_eq!(training["epochs"], epochs, "{}", path.display());
+            let epochs = training["epochs"].as_u64().unwrap();
+            assert!(epochs >= min_epochs && (augment == "symmetry" || epochs == 10), "{}: {epochs} epochs", path.display());
             assert_eq!(info.extra["mechanisms"], "100", "{}: trained on L = 100", path.display());
         }
     }
