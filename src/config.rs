@@ -519,7 +519,7 @@ impl Config {
     }
 
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
-        let config: Config = toml::from_str(text).map_err(|source| ConfigError::Parse { path: origin.to_string(), cause: source })?;
+        let config: Config = toml::from_str(text).map_err(|cause| ConfigError::Parse { path: origin.to_string(), cause })?;
         config.validate()?;
         Ok(config)
     }
@@ -597,6 +597,7 @@ impl Config {
         if self.search.candidates_collect == 0 || self.search.candidates_evaluate == 0 {
             return Err(invalid("search.candidates_*", 0, "must be at least 1"));
         }
+        check_positive("network.initial_temperature", self.network.initial_temperature)?;
         if self.network.hidden < 1 {
             return Err(invalid("network.hidden", self.network.hidden, "must be at least 1"));
         }
@@ -660,5 +661,11 @@ mod tests {
         assert!(err.to_string().contains("physics.dt"), "{err}");
         let err = Config::from_toml_str("[gp]\nrevolute_length_scales = [0.1]\n", "test").unwrap_err();
         assert!(err.to_string().contains("revolute_length_scales"), "{err}");
+        let err = Config::from_toml_str("[network]\ninitial_temperature = 0.0\n", "test").unwrap_err();
+        assert!(err.to_string().contains("network.initial_temperature"), "{err}");
+        let err = Config::from_toml_str("[gp]\nseam_symmetric = true\nprismatic_length_scales = [1.0, 0.1]\n", "test").unwrap_err();
+        assert!(err.to_string().contains("gp.seam_symmetric"), "{err}");
+        let err = Config::from_toml_str("[training]\naugment = \"rotate\"\n", "test").unwrap_err();
+        assert!(err.to_string().contains("rotate"), "{err}");
     }
 }

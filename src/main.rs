@@ -320,7 +320,7 @@ fn run() -> Result<()> {
             );
             let text = serde_json::to_string_pretty(&out)?;
             match json {
-                Some(path) => articulate::experiment::write_atomic(&path, &text).with_context(|| format!("writing {}", path.display()))?,
+                Some(path) => articulate::fsutil::write_atomic(&path, &text).with_context(|| format!("writing {}", path.display()))?,
                 None => println!("{text}"),
             }
             Ok(())
@@ -377,6 +377,7 @@ fn run() -> Result<()> {
             n.action_features = action_features.unwrap_or(n.action_features);
             n.conditioning = conditioning.unwrap_or(n.conditioning);
             n.initial_temperature = temperature.unwrap_or(n.initial_temperature);
+            config.validate().context("the train flags give an invalid network")?;
             let mut opts = TrainOptions::from_config(&config);
             opts.epochs = epochs.unwrap_or(opts.epochs);
             opts.batch_size = batch_size.unwrap_or(opts.batch_size);

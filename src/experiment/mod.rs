@@ -112,11 +112,6 @@ pub fn evaluation_json(spec: &EvaluateSpec, config: &Config, outcomes: &[EvalOut
     })
 }
 
-/// Writes `text` to `path` atomically (temp file in the same folder, then rename).
-pub fn write_atomic(path: &Path, text: &str) -> std::io::Result<()> {
-    crate::fsutil::write_atomic(path, text)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -216,7 +211,7 @@ pub fn train_to_checkpoint(
     let csv: String = std::iter::once("epoch,train_loss,validation_loss,seconds,samples\n".to_string())
         .chain(logs.iter().map(|e| format!("{},{},{},{},{}\n", e.epoch, e.train_loss, e.validation_loss, e.seconds, e.samples)))
         .collect();
-    write_atomic(&path.with_extension("csv"), &csv)?;
+    crate::fsutil::write_atomic(&path.with_extension("csv"), &csv)?;
     Ok(logs)
 }
 

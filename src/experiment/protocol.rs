@@ -6,10 +6,11 @@
 //! output folder as soon as it is done, and skipped when it already exists: a killed run
 //! restarts where it stopped, with nothing lost or duplicated.
 
-use super::{CollectSpec, EvaluateSpec, Strategy, Summary, evaluate, write_atomic};
+use super::{CollectSpec, EvaluateSpec, Strategy, Summary, evaluate};
 use crate::action::PolicyType;
 use crate::agent::{AgentKind, EvalOutcome};
 use crate::config::Config;
+use crate::fsutil::write_atomic;
 use crate::gp::PriorMean;
 use crate::mechanism::{Mechanism, MechanismKind};
 use crate::prior::dataset::Dataset;
@@ -441,7 +442,7 @@ pub fn write_results(exp: &ExperimentConfig, units: &[Unit], out: &Path) -> Resu
     let results = serde_json::json!({"experiment": exp, "git_hash": crate::GIT_HASH, "counting": super::COUNTING,
         "seconds_per_phase": timing_totals(out), "units": summary});
     write_atomic(&out.join("results.json"), &serde_json::to_string_pretty(&results)?)?;
-    write_atomic(&out.join("pooled.csv"), &pooled_table(units))?;
+    write_atomic(&out.join("pooled.csv"), pooled_table(units))?;
     std::fs::create_dir_all(out.join("plots"))?;
     let colours = |s: Strategy| match s {
         Strategy::GpUcb => RGBColor(214, 39, 40),

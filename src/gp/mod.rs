@@ -507,16 +507,17 @@ impl Gp {
                 self.kernel.add_gradient(self.point(i), x, ai, dmean);
                 self.kernel.add_gradient(self.point(i), x, -2.0 * wi, dstd);
             }
-        }
-        for i in (0..n).filter(|_| self.kernel.seam == Seam::None) {
-            let p = self.point(i);
-            let ai = self.alpha[i] * kstar[i];
-            let wi = w[i] * kstar[i];
-            for j in 0..d {
-                let l = self.kernel.length_scales[j];
-                let g = -(x[j] - p[j]) / (l * l);
-                dmean[j] += ai * g;
-                dstd[j] += -2.0 * wi * g;
+        } else {
+            for i in 0..n {
+                let p = self.point(i);
+                let ai = self.alpha[i] * kstar[i];
+                let wi = w[i] * kstar[i];
+                for j in 0..d {
+                    let l = self.kernel.length_scales[j];
+                    let g = -(x[j] - p[j]) / (l * l);
+                    dmean[j] += ai * g;
+                    dstd[j] += -2.0 * wi * g;
+                }
             }
         }
         if std > 1e-12 && var_latent > 0.0 {
@@ -619,7 +620,7 @@ mod tests {
         assert!(far.mean.abs() < 1e-9 && (far.var_latent - 0.005).abs() < 1e-9, "{far:?}");
         let fresh = Gp::new(Kernel { seam: Seam::Prismatic, ..kernel2() });
         assert!((fresh.kernel().k(&[-1.0, 0.1], &[-1.0, 0.1]) - 0.005).abs() < 1e-15);
-        // Only the prismatic kernel becomes symmetric.
+        // Prismatic kernels see across (p ± π, −q), revolute ones across p ± 2π; off by default.
         let gp = crate::config::GpConfig { seam_symmetric: true, ..Default::default() };
         assert_eq!(Kernel::for_policy(PolicyType::Prismatic, &gp).seam, Seam::Prismatic);
         assert_eq!(Kernel::for_policy(PolicyType::Revolute, &gp).seam, Seam::Periodic);

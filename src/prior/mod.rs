@@ -128,20 +128,15 @@ pub fn load_checkpoint(
         return Err(StoreError::Metadata { path: p, key: "hidden/image_rows/image_cols".into() }.into());
     }
     let all = file.metadata()?;
-    let read = |key: &str| -> Result<Option<serde_json::Value>, PriorError> {
+    // Keys written only for the named improvements; absent means the reference's value.
+    fn optional<T: serde::de::DeserializeOwned>(all: &HashMap<String, String>, p: &str, key: &str) -> Result<Option<T>, PriorError> {
         all.get(key)
-            .map(|t| serde_json::from_str(t).map_err(|_| StoreError::Metadata { path: p.clone(), key: key.into() }.into()))
+            .map(|t| serde_json::from_str(t).map_err(|_| StoreError::Metadata { path: p.into(), key: key.into() }.into()))
             .transpose()
-    };
-    fn typed<T: serde::de::DeserializeOwned>(p: &str, key: &str, v: serde_json::Value) -> Result<T, PriorError> {
-        serde_json::from_value(v).map_err(|_| StoreError::Metadata { path: p.into(), key: key.into() }.into())
     }
-    let features: ActionFeatures = read("action_features")?.map(|v| typed(&p, "action_features", v)).transpose()?.unwrap_or_default();
-    let conditioning: Conditioning = read("conditioning")?.map(|v| typed(&p, "conditioning", v)).transpose()?.unwrap_or_default();
-    let bounds: ActionBounds = match read("feature_bounds")? {
-        Some(v) => typed(&p, "feature_bounds", v)?,
-        None => config.actions.clone(),
-    };
+    let features: ActionFeatures = optional(&all, &p, "action_features")?.unwrap_or_default();
+    let conditioning: Conditioning = optional(&all, &p, "conditioning")?.unwrap_or_default();
+    let bounds: ActionBounds = optional(&all, &p, "feature_bounds")?.unwrap_or_else(|| config.actions.clone());
     let arch = network::Architecture {
         hidden,
         kernel: config.network.kernel_size,

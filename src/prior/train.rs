@@ -111,15 +111,15 @@ pub(crate) fn batch_loss_for_test(
     batch_loss(net, ds, &t, policy, batch, grouped, Device::Cpu)
 }
 
-/// One batch's symmetry per mechanism (`training.augment`); `None` trains on the data as is.
-type BatchSymmetries = Option<std::collections::HashMap<usize, BoardSymmetry>>;
+/// One batch's symmetry per mechanism (`training.augment`).
+type BatchSymmetries = std::collections::HashMap<usize, BoardSymmetry>;
 
 fn batch_loss(net: &PriorNet, ds: &Dataset, t: &Tensors, policy: PolicyType, batch: &[usize], grouped: bool, device: Device) -> Tensor {
-    augmented_batch_loss(net, ds, t, policy, batch, grouped, device, &None, None)
+    augmented_batch_loss(net, ds, t, policy, batch, grouped, device, None)
 }
 
-/// The batch's loss; with symmetries, each mechanism's image and actions are transformed
-/// together (`config` is then needed for the camera model).
+/// The batch's loss; with symmetries (and the config for the camera model), each mechanism's
+/// image and actions are transformed together.
 #[allow(clippy::too_many_arguments)]
 fn augmented_batch_loss(
     net: &PriorNet,
@@ -129,8 +129,7 @@ fn augmented_batch_loss(
     batch: &[usize],
     grouped: bool,
     device: Device,
-    symmetries: &BatchSymmetries,
-    config: Option<&Config>,
+    augment: Option<(&BatchSymmetries, &Config)>,
 ) -> Tensor {
     let dim = policy.dim() as i64;
     let flat: Vec<f32> = batch
@@ -138,7 +137,7 @@ fn augmented_batch_loss(
         .flat_map(|&i| {
             let s = &ds.samples[i];
             let mut params = s.params.clone();
-            if let Some(g) = symmetries.as_ref().and_then(|m| m.get(&s.mechanism)) {
+            if let Some(g) = augment.and_then(|(m, _)| m.get(&s.mechanism)) {
                 g.apply_action(policy, &mut params);
             }
             params.into_iter().map(|v| v as f32)
@@ -153,8 +152,8 @@ fn augmented_batch_loss(
     unique.dedup();
     let local: Vec<i64> = mechs.iter().map(|m| unique.binary_search(m).unwrap_or(0) as i64).collect();
     let local = Tensor::from_slice(&local).to_device(device);
-    let imgs = match (symmetries, config) {
-        (Some(g), Some(config)) => {
+    let imgs = match augment {
+        Some((g, config)) => {
             let imgs: Vec<Tensor> = unique
                 .iter()
                 .map(|&m| {
@@ -165,7 +164,7 @@ fn augmented_batch_loss(
                 .collect();
             Tensor::stack(&imgs, 0).to_device(device)
         }
-        _ => t.images.index_select(0, &Tensor::from_slice(&unique).to_device(device)),
+        None => t.images.index_select(0, &Tensor::from_slice(&unique).to_device(device)),
     };
     let pred = if grouped {
         let (z, _) = net.encode_images(&imgs);
@@ -183,7 +182,7 @@ fn draw_symmetries(ds: &Dataset, batch: &[usize], config: &Config, rng: &mut Cha
         let m = ds.samples[i].mechanism;
         out.entry(m).or_insert_with(|| BoardSymmetry::draw(rng, &ds.mechanisms[m], config));
     }
-    Some(out)
+    out
 }
 
 /// Batches for one epoch, each of a single policy type.
@@ -303,7 +302,7 @@ pub fn train(
                 Augment::None => batch_loss(&net, ds, &t, *policy, batch, grouped, device),
                 Augment::Symmetry => {
                     let g = draw_symmetries(ds, batch, config, &mut augment_rng);
-                    augmented_batch_loss(&net, ds, &t, *policy, batch, grouped, device, &g, Some(config))
+                    augmented_batch_loss(&net, ds, &t, *policy, batch, grouped, device, Some((&g, config)))
                 }
             };
             opt.backward_step(&loss);
