@@ -47,27 +47,29 @@ fn fragment(in: VertexOutput) -> @location(0) vec4<f32> {
     let size = vec2<f32>(textureDimensions(data));
     var col: f32;
     var row: f32;
+    var wrap = false;
     if params.z < 0.5 {
-        // Sliders (spec §10.6): θ = pitch + 2π for q > 0, pitch + π for q < 0; radius = |q|.
+        // Sliders: θ is the motion direction on screen (both cameras look along −y, world +x
+        // on screen-left): θ = pitch + π for q > 0, pitch + 2π for q < 0; radius = |q|.
         var pitch_frac: f32;
         var q_frac: f32;
-        if theta >= PI {
-            pitch_frac = (theta - PI) / PI;
+        if theta < PI {
+            pitch_frac = theta / PI;
             q_frac = 0.5 + 0.5 * r;
         } else {
-            pitch_frac = theta / PI;
+            pitch_frac = (theta - PI) / PI;
             q_frac = 0.5 - 0.5 * r;
         }
         col = pitch_frac * (size.x - 1.0);
         row = q_frac * (size.y - 1.0);
     } else {
-        // Doors: θ = hinge pitch over [0, 2π) (columns do not repeat the seam), radius = the
-        // chosen parameter's range.
-        col = round(theta / (2.0 * PI) * size.x) % size.x;
+        // Doors: θ = hinge pitch over [0, 2π) (the direction from the handle to the hinge on
+        // screen; columns do not repeat the seam), radius = the chosen parameter's range.
+        col = theta / (2.0 * PI) * size.x;
         row = r * (size.y - 1.0);
+        wrap = true;
     }
-    let ij = vec2<i32>(clamp(vec2<f32>(round(col), round(row)), vec2<f32>(0.0), size - 1.0));
-    let v = textureLoad(data, ij, 0).r;
+    let v = bilinear(col, row, size, wrap);
     let t = clamp((v - params.x) / max(params.y - params.x, 1e-12), 0.0, 1.0);
     var rgb: vec3<f32>;
     if params.w < 0.5 {
@@ -83,4 +85,29 @@ fn srgb_to_linear(c: vec3<f32>) -> vec3<f32> {
     let lo = c / 12.92;
     let hi = pow((c + 0.055) / 1.055, vec3<f32>(2.4));
     return select(hi, lo, c <= vec3<f32>(0.04045));
+}
+
+// Bilinear interpolation between the four nearest grid values (columns wrap for doors).
+fn bilinear(col: f32, row: f32, size: vec2<f32>, wrap: bool) -> f32 {
+    let c = clamp(col, 0.0, size.x - 1.0 + select(0.0, 1.0, wrap));
+    let rr = clamp(row, 0.0, size.y - 1.0);
+    let c0 = floor(c);
+    let r0 = floor(rr);
+    let fc = c - c0;
+    let fr = rr - r0;
+    let n = i32(size.x);
+    var i0 = i32(c0);
+    var i1 = i0 + 1;
+    if wrap {
+        i0 = i0 % n;
+        i1 = i1 % n;
+    } else {
+        i0 = min(i0, n - 1);
+        i1 = min(i1, n - 1);
+    }
+    let j0 = i32(r0);
+    let j1 = min(j0 + 1, i32(size.y) - 1);
+    let a = mix(textureLoad(data, vec2<i32>(i0, j0), 0).r, textureLoad(data, vec2<i32>(i1, j0), 0).r, fc);
+    let b = mix(textureLoad(data, vec2<i32>(i0, j1), 0).r, textureLoad(data, vec2<i32>(i1, j1), 0).r, fc);
+    return mix(a, b, fr);
 }

@@ -485,11 +485,18 @@ pub struct ProtocolConfig {
     pub max_interactions: usize,
     /// Reproduce HEAD's wasted random wrong-type first action in GP-UCB (§12). Off by default.
     pub mismatched_first_action: bool,
+    /// CPP-T's T: GP-UCB steps before its one best-estimate test (§10.4: 10).
+    pub cpp_t_steps: usize,
+    /// Named option (off = the reference): an *executed exploration action* that reaches
+    /// regret < success_regret also ends the episode — the robot did open the mechanism. The
+    /// count is then the exploration actions before the first successful execution, test or
+    /// not (see `episode`).
+    pub stop_when_opened: bool,
 }
 
 impl Default for ProtocolConfig {
     fn default() -> Self {
-        Self { success_regret: 0.05, max_interactions: 100, mismatched_first_action: false }
+        Self { success_regret: 0.05, max_interactions: 100, mismatched_first_action: false, cpp_t_steps: 10, stop_when_opened: false }
     }
 }
 

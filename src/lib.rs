@@ -12,12 +12,14 @@
 //! - [`gp`]: exact GP regression with a prior mean, and GP-UCB acquisition search;
 //! - [`prior`]: the CPP network (tch) that predicts reward from image and action;
 //! - [`agent`]: Random, GP-UCB, CPP and NN-only agents on one step API;
+//! - [`episode`]: test → stop → explore, the one episode state machine evaluation and explorer drive;
 //! - [`experiment`]: data collection, evaluation and the paper's protocol;
 //! - [`explorer`]: the interactive 3D explorer (bevy + egui), windowed or headless.
 
 pub mod action;
 pub mod agent;
 pub mod config;
+pub mod episode;
 pub mod experiment;
 pub mod explorer;
 pub mod fsutil;

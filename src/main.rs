@@ -47,9 +47,12 @@ enum Command {
         /// Run offscreen and write screenshots instead of opening a window.
         #[arg(long)]
         headless: bool,
-        /// Headless: number of agent steps to drive.
+        /// Headless: at most this many exploration actions (the episode may stop earlier).
         #[arg(long, default_value_t = 5)]
         steps: usize,
+        /// Headless: a screenshot after every N-th exploration action (0: only the last).
+        #[arg(long, default_value_t = 1)]
+        every: usize,
         /// Headless: folder for the PNG screenshots.
         #[arg(long)]
         screenshots: Option<PathBuf>,
@@ -262,19 +265,30 @@ fn run() -> Result<()> {
         play: false,
         help_overlay: false,
         steps: 5,
+        every: 1,
         screenshots: None,
         width: 1280,
         height: 720,
     });
     match command {
-        Command::Explore { domain, seed, agent, prior, headless, play, help_overlay, steps, screenshots, width, height } => {
+        Command::Explore { domain, seed, agent, prior, headless, play, help_overlay, steps, every, screenshots, width, height } => {
             let options = ExplorerOptions { config, domain, seed, agent, prior, width, height, play, help: help_overlay };
             if headless {
                 let dir = screenshots.unwrap_or_else(|| PathBuf::from("screenshots"));
-                let report = explorer::run_headless(options, steps, &dir)?;
+                let report = explorer::run_headless(options, steps, every, &dir)?;
                 for p in &report.screenshots {
                     eprintln!("wrote {}", p.display());
                 }
+                match &report.session.outcome {
+                    Some(o) => eprintln!(
+                        "episode: {} after {} (final regret {:.3})",
+                        if o.success { "success" } else { "no success" },
+                        o.interactions,
+                        o.final_regret
+                    ),
+                    None => eprintln!("episode: still running after {} exploration actions", report.session.steps.len()),
+                }
+                eprintln!("wrote {}", dir.join("session.json").display());
                 eprintln!(
                     "{} frames, mean {:.1} ms per frame (offscreen, screenshots included); heatmap refreshes (state change to upload): {:?} ms",
                     report.frames,

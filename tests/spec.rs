@@ -395,9 +395,14 @@ fn headless_explorer_writes_screenshots_of_the_whole_ui() {
         .output()
         .expect("run the explorer");
     assert!(out.status.success(), "explorer failed: {}", String::from_utf8_lossy(&out.stderr));
-    let mut shots: Vec<_> = std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok().map(|e| e.path())).collect();
+    let mut shots: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "png"))
+        .collect();
     shots.sort();
     assert_eq!(shots.len(), 2, "{shots:?}");
+    assert!(dir.join("session.json").is_file(), "the session is written beside the screenshots");
     let img = image::open(shots.last().unwrap()).unwrap().to_rgb8();
     assert_eq!(img.dimensions(), (1280, 720));
     let distinct = |x0: u32, y0: u32, x1: u32, y1: u32| {
@@ -416,6 +421,29 @@ fn headless_explorer_writes_screenshots_of_the_whole_ui() {
         assert!(n > 3, "heatmap tile at ({x0},{y0}) is uniform ({n} colours)");
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The explorer drives the same episode as `evaluate`: its session.json outcome is evaluate's
+/// per-mechanism entry, for agents with and without the shipped priors.
+#[test]
+fn headless_explorer_session_equals_evaluate() {
+    let bin = env!("CARGO_BIN_EXE_articulate");
+    for (domain, agent, seed) in [("slider", "gp-ucb", "4"), ("door", "cpp", "1000003"), ("slider", "nn-only", "1000001")] {
+        let dir = std::env::temp_dir().join(format!("articulate-session-{}-{agent}", std::process::id()));
+        let run = |args: &[&str]| {
+            let out = std::process::Command::new(bin).args(args).output().expect("run articulate");
+            assert!(out.status.success(), "{args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
+        };
+        let shots = dir.display().to_string();
+        let common = ["--domain", domain, "--agent", agent];
+        run(&[&["explore", "--headless", "--steps", "100", "--every", "0", "--seed", seed, "--screenshots", &shots][..], &common].concat());
+        let eval = dir.join("evaluate.json").display().to_string();
+        run(&[&["evaluate", "--seed-start", seed, "--count", "1", "--json", &eval][..], &common].concat());
+        let read = |f: &str| serde_json::from_str::<serde_json::Value>(&std::fs::read_to_string(dir.join(f)).unwrap()).unwrap();
+        let (session, evaluated) = (read("session.json"), read("evaluate.json"));
+        assert_eq!(session["outcome"], evaluated["per_mechanism"][0], "{domain} {agent} {seed}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
 
 #[test]

@@ -1,8 +1,9 @@
 //! Evaluation of agents on novel mechanisms (spec §10.3–§10.4), with results written as JSON
 //! beside the full resolved config.
 
-use crate::agent::{AgentError, AgentKind, EvalOutcome, Session, evaluate_mechanism};
+use crate::agent::{AgentError, AgentKind, Session};
 use crate::config::Config;
+use crate::episode::{CppFamilyOutcome, EvalOutcome, evaluate_mechanism};
 use crate::gp::PriorMean;
 use crate::mechanism::{Mechanism, MechanismKind};
 use rayon::prelude::*;
@@ -67,15 +68,14 @@ pub fn evaluate(
     priors: Option<&[Arc<dyn PriorMean>]>,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<EvalOutcome>, AgentError> {
-    let cap = config.protocol.max_interactions;
     let done = std::sync::atomic::AtomicUsize::new(0);
     (0..spec.count as u64)
         .into_par_iter()
         .map(|i| {
             let m = Mechanism::from_seed(spec.domain, spec.seed_start + i, config);
             let prior = priors.and_then(|p| p.get(i as usize).cloned());
-            let mut s = Session::new(spec.agent, m, config, prior, config.search.candidates_evaluate)?;
-            let out = evaluate_mechanism(&mut s, cap, spec.t);
+            let s = Session::new(spec.agent, m, config, prior, config.search.candidates_evaluate)?;
+            let out = evaluate_mechanism(s, spec.t.unwrap_or(config.protocol.cpp_t_steps));
             progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
             out
         })
@@ -83,7 +83,7 @@ pub fn evaluate(
 }
 
 /// CPP, NN-only and CPP-T on the same mechanisms from one CPP session each
-/// ([`crate::agent::evaluate_cpp_family`]); `priors[i]` as in [`evaluate`].
+/// ([`crate::episode::evaluate_cpp_family`]); `priors[i]` as in [`evaluate`].
 pub fn evaluate_cpp_family(
     domain: MechanismKind,
     seed_start: u64,
@@ -91,14 +91,14 @@ pub fn evaluate_cpp_family(
     t: usize,
     config: &Config,
     priors: &[Arc<dyn PriorMean>],
-) -> Result<Vec<crate::agent::CppFamilyOutcome>, AgentError> {
+) -> Result<Vec<CppFamilyOutcome>, AgentError> {
     (0..count as u64)
         .into_par_iter()
         .map(|i| {
             let m = Mechanism::from_seed(domain, seed_start + i, config);
             let prior = priors.get(i as usize).cloned();
-            let mut s = Session::new(AgentKind::Cpp, m, config, prior, config.search.candidates_evaluate)?;
-            crate::agent::evaluate_cpp_family(&mut s, config.protocol.max_interactions, t)
+            let s = Session::new(AgentKind::Cpp, m, config, prior, config.search.candidates_evaluate)?;
+            crate::episode::evaluate_cpp_family(s, t)
         })
         .collect()
 }

@@ -8,8 +8,9 @@
 
 use super::{CollectSpec, EvaluateSpec, Strategy, Summary, evaluate};
 use crate::action::PolicyType;
-use crate::agent::{AgentKind, EvalOutcome};
+use crate::agent::AgentKind;
 use crate::config::Config;
+use crate::episode::{CppFamilyOutcome, EvalOutcome};
 use crate::fsutil::write_atomic;
 use crate::gp::PriorMean;
 use crate::mechanism::{Mechanism, MechanismKind};
@@ -207,7 +208,7 @@ pub fn run(exp: &ExperimentConfig, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit
                         let seconds = t0.elapsed().as_secs_f64();
                         note_time(&out, "evaluate-prior-agents", &tag, Some(l), seconds)?;
                         for &agent in &family {
-                            let pick = |f: &crate::agent::CppFamilyOutcome| match agent {
+                            let pick = |f: &CppFamilyOutcome| match agent {
                                 AgentKind::NnOnly => f.nn_only.clone(),
                                 AgentKind::CppT => f.cpp_t.clone(),
                                 _ => f.cpp.clone(),

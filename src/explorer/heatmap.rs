@@ -124,7 +124,9 @@ impl Slice {
             PolicyType::Prismatic => {
                 let (pitch, q) = (a.params[0], a.params[1]);
                 let r = q.abs() / b.prismatic_q[1].max(1e-9);
-                let theta = if q >= 0.0 { pitch + 2.0 * PI } else { pitch + PI };
+                // The motion direction on screen: e = (cos p, 0, −sin p) seen from +y with
+                // world +x on screen-left points at θ = p + π (q > 0), or at p (q < 0).
+                let theta = if q >= 0.0 { pitch + PI } else { pitch + 2.0 * PI };
                 (theta, r)
             }
             PolicyType::Revolute => {
@@ -282,4 +284,50 @@ pub struct HeatmapJob {
 pub fn spawn_job(job: HeatmapJob) -> bevy::tasks::Task<HeatmapValues> {
     bevy::tasks::AsyncComputeTaskPool::get()
         .spawn(async move { compute(&job.gp, job.prior.as_ref(), &job.slice, &job.bounds, job.acq, job.r_star) })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use bevy::math::DVec3;
+
+    /// The screen direction of a world displacement seen by the explorer's default 3D camera.
+    fn on_screen(d: DVec3) -> f64 {
+        let t = super::super::camera::OrbitCamera::default().transform();
+        let (right, up) = (t.right().as_vec3().as_dvec3(), t.up().as_vec3().as_dvec3());
+        d.dot(up).atan2(d.dot(right))
+    }
+
+    fn map_angle(slice: &Slice, a: &Action, b: &ActionBounds) -> f64 {
+        let (u, v) = slice.uv(a, b).unwrap();
+        (0.5 - v).atan2(u - 0.5)
+    }
+
+    fn angle_between(a: f64, b: f64) -> f64 {
+        (a - b).sin().atan2((a - b).cos()).abs()
+    }
+
+    #[test]
+    fn map_angles_are_the_directions_the_user_sees() {
+        let c = Config::default();
+        let b = &c.actions;
+        let slider = Slice { policy: PolicyType::Prismatic, radial: DoorRadial::Radius, fixed: 0.0 };
+        for pitch in [-3.0, -2.2, -1.57, -0.9, -0.3, -0.05] {
+            for q in [0.2, -0.15] {
+                let a = Action::new(PolicyType::Prismatic, vec![pitch, q], b).unwrap();
+                let motion = a.forward_kinematics(DVec3::ZERO, q);
+                let err = angle_between(map_angle(&slider, &a, b), on_screen(motion));
+                // The default camera looks 0.5 rad off the board's normal: a little foreshortening.
+                assert!(err < 0.25, "slider pitch {pitch} q {q}: map and screen differ by {err:.2} rad");
+            }
+        }
+        let door = Slice { policy: PolicyType::Revolute, radial: DoorRadial::Radius, fixed: b.revolute_q[0] };
+        for pitch in [0.0, 0.8, 1.6, 3.1, 4.0, 5.5] {
+            let a = Action::new(PolicyType::Revolute, vec![pitch, 0.1, -1.0], b).unwrap();
+            let to_hinge = a.rotation_centre(DVec3::ZERO).unwrap();
+            let err = angle_between(map_angle(&door, &a, b), on_screen(to_hinge));
+            assert!(err < 0.25, "door pitch {pitch}: map and screen differ by {err:.2} rad");
+        }
+    }
 }

@@ -7,6 +7,7 @@
 
 pub mod camera;
 pub mod heatmap;
+pub mod session;
 pub mod state;
 mod ui;
 pub mod view;
@@ -38,6 +39,8 @@ pub enum ExplorerError {
     Render(#[from] crate::render::RenderError),
     #[error("cannot write screenshots to {path}: {source}")]
     Screenshots { path: String, source: std::io::Error },
+    #[error("the explorer's episode failed: {0}")]
+    Session(String),
 }
 
 /// What to open.
@@ -73,8 +76,10 @@ impl Plugin for ExplorerPlugin {
         if let Some(p) = &o.prior {
             state.prior_path = p.clone();
         }
-        state.playing = o.play;
-        state.show_help = o.help;
+        if o.play {
+            state.playback = state::Playback::Running;
+        }
+        state.view.show_help = o.help;
         // The primary egui context goes on the main camera explicitly: the explorer has
         // several cameras (context image, heatmaps) and egui's auto-attach picks any of them.
         app.insert_resource(bevy_egui::EguiGlobalSettings { auto_create_primary_context: false, ..default() });
@@ -196,26 +201,32 @@ fn heatmap_system(world: &mut World) {
         request_render(world, cam);
         world.resource_mut::<ShownHeatmaps>().0 = Some(values);
     }
-    if world.resource::<HeatmapTask>().0.is_some() || !world.resource::<ExplorerState>().heatmap_dirty {
+    if world.resource::<HeatmapTask>().0.is_some() || !world.resource::<ExplorerState>().view.heatmap_dirty {
         return;
     }
     let job = {
         let mut s = world.resource_mut::<ExplorerState>();
-        s.heatmap_dirty = false;
-        if s.slice_follows_best && s.domain == MechanismKind::Door {
-            let best = s.shown_best().map(|(a, _)| a.params.clone());
+        s.view.heatmap_dirty = false;
+        if s.view.slice_follows_best && s.domain == MechanismKind::Door {
+            let best = s.shown_test().map(|t| t.result.action.params.clone());
             if let Some(p) = best {
-                s.slice.fixed = match s.slice.radial {
+                s.view.slice.fixed = match s.view.slice.radial {
                     heatmap::DoorRadial::Radius => p[2],
                     heatmap::DoorRadial::Q => p[1],
                 };
             }
         }
-        let k = s.shown_steps();
+        let gp = match s.shown_gp() {
+            Ok(gp) => gp,
+            Err(e) => {
+                s.error = Some(format!("cannot rebuild the GP for the maps: {e}"));
+                return;
+            }
+        };
         heatmap::HeatmapJob {
-            gp: s.gp_after(k),
+            gp,
             prior: s.prior_mean(),
-            slice: s.slice,
+            slice: s.view.slice,
             bounds: s.config.actions.clone(),
             acq: crate::gp::Acquisition::ucb(&s.config),
             r_star: s.mechanism.max_net_motion(&s.config),
@@ -241,7 +252,7 @@ struct PriorCapture {
 fn prior_system(world: &mut World) {
     let (needed, mechanism, path, config) = {
         let s = world.resource::<ExplorerState>();
-        (s.agent.uses_prior() && s.prior.is_none(), s.mechanism, s.prior_path.clone(), s.config.clone())
+        (s.waiting_for_prior() && s.prior_error.is_none(), s.mechanism, s.prior_path.clone(), s.config.clone())
     };
     if !needed {
         return;
@@ -256,8 +267,12 @@ fn prior_system(world: &mut World) {
         });
     }
     if let Some(Err(e)) = world.non_send::<PriorNets>().0.get(&path) {
+        // Shown until dismissed; not tried again until the user retries (or picks a path).
         let e = e.clone();
-        world.resource_mut::<ExplorerState>().error = Some(e);
+        world.non_send_mut::<PriorNets>().0.remove(&path);
+        let mut s = world.resource_mut::<ExplorerState>();
+        s.error = Some(e.clone());
+        s.prior_error = Some(e);
         return;
     }
     let target = world.resource::<view::ContextView>().target.clone();
@@ -291,9 +306,8 @@ fn prior_system(world: &mut World) {
     };
     let mut s = world.resource_mut::<ExplorerState>();
     if s.mechanism == mechanism {
-        s.prior = Some(std::sync::Arc::new(prior));
-        s.heatmap_dirty = true;
-        s.session = None;
+        let keypoints = prior.keypoints.clone();
+        s.set_prior(state::LoadedPrior { mean: std::sync::Arc::new(prior), keypoints });
     }
 }
 
@@ -330,11 +344,15 @@ pub struct HeadlessReport {
     pub mean_frame_ms: f64,
     /// From the step's end to the four maps' new values being uploaded (compute + pickup).
     pub heatmap_update_ms: Vec<f64>,
+    /// The episode as data (also written as `session.json`).
+    pub session: session::SessionRecord,
 }
 
-/// Runs the same app offscreen: drives the agent `steps` steps (each interaction run to its
-/// end), and writes a PNG of the whole UI after each step.
-pub fn run_headless(options: ExplorerOptions, steps: usize, dir: &std::path::Path) -> Result<HeadlessReport, ExplorerError> {
+/// Runs the same app offscreen: drives the agent's episode for up to `steps` exploration
+/// actions (each move run to its end) or until it stops, writes a PNG of the whole UI after
+/// every `every`-th step and at the end (`every` = 0: only at the end), and the session as
+/// `session.json` beside them.
+pub fn run_headless(options: ExplorerOptions, steps: usize, every: usize, dir: &std::path::Path) -> Result<HeadlessReport, ExplorerError> {
     std::fs::create_dir_all(dir).map_err(|source| ExplorerError::Screenshots { path: dir.display().to_string(), source })?;
     let (w, h) = (options.width, options.height);
     let mut app = crate::render::guard_adapter(|| {
@@ -358,8 +376,8 @@ pub fn run_headless(options: ExplorerOptions, steps: usize, dir: &std::path::Pat
         for _ in 0..200 {
             update(app, frames);
             let s = app.world().resource::<ExplorerState>();
-            let waiting_prior = s.agent.uses_prior() && s.prior.is_none() && s.error.is_none();
-            let busy = s.heatmap_dirty || app.world().resource::<HeatmapTask>().0.is_some() || waiting_prior;
+            let waiting_prior = s.waiting_for_prior() && s.error.is_none();
+            let busy = s.view.heatmap_dirty || app.world().resource::<HeatmapTask>().0.is_some() || waiting_prior;
             if !busy {
                 break;
             }
@@ -369,25 +387,39 @@ pub fn run_headless(options: ExplorerOptions, steps: usize, dir: &std::path::Pat
         update(&mut app, &mut frames);
     }
     settle(&mut app, &mut frames, &mut update);
+    if let Some(e) = &app.world().resource::<ExplorerState>().error {
+        return Err(ExplorerError::Session(e.clone()));
+    }
     let mut shots = vec![];
     for step in 1..=steps {
-        {
-            let mut s = app.world_mut().resource_mut::<ExplorerState>();
-            s.start_step();
-            s.complete_step();
+        let more = app.world_mut().resource_mut::<ExplorerState>().run_exploration_step();
+        if let Some(e) = &app.world().resource::<ExplorerState>().error {
+            return Err(ExplorerError::Session(e.clone()));
         }
-        settle(&mut app, &mut frames, &mut update);
-        // Two more frames so egui shows the new state, then capture.
-        update(&mut app, &mut frames);
-        update(&mut app, &mut frames);
-        let slot = crate::render::request_capture(app.world_mut(), target.clone());
-        let img = crate::render::wait_for_capture(&mut app, &slot, 16)?;
-        let (domain, seed, agent) = (options.domain, options.seed, options.agent);
-        let path = dir.join(format!("explorer-{domain}-{seed}-{}-step{step:03}.png", agent.name()));
-        img.save_png(&path)?;
-        shots.push(path);
+        let last = !more || step == steps;
+        if last || (every > 0 && step % every == 0) {
+            settle(&mut app, &mut frames, &mut update);
+            // Two more frames so egui shows the new state, then capture.
+            update(&mut app, &mut frames);
+            update(&mut app, &mut frames);
+            let slot = crate::render::request_capture(app.world_mut(), target.clone());
+            let img = crate::render::wait_for_capture(&mut app, &slot, 16)?;
+            let (domain, seed, agent) = (options.domain, options.seed, options.agent);
+            let done = app.world().resource::<ExplorerState>().steps().len();
+            let path = dir.join(format!("explorer-{domain}-{seed}-{}-step{done:03}.png", agent.name()));
+            img.save_png(&path)?;
+            shots.push(path);
+        }
+        if !more {
+            break;
+        }
     }
+    let session = session::SessionRecord::of(app.world().resource::<ExplorerState>());
+    let path = dir.join("session.json");
+    let text = serde_json::to_string_pretty(&session).map_err(|e| ExplorerError::Session(e.to_string()))?;
+    crate::fsutil::write_atomic(&path, text.as_bytes())
+        .map_err(|source| ExplorerError::Screenshots { path: path.display().to_string(), source })?;
     let mean_frame_ms = t_all.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;
     let latency = app.world().resource::<heatmap::HeatmapLatency>().0.clone();
-    Ok(HeadlessReport { screenshots: shots, frames, mean_frame_ms, heatmap_update_ms: latency })
+    Ok(HeadlessReport { screenshots: shots, frames, mean_frame_ms, heatmap_update_ms: latency, session })
 }

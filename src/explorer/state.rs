@@ -1,42 +1,94 @@
-//! What the explorer shows and commands: the mechanism, the agent session, the interaction
-//! being animated, and the history. The GUI only reads this and sends commands to it; the
-//! simulation is [`crate::sim::Interaction`] and the agent is [`crate::agent::Session`], the
-//! same code as batch work.
+//! What the explorer shows and commands: the mechanism, the agent's [`Episode`], the move
+//! being animated, playback and what the user looks at. The GUI reads this and sends
+//! [`Request`]s, applied by one system; the simulation is [`crate::sim::Interaction`] and the
+//! episode is [`crate::episode::Episode`], the same code as `evaluate`, so the explorer counts
+//! interactions exactly as `evaluate` does (tested).
 
 use super::heatmap::{DoorRadial, Slice};
 use crate::action::{Action, PolicyType};
-use crate::agent::{AgentKind, Session};
+use crate::agent::{AgentError, AgentKind, Session, StepRecord, TestRecord};
 use crate::config::Config;
-use crate::gp::{Decision, Gp, Kernel, PriorMean, ZeroPrior};
+use crate::episode::{Episode, EvalOutcome, Move, Plan};
+use crate::gp::{Gp, Kernel, PriorMean, ZeroPrior};
 use crate::mechanism::{Mechanism, MechanismKind};
-use crate::prior::NetworkPrior;
 use crate::sim::{Interaction, InteractionResult};
 use bevy::prelude::*;
+use std::path::PathBuf;
 use std::sync::Arc;
 
 /// Playback speeds offered (× real time).
 pub const SPEEDS: [f32; 7] = [0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0];
 
 /// Agents the explorer offers.
-pub const AGENTS: [AgentKind; 4] = [AgentKind::Random, AgentKind::GpUcb, AgentKind::Cpp, AgentKind::NnOnly];
+pub const AGENTS: [AgentKind; 5] = [AgentKind::Random, AgentKind::GpUcb, AgentKind::Cpp, AgentKind::NnOnly, AgentKind::CppT];
 
-/// What the animated interaction is for.
-#[derive(Debug, Clone)]
-pub enum Pending {
-    Explore(Option<Decision>),
-    /// NN-only: the prior's argmax, tested once.
-    Test,
-    /// A past action replayed in the 3D view (not recorded).
-    Replay,
+/// How the animation advances (rapier testbed style: one enum, no competing flags).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Playback {
+    /// Animate, and start the episode's next move when one ends.
+    Running,
+    /// Frozen: the animation holds where it is.
+    Paused,
+    /// Animate the current (or next) move to its end, then pause.
+    Step,
 }
 
-/// One executed exploration action (or NN-only test) and the best-estimate test after it.
+/// What the GUI asks of the state; applied once per frame by [`ExplorerState::apply`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum Request {
+    Load(MechanismKind, u64),
+    SetAgent(AgentKind),
+    SetPriorPath(PathBuf),
+    /// The prior failed to load or encode: retry.
+    RetryPrior,
+    TogglePlay,
+    Step,
+    Reset,
+    /// Replays the k-th exploration action (0-based) in the 3D view.
+    Replay(usize),
+    /// Shows the state after k exploration actions (None: live).
+    Scrub(Option<usize>),
+    ScrubBack,
+    Faster,
+    Slower,
+    SetBeta(f64),
+    SetCandidates(usize),
+}
+
+/// The network prior of the current mechanism, once its context image is encoded.
+#[derive(Clone)]
+pub struct LoadedPrior {
+    pub mean: Arc<dyn PriorMean>,
+    /// Spatial-softmax keypoints in [−1, 1] (x, y), for the context image.
+    pub keypoints: Vec<[f64; 2]>,
+}
+
+/// An interaction being animated and what it is.
+pub struct Animation {
+    pub interaction: Interaction,
+    /// A move of the episode (its result goes back to it), or a replay of a past action.
+    pub replay: bool,
+    /// The result has been handed on (the finished interaction stays for the 3D view).
+    reported: bool,
+}
+
+/// What the user looks at (none of it changes the episode).
 #[derive(Debug, Clone)]
-pub struct HistoryEntry {
-    pub result: InteractionResult,
-    pub decision: Option<Decision>,
-    /// Best estimate after this step and its executed regret.
-    pub best: Option<(Action, f64)>,
+pub struct ViewState {
+    /// Scrubbed back to "after k exploration actions" (None: live).
+    pub step: Option<usize>,
+    pub speed_index: usize,
+    pub slice: Slice,
+    /// Door slice follows the best estimate's third parameter.
+    pub slice_follows_best: bool,
+    pub show_panels: bool,
+    pub show_help: bool,
+    /// Animate best-estimate tests too (off: they run at once).
+    pub animate_tests: bool,
+    pub scene_dirty: bool,
+    pub heatmap_dirty: bool,
+    /// The prior-path field while the user edits it.
+    pub prior_text: Option<String>,
 }
 
 #[derive(Resource)]
@@ -46,34 +98,36 @@ pub struct ExplorerState {
     pub seed: u64,
     pub mechanism: Mechanism,
     pub agent: AgentKind,
-    pub session: Option<Session>,
-    /// The network prior for the current mechanism, once its context image is encoded.
-    pub prior: Option<Arc<NetworkPrior>>,
+    pub episode: Option<Episode>,
+    pub prior: Option<LoadedPrior>,
+    /// Why the prior could not be loaded (not retried until [`Request::RetryPrior`]).
+    pub prior_error: Option<String>,
     /// Path of the prior model for the current domain.
-    pub prior_path: std::path::PathBuf,
-    pub interaction: Option<Interaction>,
-    pub pending: Option<Pending>,
-    pub history: Vec<HistoryEntry>,
-    /// Scrubbed back to "after k steps" (None: live).
-    pub view_step: Option<usize>,
-    pub speed_index: usize,
-    pub paused: bool,
-    pub playing: bool,
-    step_budget: f32,
-    pub scene_dirty: bool,
-    pub heatmap_dirty: bool,
-    pub slice: Slice,
-    /// Door slice follows the best estimate's third parameter.
-    pub slice_follows_best: bool,
+    pub prior_path: PathBuf,
+    pub animation: Option<Animation>,
+    pub playback: Playback,
+    pub view: ViewState,
     pub error: Option<String>,
-    pub show_panels: bool,
-    pub show_help: bool,
+    /// Requests from the GUI, applied by [`ExplorerState::apply_requests`].
+    pub requests: Vec<Request>,
+    step_budget: f32,
 }
 
 impl ExplorerState {
     pub fn new(config: Config, domain: MechanismKind, seed: u64, agent: AgentKind) -> Self {
         let mechanism = Mechanism::from_seed(domain, seed, &config);
-        let slice = default_slice(domain, &config);
+        let view = ViewState {
+            step: None,
+            speed_index: 4,
+            slice: default_slice(domain, &config),
+            slice_follows_best: true,
+            show_panels: true,
+            show_help: false,
+            animate_tests: true,
+            scene_dirty: true,
+            heatmap_dirty: true,
+            prior_text: None,
+        };
         ExplorerState {
             prior_path: default_prior_path(domain),
             config,
@@ -81,268 +135,401 @@ impl ExplorerState {
             seed,
             mechanism,
             agent,
-            session: None,
+            episode: None,
             prior: None,
-            interaction: None,
-            pending: None,
-            history: vec![],
-            view_step: None,
-            speed_index: 4,
-            paused: false,
-            playing: false,
-            step_budget: 0.0,
-            scene_dirty: true,
-            heatmap_dirty: true,
-            slice,
-            slice_follows_best: true,
+            prior_error: None,
+            animation: None,
+            playback: Playback::Paused,
+            view,
             error: None,
-            show_panels: true,
-            show_help: false,
+            requests: vec![],
+            step_budget: 0.0,
         }
     }
 
     pub fn speed(&self) -> f32 {
-        SPEEDS[self.speed_index]
+        SPEEDS[self.view.speed_index]
     }
 
-    /// Switches to mechanism `seed` of `domain` and clears the session.
+    /// Applies the queued GUI requests in order.
+    pub fn apply_requests(&mut self) {
+        for r in std::mem::take(&mut self.requests) {
+            self.apply(r);
+        }
+    }
+
+    pub fn apply(&mut self, request: Request) {
+        match request {
+            Request::Load(domain, seed) => self.load(domain, seed),
+            Request::SetAgent(a) if a != self.agent => {
+                self.agent = a;
+                self.reset();
+            }
+            Request::SetAgent(_) => {}
+            Request::SetPriorPath(p) => {
+                self.prior_path = p;
+                self.prior = None;
+                self.prior_error = None;
+                self.reset();
+            }
+            Request::RetryPrior => {
+                self.prior_error = None;
+                self.error = None;
+            }
+            Request::TogglePlay => {
+                self.playback = if self.playback == Playback::Running { Playback::Paused } else { Playback::Running };
+            }
+            Request::Step => {
+                self.playback = Playback::Step;
+                self.view.step = None;
+            }
+            Request::Reset => self.reset(),
+            Request::Replay(k) => self.replay(k),
+            Request::Scrub(k) => self.scrub(k),
+            Request::ScrubBack => self.scrub(Some(self.shown_steps().saturating_sub(1))),
+            Request::Faster => self.view.speed_index = (self.view.speed_index + 1).min(SPEEDS.len() - 1),
+            Request::Slower => self.view.speed_index = self.view.speed_index.saturating_sub(1),
+            Request::SetBeta(b) => {
+                self.config.gp.beta = b;
+                self.reset();
+            }
+            Request::SetCandidates(n) => {
+                self.config.search.candidates_evaluate = n;
+                self.reset();
+            }
+        }
+    }
+
+    fn scrub(&mut self, k: Option<usize>) {
+        let n = self.steps().len();
+        self.view.step = k.filter(|&k| k < n);
+        self.view.heatmap_dirty = true;
+    }
+
+    /// Switches to mechanism `seed` of `domain` and clears the episode.
     pub fn load(&mut self, domain: MechanismKind, seed: u64) {
         if domain != self.domain {
-            self.slice = default_slice(domain, &self.config);
+            self.view.slice = default_slice(domain, &self.config);
             self.prior_path = default_prior_path(domain);
         }
         self.domain = domain;
         self.seed = seed;
         self.mechanism = Mechanism::from_seed(domain, seed, &self.config);
         self.prior = None;
+        self.prior_error = None;
         self.reset();
     }
 
-    /// Clears the session and history, keeping the mechanism.
+    /// Clears the episode, keeping the mechanism and its prior.
     pub fn reset(&mut self) {
-        self.session = None;
-        self.interaction = None;
-        self.pending = None;
-        self.history.clear();
-        self.view_step = None;
-        self.playing = false;
-        self.scene_dirty = true;
-        self.heatmap_dirty = true;
+        self.episode = None;
+        self.animation = None;
+        self.view.step = None;
+        self.playback = Playback::Paused;
+        self.view.scene_dirty = true;
+        self.view.heatmap_dirty = true;
         self.error = None;
     }
 
-    pub fn set_agent(&mut self, agent: AgentKind) {
-        if agent != self.agent {
-            self.agent = agent;
-            self.reset();
-        }
+    /// Installs the encoded prior of the current mechanism (the episode restarts with it).
+    pub fn set_prior(&mut self, prior: LoadedPrior) {
+        self.prior = Some(prior);
+        self.episode = None;
+        self.view.heatmap_dirty = true;
     }
 
+    /// The prior the agent uses (zero for agents without one).
     pub fn prior_mean(&self) -> Arc<dyn PriorMean> {
         match (&self.prior, self.agent.uses_prior()) {
-            (Some(p), true) => p.clone(),
+            (Some(p), true) => p.mean.clone(),
             _ => Arc::new(ZeroPrior),
         }
     }
 
-    fn ensure_session(&mut self) -> Result<&mut Session, String> {
-        if self.session.is_none() {
-            let prior: Option<Arc<dyn PriorMean>> = if self.agent.uses_prior() {
-                match &self.prior {
-                    Some(p) => Some(p.clone() as Arc<dyn PriorMean>),
-                    None => return Err(format!("the {} agent waits for its prior ({})", self.agent.name(), self.prior_path.display())),
-                }
-            } else {
-                None
-            };
-            let s = Session::new(self.agent, self.mechanism, &self.config, prior, self.config.search.candidates_evaluate)
-                .map_err(|e| e.to_string())?;
-            self.session = Some(s);
+    pub fn waiting_for_prior(&self) -> bool {
+        self.agent.uses_prior() && self.prior.is_none()
+    }
+
+    fn ensure_episode(&mut self) -> Result<&mut Episode, AgentError> {
+        if self.episode.is_none() {
+            let prior = self.agent.uses_prior().then(|| self.prior_mean());
+            let session = Session::new(self.agent, self.mechanism, &self.config, prior, self.config.search.candidates_evaluate)?;
+            let plan = Plan::for_agent(self.agent, self.config.protocol.max_interactions, self.config.protocol.cpp_t_steps);
+            self.episode = Some(Episode::new(session, plan));
         }
-        Ok(self.session.as_mut().expect("just created"))
+        Ok(self.episode.as_mut().expect("just created"))
     }
 
     pub fn is_animating(&self) -> bool {
-        self.interaction.as_ref().is_some_and(|i| !i.is_done())
+        self.animation.as_ref().is_some_and(|a| !a.interaction.is_done())
     }
 
-    /// Starts the agent's next step (if nothing is animating).
-    pub fn start_step(&mut self) {
+    /// Starts animating the episode's next move; moves that are not animated (tests, unless
+    /// `animate_tests`) run at once. Pauses when the episode has ended.
+    pub fn start_move(&mut self) {
+        if self.is_animating() || self.waiting_for_prior() {
+            // Still encoding the context image (or the model failed to load, which the error
+            // panel shows): keep the request pending.
+            return;
+        }
+        self.view.step = None;
+        loop {
+            let animate_tests = self.view.animate_tests;
+            let next = match self.ensure_episode() {
+                Ok(e) => e.next_move().cloned(),
+                Err(e) => return self.fail(e.to_string()),
+            };
+            match next {
+                None => {
+                    self.playback = Playback::Paused;
+                    return;
+                }
+                Some(Move::Test(a)) if !animate_tests => {
+                    if let Err(e) = self.run_at_once(&a) {
+                        return self.fail(e);
+                    }
+                }
+                Some(m) => return self.animate(m.action(), false),
+            }
+        }
+    }
+
+    fn run_at_once(&mut self, action: &Action) -> Result<(), String> {
+        let result = crate::sim::execute(&self.mechanism, action, &self.config).map_err(|e| e.to_string())?;
+        self.complete_move(result);
+        Ok(())
+    }
+
+    fn fail(&mut self, e: String) {
+        self.error = Some(e);
+        self.playback = Playback::Paused;
+    }
+
+    /// Replays exploration action `k` in the 3D view (not recorded). Ignored while a move
+    /// animates, so no step is ever dropped.
+    pub fn replay(&mut self, k: usize) {
         if self.is_animating() {
             return;
         }
-        self.view_step = None;
-        if self.agent.uses_prior() && self.prior.is_none() {
-            // Still encoding the context image (or the model failed to load, which the error
-            // panel shows): nothing to step yet, keep any play request pending.
-            return;
-        }
-        if self.history.len() >= self.config.protocol.max_interactions {
-            self.playing = false;
-            return;
-        }
-        let agent = self.agent;
-        let (action, pending) = match self.ensure_session() {
-            Ok(s) if agent == AgentKind::NnOnly => (s.best_estimate().0, Pending::Test),
-            Ok(s) => {
-                let (a, d) = s.propose();
-                (a, Pending::Explore(d))
-            }
-            Err(e) => {
-                self.error = Some(e);
-                self.playing = false;
-                return;
-            }
-        };
-        self.animate(action, pending);
-    }
-
-    /// Replays history entry `k` in the 3D view.
-    pub fn replay(&mut self, k: usize) {
-        if let Some(h) = self.history.get(k) {
-            let a = h.result.action.clone();
-            self.animate(a, Pending::Replay);
+        if let Some(a) = self.steps().get(k).map(|s| s.result.action.clone()) {
+            self.animate(&a, true);
         }
     }
 
-    fn animate(&mut self, action: Action, pending: Pending) {
-        match Interaction::new(&self.mechanism, &action, &self.config) {
-            Ok(i) => {
-                self.interaction = Some(i);
-                self.pending = Some(pending);
+    fn animate(&mut self, action: &Action, replay: bool) {
+        match Interaction::new(&self.mechanism, action, &self.config) {
+            Ok(interaction) => {
+                self.animation = Some(Animation { interaction, replay, reported: false });
                 self.error = None;
             }
-            Err(e) => self.error = Some(e.to_string()),
+            Err(e) => self.fail(e.to_string()),
         }
     }
 
-    fn finish(&mut self, result: InteractionResult) {
-        let pending = self.pending.take();
-        let cap = self.config.protocol.max_interactions;
-        match pending {
-            Some(Pending::Explore(decision)) => {
-                let Some(s) = self.session.as_mut() else { return };
-                if let Err(e) = s.observe(result.clone(), decision.as_ref()) {
-                    self.error = Some(e.to_string());
-                    return;
-                }
-                let best = match s.test() {
-                    Ok(t) => Some((t.result.action.clone(), t.result.regret)),
-                    Err(e) => {
-                        self.error = Some(e.to_string());
-                        None
-                    }
-                };
-                self.history.push(HistoryEntry { result, decision, best });
-            }
-            Some(Pending::Test) => {
-                let regret = result.regret;
-                self.history.push(HistoryEntry { best: Some((result.action.clone(), regret)), result, decision: None });
-                self.playing = false;
-            }
-            Some(Pending::Replay) | None => {}
+    fn complete_move(&mut self, result: InteractionResult) {
+        if let Some(e) = self.episode.as_mut()
+            && let Err(err) = e.complete(result)
+        {
+            self.fail(err.to_string());
         }
-        if self.succeeded() || self.history.len() >= cap {
-            self.playing = false;
-        }
-        self.heatmap_dirty = true;
+        self.view.heatmap_dirty = true;
     }
 
-    /// Advances the animated interaction by the physics steps that `dt` seconds of real time
-    /// cover at the current speed (240 Hz physics).
+    fn finish_animation(&mut self, result: InteractionResult) {
+        let replay = self.animation.as_ref().is_some_and(|a| a.replay);
+        if !replay {
+            self.complete_move(result);
+        }
+        if self.playback == Playback::Step {
+            self.playback = Playback::Paused;
+        }
+    }
+
+    /// Advances the animation by the physics steps that `dt` seconds of real time cover at
+    /// the current speed, and starts the next move when playback asks for one.
     pub fn advance(&mut self, dt: f32) {
-        if self.paused {
+        self.apply_requests();
+        if self.playback == Playback::Paused {
             return;
         }
         if !self.is_animating() {
-            if self.playing {
-                self.start_step();
-            }
+            self.start_move();
             return;
         }
         let hz = (1.0 / self.config.physics.dt) as f32;
         // At most a tenth of a second of real time per frame, so a slow frame never snowballs.
         self.step_budget += dt.min(0.1) * hz * self.speed();
-        let mut finished = None;
-        if let Some(interaction) = self.interaction.as_mut() {
-            while self.step_budget >= 1.0 {
-                self.step_budget -= 1.0;
-                match interaction.step() {
-                    Ok(true) => {}
-                    Ok(false) => break,
-                    Err(e) => {
-                        self.error = Some(e.to_string());
-                        self.interaction = None;
-                        self.pending = None;
-                        return;
-                    }
-                }
-            }
-            if interaction.is_done() {
-                self.step_budget = 0.0;
-                finished = interaction.result();
-            }
-        }
-        if let Some(r) = finished {
-            self.finish(r);
-        }
+        let budget = self.step_budget.floor() as usize;
+        self.step_budget -= budget as f32;
+        self.run_physics(Some(budget));
     }
 
-    /// Runs the current interaction to its end at once (headless mode).
-    pub fn complete_step(&mut self) {
-        if let Some(i) = self.interaction.as_mut() {
-            while let Ok(true) = i.step() {}
-            if let Some(r) = i.result() {
-                self.finish(r);
+    /// Runs the animated interaction to its end at once (headless mode).
+    pub fn complete_animation(&mut self) {
+        self.run_physics(None);
+    }
+
+    /// Up to `budget` physics steps of the animation (None: to its end); hands a finished
+    /// interaction's result to the episode.
+    fn run_physics(&mut self, budget: Option<usize>) {
+        let Some(anim) = self.animation.as_mut().filter(|a| !a.reported) else { return };
+        let mut left = budget.unwrap_or(usize::MAX);
+        let mut failed = None;
+        while left > 0 && !anim.interaction.is_done() {
+            left -= 1;
+            if let Err(e) = anim.interaction.step() {
+                failed = Some(e.to_string());
+                break;
             }
         }
+        if let Some(e) = failed {
+            self.animation = None;
+            return self.fail(e);
+        }
+        if anim.interaction.is_done() {
+            self.step_budget = 0.0;
+            anim.reported = true;
+            if let Some(r) = anim.interaction.result() {
+                self.finish_animation(r);
+            }
+        }
     }
 
-    /// The step after which the best-estimate test first succeeded (interactions-to-success).
-    pub fn success_step(&self) -> Option<usize> {
-        let e = self.config.protocol.success_regret;
-        self.history.iter().position(|h| h.best.as_ref().is_some_and(|(_, r)| *r < e)).map(|i| i + 1)
+    /// Headless: moves until one more exploration action is done or the episode ends.
+    /// Returns false once the episode has ended (or failed).
+    pub fn run_exploration_step(&mut self) -> bool {
+        let target = self.steps().len() + 1;
+        while self.error.is_none() && self.outcome().is_none() && self.steps().len() < target {
+            self.start_move();
+            if !self.is_animating() {
+                break;
+            }
+            self.complete_animation();
+        }
+        self.error.is_none() && self.outcome().is_none()
     }
 
-    pub fn succeeded(&self) -> bool {
-        self.success_step().is_some()
+    /// The exploration actions executed so far.
+    pub fn steps(&self) -> &[StepRecord] {
+        self.episode.as_ref().map(|e| e.session().steps.as_slice()).unwrap_or(&[])
     }
 
-    /// Steps shown: all, or the first k when scrubbed.
+    /// The best-estimate tests executed so far.
+    pub fn tests(&self) -> &[TestRecord] {
+        self.episode.as_ref().map(|e| e.session().tests.as_slice()).unwrap_or(&[])
+    }
+
+    /// The episode's outcome once it has stopped (the same as `evaluate`'s).
+    pub fn outcome(&self) -> Option<&EvalOutcome> {
+        self.episode.as_ref().and_then(|e| e.outcome())
+    }
+
+    /// Exploration actions shown: all, or the first k when scrubbed.
     pub fn shown_steps(&self) -> usize {
-        self.view_step.unwrap_or(self.history.len()).min(self.history.len())
+        self.view.step.unwrap_or(usize::MAX).min(self.steps().len())
     }
 
-    /// The GP as it was after the first `k` steps (rebuilt from the recorded observations).
-    pub fn gp_after(&self, k: usize) -> Gp {
-        let policy = PolicyType::matched(self.domain);
-        let mut gp = Gp::new(Kernel::for_policy(policy, &self.config.gp));
-        if matches!(self.agent, AgentKind::Random | AgentKind::NnOnly) {
-            return gp;
-        }
-        let prior = self.prior_mean();
-        for h in self.history.iter().take(k) {
-            if h.result.action.policy == policy {
-                let _ = gp.add(&h.result.action.params, h.result.net_motion - prior.mean(&h.result.action.params));
-            }
-        }
-        gp
-    }
-
-    /// The best estimate at the shown step.
-    pub fn shown_best(&self) -> Option<&(Action, f64)> {
+    /// The best-estimate test after the shown number of exploration actions, if one ran.
+    pub fn shown_test(&self) -> Option<&TestRecord> {
         let k = self.shown_steps();
-        if k == 0 { None } else { self.history[k - 1].best.as_ref() }
+        self.tests().iter().rev().find(|t| t.after == k)
+    }
+
+    /// The agent's GP after the shown number of exploration actions.
+    pub fn shown_gp(&self) -> Result<Gp, AgentError> {
+        match &self.episode {
+            Some(e) if self.shown_steps() == e.session().steps.len() => Ok(e.session().gp().clone()),
+            Some(e) => e.session().gp_after(self.shown_steps()),
+            None => Ok(Gp::new(Kernel::for_policy(PolicyType::matched(self.domain), &self.config.gp))),
+        }
     }
 }
 
-pub fn default_prior_path(domain: MechanismKind) -> std::path::PathBuf {
-    std::path::PathBuf::from(format!("assets/priors/{domain}.safetensors"))
+pub fn default_prior_path(domain: MechanismKind) -> PathBuf {
+    PathBuf::from(format!("assets/priors/{domain}.safetensors"))
 }
 
 fn default_slice(domain: MechanismKind, config: &Config) -> Slice {
     match domain {
         MechanismKind::Slider => Slice { policy: PolicyType::Prismatic, radial: DoorRadial::Radius, fixed: 0.0 },
         MechanismKind::Door => Slice { policy: PolicyType::Revolute, radial: DoorRadial::Radius, fixed: config.actions.revolute_q[0] },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::episode::evaluate_mechanism;
+
+    /// A smooth prior, informative but wrong in places, so episodes take several steps.
+    struct Wavy;
+    impl PriorMean for Wavy {
+        fn mean_batch(&self, xs: &[f64], dim: usize, out: &mut [f64]) {
+            for (i, o) in out.iter_mut().enumerate() {
+                let x = &xs[i * dim..(i + 1) * dim];
+                *o = 0.08 * (2.0 * x[0]).sin().abs() * (1.0 + x[dim - 1]);
+            }
+        }
+    }
+
+    /// Drives the explorer as a user pressing "step" until the episode ends.
+    fn explore(c: &Config, domain: MechanismKind, seed: u64, agent: AgentKind, animate_tests: bool) -> EvalOutcome {
+        let mut s = ExplorerState::new(c.clone(), domain, seed, agent);
+        s.view.animate_tests = animate_tests;
+        if agent.uses_prior() {
+            s.set_prior(LoadedPrior { mean: Arc::new(Wavy), keypoints: vec![] });
+        }
+        for _ in 0..10 * c.protocol.max_interactions + 10 {
+            s.apply(Request::Step);
+            s.start_move();
+            s.complete_animation();
+            assert!(s.error.is_none(), "{:?}", s.error);
+            if let Some(o) = s.outcome() {
+                return o.clone();
+            }
+        }
+        panic!("the explorer's episode never ended");
+    }
+
+    #[test]
+    fn the_explorer_counts_as_evaluate_does_for_every_agent() {
+        let mut c = Config::default();
+        c.protocol.max_interactions = 12;
+        c.protocol.cpp_t_steps = 4;
+        c.search.candidates_evaluate = 150;
+        for domain in [MechanismKind::Slider, MechanismKind::Door] {
+            for agent in AGENTS {
+                for seed in 0..20 {
+                    let m = Mechanism::from_seed(domain, 1_000 + seed, &c);
+                    let prior = agent.uses_prior().then(|| Arc::new(Wavy) as Arc<dyn PriorMean>);
+                    let s = Session::new(agent, m, &c, prior, c.search.candidates_evaluate).unwrap();
+                    let want = evaluate_mechanism(s, c.protocol.cpp_t_steps).unwrap();
+                    let got = explore(&c, domain, 1_000 + seed, agent, seed % 2 == 0);
+                    assert_eq!(got, want, "{domain} {} seed {seed}", agent.name());
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn playback_requests_do_what_they_say() {
+        let c = Config::default();
+        let mut s = ExplorerState::new(c, MechanismKind::Slider, 3, AgentKind::GpUcb);
+        s.apply(Request::TogglePlay);
+        assert_eq!(s.playback, Playback::Running);
+        s.apply(Request::TogglePlay);
+        assert_eq!(s.playback, Playback::Paused);
+        s.advance(0.05);
+        assert!(s.animation.is_none(), "paused: nothing starts");
+        s.requests.push(Request::Step);
+        s.advance(0.05);
+        assert!(s.is_animating(), "a step request starts the next move");
+        s.complete_animation();
+        assert_eq!(s.playback, Playback::Paused, "a step ends paused");
+        assert_eq!(s.tests().len(), 1, "the first move is the zero-shot test");
+        s.apply(Request::Replay(0));
+        assert!(!s.animation.as_ref().unwrap().replay, "nothing to replay before an exploration action");
+        s.complete_animation();
+        assert_eq!(s.tests().len(), 1, "a finished move is handed on once");
     }
 }

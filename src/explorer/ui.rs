@@ -3,7 +3,7 @@
 
 use super::camera::PointerOverUi;
 use super::heatmap::{DoorRadial, HeatmapView, Map, viridis};
-use super::state::{AGENTS, ExplorerState, SPEEDS};
+use super::state::{AGENTS, ExplorerState, Playback, Request, SPEEDS};
 use super::{FrameTime, ShownHeatmaps};
 use crate::mechanism::MechanismKind;
 use bevy::prelude::*;
@@ -48,7 +48,7 @@ pub fn panel_system(
         egui::UiBuilder::new().layer_id(egui::LayerId::background()).max_rect(ctx.viewport_rect()),
     );
     let (mut left, mut right) = (0.0, 0.0);
-    if state.show_panels {
+    if state.view.show_panels {
         left = egui::Panel::left("controls")
             .resizable(false)
             .exact_size(290.0)
@@ -82,7 +82,7 @@ pub fn panel_system(
             camera.sub_camera_view = sub;
         }
     }
-    if state.show_help {
+    if state.view.show_help {
         egui::Window::new("Keys").collapsible(false).resizable(false).anchor(egui::Align2::CENTER_CENTER, [0.0, 0.0]).show(&ctx, |ui| {
             egui::Grid::new("keys").num_columns(2).spacing([24.0, 6.0]).show(ui, |ui| {
                 for (k, what) in KEYS {
@@ -96,9 +96,14 @@ pub fn panel_system(
     if let Some(err) = state.error.clone() {
         egui::Window::new("Error").anchor(egui::Align2::CENTER_BOTTOM, [0.0, -12.0]).collapsible(false).show(&ctx, |ui| {
             ui.colored_label(egui::Color32::from_rgb(255, 120, 120), &err);
-            if ui.button("Dismiss").clicked() {
-                state.error = None;
-            }
+            ui.horizontal(|ui| {
+                if ui.button("Dismiss").clicked() {
+                    state.error = None;
+                }
+                if state.prior_error.is_some() && ui.button("Retry loading the prior").clicked() {
+                    state.requests.push(Request::RetryPrior);
+                }
+            });
         });
     }
     over_ui.0 = ctx.is_pointer_over_egui() || ctx.egui_wants_pointer_input();
@@ -115,28 +120,24 @@ fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::Tex
         ui.selectable_value(&mut domain, MechanismKind::Slider, "Slider");
         ui.selectable_value(&mut domain, MechanismKind::Door, "Door");
         if domain != state.domain {
-            let seed = state.seed;
-            state.load(domain, seed);
+            state.requests.push(Request::Load(domain, state.seed));
         }
     });
     ui.horizontal(|ui| {
         ui.label("Mechanism");
         let mut seed = state.seed;
         if ui.add(egui::DragValue::new(&mut seed)).changed() {
-            let d = state.domain;
-            state.load(d, seed);
+            state.requests.push(Request::Load(state.domain, seed));
         }
         if ui.button("Next").clicked() {
-            let (d, s) = (state.domain, state.seed.wrapping_add(1));
-            state.load(d, s);
+            state.requests.push(Request::Load(state.domain, state.seed.wrapping_add(1)));
         }
         if ui.button("New random").clicked() {
             let s = std::time::SystemTime::now()
                 .duration_since(std::time::UNIX_EPOCH)
                 .map(|d| 1_000_000 + d.subsec_nanos() as u64 % 1_000_000)
                 .unwrap_or(0);
-            let d = state.domain;
-            state.load(d, s);
+            state.requests.push(Request::Load(state.domain, s));
         }
     });
     mechanism_summary(ui, state);
@@ -145,20 +146,29 @@ fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::Tex
         ui.label("Agent");
         for a in AGENTS {
             if ui.selectable_label(state.agent == a, a.name()).clicked() {
-                state.set_agent(a);
+                state.requests.push(Request::SetAgent(a));
             }
         }
     });
     if state.agent.uses_prior() {
-        let status = if state.prior.is_some() { "encoded" } else { "loading…" };
+        let status = match (&state.prior, &state.prior_error) {
+            (Some(_), _) => "encoded",
+            (None, Some(_)) => "failed",
+            (None, None) => "loading…",
+        };
         ui.horizontal(|ui| {
             ui.label("prior");
-            let mut text = state.prior_path.display().to_string();
+            let shown = state.prior_path.display().to_string();
+            let mut text = state.view.prior_text.clone().unwrap_or_else(|| shown.clone());
             let resp = ui.add(egui::TextEdit::singleline(&mut text).desired_width(150.0));
-            if resp.lost_focus() && text != state.prior_path.display().to_string() {
-                state.prior_path = text.into();
-                state.prior = None;
-                state.reset();
+            if resp.changed() {
+                state.view.prior_text = Some(text.clone());
+            }
+            if resp.lost_focus() {
+                state.view.prior_text = None;
+                if text != shown {
+                    state.requests.push(Request::SetPriorPath(text.into()));
+                }
             }
             ui.small(status);
         });
@@ -167,34 +177,32 @@ fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::Tex
         ui.label("β");
         let mut beta = state.config.gp.beta;
         if ui.add(egui::DragValue::new(&mut beta).speed(0.05).range(0.0..=50.0)).changed() {
-            state.config.gp.beta = beta;
-            state.reset();
+            state.requests.push(Request::SetBeta(beta));
         }
         ui.label("candidates");
         let mut n = state.config.search.candidates_evaluate;
         if ui.add(egui::DragValue::new(&mut n).speed(10).range(10..=20_000)).changed() {
-            state.config.search.candidates_evaluate = n;
-            state.reset();
+            state.requests.push(Request::SetCandidates(n));
         }
     });
     ui.horizontal(|ui| {
         if ui.button("Step").clicked() {
-            state.paused = false;
-            state.start_step();
+            state.requests.push(Request::Step);
         }
-        let label = if state.playing && !state.paused { "Pause" } else { "Play" };
+        let label = if state.playback == Playback::Running { "Pause" } else { "Play" };
         if ui.button(label).clicked() {
-            toggle_play(state);
+            state.requests.push(Request::TogglePlay);
         }
         if ui.button("Reset").clicked() {
-            state.reset();
+            state.requests.push(Request::Reset);
         }
+        ui.checkbox(&mut state.view.animate_tests, "animate tests");
     });
     ui.horizontal(|ui| {
         ui.label("Speed");
-        let mut idx = state.speed_index;
+        let mut idx = state.view.speed_index;
         ui.add(egui::Slider::new(&mut idx, 0..=SPEEDS.len() - 1).show_value(false));
-        state.speed_index = idx;
+        state.view.speed_index = idx;
         ui.label(format!("{}×", SPEEDS[idx]));
     });
     status_line(ui, state, frame);
@@ -245,18 +253,25 @@ fn mechanism_summary(ui: &mut egui::Ui, state: &ExplorerState) {
 }
 
 fn status_line(ui: &mut egui::Ui, state: &ExplorerState, frame: Option<f32>) {
-    let n = state.history.len();
-    if let Some(i) = state.interaction.as_ref().filter(|i| !i.is_done()) {
-        ui.monospace(format!("executing: step {} · waypoint {}/{}", i.steps(), i.current_waypoint() + 1, i.waypoints().len()));
+    let n = state.steps().len();
+    if let Some(a) = state.animation.as_ref().filter(|a| !a.interaction.is_done()) {
+        let i = &a.interaction;
+        let what = match (a.replay, state.episode.as_ref().and_then(|e| e.pending())) {
+            (true, _) => "replaying",
+            (false, Some(crate::episode::Move::Test(_))) => "testing the best estimate",
+            (false, _) => "exploring",
+        };
+        ui.monospace(format!("{what}: step {} · waypoint {}/{}", i.steps(), i.current_waypoint() + 1, i.waypoints().len()));
     }
-    let last = state.history.last();
-    let reward = last.map(|h| format!("{:.3} m", h.result.net_motion)).unwrap_or_else(|| "—".into());
-    let regret = last.and_then(|h| h.best.as_ref()).map(|(_, r)| three_decimals(*r)).unwrap_or_else(|| "—".into());
-    let success = match state.success_step() {
-        Some(k) => format!("SUCCESS after {k}"),
-        None => "not yet".to_string(),
+    let reward = state.steps().last().map(|s| format!("{:.3} m", s.result.net_motion)).unwrap_or_else(|| "—".into());
+    let regret = state.tests().last().map(|t| three_decimals(t.result.regret)).unwrap_or_else(|| "—".into());
+    let outcome = match state.outcome() {
+        Some(o) if o.success => format!("SUCCESS after {}", o.interactions),
+        Some(o) => format!("stopped after {} (no success)", o.interactions),
+        None => "running".to_string(),
     };
-    ui.monospace(format!("interactions {n} · last reward {reward}\nbest-estimate regret {regret} · {success}"));
+    // Short lines: the panel is 290 px wide and a wrapped phrase is hard to read.
+    ui.monospace(format!("interactions {n} · reward {reward}\nbest estimate: regret {regret}\n{outcome}"));
     if let Some(dt) = frame {
         ui.small(format!("{:.0} fps", 1.0 / dt.max(1e-6)));
     }
@@ -268,40 +283,43 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
         ui.strong("Action space");
         if door {
             ui.label("radius:");
-            let mut r = state.slice.radial;
+            let mut r = state.view.slice.radial;
             ui.selectable_value(&mut r, DoorRadial::Radius, "r");
             ui.selectable_value(&mut r, DoorRadial::Q, "q");
-            if r != state.slice.radial {
-                state.slice.radial = r;
-                state.slice.fixed = match r {
-                    DoorRadial::Radius => state.config.actions.revolute_q[0],
-                    DoorRadial::Q => state.mechanism.max_net_motion(&state.config) / std::f64::consts::SQRT_2,
+            if r != state.view.slice.radial {
+                // The slice starts at the best estimate's value (or mid-range): never the truth.
+                let b = &state.config.actions;
+                let best = state.shown_test().map(|t| t.result.action.params.clone());
+                state.view.slice.radial = r;
+                state.view.slice.fixed = match r {
+                    DoorRadial::Radius => best.map_or(b.revolute_q[0], |p| p[2]),
+                    DoorRadial::Q => best.map_or(0.5 * (b.revolute_radius[0] + b.revolute_radius[1]), |p| p[1]),
                 };
-                state.heatmap_dirty = true;
+                state.view.heatmap_dirty = true;
             }
         }
     });
     if door {
         ui.horizontal(|ui| {
             let b = &state.config.actions;
-            let (label, range) = match state.slice.radial {
+            let (label, range) = match state.view.slice.radial {
                 DoorRadial::Radius => ("q", b.revolute_q),
                 DoorRadial::Q => ("radius", b.revolute_radius),
             };
             ui.label(format!("slice {label} ="));
-            let mut v = state.slice.fixed;
+            let mut v = state.view.slice.fixed;
             let resp = ui.add(egui::Slider::new(&mut v, range[0]..=range[1]).fixed_decimals(3));
             if resp.changed() && (resp.dragged() || resp.clicked() || resp.has_focus()) {
-                state.slice.fixed = v;
-                state.slice_follows_best = false;
-                state.heatmap_dirty = true;
+                state.view.slice.fixed = v;
+                state.view.slice_follows_best = false;
+                state.view.heatmap_dirty = true;
             }
-            if ui.checkbox(&mut state.slice_follows_best, "best").changed() {
-                state.heatmap_dirty = true;
+            if ui.checkbox(&mut state.view.slice_follows_best, "best").changed() {
+                state.view.heatmap_dirty = true;
             }
         });
     } else {
-        ui.small("angle = motion direction (pitch), radius = |q|");
+        ui.small("angle = motion direction as seen in the 3D view, radius = |q|");
     }
     let tile = 200.0;
     let resp = ui.add(egui::Image::new(egui::load::SizedTexture::new(tex, egui::vec2(2.0 * tile, 2.0 * tile))));
@@ -310,12 +328,13 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
     let r_star = state.mechanism.max_net_motion(&state.config) as f32;
     let bounds = state.config.actions.clone();
     let k = state.shown_steps();
-    let next = if k == state.history.len() {
-        state.interaction.as_ref().filter(|i| !i.is_done()).map(|i| i.action().clone())
+    let next = if k == state.steps().len() {
+        state.animation.as_ref().filter(|a| !a.interaction.is_done()).map(|a| a.interaction.action().clone())
     } else {
-        state.history.get(k).map(|h| h.result.action.clone())
+        state.steps().get(k).map(|s| s.result.action.clone())
     };
-    let best = state.shown_best().map(|(a, _)| a.clone());
+    let best = state.shown_test().map(|t| t.result.action.clone());
+    let slice = state.view.slice;
     for (m, map) in Map::ALL.iter().enumerate() {
         let origin = rect.min + egui::vec2((m % 2) as f32 * tile, (m / 2) as f32 * tile);
         let to_screen = |u: f64, v: f64| origin + egui::vec2(u as f32 * tile, v as f32 * tile);
@@ -326,8 +345,8 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
             egui::FontId::proportional(11.0),
             egui::Color32::WHITE,
         );
-        for h in state.history.iter().take(k) {
-            if let Some((u, v)) = state.slice.uv(&h.result.action, &bounds) {
+        for h in state.steps().iter().take(k) {
+            if let Some((u, v)) = slice.uv(&h.result.action, &bounds) {
                 let c = viridis(h.result.net_motion as f32 / r_star.max(1e-6));
                 painter.circle(
                     to_screen(u, v),
@@ -337,10 +356,10 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
                 );
             }
         }
-        if let Some((u, v)) = next.as_ref().and_then(|a| state.slice.uv(a, &bounds)) {
+        if let Some((u, v)) = next.as_ref().and_then(|a| slice.uv(a, &bounds)) {
             painter.circle_stroke(to_screen(u, v), 6.0, egui::Stroke::new(2.0, egui::Color32::from_rgb(255, 80, 200)));
         }
-        if let Some((u, v)) = best.as_ref().and_then(|a| state.slice.uv(a, &bounds)) {
+        if let Some((u, v)) = best.as_ref().and_then(|a| slice.uv(a, &bounds)) {
             let p = to_screen(u, v);
             let s = 5.0;
             let st = egui::Stroke::new(2.0, egui::Color32::from_rgb(255, 60, 60));
@@ -382,89 +401,79 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
 }
 
 fn history(ui: &mut egui::Ui, state: &mut ExplorerState) {
-    let n = state.history.len();
+    let n = state.steps().len();
     ui.horizontal(|ui| {
         ui.strong("History");
         let mut k = state.shown_steps();
         if n > 0 && ui.add(egui::Slider::new(&mut k, 0..=n).text("after step")).changed() {
-            state.view_step = if k == n { None } else { Some(k) };
-            state.heatmap_dirty = true;
+            state.requests.push(Request::Scrub(Some(k)));
         }
-        if state.view_step.is_some() && ui.button("live").clicked() {
-            state.view_step = None;
-            state.heatmap_dirty = true;
+        if state.view.step.is_some() && ui.button("live").clicked() {
+            state.requests.push(Request::Scrub(None));
         }
     });
     let r_star = state.mechanism.max_net_motion(&state.config);
-    let mut replay = None;
-    let mut scrub = None;
+    let mut requests = vec![];
+    let test_after = |k: usize| state.tests().iter().rev().find(|t| t.after == k).map(|t| t.result.regret);
     egui::ScrollArea::vertical().max_height(ui.available_height() - 8.0).show(ui, |ui| {
-        for (i, h) in state.history.iter().enumerate().rev() {
+        for (i, h) in state.steps().iter().enumerate().rev() {
             ui.horizontal(|ui| {
                 if ui.small_button("replay").on_hover_text("replay this action in the 3D view").clicked() {
-                    replay = Some(i);
+                    requests.push(Request::Replay(i));
                 }
                 let params: Vec<String> = h.result.action.params.iter().map(|v| format!("{v:+.2}")).collect();
-                let best = h.best.as_ref().map(|(_, r)| format!(" · best e {r:.2}")).unwrap_or_default();
+                let best = test_after(i + 1).map(|r| format!(" · best e {r:.2}")).unwrap_or_default();
                 let text = format!("{:>3} [{}] {:.0}%{best}", i + 1, params.join(","), 100.0 * h.result.net_motion / r_star);
-                let selected = state.view_step == Some(i + 1);
+                let selected = state.view.step == Some(i + 1);
                 if ui.selectable_label(selected, egui::RichText::new(text).monospace().size(11.0)).clicked() {
-                    scrub = Some(i + 1);
+                    requests.push(Request::Scrub(Some(i + 1)));
                 }
             });
         }
+        if let Some(r) = test_after(0) {
+            ui.monospace(egui::RichText::new(format!("  0 zero-shot test · best e {r:.2}")).size(11.0));
+        }
     });
-    if let Some(k) = scrub {
-        state.view_step = if k == n { None } else { Some(k) };
-        state.heatmap_dirty = true;
-    }
-    if let Some(i) = replay {
-        state.replay(i);
-    }
+    state.requests.extend(requests);
 }
 
-fn toggle_play(state: &mut ExplorerState) {
-    if state.playing && !state.paused {
-        state.paused = true;
-    } else {
-        state.paused = false;
-        state.playing = true;
+/// Keys in the MuJoCo tradition; none act while a text field has the keyboard.
+pub fn keyboard_system(
+    keys: Res<ButtonInput<KeyCode>>,
+    wants: Option<Res<bevy_egui::input::EguiWantsInput>>,
+    mut state: ResMut<ExplorerState>,
+    mut commands: Commands,
+) {
+    if wants.is_some_and(|w| w.wants_keyboard_input()) {
+        return;
     }
-}
-
-/// Keys in the MuJoCo tradition.
-pub fn keyboard_system(keys: Res<ButtonInput<KeyCode>>, mut state: ResMut<ExplorerState>, mut commands: Commands) {
-    if keys.just_pressed(KeyCode::Space) {
-        toggle_play(&mut state);
+    let pressed = |k| keys.just_pressed(k);
+    let requests = [
+        (KeyCode::Space, Request::TogglePlay),
+        (KeyCode::ArrowRight, Request::Step),
+        (KeyCode::ArrowLeft, Request::ScrubBack),
+        (KeyCode::Minus, Request::Slower),
+        (KeyCode::Equal, Request::Faster),
+        (KeyCode::Backspace, Request::Reset),
+    ];
+    for (key, request) in requests {
+        if pressed(key) {
+            state.requests.push(request);
+        }
     }
-    if keys.just_pressed(KeyCode::ArrowRight) {
-        state.paused = false;
-        state.start_step();
+    if pressed(KeyCode::Tab) {
+        state.view.show_panels = !state.view.show_panels;
     }
-    if keys.just_pressed(KeyCode::ArrowLeft) && !state.history.is_empty() {
-        let k = state.shown_steps().saturating_sub(1);
-        state.view_step = Some(k);
-        state.heatmap_dirty = true;
-    }
-    if keys.just_pressed(KeyCode::Minus) && state.speed_index > 0 {
-        state.speed_index -= 1;
-    }
-    if keys.just_pressed(KeyCode::Equal) && state.speed_index + 1 < SPEEDS.len() {
-        state.speed_index += 1;
-    }
-    if keys.just_pressed(KeyCode::Backspace) {
-        state.reset();
-    }
-    if keys.just_pressed(KeyCode::Tab) {
-        state.show_panels = !state.show_panels;
-    }
-    if keys.just_pressed(KeyCode::F1) {
-        state.show_help = !state.show_help;
+    if pressed(KeyCode::F1) {
+        state.view.show_help = !state.view.show_help;
     }
     let ctrl = keys.pressed(KeyCode::ControlLeft) || keys.pressed(KeyCode::ControlRight);
-    if ctrl && keys.just_pressed(KeyCode::KeyP) {
-        let _ = std::fs::create_dir_all("screenshots");
-        let name = format!("screenshots/explorer-{}-{}-{}.png", state.domain, state.seed, state.history.len());
+    if ctrl && pressed(KeyCode::KeyP) {
+        if let Err(e) = std::fs::create_dir_all("screenshots") {
+            state.error = Some(format!("cannot create screenshots/: {e}"));
+            return;
+        }
+        let name = format!("screenshots/explorer-{}-{}-{}.png", state.domain, state.seed, state.steps().len());
         commands.spawn(Screenshot::primary_window()).observe(save_to_disk(name));
     }
 }

@@ -64,10 +64,10 @@ pub fn rebuild_scene(
     mut materials: ResMut<Assets<ShadedMaterial>>,
     old: Query<Entity, With<MechanismEntity>>,
 ) {
-    if !state.scene_dirty {
+    if !state.view.scene_dirty {
         return;
     }
-    state.scene_dirty = false;
+    state.view.scene_dirty = false;
     for e in &old {
         commands.entity(e).despawn();
     }
@@ -93,8 +93,8 @@ pub fn rebuild_scene(
 
 /// Poses the moving part from the running interaction (or at rest).
 pub fn sync_moving_part(state: Res<ExplorerState>, mut q: Query<&mut Transform, With<MovingPart>>) {
-    let (t, r) = match &state.interaction {
-        Some(i) => {
+    let (t, r) = match &state.animation {
+        Some(super::state::Animation { interaction: i, .. }) => {
             let (t, r) = i.world().world_from_moving();
             (t, r.as_quat())
         }
@@ -109,13 +109,13 @@ pub fn sync_moving_part(state: Res<ExplorerState>, mut q: Query<&mut Transform, 
 /// Ghost path (commanded waypoints), actual handle path, and the best estimate as an arrow
 /// (sliders) or an arc (doors) from the handle at rest.
 pub fn draw_paths(state: Res<ExplorerState>, mut gizmos: Gizmos) {
-    if let Some(i) = &state.interaction {
+    if let Some(i) = state.animation.as_ref().map(|a| &a.interaction) {
         let ghost: Vec<Vec3> = i.waypoints().iter().map(|p| p.as_vec3() + Vec3::Y * 0.002).collect();
         gizmos.linestrip(ghost, Color::srgba(0.3, 0.8, 1.0, 0.7));
         let path: Vec<Vec3> = i.path().iter().map(|p| p.as_vec3() + Vec3::Y * 0.003).collect();
         gizmos.linestrip(path, Color::srgb(1.0, 0.85, 0.1));
     }
-    if let Some((best, _)) = state.shown_best() {
+    if let Some(best) = state.shown_test().map(|t| &t.result.action) {
         let origin = crate::mechanism::geometry::handle_base_at_rest(&state.config, &state.mechanism);
         let pts: Vec<Vec3> = best.trajectory(origin, 0.02).iter().map(|p| p.as_vec3() + Vec3::Y * 0.004).collect();
         let red = Color::srgb(1.0, 0.25, 0.25);

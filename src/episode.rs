@@ -1,0 +1,331 @@
+//! One evaluation episode as a state machine (spec §8.5): test the best estimate, stop on
+//! success or at the cap, else explore once; repeat. Batch evaluation ([`Episode::run`]) and
+//! the explorer (which animates each move) drive this same machine, so they count alike.
+//!
+//! Counting convention (one for every method): *interactions-to-success* is the number of
+//! executed exploration actions before the best-estimate test first reaches regret < 0.05.
+//! The test executions are recorded separately and never become GP data. For Random the
+//! best estimate is the best action observed so far, so its count equals the number of random
+//! actions up to and including the first successful one (the reference's Random count).
+//!
+//! With `protocol.stop_when_opened` (a named option), an exploration action that itself reaches
+//! regret < 0.05 also ends an until-success episode, and the count is the exploration actions
+//! before it: the successful execution is never counted, whether it was a test or not. Fixed
+//! plans (NN-only, CPP-T) are judged by their one test either way.
+
+use crate::action::Action;
+use crate::agent::{AgentError, AgentKind, Session, TestRecord};
+use crate::gp::Decision;
+use crate::sim::{self, EndReason, InteractionResult};
+use serde::{Deserialize, Serialize};
+
+/// When an episode tests its best estimate and when it stops.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Plan {
+    /// Test before every exploration action; stop at the first success or at `cap`.
+    UntilSuccess { cap: usize },
+    /// `t` exploration actions, then one test (NN-only: t = 0; CPP-T: t = T).
+    Fixed { t: usize },
+}
+
+impl Plan {
+    /// The plan `evaluate` uses for an agent: NN-only and CPP-T fixed, the others until success.
+    pub fn for_agent(kind: AgentKind, cap: usize, t: usize) -> Self {
+        match kind {
+            AgentKind::NnOnly => Plan::Fixed { t: 0 },
+            AgentKind::CppT => Plan::Fixed { t },
+            AgentKind::Random | AgentKind::GpUcb | AgentKind::Cpp => Plan::UntilSuccess { cap },
+        }
+    }
+}
+
+/// What the episode asks to execute next.
+#[derive(Debug, Clone)]
+pub enum Move {
+    /// The best estimate, executed as a test (recorded, not GP data).
+    Test(Action),
+    /// An exploration action and the UCB decision behind it (None for random actions).
+    Explore(Action, Option<Decision>),
+}
+
+impl Move {
+    pub fn action(&self) -> &Action {
+        match self {
+            Move::Test(a) | Move::Explore(a, _) => a,
+        }
+    }
+}
+
+/// Outcome of one evaluated mechanism.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct EvalOutcome {
+    pub seed: u64,
+    /// Interactions-to-success (the cap when it never succeeded).
+    pub interactions: usize,
+    pub success: bool,
+    /// Regret of the last test.
+    pub final_regret: f64,
+    pub tests: usize,
+    /// Parameters of the last test's action (for diagnosing the prior and the search).
+    #[serde(default)]
+    pub final_action: Vec<f64>,
+}
+
+/// One agent session driven through [`Plan`] one move at a time.
+pub struct Episode {
+    session: Session,
+    plan: Plan,
+    pending: Option<Move>,
+    outcome: Option<EvalOutcome>,
+}
+
+impl Episode {
+    pub fn new(session: Session, plan: Plan) -> Self {
+        Episode { session, plan, pending: None, outcome: None }
+    }
+
+    pub fn session(&self) -> &Session {
+        &self.session
+    }
+
+    pub fn plan(&self) -> Plan {
+        self.plan
+    }
+
+    /// The outcome, once the episode has stopped.
+    pub fn outcome(&self) -> Option<&EvalOutcome> {
+        self.outcome.as_ref()
+    }
+
+    /// The move waiting for its result, if one was handed out.
+    pub fn pending(&self) -> Option<&Move> {
+        self.pending.as_ref()
+    }
+
+    /// The next move to execute (the same one again until [`Episode::complete`] is called), or
+    /// None once the episode has stopped.
+    pub fn next_move(&mut self) -> Option<&Move> {
+        if self.outcome.is_some() {
+            return None;
+        }
+        if self.pending.is_none() {
+            let steps = self.session.steps.len();
+            let tested_here = self.session.tests.last().is_some_and(|t| t.after == steps);
+            let test_due = match self.plan {
+                Plan::UntilSuccess { .. } => !tested_here,
+                Plan::Fixed { t } => steps == t,
+            };
+            if test_due && self.session.kind == AgentKind::Random && steps == 0 {
+                // Random's best estimate is its best action so far: with none, the test is a
+                // failure that is never executed.
+                let result = unexecuted_test(&mut self.session);
+                self.record_test(result);
+                return self.next_move();
+            }
+            self.pending = Some(if test_due {
+                Move::Test(self.session.best_estimate().0)
+            } else {
+                let (action, decision) = self.session.propose();
+                Move::Explore(action, decision)
+            });
+        }
+        self.pending.as_ref()
+    }
+
+    /// Records the executed result of the pending move.
+    pub fn complete(&mut self, result: InteractionResult) -> Result<(), AgentError> {
+        match self.pending.take() {
+            Some(Move::Test(_)) => self.record_test(result),
+            Some(Move::Explore(_, decision)) => {
+                let opened = result.regret < self.session.config().protocol.success_regret;
+                self.session.observe(result, decision.as_ref())?;
+                let until_success = matches!(self.plan, Plan::UntilSuccess { .. });
+                if opened && until_success && self.session.config().protocol.stop_when_opened {
+                    self.stop_opened();
+                }
+            }
+            None => return Err(AgentError::NoPendingMove),
+        }
+        Ok(())
+    }
+
+    /// Runs the episode to its end, executing every move in the simulator.
+    pub fn run(&mut self) -> Result<EvalOutcome, AgentError> {
+        while let Some(m) = self.next_move() {
+            let action = m.action().clone();
+            let result = sim::execute(&self.session.mechanism, &action, self.session.config())?;
+            self.complete(result)?;
+        }
+        Ok(self.outcome.clone().expect("the loop ends with an outcome"))
+    }
+
+    /// Continues exploring past the stop until `steps` exploration actions, then tests once
+    /// (CPP-T read off a CPP episode). The outcome is that test's.
+    pub fn test_after(&mut self, steps: usize) -> Result<EvalOutcome, AgentError> {
+        if let Some(t) = self.session.tests.iter().find(|t| t.after == steps) {
+            return Ok(self.outcome_of(t.clone(), 1));
+        }
+        while self.session.steps.len() < steps {
+            self.session.explore_step()?;
+        }
+        let (action, _) = self.session.best_estimate();
+        let result = sim::execute(&self.session.mechanism, &action, self.session.config())?;
+        let test = self.session.record_test(result).clone();
+        Ok(self.outcome_of(test, 1))
+    }
+
+    fn record_test(&mut self, result: InteractionResult) {
+        let test = self.session.record_test(result).clone();
+        let success = test.result.regret < self.session.config().protocol.success_regret;
+        let stop = match self.plan {
+            Plan::UntilSuccess { cap } => success || test.after >= cap,
+            Plan::Fixed { .. } => true,
+        };
+        if stop {
+            let tests = match self.plan {
+                Plan::UntilSuccess { .. } => self.session.tests.len(),
+                Plan::Fixed { .. } => 1,
+            };
+            self.outcome = Some(self.outcome_of(test, tests));
+        }
+    }
+
+    /// The episode ends on an exploration action that opened the mechanism.
+    fn stop_opened(&mut self) {
+        let last = self.session.steps.last().expect("just observed");
+        let (regret, action) = (last.result.regret, last.result.action.params.clone());
+        self.outcome = Some(EvalOutcome {
+            seed: self.session.mechanism.seed,
+            interactions: self.session.steps.len() - 1,
+            success: true,
+            final_regret: regret,
+            tests: self.session.tests.len(),
+            final_action: action,
+        });
+    }
+
+    fn outcome_of(&self, test: TestRecord, tests: usize) -> EvalOutcome {
+        EvalOutcome {
+            seed: self.session.mechanism.seed,
+            interactions: test.after,
+            success: test.result.regret < self.session.config().protocol.success_regret,
+            final_regret: test.result.regret,
+            tests,
+            final_action: test.result.action.params,
+        }
+    }
+}
+
+fn unexecuted_test(session: &mut Session) -> InteractionResult {
+    let (action, _) = session.best_estimate();
+    InteractionResult { action, net_motion: 0.0, regret: 1.0, steps: 0, end: EndReason::Stalled, final_joint_position: 0.0 }
+}
+
+/// §8.5 for one agent on one mechanism: `Plan::for_agent` run to its end.
+pub fn evaluate_mechanism(session: Session, t: usize) -> Result<EvalOutcome, AgentError> {
+    let plan = Plan::for_agent(session.kind, session.config().protocol.max_interactions, t);
+    Episode::new(session, plan).run()
+}
+
+/// CPP, NN-only and CPP-T outcomes from one CPP session. Tests never become GP data and the
+/// search is deterministic, so CPP's session after k exploration steps is the state CPP-T
+/// reaches with T = k: NN-only is its test at 0, CPP-T its test at T, CPP its first success.
+/// Equal to three separate runs (tested).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct CppFamilyOutcome {
+    pub cpp: EvalOutcome,
+    pub nn_only: EvalOutcome,
+    pub cpp_t: EvalOutcome,
+}
+
+pub fn evaluate_cpp_family(session: Session, t: usize) -> Result<CppFamilyOutcome, AgentError> {
+    let cap = session.config().protocol.max_interactions;
+    let mut episode = Episode::new(session, Plan::UntilSuccess { cap });
+    let cpp = episode.run()?;
+    let nn_only = episode.test_after(0)?;
+    let cpp_t = episode.test_after(t)?;
+    Ok(CppFamilyOutcome { cpp, nn_only, cpp_t })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::gp::PriorMean;
+    use crate::mechanism::{Mechanism, MechanismKind};
+    use std::sync::Arc;
+
+    /// A smooth prior that is informative but wrong in places, so sessions take several steps.
+    struct Wavy;
+    impl PriorMean for Wavy {
+        fn mean_batch(&self, xs: &[f64], dim: usize, out: &mut [f64]) {
+            for (i, o) in out.iter_mut().enumerate() {
+                let x = &xs[i * dim..(i + 1) * dim];
+                *o = 0.08 * (2.0 * x[0]).sin().abs() * (1.0 + x[dim - 1]);
+            }
+        }
+    }
+
+    fn session(kind: AgentKind, m: Mechanism, c: &Config) -> Session {
+        Session::new(kind, m, c, Some(Arc::new(Wavy)), 200).unwrap()
+    }
+
+    #[test]
+    fn one_cpp_session_gives_the_same_outcomes_as_three_separate_runs() {
+        let mut c = Config::default();
+        c.protocol.max_interactions = 15;
+        for (domain, seed) in [(MechanismKind::Slider, 11), (MechanismKind::Slider, 12), (MechanismKind::Door, 13)] {
+            for t in [3, 20] {
+                let m = Mechanism::from_seed(domain, seed, &c);
+                let family = evaluate_cpp_family(session(AgentKind::Cpp, m, &c), t).unwrap();
+                let alone = |kind| evaluate_mechanism(session(kind, m, &c), t).unwrap();
+                assert_eq!(family.cpp, alone(AgentKind::Cpp), "{domain} {seed} T={t}");
+                assert_eq!(family.nn_only, alone(AgentKind::NnOnly), "{domain} {seed} T={t}");
+                assert_eq!(family.cpp_t, alone(AgentKind::CppT), "{domain} {seed} T={t}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_episode_tests_first_and_stops_on_success() {
+        let c = Config::default();
+        let m = Mechanism::from_seed(MechanismKind::Slider, 5, &c);
+        let mut e = Episode::new(session(AgentKind::GpUcb, m, &c), Plan::UntilSuccess { cap: 100 });
+        assert!(matches!(e.next_move(), Some(Move::Test(_))), "the zero-shot test comes first");
+        let again = e.next_move().unwrap().action().clone();
+        assert_eq!(&again, e.pending().unwrap().action(), "the same move until completed");
+        let out = e.run().unwrap();
+        let s = e.session();
+        assert_eq!(out.interactions, s.steps.len());
+        assert_eq!(s.tests.len(), s.steps.len() + 1, "one test before each exploration and one after the last");
+        assert!(out.success && s.tests[..s.tests.len() - 1].iter().all(|t| t.result.regret >= c.protocol.success_regret));
+        let first = s.tests[0].result.clone();
+        assert!(e.next_move().is_none());
+        assert!(matches!(e.complete(first), Err(AgentError::NoPendingMove)));
+    }
+
+    #[test]
+    fn stop_when_opened_counts_the_exploration_actions_before_the_opening_one() {
+        let mut c = Config::default();
+        c.protocol.max_interactions = 30;
+        let mut changed = 0;
+        for seed in 20..32 {
+            let m = Mechanism::from_seed(MechanismKind::Slider, seed, &c);
+            let faithful = evaluate_mechanism(session(AgentKind::GpUcb, m, &c), 0).unwrap();
+            let mut opened = c.clone();
+            opened.protocol.stop_when_opened = true;
+            let mut e = Episode::new(session(AgentKind::GpUcb, m, &opened), Plan::UntilSuccess { cap: 30 });
+            let out = e.run().unwrap();
+            assert!(out.interactions <= faithful.interactions, "seed {seed}: {} > {}", out.interactions, faithful.interactions);
+            let first_open = e.session().steps.iter().position(|s| s.result.regret < c.protocol.success_regret);
+            if let Some(j) = first_open.filter(|&j| j < faithful.interactions) {
+                assert_eq!(out.interactions, j, "seed {seed}");
+                changed += 1;
+            } else {
+                assert_eq!(out, faithful, "seed {seed}: unchanged when no exploration action opened it first");
+            }
+        }
+        assert!(changed > 0, "some GP-UCB exploration action opens a slider before its best estimate does");
+    }
+}
