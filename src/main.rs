@@ -62,6 +62,9 @@ enum Command {
         /// Open with the key-help overlay shown (F1 toggles it).
         #[arg(long)]
         help_overlay: bool,
+        /// Also run GP-UCB and Random on the mechanism for the convergence plot.
+        #[arg(long)]
+        compare: bool,
         #[arg(long, default_value_t = 1280)]
         width: u32,
         #[arg(long, default_value_t = 720)]
@@ -264,6 +267,7 @@ fn run() -> Result<()> {
         headless: false,
         play: false,
         help_overlay: false,
+        compare: false,
         steps: 5,
         every: 1,
         screenshots: None,
@@ -271,8 +275,22 @@ fn run() -> Result<()> {
         height: 720,
     });
     match command {
-        Command::Explore { domain, seed, agent, prior, headless, play, help_overlay, steps, every, screenshots, width, height } => {
-            let options = ExplorerOptions { config, domain, seed, agent, prior, width, height, play, help: help_overlay };
+        Command::Explore {
+            domain,
+            seed,
+            agent,
+            prior,
+            headless,
+            play,
+            help_overlay,
+            compare,
+            steps,
+            every,
+            screenshots,
+            width,
+            height,
+        } => {
+            let options = ExplorerOptions { config, domain, seed, agent, prior, width, height, play, help: help_overlay, compare };
             if headless {
                 let dir = screenshots.unwrap_or_else(|| PathBuf::from("screenshots"));
                 let report = explorer::run_headless(options, steps, every, &dir)?;

@@ -6,6 +6,7 @@
 //! async compute pool and drawn by `shaders/heatmap.wgsl`.
 
 pub mod camera;
+pub mod convergence;
 pub mod heatmap;
 pub mod session;
 pub mod state;
@@ -57,6 +58,8 @@ pub struct ExplorerOptions {
     pub play: bool,
     /// Open with the key-help overlay shown (F1 toggles it).
     pub help: bool,
+    /// Start the GP-UCB and Random comparison runs for the convergence plot at once.
+    pub compare: bool,
 }
 
 /// Whether a window can be opened at all.
@@ -80,6 +83,11 @@ impl Plugin for ExplorerPlugin {
             state.playback = state::Playback::Running;
         }
         state.view.show_help = o.help;
+        if o.compare {
+            let mut comparison = convergence::Comparison::default();
+            comparison.start(state.mechanism, &state.config);
+            app.insert_resource(comparison);
+        }
         // The primary egui context goes on the main camera explicitly: the explorer has
         // several cameras (context image, heatmaps) and egui's auto-attach picks any of them.
         app.insert_resource(bevy_egui::EguiGlobalSettings { auto_create_primary_context: false, ..default() });
@@ -89,6 +97,7 @@ impl Plugin for ExplorerPlugin {
             .init_resource::<HeatmapTask>()
             .init_resource::<heatmap::HeatmapLatency>()
             .init_resource::<ShownHeatmaps>()
+            .init_resource::<convergence::Comparison>() // unless `compare` inserted one
             .init_resource::<PriorCapture>()
             .insert_non_send(PriorNets::default())
             .add_plugins(MaterialPlugin::<HeatmapMaterial>::default())
@@ -307,7 +316,8 @@ fn prior_system(world: &mut World) {
     let mut s = world.resource_mut::<ExplorerState>();
     if s.mechanism == mechanism {
         let keypoints = prior.keypoints.clone();
-        s.set_prior(state::LoadedPrior { mean: std::sync::Arc::new(prior), keypoints });
+        let loaded = state::LoadedPrior::new(std::sync::Arc::new(prior), keypoints, policy, &s.config);
+        s.set_prior(loaded);
     }
 }
 
@@ -377,7 +387,8 @@ pub fn run_headless(options: ExplorerOptions, steps: usize, every: usize, dir: &
             update(app, frames);
             let s = app.world().resource::<ExplorerState>();
             let waiting_prior = s.waiting_for_prior() && s.error.is_none();
-            let busy = s.view.heatmap_dirty || app.world().resource::<HeatmapTask>().0.is_some() || waiting_prior;
+            let comparing = app.world().resource::<convergence::Comparison>().task.is_some();
+            let busy = s.view.heatmap_dirty || app.world().resource::<HeatmapTask>().0.is_some() || waiting_prior || comparing;
             if !busy {
                 break;
             }

@@ -61,6 +61,72 @@ pub struct LoadedPrior {
     pub mean: Arc<dyn PriorMean>,
     /// Spatial-softmax keypoints in [−1, 1] (x, y), for the context image.
     pub keypoints: Vec<[f64; 2]>,
+    /// The prior's best few distinct actions on a dense grid, best first, with their values.
+    pub top: Vec<(Action, f64)>,
+}
+
+impl LoadedPrior {
+    pub fn new(mean: Arc<dyn PriorMean>, keypoints: Vec<[f64; 2]>, policy: PolicyType, config: &Config) -> Self {
+        let top = top_actions(mean.as_ref(), policy, config, 3);
+        LoadedPrior { mean, keypoints, top }
+    }
+}
+
+/// The `k` best actions of `prior` on a dense grid of the action space, each far enough from
+/// the better ones (another motion direction, hinge side or radius) to be a distinct guess.
+pub fn top_actions(prior: &dyn PriorMean, policy: PolicyType, config: &Config, k: usize) -> Vec<(Action, f64)> {
+    let b = &config.actions;
+    let lerp = |r: [f64; 2], i: usize, n: usize| r[0] + (r[1] - r[0]) * i as f64 / (n - 1) as f64;
+    let grid: Vec<Vec<f64>> = match policy {
+        PolicyType::Prismatic => (0..180)
+            .flat_map(|i| (0..25).map(move |j| (i, j)))
+            .map(|(i, j)| vec![lerp(b.prismatic_pitch, i, 180), lerp(b.prismatic_q, j, 25)])
+            .collect(),
+        PolicyType::Revolute => (0..72)
+            .flat_map(|i| (0..12).flat_map(move |j| (0..4).map(move |l| (i, j, l))))
+            .map(|(i, j, l)| {
+                vec![
+                    b.revolute_pitch[0] + (b.revolute_pitch[1] - b.revolute_pitch[0]) * i as f64 / 72.0,
+                    lerp(b.revolute_radius, j, 12),
+                    lerp(b.revolute_q, l, 4),
+                ]
+            })
+            .collect(),
+    };
+    let mut scored: Vec<(Vec<f64>, f64)> = grid
+        .into_iter()
+        .map(|x| {
+            let v = prior.mean(&x);
+            (x, v)
+        })
+        .collect();
+    scored.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let direction = |x: &[f64]| match policy {
+        // The motion direction: (p, q) and (p ± π, −q) are the same motion.
+        PolicyType::Prismatic => {
+            if x[1] >= 0.0 {
+                x[0]
+            } else {
+                x[0] + std::f64::consts::PI
+            }
+        }
+        PolicyType::Revolute => x[0],
+    };
+    let distinct = |x: &[f64], y: &[f64]| {
+        let d = direction(x) - direction(y);
+        let angle = d.sin().atan2(d.cos()).abs();
+        angle > 0.35 || (policy == PolicyType::Revolute && (x[1] - y[1]).abs() > 0.03)
+    };
+    let mut top: Vec<(Action, f64)> = vec![];
+    for (x, v) in scored {
+        if top.len() == k {
+            break;
+        }
+        if top.iter().all(|(a, _)| distinct(&a.params, &x)) {
+            top.push((Action::clamped(policy, x, b), v));
+        }
+    }
+    top
 }
 
 /// An interaction being animated and what it is.
@@ -477,7 +543,7 @@ mod tests {
         let mut s = ExplorerState::new(c.clone(), domain, seed, agent);
         s.view.animate_tests = animate_tests;
         if agent.uses_prior() {
-            s.set_prior(LoadedPrior { mean: Arc::new(Wavy), keypoints: vec![] });
+            s.set_prior(LoadedPrior { mean: Arc::new(Wavy), keypoints: vec![], top: vec![] });
         }
         for _ in 0..10 * c.protocol.max_interactions + 10 {
             s.apply(Request::Step);

@@ -37,6 +37,7 @@ pub fn panel_system(
     mut state: ResMut<ExplorerState>,
     mut over_ui: ResMut<PointerOverUi>,
     views: Views,
+    mut comparison: ResMut<super::convergence::Comparison>,
     mut main_camera: Query<&mut Camera, With<super::MainCamera>>,
 ) -> Result {
     let context_tex = contexts.add_image(EguiTextureHandle::Strong(views.context.target.clone()));
@@ -63,6 +64,8 @@ pub fn panel_system(
             .exact_size(2.0 * 200.0 + 24.0)
             .show(&mut root, |ui| {
                 heatmaps(ui, &mut state, heat_tex, views.shown.0.as_ref());
+                ui.separator();
+                convergence(ui, &mut state, &mut comparison);
                 ui.separator();
                 history(ui, &mut state);
             })
@@ -227,7 +230,27 @@ fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::Tex
             let c = viridis(k as f32 / p.keypoints.len().max(1) as f32);
             painter.circle_stroke(egui::pos2(x, y), 3.5, egui::Stroke::new(1.5, egui::Color32::from_rgb(c[0], c[1], c[2])));
         }
-        ui.small(format!("{} spatial-softmax keypoints", p.keypoints.len()));
+        // The prior's top guesses as arrows from the handle, projected through the same camera.
+        let origin = crate::mechanism::geometry::handle_base_at_rest(&state.config, &state.mechanism);
+        let to_image = |w: bevy::math::DVec3| {
+            let (u, v) = crate::render::project(&state.config, w);
+            let (c, rr) = (&cam.crop_cols, &cam.crop_rows);
+            egui::pos2(
+                r.left() + r.width() * ((u - c[0] as f64) / (c[1] - c[0]) as f64) as f32,
+                r.top() + r.height() * ((v - rr[0] as f64) / (rr[1] - rr[0]) as f64) as f32,
+            )
+        };
+        for (i, (a, _)) in p.top.iter().enumerate() {
+            let pts: Vec<egui::Pos2> = a.trajectory(origin, 0.02).iter().map(|&w| to_image(w)).collect();
+            let orange = egui::Color32::from_rgba_unmultiplied(230, 158, 0, 255 - 70 * i as u8);
+            painter.add(egui::Shape::line(pts.clone(), egui::Stroke::new(2.0, orange)));
+            if let [.., a, b] = pts[..] {
+                let dir = (b - a).normalized() * 7.0;
+                let side = egui::vec2(-dir.y, dir.x) * 0.6;
+                painter.add(egui::Shape::convex_polygon(vec![b + dir * 0.3, b - dir + side, b - dir - side], orange, egui::Stroke::NONE));
+            }
+        }
+        ui.small(format!("{} spatial-softmax keypoints · orange: the prior's top {} actions", p.keypoints.len(), p.top.len()));
     }
 }
 
@@ -398,6 +421,28 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
         }
     }
     ui.small("dots: tried actions (colour = reward) · ring: next action · cross: best estimate");
+}
+
+fn convergence(ui: &mut egui::Ui, state: &mut ExplorerState, comparison: &mut super::convergence::Comparison) {
+    if let Some(e) = comparison.poll(state.mechanism) {
+        state.error = Some(e);
+    }
+    ui.horizontal(|ui| {
+        ui.strong("Convergence");
+        if comparison.task.is_some() {
+            ui.small("running GP-UCB and Random…");
+        } else if comparison.curves.is_empty() && ui.small_button("compare with GP-UCB and Random").clicked() {
+            comparison.start(state.mechanism, &state.config);
+        }
+        for c in &comparison.curves {
+            let colour = if c.agent == crate::agent::AgentKind::GpUcb { (86, 180, 233) } else { (204, 121, 167) };
+            let ends = c.points.last().map(|p| p.0).unwrap_or(0);
+            ui.small(
+                egui::RichText::new(format!("{} ({ends})", c.agent.name())).color(egui::Color32::from_rgb(colour.0, colour.1, colour.2)),
+            );
+        }
+    });
+    super::convergence::plot(ui, state, comparison);
 }
 
 fn history(ui: &mut egui::Ui, state: &mut ExplorerState) {

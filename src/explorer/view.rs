@@ -115,6 +115,20 @@ pub fn draw_paths(state: Res<ExplorerState>, mut gizmos: Gizmos) {
         let path: Vec<Vec3> = i.path().iter().map(|p| p.as_vec3() + Vec3::Y * 0.003).collect();
         gizmos.linestrip(path, Color::srgb(1.0, 0.85, 0.1));
     }
+    // The prior's top guesses, in orange (brightest first), where the user looks.
+    if let Some(p) = state.prior.as_ref().filter(|_| state.agent.uses_prior()) {
+        let origin = crate::mechanism::geometry::handle_base_at_rest(&state.config, &state.mechanism);
+        for (i, (a, _)) in p.top.iter().enumerate() {
+            let pts: Vec<Vec3> = a.trajectory(origin, 0.02).iter().map(|p| p.as_vec3() + Vec3::Y * 0.005).collect();
+            let alpha = 1.0 - 0.3 * i as f32;
+            let orange = Color::srgba(0.9, 0.62, 0.0, alpha);
+            if pts.len() >= 2 {
+                let n = pts.len();
+                gizmos.linestrip(pts[..n - 1].iter().copied(), orange);
+                gizmos.arrow(pts[n - 2], pts[n - 1], orange).with_tip_length(0.02);
+            }
+        }
+    }
     if let Some(best) = state.shown_test().map(|t| &t.result.action) {
         let origin = crate::mechanism::geometry::handle_base_at_rest(&state.config, &state.mechanism);
         let pts: Vec<Vec3> = best.trajectory(origin, 0.02).iter().map(|p| p.as_vec3() + Vec3::Y * 0.004).collect();
@@ -122,7 +136,7 @@ pub fn draw_paths(state: Res<ExplorerState>, mut gizmos: Gizmos) {
         if pts.len() >= 2 {
             let n = pts.len();
             gizmos.linestrip(pts[..n - 1].iter().copied(), red);
-            gizmos.arrow(pts[n - 2], pts[n - 1], red);
+            gizmos.arrow(pts[n - 2], pts[n - 1], red).with_tip_length(0.02);
         }
         if let Some(c) = best.rotation_centre(origin) {
             gizmos.sphere(Isometry3d::from_translation(c.as_vec3()), 0.006, red);
