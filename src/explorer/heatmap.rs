@@ -159,6 +159,8 @@ pub fn compute(gp: &Gp, prior: &dyn PriorMean, slice: &Slice, bounds: &ActionBou
     // Motion maps share the reference's scale 0..r*; σ and UCB use their own range.
     let motion = (0.0, r_star as f32);
     let (s, u) = (span(&maps[2]), span(&maps[3]));
+    // A flat σ map (no data yet) would stretch rounding noise over the whole colour scale.
+    let s = if s.1 - s.0 > 1e-6 * s.1.abs().max(1e-9) { s } else { (0.0, s.1.max(1e-6)) };
     HeatmapValues { ranges: [motion, motion, s, (u.0.min(0.0), u.1.max(1e-6))], maps }
 }
 
