@@ -245,7 +245,7 @@ fn prior(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
     let mut times = vec![];
     for img in &images {
         let t0 = Instant::now();
-        let p = NetworkPrior::new(&net, PolicyType::Prismatic, img, config);
+        let p = NetworkPrior::new(&net, PolicyType::Prismatic, img, config)?;
         let mut r = rng_for(1, 2);
         std::hint::black_box(CandidateSet::draw(PolicyType::Prismatic, config.search.candidates_evaluate, &mut r, &config.actions, &p));
         times.push(t0.elapsed().as_secs_f64() * 1e3);

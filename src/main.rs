@@ -188,6 +188,27 @@ enum Command {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// Diagnose a prior on novel mechanisms: search argmax against a dense grid, keypoint
+    /// entropy and spread, a linear probe from the keypoints (docs/RESULTS.md).
+    Diagnose {
+        #[arg(long, value_enum)]
+        domain: MechanismKind,
+        /// Prior network checkpoint (default assets/priors/DOMAIN.safetensors).
+        #[arg(long)]
+        prior: Option<PathBuf>,
+        #[arg(long, default_value_t = 1_000_000)]
+        seed_start: u64,
+        #[arg(long, default_value_t = 50)]
+        count: usize,
+        /// Mechanisms the probe is fitted on (training seeds: the probe never sees the evaluated ones).
+        #[arg(long, default_value_t = 0)]
+        probe_seed_start: u64,
+        #[arg(long, default_value_t = 100)]
+        probe_count: usize,
+        /// Write the JSON (summary and per mechanism) here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Run (or resume) a whole protocol: `articulate experiment --config experiments/NAME.toml`.
     Experiment {
         /// Output folder (overrides the experiment's `out`).
@@ -436,9 +457,53 @@ fn run() -> Result<()> {
             eprintln!("wrote {} (best validation loss {best:.3e}) and {}", out.display(), out.with_extension("csv").display());
             Ok(())
         }
+        Command::Diagnose { domain, prior, seed_start, count, probe_seed_start, probe_count, json } => {
+            let path = prior.unwrap_or_else(|| PathBuf::from(format!("assets/priors/{domain}.safetensors")));
+            diagnose(&config, domain, &path, (seed_start, count), (probe_seed_start, probe_count), json)
+        }
         Command::Experiment { .. } => unreachable!("handled above"),
         Command::Bench { json, out, skip } => bench::run(&config, json, out, &skip),
     }
+}
+
+/// `articulate diagnose`: the diagnostics of `experiment::diagnose` on seeds `eval`, the probe
+/// fitted on seeds `fit`.
+fn diagnose(
+    config: &Config,
+    domain: MechanismKind,
+    path: &std::path::Path,
+    eval: (u64, usize),
+    fit: (u64, usize),
+    json: Option<PathBuf>,
+) -> Result<()> {
+    use articulate::experiment::diagnose as d;
+    let (net, _) =
+        load_checkpoint(path, Some(domain), config, tch::Device::Cpu).with_context(|| format!("loading the prior {}", path.display()))?;
+    let mut renderer = ContextRenderer::new(config)?;
+    let policy = PolicyType::matched(domain);
+    let mut run = |(start, count): (u64, usize)| -> Result<(Vec<Mechanism>, Vec<d::MechanismDiagnosis>)> {
+        let mechs: Vec<Mechanism> = (0..count as u64).map(|i| Mechanism::from_seed(domain, start + i, config)).collect();
+        let images = renderer.render_context_batch(&mechs)?;
+        let priors = images.iter().map(|img| NetworkPrior::new(&net, policy, img, config).map(Arc::new)).collect::<Result<Vec<_>, _>>()?;
+        let diagnoses = d::diagnose(&mechs, &priors, config).context("executing the diagnosed actions")?;
+        Ok((mechs, diagnoses))
+    };
+    let (mechs, diagnoses) = run(eval)?;
+    let (fit_mechs, fit_diagnoses) = run(fit)?;
+    let summary = d::summarise(&diagnoses, &fit_diagnoses, &mechs, &fit_mechs, config);
+    let temperature = net.temperature().context("reading the spatial softmax's temperature")?;
+    eprintln!("{}\nlearned spatial-softmax temperature {temperature:.4}", serde_json::to_string_pretty(&summary)?);
+    let out = serde_json::json!({
+        "temperature": temperature,
+        "config": {"prior": path.display().to_string(), "seed_start": eval.0, "count": eval.1, "probe_seed_start": fit.0, "probe_count": fit.1, "resolved": config, "git_hash": articulate::GIT_HASH},
+        "summary": summary,
+        "per_mechanism": diagnoses,
+    });
+    if let Some(path) = json {
+        articulate::fsutil::write_atomic(&path, serde_json::to_string_pretty(&out)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
 }
 
 /// Loads a prior checkpoint and encodes the context image of each evaluated mechanism.
@@ -455,7 +520,10 @@ fn network_priors(
     let mut renderer = ContextRenderer::new(config)?;
     let images = renderer.render_context_batch(&mechs)?;
     let policy = PolicyType::matched(domain);
-    Ok(images.iter().map(|img| Arc::new(NetworkPrior::new(&net, policy, img, config)) as Arc<dyn PriorMean>).collect())
+    images
+        .iter()
+        .map(|img| Ok(Arc::new(NetworkPrior::new(&net, policy, img, config).context("encoding a context image")?) as Arc<dyn PriorMean>))
+        .collect()
 }
 
 /// A progress bar on a terminal, plain lines otherwise.

@@ -256,5 +256,6 @@ pub fn collect(
     Ok(done)
 }
 
+pub mod diagnose;
 pub mod plots;
 pub mod protocol;

@@ -202,8 +202,8 @@ pub fn run(exp: &ExperimentConfig, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit
                         let priors: Vec<Arc<dyn PriorMean>> = eval_images
                             .iter()
                             .flatten()
-                            .map(|img| Arc::new(NetworkPrior::new(&net, policy, img, config)) as Arc<dyn PriorMean>)
-                            .collect();
+                            .map(|img| Ok(Arc::new(NetworkPrior::new(&net, policy, img, config)?) as Arc<dyn PriorMean>))
+                            .collect::<Result<_, crate::prior::PriorError>>()?;
                         let outcomes = super::evaluate_cpp_family(domain, exp.eval_seed_start, exp.n, exp.t, config, &priors)?;
                         let seconds = t0.elapsed().as_secs_f64();
                         note_time(&out, "evaluate-prior-agents", &tag, Some(l), seconds)?;

@@ -314,6 +314,15 @@ fn prior_system(world: &mut World) {
         _ => return,
     };
     let mut s = world.resource_mut::<ExplorerState>();
+    let prior = match prior {
+        Ok(p) => p,
+        Err(e) => {
+            let e = format!("encoding the context image with {}: {e}", path.display());
+            s.error = Some(e.clone());
+            s.prior_error = Some(e);
+            return;
+        }
+    };
     if s.mechanism == mechanism {
         let keypoints = prior.keypoints.clone();
         let loaded = state::LoadedPrior::new(std::sync::Arc::new(prior), keypoints, policy, &s.config);

@@ -64,10 +64,10 @@ pub fn save_checkpoint(net: &PriorNet, path: &Path, domain: MechanismKind, extra
         .map(|n| {
             let t = &vars[*n];
             let shape = t.size().iter().map(|&s| s as usize).collect();
-            let v = Vec::<f32>::try_from(t.to_kind(Kind::Float).to_device(Device::Cpu).flatten(0, -1)).unwrap_or_default();
-            ((*n).clone(), v, shape)
+            let v = Vec::<f32>::try_from(t.to_kind(Kind::Float).to_device(Device::Cpu).flatten(0, -1))?;
+            Ok(((*n).clone(), v, shape))
         })
-        .collect();
+        .collect::<Result<_, tch::TchError>>()?;
     let arrays = data.iter().map(|(n, v, s)| (n.clone(), store::Array::F32(v, s.clone()))).collect();
     let mut meta = extra;
     meta.insert("format_version".into(), CHECKPOINT_VERSION.into());
@@ -177,17 +177,20 @@ pub struct NetworkPrior {
     pub z_im: Vec<f64>,
     /// Spatial-softmax keypoints in [−1, 1] (x, y), for drawing on the context image.
     pub keypoints: Vec<[f64; 2]>,
+    /// Each keypoint's attention entropy, normalised (1 = uniform over the image).
+    pub keypoint_entropy: Vec<f64>,
     head: ImageHead,
 }
 
 impl NetworkPrior {
-    pub fn new(net: &PriorNet, policy: PolicyType, image: &RgbImage, config: &Config) -> Self {
-        let (z, kp) = tch::no_grad(|| net.encode_images(&image_tensor(image, &config.camera).unsqueeze(0).to_device(net.vs.device())));
-        let z_im: Vec<f64> =
-            Vec::<f32>::try_from(z.to_device(Device::Cpu).flatten(0, -1)).unwrap_or_default().into_iter().map(f64::from).collect();
-        let kp: Vec<f32> = Vec::<f32>::try_from(kp.to_device(Device::Cpu).flatten(0, -1)).unwrap_or_default();
-        let head = net.head_weights().for_image(policy, &z_im);
-        NetworkPrior { policy, z_im, keypoints: kp.chunks_exact(2).map(|c| [c[0] as f64, c[1] as f64]).collect(), head }
+    pub fn new(net: &PriorNet, policy: PolicyType, image: &RgbImage, config: &Config) -> Result<Self, PriorError> {
+        let input = image_tensor(image, &config.camera).unsqueeze(0).to_device(net.vs.device());
+        let (z, kp, entropy) = tch::no_grad(|| net.encode_images_with_entropy(&input));
+        let z_im = network::to_f64_vec(&z)?;
+        let kp = network::to_f64_vec(&kp)?;
+        let head = net.head_weights()?.for_image(policy, &z_im);
+        let keypoints = kp.chunks_exact(2).map(|c| [c[0], c[1]]).collect();
+        Ok(NetworkPrior { policy, z_im, keypoints, keypoint_entropy: network::to_f64_vec(&entropy)?, head })
     }
 }
 
@@ -291,7 +294,10 @@ mod tests {
         assert_eq!(info.hidden, 8);
         let ds = synthetic(1, 4);
         let img = &ds.images[0];
-        let (a, b) = (NetworkPrior::new(&net, PolicyType::Prismatic, img, &c), NetworkPrior::new(&loaded, PolicyType::Prismatic, img, &c));
+        let (a, b) = (
+            NetworkPrior::new(&net, PolicyType::Prismatic, img, &c).unwrap(),
+            NetworkPrior::new(&loaded, PolicyType::Prismatic, img, &c).unwrap(),
+        );
         for s in &ds.samples {
             assert_eq!(a.mean(&s.params), b.mean(&s.params));
         }
@@ -339,7 +345,7 @@ mod tests {
                 let _ = std::fs::remove_file(&path);
             }
             let ds = synthetic(1, 20);
-            let prior = NetworkPrior::new(&net, PolicyType::Prismatic, &ds.images[0], &c);
+            let prior = NetworkPrior::new(&net, PolicyType::Prismatic, &ds.images[0], &c).unwrap();
             let xs: Vec<f64> = ds.samples.iter().flat_map(|s| s.params.clone()).collect();
             let mut batched = vec![0.0; ds.samples.len()];
             prior.mean_batch(&xs, 2, &mut batched);
@@ -384,7 +390,7 @@ mod tests {
                 let _ = std::fs::remove_file(&path);
                 assert_eq!((back.features, back.conditioning()), (features, conditioning));
                 for policy in [PolicyType::Prismatic, PolicyType::Revolute] {
-                    let prior = NetworkPrior::new(&back, policy, &img, &c);
+                    let prior = NetworkPrior::new(&back, policy, &img, &c).unwrap();
                     let t = image_tensor(&img, &c.camera).unsqueeze(0);
                     for _ in 0..5 {
                         let x: Vec<f64> = policy.bounds(&c.actions).iter().map(|b| rng.random_range(b[0]..b[1])).collect();

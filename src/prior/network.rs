@@ -172,8 +172,20 @@ impl PriorNet {
         self.vs.trainable_variables().iter().map(|t| t.numel() as i64).sum()
     }
 
+    /// The spatial softmax's learned temperature (features are divided by it).
+    pub fn temperature(&self) -> Result<f64, tch::TchError> {
+        Ok(to_f64_vec(&self.temperature)?.first().copied().unwrap_or(f64::NAN))
+    }
+
     /// §9.1: z_im (B × 2h) and the keypoints (B × h × 2, in [−1, 1], (x, y) order).
     pub fn encode_images(&self, images: &Tensor) -> (Tensor, Tensor) {
+        let (z, keypoints, _) = self.encode_images_with_entropy(images);
+        (z, keypoints)
+    }
+
+    /// [`PriorNet::encode_images`] plus each keypoint's spatial-softmax entropy (B × h),
+    /// normalised by log(H·W): 1 is a uniform attention map, 0 a single pixel.
+    pub fn encode_images_with_entropy(&self, images: &Tensor) -> (Tensor, Tensor, Tensor) {
         let x = images.narrow(2, 1, IMAGE_ROWS - 1).narrow(3, 1, IMAGE_COLS - 1);
         let pad = (self.conv1.ws.size()[2] - 1) / 2;
         let x = self.conv1.forward(&x.replication_pad2d([pad, pad, pad, pad])).relu();
@@ -189,7 +201,8 @@ impl PriorNet {
         let ky = (&p * gy).sum_dim_intlist([-1i64].as_slice(), false, Kind::Float);
         let keypoints = Tensor::stack(&[kx, ky], -1); // B × h × 2
         let z = self.scale.forward(&keypoints).reshape([b, 2 * c]);
-        (self.image_fc.forward(&z), keypoints)
+        let entropy = -(&p * (&p + 1e-12).log()).sum_dim_intlist([-1i64].as_slice(), false, Kind::Float) / ((h * w) as f64).ln();
+        (self.image_fc.forward(&z), keypoints, entropy)
     }
 
     /// Prediction for actions (N × n) with their image embeddings (N × 2h).
@@ -214,11 +227,11 @@ impl PriorNet {
     }
 
     /// Weights of the action encoders and head as plain arrays, for evaluation without tch.
-    pub fn head_weights(&self) -> HeadWeights {
+    pub fn head_weights(&self) -> Result<HeadWeights, tch::TchError> {
         let lin = |l: &nn::Linear| Dense::from_tensors(&l.ws, l.bs.as_ref());
         // The normalisation x' = (x − mid)/half folds into the first encoder layer.
-        let first = |k: usize| {
-            let mut d = lin(&self.encoders[k].0);
+        let first = |k: usize| -> Result<Dense, tch::TchError> {
+            let mut d = lin(&self.encoders[k].0)?;
             if let Some(a) = self.action_affine.as_ref().filter(|_| self.features == ActionFeatures::Raw) {
                 let (mid, half) = &a[k];
                 for o in 0..d.outputs {
@@ -229,17 +242,17 @@ impl PriorNet {
                     }
                 }
             }
-            d
+            Ok(d)
         };
-        HeadWeights {
-            encoders: [(first(0), lin(&self.encoders[0].1)), (first(1), lin(&self.encoders[1].1))],
-            fc1: lin(&self.fc1),
-            fc2: lin(&self.fc2),
-            fc5: lin(&self.fc5),
-            film: self.film.as_ref().map(lin),
+        Ok(HeadWeights {
+            encoders: [(first(0)?, lin(&self.encoders[0].1)?), (first(1)?, lin(&self.encoders[1].1)?)],
+            fc1: lin(&self.fc1)?,
+            fc2: lin(&self.fc2)?,
+            fc5: lin(&self.fc5)?,
+            film: self.film.as_ref().map(lin).transpose()?,
             features: self.features,
             feature_bounds: self.feature_bounds.clone(),
-        }
+        })
     }
 }
 
@@ -258,6 +271,12 @@ pub fn image_tensor(img: &RgbImage, cam: &CameraConfig) -> Tensor {
     Tensor::from_slice(&data).reshape([3, h as i64, w as i64])
 }
 
+/// A tensor's values as f64, on the CPU (an error, never an empty vector, if libtorch fails).
+pub fn to_f64_vec(t: &Tensor) -> Result<Vec<f64>, tch::TchError> {
+    let v = Vec::<f32>::try_from(t.to_kind(Kind::Float).to_device(tch::Device::Cpu).flatten(0, -1))?;
+    Ok(v.into_iter().map(f64::from).collect())
+}
+
 /// A dense layer y = W x + b, row-major W (out × in), as read from the network.
 #[derive(Debug, Clone)]
 pub struct Dense {
@@ -268,15 +287,15 @@ pub struct Dense {
 }
 
 impl Dense {
-    fn from_tensors(w: &Tensor, b: Option<&Tensor>) -> Self {
+    fn from_tensors(w: &Tensor, b: Option<&Tensor>) -> Result<Self, tch::TchError> {
         let size = w.size();
         let (outputs, inputs) = (size[0] as usize, size[1] as usize);
-        let w: Vec<f64> =
-            Vec::<f32>::try_from(w.to_kind(Kind::Float).flatten(0, -1)).unwrap_or_default().into_iter().map(f64::from).collect();
-        let b = b
-            .map(|b| Vec::<f32>::try_from(b.to_kind(Kind::Float)).unwrap_or_default().into_iter().map(f64::from).collect())
-            .unwrap_or_else(|| vec![0.0; outputs]);
-        Dense { w, b, inputs, outputs }
+        let w = to_f64_vec(w)?;
+        let b = match b {
+            Some(b) => to_f64_vec(b)?,
+            None => vec![0.0; outputs],
+        };
+        Ok(Dense { w, b, inputs, outputs })
     }
 
     fn weight(&self, o: usize, i: usize) -> f64 {
