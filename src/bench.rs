@@ -262,7 +262,7 @@ pub fn run(config: &Config, json_out: bool, file: Option<PathBuf>, skip: &[Strin
         if skip.iter().any(|s| s == name) {
             continue;
         }
-        eprintln!("bench: {name}");
+        tracing::info!("bench: {name}");
         f(config, &mut out)?;
     }
     out.insert("threads".into(), json!(rayon::current_num_threads()));

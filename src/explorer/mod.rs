@@ -190,7 +190,7 @@ fn frame_time_system(time: Res<Time>, mut ft: Local<f32>, mut log: Local<(f32, u
         log.0 += dt;
         log.1 += 1;
         if log.0 >= 5.0 {
-            eprintln!("fps {:.1} ({} frames in {:.1} s)", log.1 as f32 / log.0, log.1, log.0);
+            bevy::log::info!("fps {:.1} ({} frames in {:.1} s)", log.1 as f32 / log.0, log.1, log.0);
             *log = (0.0, 0);
         }
     }

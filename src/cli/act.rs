@@ -1,0 +1,105 @@
+//! `articulate act` and `articulate render`: one mechanism, by hand.
+
+use anyhow::{Context, Result, bail};
+use articulate::action::{Action, PolicyType, parse_action_list};
+use articulate::config::Config;
+use articulate::mechanism::{Mechanism, MechanismKind, rng_for, streams};
+use articulate::render::ContextRenderer;
+use articulate::sim;
+use clap::Args;
+use std::path::PathBuf;
+
+#[derive(Args)]
+pub struct ActArgs {
+    #[arg(long, value_enum)]
+    pub domain: MechanismKind,
+    #[arg(long)]
+    pub seed: u64,
+    /// Parameters: "pitch,q" for sliders, "pitch,radius,q" for doors.
+    #[arg(long, allow_hyphen_values = true, conflicts_with_all = ["ground_truth", "random"])]
+    pub action: Option<String>,
+    /// The mechanism's ground-truth action.
+    #[arg(long, conflicts_with = "random")]
+    pub ground_truth: bool,
+    /// K uniformly random matched actions.
+    #[arg(long)]
+    pub random: Option<usize>,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args)]
+pub struct RenderArgs {
+    #[arg(long, value_enum)]
+    pub domain: MechanismKind,
+    #[arg(long)]
+    pub seed: u64,
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The full 205 × 154 frame instead of the 116 × 118 network input.
+    #[arg(long)]
+    pub full: bool,
+}
+
+impl RenderArgs {
+    pub fn run(self, config: &Config) -> Result<()> {
+        let m = Mechanism::from_seed(self.domain, self.seed, config);
+        let mut renderer = ContextRenderer::new(config)?;
+        let img = if self.full { renderer.render_full(&m)? } else { renderer.render_context(&m)? };
+        img.save_png(&self.out)?;
+        tracing::info!("wrote {} ({}×{})", self.out.display(), img.width, img.height);
+        Ok(())
+    }
+}
+
+impl ActArgs {
+    pub fn run(self, config: &Config) -> Result<()> {
+        let ActArgs { domain, seed, action, ground_truth, random, json } = self;
+        let m = Mechanism::from_seed(domain, seed, config);
+        let actions = chosen_actions(&m, config, action, ground_truth, random)?;
+        let mut results = Vec::new();
+        for a in &actions {
+            let r = sim::execute(&m, a, config).with_context(|| format!("executing {:?}", a.params))?;
+            results.push(r);
+        }
+        if json {
+            let out = serde_json::json!({
+                "mechanism": {"kind": m.kind(), "seed": seed, "params": m.params_json()},
+                "results": results.iter().map(|r| serde_json::json!({
+                    "action": r.action.params, "net_motion": r.net_motion, "regret": r.regret, "steps": r.steps,
+                    "end": r.end,
+                })).collect::<Vec<_>>(),
+            });
+            println!("{}", serde_json::to_string_pretty(&out)?);
+        } else {
+            println!("{} seed {}: r* = {:.4} m", m.kind(), seed, m.max_net_motion(config));
+            for r in &results {
+                let params: Vec<String> = r.action.params.iter().map(|v| format!("{v:+.4}")).collect();
+                println!("  [{}]  motion {:.4} m  regret {:+.3}  steps {}", params.join(", "), r.net_motion, r.regret, r.steps);
+            }
+        }
+        Ok(())
+    }
+}
+
+fn chosen_actions(
+    m: &Mechanism,
+    config: &Config,
+    action: Option<String>,
+    ground_truth: bool,
+    random: Option<usize>,
+) -> Result<Vec<Action>> {
+    let policy = PolicyType::matched(m.kind());
+    Ok(if let Some(text) = action {
+        let params = parse_action_list(&text).map_err(anyhow::Error::msg).context("--action takes comma-separated numbers")?;
+        vec![Action::new(policy, params, &config.actions).context("the action is not valid for this mechanism type")?]
+    } else if ground_truth {
+        vec![Action::ground_truth(m, config)]
+    } else if let Some(k) = random {
+        let mut rng = rng_for(m.seed, streams::RANDOM_ACTIONS);
+        (0..k).map(|_| Action::random(policy, &mut rng, &config.actions)).collect()
+    } else {
+        bail!("say which action to execute: --action a,b[,c], --ground-truth or --random K");
+    })
+}

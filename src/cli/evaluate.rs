@@ -1,0 +1,133 @@
+//! `articulate evaluate` and `articulate diagnose`: agents and priors on novel mechanisms.
+
+use anyhow::{Context, Result};
+use articulate::action::PolicyType;
+use articulate::agent::AgentKind;
+use articulate::config::Config;
+use articulate::experiment::EvaluateSpec;
+use articulate::mechanism::{Mechanism, MechanismKind};
+use articulate::prior::{NetworkPrior, load_checkpoint};
+use articulate::render::ContextRenderer;
+use clap::Args;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+#[derive(Args)]
+pub struct EvaluateArgs {
+    #[arg(long, value_enum)]
+    pub domain: MechanismKind,
+    #[arg(long, value_enum)]
+    pub agent: AgentKind,
+    /// Prior network checkpoint (cpp, nn-only, cpp-t).
+    #[arg(long)]
+    pub prior: Option<PathBuf>,
+    /// CPP-T: GP-UCB steps before the best estimate.
+    #[arg(long)]
+    pub t: Option<usize>,
+    #[arg(long, default_value_t = 1_000_000)]
+    pub seed_start: u64,
+    #[arg(long, default_value_t = 20)]
+    pub count: usize,
+    /// Write the results JSON here (atomically).
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct DiagnoseArgs {
+    #[arg(long, value_enum)]
+    pub domain: MechanismKind,
+    /// Prior network checkpoint (default assets/priors/DOMAIN.safetensors).
+    #[arg(long)]
+    pub prior: Option<PathBuf>,
+    #[arg(long, default_value_t = 1_000_000)]
+    pub seed_start: u64,
+    #[arg(long, default_value_t = 50)]
+    pub count: usize,
+    /// Mechanisms the probe is fitted on (training seeds: the probe never sees the evaluated ones).
+    #[arg(long, default_value_t = 0)]
+    pub probe_seed_start: u64,
+    #[arg(long, default_value_t = 100)]
+    pub probe_count: usize,
+    /// Write the JSON (summary and per mechanism) here.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+impl EvaluateArgs {
+    pub fn run(self, config: &Config) -> Result<()> {
+        let EvaluateArgs { domain, agent, prior, t, seed_start, count, json } = self;
+        let t0 = std::time::Instant::now();
+        let prior_path = super::prior_or_default(prior, domain);
+        let priors = if agent.uses_prior() { Some(super::network_priors(config, domain, &prior_path, seed_start, count)?) } else { None };
+        let spec =
+            EvaluateSpec { domain, agent, seed_start, count, t, prior: agent.uses_prior().then(|| prior_path.display().to_string()) };
+        let bar = super::progress_bar(count as u64, &format!("{} on {}", agent.name(), domain));
+        let outcomes = articulate::experiment::evaluate(&spec, config, priors.as_deref(), &|_| bar.inc(1))?;
+        bar.finish_and_clear();
+        let s = articulate::experiment::Summary::of(&outcomes, config.protocol.max_interactions);
+        tracing::info!(
+            "{} on {count} {domain}: median {} (q25 {}, q75 {}), mean {:.2}, capped {} — {:.1} s",
+            agent.name(),
+            s.median,
+            s.q25,
+            s.q75,
+            s.mean,
+            s.capped,
+            t0.elapsed().as_secs_f64()
+        );
+        let text = serde_json::to_string_pretty(&articulate::experiment::evaluation_json(&spec, config, &outcomes))?;
+        match json {
+            Some(path) => articulate::fsutil::write_atomic(&path, &text).with_context(|| format!("writing {}", path.display()))?,
+            None => println!("{text}"),
+        }
+        Ok(())
+    }
+}
+
+impl DiagnoseArgs {
+    pub fn run(self, config: &Config) -> Result<()> {
+        let path = super::prior_or_default(self.prior, self.domain);
+        diagnose(config, self.domain, &path, (self.seed_start, self.count), (self.probe_seed_start, self.probe_count), self.json)
+    }
+}
+
+/// `articulate diagnose`: the diagnostics of `experiment::diagnose` on seeds `eval`, the probe
+/// fitted on seeds `fit`.
+fn diagnose(
+    config: &Config,
+    domain: MechanismKind,
+    path: &Path,
+    eval: (u64, usize),
+    fit: (u64, usize),
+    json: Option<PathBuf>,
+) -> Result<()> {
+    use articulate::experiment::diagnose as d;
+    let (net, _) =
+        load_checkpoint(path, Some(domain), config, tch::Device::Cpu).with_context(|| format!("loading the prior {}", path.display()))?;
+    let mut renderer = ContextRenderer::new(config)?;
+    let policy = PolicyType::matched(domain);
+    let mut run = |(start, count): (u64, usize)| -> Result<(Vec<Mechanism>, Vec<d::MechanismDiagnosis>)> {
+        let mechs: Vec<Mechanism> = (0..count as u64).map(|i| Mechanism::from_seed(domain, start + i, config)).collect();
+        let images = renderer.render_context_batch(&mechs)?;
+        let priors = images.iter().map(|img| NetworkPrior::new(&net, policy, img, config).map(Arc::new)).collect::<Result<Vec<_>, _>>()?;
+        let diagnoses = d::diagnose(&mechs, &priors, config).context("executing the diagnosed actions")?;
+        Ok((mechs, diagnoses))
+    };
+    let (mechs, diagnoses) = run(eval)?;
+    let (fit_mechs, fit_diagnoses) = run(fit)?;
+    let summary = d::summarise(&diagnoses, &fit_diagnoses, &mechs, &fit_mechs, config);
+    let temperature = net.temperature().context("reading the spatial softmax's temperature")?;
+    tracing::info!("{}\nlearned spatial-softmax temperature {temperature:.4}", serde_json::to_string_pretty(&summary)?);
+    let out = serde_json::json!({
+        "temperature": temperature,
+        "config": {"prior": path.display().to_string(), "seed_start": eval.0, "count": eval.1, "probe_seed_start": fit.0, "probe_count": fit.1, "resolved": config, "git_hash": articulate::GIT_HASH},
+        "summary": summary,
+        "per_mechanism": diagnoses,
+    });
+    if let Some(path) = json {
+        articulate::fsutil::write_atomic(&path, serde_json::to_string_pretty(&out)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,91 @@
+//! `articulate explore`: the explorer, in a window or headless.
+
+use anyhow::Result;
+use articulate::agent::AgentKind;
+use articulate::config::Config;
+use articulate::explorer::{self, ExplorerOptions};
+use articulate::mechanism::MechanismKind;
+use clap::{Args, Parser};
+use std::path::PathBuf;
+
+#[derive(Args)]
+pub struct ExploreArgs {
+    #[arg(long, value_enum, default_value_t = MechanismKind::Slider)]
+    pub domain: MechanismKind,
+    /// Mechanism seed (evaluation seeds start at 1,000,000; the shipped priors were trained on 0–99).
+    #[arg(long, default_value_t = 1_000_000)]
+    pub seed: u64,
+    /// Agent to step.
+    #[arg(long, value_enum, default_value_t = AgentKind::Cpp)]
+    pub agent: AgentKind,
+    /// Prior network (cpp, nn-only); default assets/priors/DOMAIN.safetensors.
+    #[arg(long)]
+    pub prior: Option<PathBuf>,
+    /// Run offscreen and write screenshots instead of opening a window.
+    #[arg(long)]
+    pub headless: bool,
+    /// Headless: at most this many exploration actions (the episode may stop earlier).
+    #[arg(long, default_value_t = 5)]
+    pub steps: usize,
+    /// Headless: a screenshot after every N-th exploration action (0: only the last).
+    #[arg(long, default_value_t = 1)]
+    pub every: usize,
+    /// Headless: folder for the PNG screenshots.
+    #[arg(long)]
+    pub screenshots: Option<PathBuf>,
+    /// Start stepping the agent at once.
+    #[arg(long)]
+    pub play: bool,
+    /// Open with the key-help overlay shown (F1 toggles it).
+    #[arg(long)]
+    pub help_overlay: bool,
+    /// Also run GP-UCB and Random on the mechanism for the convergence plot.
+    #[arg(long)]
+    pub compare: bool,
+    #[arg(long, default_value_t = 1280)]
+    pub width: u32,
+    #[arg(long, default_value_t = 720)]
+    pub height: u32,
+}
+
+impl ExploreArgs {
+    /// The explorer's defaults, as if `articulate explore` had been typed (one source: clap's).
+    pub fn defaults() -> Self {
+        #[derive(Parser)]
+        struct Only {
+            #[command(flatten)]
+            args: ExploreArgs,
+        }
+        Only::parse_from(["articulate"]).args
+    }
+
+    pub fn run(self, config: Config) -> Result<()> {
+        let ExploreArgs { domain, seed, agent, prior, headless, play, help_overlay, compare, steps, every, screenshots, width, height } =
+            self;
+        let options = ExplorerOptions { config, domain, seed, agent, prior, width, height, play, help: help_overlay, compare };
+        if !headless {
+            explorer::run_windowed(options)?;
+            return Ok(());
+        }
+        let dir = screenshots.unwrap_or_else(|| PathBuf::from("screenshots"));
+        let report = explorer::run_headless(options, steps, every, &dir)?;
+        for p in &report.screenshots {
+            tracing::info!("wrote {}", p.display());
+        }
+        match &report.session.outcome {
+            Some(o) => {
+                let what = if o.success { "success" } else { "no success" };
+                tracing::info!("episode: {what} after {} (final regret {:.3})", o.interactions, o.final_regret);
+            }
+            None => tracing::info!("episode: still running after {} exploration actions", report.session.steps.len()),
+        }
+        tracing::info!("wrote {}", dir.join("session.json").display());
+        let refreshes: Vec<f64> = report.heatmap_update_ms.iter().map(|v| (v * 10.0).round() / 10.0).collect();
+        tracing::info!(
+            "{} frames, mean {:.1} ms per frame (offscreen, screenshots included); heatmap refreshes (state change to upload): {refreshes:?} ms",
+            report.frames,
+            report.mean_frame_ms,
+        );
+        Ok(())
+    }
+}

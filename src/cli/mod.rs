@@ -1,0 +1,162 @@
+//! The command line: one `Args` struct and one `run` per subcommand, grouped by what they do.
+//! `main.rs` only sets up the process and dispatches here.
+
+mod act;
+mod evaluate;
+mod explore;
+mod train;
+
+use act::{ActArgs, RenderArgs};
+use anyhow::{Context, Result};
+use articulate::action::PolicyType;
+use articulate::config::Config;
+use articulate::gp::PriorMean;
+use articulate::mechanism::{Mechanism, MechanismKind};
+use articulate::prior::{NetworkPrior, load_checkpoint};
+use articulate::render::ContextRenderer;
+use clap::{Args, Parser, Subcommand};
+use evaluate::{DiagnoseArgs, EvaluateArgs};
+use explore::ExploreArgs;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use train::{CollectArgs, TrainArgs};
+
+#[derive(Parser)]
+#[command(name = "articulate", version, about = "Contextual Prior Prediction: learn visual priors for opening sliders and doors")]
+pub struct Cli {
+    /// TOML file overriding any of the reference defaults (see src/config.rs).
+    #[arg(long, global = true)]
+    config: Option<PathBuf>,
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Open the interactive 3D explorer (the default).
+    Explore(ExploreArgs),
+    /// Execute actions on one mechanism and report the reward.
+    Act(ActArgs),
+    /// Render a mechanism's context image through the reference camera.
+    Render(RenderArgs),
+    /// Collect training data: L mechanisms × M interactions with rendered context images.
+    Collect(CollectArgs),
+    /// Train the prior network on collected data.
+    Train(TrainArgs),
+    /// Evaluate an agent on novel mechanisms with seeds S..S+N−1.
+    Evaluate(EvaluateArgs),
+    /// Diagnose a prior on novel mechanisms: search argmax against a dense grid, keypoint
+    /// entropy and spread, a linear probe from the keypoints (docs/RESULTS.md).
+    Diagnose(DiagnoseArgs),
+    /// Run (or resume) a whole protocol: `articulate experiment --config experiments/NAME.toml`.
+    Experiment(ExperimentArgs),
+    /// Benchmarks; `--json` prints one object of timings.
+    Bench(BenchArgs),
+}
+
+#[derive(Args)]
+pub struct ExperimentArgs {
+    /// Output folder (overrides the experiment's `out`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct BenchArgs {
+    #[arg(long)]
+    pub json: bool,
+    /// Also write the JSON to this file.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Skip groups by name (physics, physics_ecs, gp, render, prior).
+    #[arg(long, value_delimiter = ',')]
+    pub skip: Vec<String>,
+}
+
+impl Cli {
+    /// Runs the chosen subcommand (the explorer when none is given).
+    pub fn run(self) -> Result<()> {
+        let command = self.command.unwrap_or_else(|| Command::Explore(ExploreArgs::defaults()));
+        if let Command::Experiment(args) = command {
+            // Here --config names the experiment file (which carries its own [config] overrides).
+            return run_experiment(self.config, args);
+        }
+        let config = load_config(&self.config)?;
+        match command {
+            Command::Explore(a) => a.run(config),
+            Command::Act(a) => a.run(&config),
+            Command::Render(a) => a.run(&config),
+            Command::Collect(a) => a.run(&config),
+            Command::Train(a) => a.run(config),
+            Command::Evaluate(a) => a.run(&config),
+            Command::Diagnose(a) => a.run(&config),
+            Command::Bench(a) => crate::bench::run(&config, a.json, a.out, &a.skip),
+            Command::Experiment(_) => unreachable!("handled above"),
+        }
+    }
+}
+
+fn run_experiment(config: Option<PathBuf>, args: ExperimentArgs) -> Result<()> {
+    use articulate::experiment::protocol;
+    let path = config.context("say which experiment to run: articulate experiment --config experiments/quick.toml")?;
+    let mut exp = protocol::ExperimentConfig::load(&path).map_err(|e| anyhow::anyhow!("{e}"))?;
+    if let Some(o) = args.out {
+        exp.out = Some(o);
+    }
+    let t0 = std::time::Instant::now();
+    let units = protocol::run(&exp, &mut |line| tracing::info!("[{:>7.1} s] {line}", t0.elapsed().as_secs_f64()))
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    tracing::info!("{} units in {:.1} s; results in {}", units.len(), t0.elapsed().as_secs_f64(), exp.out_dir().display());
+    Ok(())
+}
+
+fn load_config(path: &Option<PathBuf>) -> Result<Config> {
+    match path {
+        Some(p) => Config::from_toml_file(p).with_context(|| "fix the config file or drop --config to use the reference defaults"),
+        None => Ok(Config::default()),
+    }
+}
+
+/// `--prior`, or the shipped prior of the domain.
+fn prior_or_default(prior: Option<PathBuf>, domain: MechanismKind) -> PathBuf {
+    prior.unwrap_or_else(|| PathBuf::from(format!("assets/priors/{domain}.safetensors")))
+}
+
+/// Loads a prior checkpoint and encodes the context image of each evaluated mechanism.
+pub(crate) fn network_priors(
+    config: &Config,
+    domain: MechanismKind,
+    path: &Path,
+    seed_start: u64,
+    count: usize,
+) -> Result<Vec<Arc<dyn PriorMean>>> {
+    let (net, _) = load_checkpoint(path, Some(domain), config, tch::Device::Cpu)
+        .with_context(|| format!("loading the prior {} (train one with `articulate train`, or pass --prior)", path.display()))?;
+    let mechs: Vec<Mechanism> = (0..count as u64).map(|i| Mechanism::from_seed(domain, seed_start + i, config)).collect();
+    let mut renderer = ContextRenderer::new(config)?;
+    let images = renderer.render_context_batch(&mechs)?;
+    let policy = PolicyType::matched(domain);
+    images
+        .iter()
+        .map(|img| Ok(Arc::new(NetworkPrior::new(&net, policy, img, config).context("encoding a context image")?) as Arc<dyn PriorMean>))
+        .collect()
+}
+
+/// A progress bar on a terminal, plain lines otherwise.
+pub(crate) fn progress_bar(len: u64, what: &str) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if std::io::stderr().is_terminal() {
+        let bar = indicatif::ProgressBar::new(len);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} {elapsed_precise} (eta {eta})")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar.set_message(what.to_string());
+        bar
+    } else {
+        tracing::info!("{what}: {len} items");
+        let bar = indicatif::ProgressBar::hidden();
+        bar.set_length(len);
+        bar
+    }
+}

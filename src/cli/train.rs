@@ -1,0 +1,150 @@
+//! `articulate collect` and `articulate train`: the prior's data and its training.
+
+use anyhow::{Context, Result};
+use articulate::config::Config;
+use articulate::experiment::{CollectSpec, Strategy};
+use articulate::mechanism::{Mechanism, MechanismKind};
+use articulate::prior::dataset::Dataset;
+use articulate::prior::train::{Batching, TrainOptions};
+use articulate::render::ContextRenderer;
+use clap::Args;
+use std::path::PathBuf;
+
+#[derive(Args)]
+pub struct CollectArgs {
+    #[arg(long, value_enum)]
+    pub domain: MechanismKind,
+    #[arg(long, value_enum, default_value_t = Strategy::GpUcb)]
+    pub strategy: Strategy,
+    /// L, the number of training mechanisms.
+    #[arg(long, default_value_t = 100)]
+    pub mechanisms: usize,
+    /// M, interactions per mechanism.
+    #[arg(long, default_value_t = 100)]
+    pub interactions: usize,
+    #[arg(long, default_value_t = 0)]
+    pub seed_start: u64,
+    /// Output folder (resumable: a killed run continues from its log).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(Args)]
+pub struct TrainArgs {
+    #[arg(long)]
+    pub data: PathBuf,
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub epochs: Option<usize>,
+    #[arg(long)]
+    pub batch_size: Option<usize>,
+    #[arg(long)]
+    pub hidden: Option<i64>,
+    #[arg(long)]
+    pub seed: Option<u64>,
+    #[arg(long, value_enum, default_value_t = Batching::Grouped)]
+    pub batching: Batching,
+    /// Grouped batching: mechanisms per batch (default `training.mechanisms_per_batch`).
+    #[arg(long)]
+    pub mechanisms_per_batch: Option<usize>,
+    /// Grouped batching: interactions of each mechanism per batch (default `training.interactions_per_mechanism`).
+    #[arg(long)]
+    pub interactions_per_mechanism: Option<usize>,
+    /// libtorch threads (default `training.threads`).
+    #[arg(long)]
+    pub threads: Option<i32>,
+    /// Normalise action inputs to [−1, 1] (`network.normalise_actions`; the reference feeds them raw).
+    #[arg(long)]
+    pub normalise_actions: bool,
+    /// Training-data augmentation (default `training.augment`, none as the reference).
+    #[arg(long, value_enum)]
+    pub augment: Option<articulate::config::Augment>,
+    /// Learning-rate schedule (default `training.schedule`, constant as the reference).
+    #[arg(long, value_enum)]
+    pub schedule: Option<articulate::config::Schedule>,
+    /// Action encoder input (default `network.action_features`, raw as the reference).
+    #[arg(long, value_enum)]
+    pub action_features: Option<articulate::config::ActionFeatures>,
+    /// Image-action conditioning (default `network.conditioning`, concat as the reference).
+    #[arg(long, value_enum)]
+    pub conditioning: Option<articulate::config::Conditioning>,
+    /// Initial spatial-softmax temperature (default `network.initial_temperature`, 1.0).
+    #[arg(long)]
+    pub temperature: Option<f64>,
+    /// Use only the first L mechanisms and M interactions of each.
+    #[arg(long)]
+    pub l: Option<usize>,
+    #[arg(long)]
+    pub m: Option<usize>,
+}
+
+impl CollectArgs {
+    pub fn run(self, config: &Config) -> Result<()> {
+        let CollectArgs { domain, strategy, mechanisms, interactions, seed_start, out } = self;
+        let spec = CollectSpec { domain, strategy, mechanisms, interactions, seed_start };
+        let t0 = std::time::Instant::now();
+        let bar = super::progress_bar(mechanisms as u64, &format!("collect {domain} ({strategy:?})"));
+        let collected = articulate::experiment::collect(&spec, config, &out.join("collect-log.jsonl"), &|n| bar.set_position(n as u64))
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        bar.finish_and_clear();
+        let t_sim = t0.elapsed().as_secs_f64();
+        let mechs: Vec<Mechanism> = collected.iter().map(|c| c.mechanism).collect();
+        let images = ContextRenderer::new(config)?.render_context_batch(&mechs)?;
+        let info = serde_json::json!({"collect": spec, "resolved": config, "git_hash": articulate::GIT_HASH, "simulation_seconds": t_sim});
+        let ds = articulate::experiment::dataset_from(domain, info, &collected, images);
+        ds.save(&out)?;
+        let (m, n, s) = (ds.mechanisms.len(), ds.samples.len(), t0.elapsed().as_secs_f64());
+        tracing::info!("wrote {} ({m} mechanisms, {n} interactions) in {s:.1} s", out.display());
+        Ok(())
+    }
+}
+
+impl TrainArgs {
+    /// The config with this command's network flags applied (validated).
+    fn network_config(&self, mut config: Config) -> Result<Config> {
+        let n = &mut config.network;
+        n.action_features = self.action_features.unwrap_or(n.action_features);
+        n.conditioning = self.conditioning.unwrap_or(n.conditioning);
+        n.initial_temperature = self.temperature.unwrap_or(n.initial_temperature);
+        config.validate().context("the train flags give an invalid network")?;
+        Ok(config)
+    }
+
+    /// The training options: the config's, overridden by this command's flags.
+    fn options(&self, config: &Config) -> TrainOptions {
+        let mut opts = TrainOptions::from_config(config);
+        opts.epochs = self.epochs.unwrap_or(opts.epochs);
+        opts.batch_size = self.batch_size.unwrap_or(opts.batch_size);
+        opts.hidden = self.hidden.unwrap_or(opts.hidden);
+        opts.seed = self.seed.unwrap_or(opts.seed);
+        opts.batching = self.batching;
+        opts.mechanisms_per_batch = self.mechanisms_per_batch.unwrap_or(opts.mechanisms_per_batch).max(1);
+        opts.interactions_per_mechanism = self.interactions_per_mechanism.unwrap_or(opts.interactions_per_mechanism).max(1);
+        opts.threads = self.threads.unwrap_or(opts.threads).max(1);
+        opts.normalise_actions |= self.normalise_actions;
+        opts.augment = self.augment.unwrap_or(opts.augment);
+        opts.schedule = self.schedule.unwrap_or(opts.schedule);
+        opts
+    }
+
+    pub fn run(self, config: Config) -> Result<()> {
+        let ds = Dataset::load(&self.data)?;
+        let ds = ds.prefix(self.l.unwrap_or(usize::MAX), self.m.unwrap_or(usize::MAX));
+        let config = self.network_config(config)?;
+        let opts = self.options(&config);
+        let bar = super::progress_bar(opts.epochs as u64, &format!("train on {} interactions", ds.samples.len()));
+        let meta = std::collections::HashMap::from([("dataset".to_string(), self.data.display().to_string())]);
+        let logs = articulate::experiment::train_to_checkpoint(&ds, &config, &opts, &self.out, meta, &mut |e| {
+            bar.inc(1);
+            let line =
+                format!("epoch {:>3}: train {:.3e}  validation {:.3e}  {:.1} s", e.epoch, e.train_loss, e.validation_loss, e.seconds);
+            if bar.is_hidden() { tracing::info!("{line}") } else { bar.println(line) }
+        })
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+        bar.finish_and_clear();
+        let best = logs.iter().filter(|e| e.validation_loss.is_finite()).map(|e| e.validation_loss).fold(f64::INFINITY, f64::min);
+        tracing::info!("wrote {} (best validation loss {best:.3e}) and {}", self.out.display(), self.out.with_extension("csv").display());
+        Ok(())
+    }
+}
