@@ -223,12 +223,6 @@ impl Mechanism {
         }
     }
 
-    /// Regret e = (r* − motion)/r*.
-    pub fn regret(&self, net_motion: f64, config: &Config) -> f64 {
-        let r = self.max_net_motion(config);
-        (r - net_motion) / r
-    }
-
     /// Parameters as a flat JSON object (the `act --json` schema).
     pub fn params_json(&self) -> serde_json::Value {
         match &self.params {

@@ -18,8 +18,6 @@ use serde::{Deserialize, Serialize};
 pub enum SimError {
     #[error("physics became non-finite at step {step} (position {position:?}); no reward is reported")]
     NonFinite { step: usize, position: [f64; 3] },
-    #[error("a {action:?} action cannot drive a {mechanism} (policy and mechanism types differ: {detail})")]
-    Unsupported { action: PolicyType, mechanism: &'static str, detail: &'static str },
 }
 
 fn to_f32(v: DVec3) -> Vec3 {
@@ -31,7 +29,6 @@ fn to_f32(v: DVec3) -> Vec3 {
 pub struct MechanismWorld {
     world: PhysicsWorld,
     moving: RigidBodyHandle,
-    joint: ImpulseJointHandle,
     /// Handle cylinder centre in the moving body's frame (where the force is applied).
     handle_centre_local: Vec3,
     /// Handle-base point in the moving body's frame (where errors and motion are measured).
@@ -74,11 +71,10 @@ impl MechanismWorld {
                     .local_anchor1(to_f32(centre - board_centre))
                     .local_anchor2(Vec3::ZERO)
                     .limits([(-s.range / 2.0) as f32, (s.range / 2.0) as f32]);
-                let joint = world.impulse_joints.insert(board, moving, joint, true);
+                world.impulse_joints.insert(board, moving, joint, true);
                 MechanismWorld {
                     world,
                     moving,
-                    joint,
                     handle_centre_local: Vec3::ZERO,
                     handle_base_local: Vec3::new(0.0, -l / 2.0, 0.0),
                     joint_reference: (centre, axis),
@@ -111,12 +107,11 @@ impl MechanismWorld {
                     .local_anchor1(to_f32(hinge - board_centre))
                     .local_anchor2(Vec3::ZERO)
                     .limits([lo as f32, hi as f32]);
-                let joint = world.impulse_joints.insert(board, moving, joint, true);
+                world.impulse_joints.insert(board, moving, joint, true);
                 let centre = to_f32(handle);
                 MechanismWorld {
                     world,
                     moving,
-                    joint,
                     handle_centre_local: centre,
                     handle_base_local: centre - Vec3::new(0.0, (l / 2.0) as f32, 0.0),
                     joint_reference: (hinge, DVec3::Z),
@@ -181,10 +176,6 @@ impl MechanismWorld {
             && b.angvel().is_finite()
             && b.rotation().is_finite()
             && self.world.quarantine().is_empty()
-    }
-
-    pub fn joint_handle(&self) -> ImpulseJointHandle {
-        self.joint
     }
 }
 

@@ -18,7 +18,9 @@ fn err(path: &Path, e: impl std::fmt::Display) -> PlotError {
 fn ensure_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
-        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT);
+        if plotters::style::register_font("sans-serif", FontStyle::Normal, epaint_default_fonts::UBUNTU_LIGHT).is_err() {
+            tracing::warn!("cannot register the plot font: figures fall back to plotters' default");
+        }
     });
 }
 

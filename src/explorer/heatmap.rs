@@ -186,9 +186,8 @@ fn data_image() -> Image {
 }
 
 pub fn setup_heatmaps(world: &mut World) {
-    let _ = world
-        .resource_mut::<Assets<Shader>>()
-        .insert(&HEATMAP_SHADER, Shader::from_wgsl(include_str!("../../shaders/heatmap.wgsl"), "shaders/heatmap.wgsl"));
+    let mut shaders = world.resource_mut::<Assets<Shader>>();
+    crate::render::insert_shader(&mut shaders, &HEATMAP_SHADER, include_str!("../../shaders/heatmap.wgsl"), "shaders/heatmap.wgsl");
     let image = crate::render::new_target_image(&mut world.resource_mut::<Assets<Image>>(), 2 * TILE, 2 * TILE);
     let data = [(); 4].map(|_| world.resource_mut::<Assets<Image>>().add(data_image()));
     let materials = data

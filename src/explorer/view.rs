@@ -46,7 +46,7 @@ pub fn setup_view(
     mut materials: ResMut<Assets<ShadedMaterial>>,
     mut shaders: ResMut<Assets<Shader>>,
 ) {
-    let _ = shaders.insert(&SHADED_SHADER, Shader::from_wgsl(include_str!("../../shaders/shaded.wgsl"), "shaders/shaded.wgsl"));
+    crate::render::insert_shader(&mut shaders, &SHADED_SHADER, include_str!("../../shaders/shaded.wgsl"), "shaders/shaded.wgsl");
     commands.insert_resource(ViewAssets { cube: meshes.add(Cuboid::new(1.0, 1.0, 1.0)), cylinder: meshes.add(Cylinder::new(1.0, 1.0)) });
     // Floor.
     commands.spawn((

@@ -81,10 +81,6 @@ impl Loaded {
         self.metadata()?.get(key).cloned().ok_or_else(|| StoreError::Metadata { path: self.path.clone(), key: key.into() })
     }
 
-    pub fn names(&self) -> Result<Vec<String>, StoreError> {
-        Ok(self.parsed()?.names().into_iter().map(String::from).collect())
-    }
-
     fn view(&self, name: &str, dtype: Dtype) -> Result<(Vec<u8>, Vec<usize>), StoreError> {
         let st = self.parsed()?;
         let v = st.tensor(name).map_err(|_| StoreError::Missing { path: self.path.clone(), name: name.into() })?;

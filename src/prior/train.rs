@@ -234,10 +234,6 @@ fn epoch_batches(
 }
 
 /// Mean of per-batch MSEs over the validation mechanisms (batches of `batch_size` in order).
-pub fn validation_loss(net: &PriorNet, ds: &Dataset, config: &Config, first_val: usize, batch_size: usize, device: Device) -> f64 {
-    validation_loss_with(net, ds, &tensors(ds, config, device), first_val, batch_size, device)
-}
-
 fn validation_loss_with(net: &PriorNet, ds: &Dataset, t: &Tensors, first_val: usize, batch_size: usize, device: Device) -> f64 {
     let mut losses = vec![];
     tch::no_grad(|| {

@@ -112,10 +112,16 @@ pub struct ContextRenderPlugin;
 impl Plugin for ContextRenderPlugin {
     fn build(&self, app: &mut App) {
         app.add_plugins(MaterialPlugin::<FlatMaterial>::default());
-        let _ = app
-            .world_mut()
-            .resource_mut::<Assets<Shader>>()
-            .insert(&FLAT_SHADER, Shader::from_wgsl(include_str!("../../shaders/flat.wgsl"), "shaders/flat.wgsl"));
+        let mut shaders = app.world_mut().resource_mut::<Assets<Shader>>();
+        insert_shader(&mut shaders, &FLAT_SHADER, include_str!("../../shaders/flat.wgsl"), "shaders/flat.wgsl");
+    }
+}
+
+/// Registers an embedded WGSL shader under its fixed handle (a failure is logged: the
+/// materials using it would then render nothing, which the tests of the images catch).
+pub fn insert_shader(shaders: &mut Assets<Shader>, handle: &Handle<Shader>, source: &'static str, path: &'static str) {
+    if let Err(e) = shaders.insert(handle, Shader::from_wgsl(source, path)) {
+        tracing::error!("cannot register the shader {path}: {e}");
     }
 }
 
@@ -141,12 +147,31 @@ pub fn headless_plugins() -> bevy::app::PluginGroupBuilder {
         .disable::<bevy::log::LogPlugin>()
 }
 
+thread_local! {
+    /// Set while [`guard_adapter`] runs on this thread: its expected panic is not printed.
+    static GUARDING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Installs, once per process, a panic hook that stays quiet on a guarding thread and defers
+/// to the previous hook everywhere else — so parallel tests never see the hook swapped.
+fn install_quiet_hook() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !GUARDING.with(|g| g.get()) {
+                previous(info);
+            }
+        }));
+    });
+}
+
 /// Runs `build` and turns bevy's "Unable to find a GPU" panic into a typed error.
 pub fn guard_adapter<T>(build: impl FnOnce() -> T) -> Result<T, RenderError> {
-    let hook = std::panic::take_hook();
-    std::panic::set_hook(Box::new(|_| {}));
+    install_quiet_hook();
+    GUARDING.with(|g| g.set(true));
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(build));
-    std::panic::set_hook(hook);
+    GUARDING.with(|g| g.set(false));
     result.map_err(|payload| {
         let detail = payload
             .downcast_ref::<&str>()
@@ -172,8 +197,10 @@ pub fn finish_app(app: &mut App) -> Result<(), RenderError> {
 
 /// Waits for the GPU to finish the submitted work.
 pub fn wait_for_gpu(world: &World) {
-    if let Some(device) = world.get_resource::<RenderDevice>() {
-        let _ = device.wgpu_device().poll(PollType::Wait { submission_index: None, timeout: None });
+    if let Some(device) = world.get_resource::<RenderDevice>()
+        && let Err(e) = device.wgpu_device().poll(PollType::Wait { submission_index: None, timeout: None })
+    {
+        tracing::warn!("waiting for the GPU: {e}");
     }
 }
 
