@@ -262,6 +262,24 @@ pub struct CameraConfig {
     pub norm_std: [f64; 3],
 }
 
+impl CameraConfig {
+    /// §3.1 pinhole model: full-frame continuous (u, v) of a world point, in the reference's
+    /// convention (pixel (c, r) of our frame samples (c + ½ + offset_x, r + ½ + offset_y)).
+    /// The camera looks along −y from `eye`, world +x to the image's left, +z up.
+    pub fn project(&self, p: [f64; 3]) -> (f64, f64) {
+        let f = (self.height as f64 / 2.0) / (self.vertical_fov_deg.to_radians() / 2.0).tan();
+        let d = self.eye[1] - p[1];
+        let u = self.width as f64 / 2.0 - f * (p[0] - self.eye[0]) / d;
+        let v = self.height as f64 / 2.0 - f * (p[2] - self.eye[2]) / d;
+        (u, v)
+    }
+
+    /// The flat context-image colour of a material: floor(ambient · 255 · RGB) (§3.1).
+    pub fn flat_rgb(&self, colour: [f64; 3]) -> [u8; 3] {
+        colour.map(|c| (self.ambient * 255.0 * c).floor() as u8)
+    }
+}
+
 impl Default for CameraConfig {
     fn default() -> Self {
         Self {

@@ -3,7 +3,8 @@
 //! A simulated robot opens sliders and doors it has never seen, by learning from images which
 //! actions are likely to work. Modules follow the domain:
 //!
-//! - [`fsutil`]: the bottom layer of small utilities (atomic writes);
+//! - [`fsutil`], [`linalg`], [`raster`], [`stats`]: the bottom layer (atomic writes, vector
+//!   kernels, RGB images, quantiles);
 //! - [`config`]: every number of the reference system, in one serde struct;
 //! - [`mechanism`]: busyboxes with one slider or door, drawn from a seed;
 //! - [`action`]: parameterised prismatic / revolute actions and their trajectories;
@@ -24,10 +25,13 @@ pub mod experiment;
 pub mod explorer;
 pub mod fsutil;
 pub mod gp;
+pub mod linalg;
 pub mod mechanism;
 pub mod prior;
+pub mod raster;
 pub mod render;
 pub mod sim;
+pub mod stats;
 
 /// Git hash of the build, recorded in results and checkpoints.
 pub const GIT_HASH: &str = env!("ARTICULATE_GIT_HASH");

@@ -237,8 +237,12 @@ mod render {
     use super::*;
     use articulate::mechanism::geometry;
     use articulate::render::scene::Role;
-    use articulate::render::{ContextRenderer, RgbImage, project};
+    use articulate::render::{ContextRenderer, RgbImage};
     use bevy::math::DVec3;
+
+    fn project(c: &Config, p: DVec3) -> (f64, f64) {
+        c.camera.project(p.to_array())
+    }
 
     /// Continuous model coordinates of pixel (c, r) of our frame.
     fn model_uv(c: &Config, col: u32, row: u32) -> (f64, f64) {

@@ -9,6 +9,7 @@ use crate::config::Config;
 use crate::gp::PriorMean;
 use crate::mechanism::{Mechanism, MechanismParams, geometry};
 use crate::prior::NetworkPrior;
+use crate::stats::{correlation, std_dev};
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 use std::sync::Arc;
@@ -132,7 +133,7 @@ pub fn grid_argmax(prior: &dyn PriorMean, policy: PolicyType, config: &Config) -
 /// The handle base at rest in the keypoints' coordinates: [−1, 1] over the encoder's input,
 /// which is the crop without its first row and column.
 fn handle_in_keypoint_units(m: &Mechanism, config: &Config) -> [f64; 2] {
-    let (u, v) = crate::render::project(config, geometry::handle_base_at_rest(config, m));
+    let (u, v) = config.camera.project(geometry::handle_base_at_rest(config, m).to_array());
     let cam = &config.camera;
     let (w, h) = ((cam.crop_cols[1] - cam.crop_cols[0]) as f64 - 1.0, (cam.crop_rows[1] - cam.crop_rows[0]) as f64 - 1.0);
     let x = (u - cam.crop_cols[0] as f64 - 1.0) / (w - 1.0) * 2.0 - 1.0;
@@ -149,7 +150,7 @@ pub fn summarise(
     config: &Config,
 ) -> DiagnosisSummary {
     let e = config.protocol.success_regret;
-    let med = |mut v: Vec<f64>| crate::experiment::quantile(&sorted(&mut v), 0.5);
+    let med = |mut v: Vec<f64>| crate::stats::median(&mut v);
     let entropies: Vec<f64> = eval.iter().flat_map(|d| d.keypoint_entropy.iter().copied()).collect();
     let coords = |d: &MechanismDiagnosis| d.keypoints.iter().flat_map(|k| [k[0], k[1]]).collect::<Vec<f64>>();
     let columns: Vec<Vec<f64>> = transpose(&eval.iter().map(coords).collect::<Vec<_>>());
@@ -193,7 +194,7 @@ fn probe(
     };
     let quartiles = |mut errs: Vec<f64>| {
         let s = sorted(&mut errs);
-        (crate::experiment::quantile(&s, 0.5), crate::experiment::quantile(&s, 0.75))
+        (crate::stats::quantile(&s, 0.5), crate::stats::quantile(&s, 0.75))
     };
     match mechanisms.first().map(|m| &m.params) {
         Some(MechanismParams::Door(_)) => {
@@ -257,35 +258,18 @@ fn transpose(rows: &[Vec<f64>]) -> Vec<Vec<f64>> {
     (0..n).map(|j| rows.iter().map(|r| r[j]).collect()).collect()
 }
 
-fn mean(v: &[f64]) -> f64 {
-    v.iter().sum::<f64>() / v.len().max(1) as f64
-}
-
-fn std_dev(v: &[f64]) -> f64 {
-    let m = mean(v);
-    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len().max(1) as f64).sqrt()
-}
-
-fn correlation(a: &[f64], b: &[f64]) -> f64 {
-    let (ma, mb) = (mean(a), mean(b));
-    let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
-    let (sa, sb) = (std_dev(a) * (a.len() as f64).sqrt(), std_dev(b) * (b.len() as f64).sqrt());
-    if sa * sb > 0.0 { cov / (sa * sb) } else { 0.0 }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn ridge_recovers_a_linear_map_and_correlation_is_signed() {
+    fn ridge_recovers_a_linear_map() {
         let x = DMatrix::from_fn(50, 3, |i, j| if j == 2 { 1.0 } else { ((i * (j + 3)) % 7) as f64 });
         let w = DVector::from_vec(vec![0.5, -2.0, 1.0]);
         let got = ridge(&x, &(&x * &w)).unwrap();
         assert!((got - w).norm() < 0.02);
-        let a = [1.0, 2.0, 3.0, 4.0];
-        assert!((correlation(&a, &[2.0, 4.0, 6.0, 8.0]) - 1.0).abs() < 1e-12);
-        assert!((correlation(&a, &[8.0, 6.0, 4.0, 2.0]) + 1.0).abs() < 1e-12);
+        let bad = DMatrix::from_element(5, 2, f64::NAN);
+        assert!(ridge(&bad, &DVector::zeros(5)).is_none(), "non-finite inputs give no probe");
     }
 
     #[test]

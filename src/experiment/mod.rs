@@ -6,6 +6,7 @@ use crate::config::Config;
 use crate::episode::{CppFamilyOutcome, EvalOutcome, evaluate_mechanism};
 use crate::gp::PriorMean;
 use crate::mechanism::{Mechanism, MechanismKind};
+use crate::stats::quantile;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -23,15 +24,6 @@ pub struct Summary {
     pub mean: f64,
     pub capped: usize,
     pub count: usize,
-}
-
-pub fn quantile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    let pos = q * (sorted.len() - 1) as f64;
-    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
-    sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
 }
 
 impl Summary {
@@ -110,19 +102,6 @@ pub fn evaluation_json(spec: &EvaluateSpec, config: &Config, outcomes: &[EvalOut
         "per_mechanism": outcomes,
         "summary": Summary::of(outcomes, config.protocol.max_interactions),
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn quantiles_follow_numpy_linear() {
-        let v = [1.0, 2.0, 3.0, 4.0];
-        assert_eq!(quantile(&v, 0.5), 2.5);
-        assert_eq!(quantile(&v, 0.25), 1.75);
-        assert_eq!(quantile(&v, 0.75), 3.25);
-    }
 }
 
 /// How training data is collected (§10.2).

@@ -358,7 +358,7 @@ fn pooled(units: &[Unit], f: impl Fn(&Unit) -> bool, value: impl Fn(&EvalOutcome
         return None;
     }
     v.sort_by(f64::total_cmp);
-    Some((super::quantile(&v, 0.5), super::quantile(&v, 0.25), super::quantile(&v, 0.75)))
+    Some((crate::stats::quantile(&v, 0.5), crate::stats::quantile(&v, 0.25), crate::stats::quantile(&v, 0.75)))
 }
 
 /// (L, median, q25, q75) of `value` pooled over models and mechanisms, for each L with data.

@@ -38,6 +38,8 @@ pub enum ExplorerError {
     NoDisplay,
     #[error(transparent)]
     Render(#[from] crate::render::RenderError),
+    #[error(transparent)]
+    Raster(#[from] crate::raster::RasterError),
     #[error("cannot write screenshots to {path}: {source}")]
     Screenshots { path: String, source: std::io::Error },
     #[error("the explorer's episode failed: {0}")]

@@ -233,7 +233,7 @@ fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::Tex
         // The prior's top guesses as arrows from the handle, projected through the same camera.
         let origin = crate::mechanism::geometry::handle_base_at_rest(&state.config, &state.mechanism);
         let to_image = |w: bevy::math::DVec3| {
-            let (u, v) = crate::render::project(&state.config, w);
+            let (u, v) = state.config.camera.project(w.to_array());
             let (c, rr) = (&cam.crop_cols, &cam.crop_rows);
             egui::pos2(
                 r.left() + r.width() * ((u - c[0] as f64) / (c[1] - c[0]) as f64) as f32,

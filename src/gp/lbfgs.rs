@@ -4,6 +4,8 @@
 //! whose gradient pushes outward are frozen, the rest follow the two-loop L-BFGS direction,
 //! and a projected backtracking (Armijo) line search keeps every iterate feasible.
 
+use crate::linalg::dot_serial as dot;
+
 /// Per-dimension [lower, upper].
 pub type Bounds = [Vec<f64>; 2];
 
@@ -36,10 +38,6 @@ fn project(x: &mut [f64], b: &Bounds) {
     for (i, v) in x.iter_mut().enumerate() {
         *v = v.clamp(b[0][i], b[1][i]);
     }
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 /// Projected gradient: zero where a variable sits on a bound and the gradient pushes out.

@@ -16,7 +16,7 @@ use crate::action::PolicyType;
 pub use crate::config::Augment;
 use crate::config::Config;
 use crate::mechanism::{Mechanism, MechanismKind, MechanismParams};
-use crate::render::RgbImage;
+use crate::raster::RgbImage;
 use bevy::math::DVec3;
 use rand::Rng;
 use std::f64::consts::{PI, TAU};
@@ -81,7 +81,7 @@ impl BoardSymmetry {
             return img.clone();
         }
         let frame = CropFrame::new(config);
-        let board = crate::render::scene::Role::Board.flat_rgb(config);
+        let board = config.camera.flat_rgb(config.busybox.colour);
         let (w, h) = (img.width as usize, img.height as usize);
         let mut data = Vec::with_capacity(img.data.len());
         for r in 0..h {
@@ -172,7 +172,7 @@ impl CropFrame {
     fn new(config: &Config) -> Self {
         let cam = &config.camera;
         let axis = DVec3::new(cam.eye[0], cam.eye[1] - 1.0, cam.eye[2]);
-        let (u, v) = crate::render::project(config, axis);
+        let (u, v) = config.camera.project(axis.to_array());
         // Pixel (c, r) samples (c + ½ + offset_x, r + ½ + offset_y).
         let col = u - 0.5 - cam.sample_offset_px[0] - cam.crop_cols[0] as f64;
         let row = v - 0.5 - cam.sample_offset_px[1] - cam.crop_rows[0] as f64;
@@ -193,7 +193,7 @@ impl CropFrame {
     fn pixel(config: &Config, x: f64, z: f64) -> (f64, f64) {
         let cam = &config.camera;
         let p = crate::mechanism::geometry::world_from_board(config, x, config.busybox.thickness / 2.0, z);
-        let (u, v) = crate::render::project(config, p);
+        let (u, v) = config.camera.project(p.to_array());
         (u - 0.5 - cam.sample_offset_px[0] - cam.crop_cols[0] as f64, v - 0.5 - cam.sample_offset_px[1] - cam.crop_rows[0] as f64)
     }
 

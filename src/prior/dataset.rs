@@ -9,7 +9,7 @@ use super::PriorError;
 use super::store::{self, Array, Loaded};
 use crate::action::PolicyType;
 use crate::mechanism::{Mechanism, MechanismKind};
-use crate::render::RgbImage;
+use crate::raster::RgbImage;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::Path;

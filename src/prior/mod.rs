@@ -16,7 +16,7 @@ use crate::action::PolicyType;
 use crate::config::{ActionBounds, ActionFeatures, Conditioning, Config};
 use crate::gp::PriorMean;
 use crate::mechanism::MechanismKind;
-use crate::render::RgbImage;
+use crate::raster::RgbImage;
 use network::{ImageHead, PriorNet, image_tensor};
 use std::collections::HashMap;
 use std::path::Path;

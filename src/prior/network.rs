@@ -9,7 +9,7 @@
 use super::features;
 use crate::action::PolicyType;
 use crate::config::{ActionBounds, ActionFeatures, CameraConfig, Conditioning, NetworkConfig};
-use crate::render::RgbImage;
+use crate::raster::RgbImage;
 use tch::nn::{self, Module};
 use tch::{Device, Kind, Tensor};
 
@@ -398,7 +398,7 @@ impl Columns {
         for (i, &xi) in x.iter().enumerate() {
             if xi != 0.0 {
                 // `axpy` subtracts: y −= α·x.
-                crate::gp::axpy(-xi, self.column(i), y);
+                crate::linalg::axpy(-xi, self.column(i), y);
             }
         }
     }
@@ -406,7 +406,7 @@ impl Columns {
     /// dx = Wᵀ dy, masked to the inputs that were positive (`mask`, the ReLU'd inputs).
     fn backward_masked(&self, dy: &[f64], mask: &[f64], dx: &mut [f64]) {
         for (i, d) in dx.iter_mut().enumerate() {
-            *d = if mask[i] > 0.0 { crate::gp::dot(self.column(i), dy) } else { 0.0 };
+            *d = if mask[i] > 0.0 { crate::linalg::dot(self.column(i), dy) } else { 0.0 };
         }
     }
 }
@@ -458,7 +458,7 @@ impl ImageHead {
         relu(h1);
         self.fc2.forward(h1, h2);
         relu(h2);
-        let out = self.b5 + crate::gp::dot(&self.w5, h2);
+        let out = self.b5 + crate::linalg::dot(&self.w5, h2);
         if let Some(g) = grad {
             let (d0, rest) = rest.split_at_mut(n0);
             let (d1, d2) = rest.split_at_mut(n1);
@@ -468,7 +468,7 @@ impl ImageHead {
             self.fc2.backward_masked(d2, h1, d1);
             self.fc1.backward_masked(d1, r0, d0);
             for (j, gj) in g.iter_mut().enumerate() {
-                *gj = crate::gp::dot(self.e0.column(j), d0);
+                *gj = crate::linalg::dot(self.e0.column(j), d0);
             }
         }
         out

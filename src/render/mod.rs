@@ -22,7 +22,6 @@ use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured};
 use bevy::window::ExitCondition;
 use bevy::winit::WinitPlugin;
 use scene::{Role, Shape, busybox_scene};
-use std::path::Path;
 use std::sync::{Arc, Mutex};
 
 /// Why an image could not be rendered.
@@ -34,62 +33,11 @@ pub enum RenderError {
     NoAdapter { detail: String },
     #[error("the renderer did not deliver a frame after {updates} updates")]
     NoFrame { updates: usize },
-    #[error("cannot write image {path}: {source}")]
-    Write { path: String, source: image::ImageError },
+    #[error(transparent)]
+    Raster(#[from] RasterError),
 }
 
-/// An RGB image, row-major, 3 bytes per pixel.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct RgbImage {
-    pub width: u32,
-    pub height: u32,
-    pub data: Vec<u8>,
-}
-
-impl RgbImage {
-    pub fn pixel(&self, col: u32, row: u32) -> [u8; 3] {
-        let i = ((row * self.width + col) * 3) as usize;
-        [self.data[i], self.data[i + 1], self.data[i + 2]]
-    }
-
-    /// Rows [r0, r1) and columns [c0, c1).
-    pub fn crop(&self, rows: [u32; 2], cols: [u32; 2]) -> RgbImage {
-        let (w, h) = (cols[1] - cols[0], rows[1] - rows[0]);
-        let mut data = Vec::with_capacity((w * h * 3) as usize);
-        for r in rows[0]..rows[1] {
-            let start = ((r * self.width + cols[0]) * 3) as usize;
-            data.extend_from_slice(&self.data[start..start + (w * 3) as usize]);
-        }
-        RgbImage { width: w, height: h, data }
-    }
-
-    /// Nearest-neighbour enlargement (for display).
-    pub fn scaled(&self, factor: u32) -> RgbImage {
-        let (w, h) = (self.width * factor, self.height * factor);
-        let mut data = Vec::with_capacity((w * h * 3) as usize);
-        for r in 0..h {
-            for c in 0..w {
-                data.extend_from_slice(&self.pixel(c / factor, r / factor));
-            }
-        }
-        RgbImage { width: w, height: h, data }
-    }
-
-    /// Writes a PNG atomically (temp file + rename).
-    pub fn save_png(&self, path: &Path) -> Result<(), RenderError> {
-        crate::fsutil::write_atomic_with(path, |tmp| {
-            image::save_buffer_with_format(
-                tmp,
-                &self.data,
-                self.width,
-                self.height,
-                image::ExtendedColorType::Rgb8,
-                image::ImageFormat::Png,
-            )
-        })
-        .map_err(|source| RenderError::Write { path: path.display().to_string(), source })
-    }
-}
+pub use crate::raster::{RasterError, RgbImage};
 
 pub const FLAT_SHADER: Handle<Shader> = bevy::asset::uuid_handle!("9d4e2b71-58c3-4a6f-b0e2-7c1a3f5d8e90");
 
@@ -487,15 +435,4 @@ pub fn primitive_transform(p: &scene::Primitive) -> Transform {
         Shape::Cylinder { radius, length } => Vec3::new(radius as f32, length as f32, radius as f32),
     };
     Transform { translation: p.translation.as_vec3(), rotation: p.rotation.as_quat(), scale }
-}
-
-/// §3.1 pinhole model: full-frame continuous (u, v) of a world point, in the reference's
-/// convention (pixel (c, r) of our frame samples (c + ½ + offset_x, r + ½ + offset_y)).
-pub fn project(config: &Config, p: bevy::math::DVec3) -> (f64, f64) {
-    let cam = &config.camera;
-    let f = (cam.height as f64 / 2.0) / (cam.vertical_fov_deg.to_radians() / 2.0).tan();
-    let d = cam.eye[1] - p.y;
-    let u = cam.width as f64 / 2.0 - f * (p.x - cam.eye[0]) / d;
-    let v = cam.height as f64 / 2.0 - f * (p.z - cam.eye[2]) / d;
-    (u, v)
 }

@@ -37,7 +37,7 @@ impl Role {
 
     /// The flat context-image colour: floor(ambient · 255 · material RGB) (§3.1).
     pub fn flat_rgb(self, config: &Config) -> [u8; 3] {
-        self.colour(config).map(|c| (config.camera.ambient * 255.0 * c).floor() as u8)
+        config.camera.flat_rgb(self.colour(config))
     }
 }
 
