@@ -523,7 +523,30 @@ fn tiny_experiment_runs_and_resumes_to_the_same_results() {
     }
     let resumed = run();
     assert_eq!(first, resumed, "the resumed run differs from the uninterrupted one");
+    // The same protocol as three concurrent shard processes into one folder, then a merge.
+    let sharded = dir.with_extension("sharded");
+    let _ = std::fs::remove_dir_all(&sharded);
+    let experiment = |extra: &[&str]| {
+        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_articulate"));
+        c.arg("experiment").arg("--config").arg(&config).arg("--out").arg(&sharded).args(extra);
+        c
+    };
+    let shards: Vec<_> = (0..3).map(|i| experiment(&["--shard", &format!("{i}/3")]).spawn().expect("start a shard")).collect();
+    for mut child in shards {
+        assert!(child.wait().unwrap().success(), "a shard failed");
+    }
+    assert!(!sharded.join("results.csv").exists(), "shards leave the results to the merge");
+    let merged = experiment(&["--merge"]).output().unwrap();
+    assert!(merged.status.success(), "merge failed: {}", String::from_utf8_lossy(&merged.stderr));
+    assert_eq!(std::fs::read_to_string(sharded.join("results.csv")).unwrap(), first, "sharded + merged differs from one process");
+    std::fs::remove_file(sharded.join("units").join("slider-baseline-random.json")).unwrap();
+    let incomplete = experiment(&["--merge"]).output().unwrap();
+    assert!(
+        !incomplete.status.success() && String::from_utf8_lossy(&incomplete.stderr).contains("missing"),
+        "a merge with a missing unit must fail"
+    );
     let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&sharded);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -59,6 +59,13 @@ pub struct ExperimentArgs {
     /// Output folder (overrides the experiment's `out`).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Run only shard INDEX/COUNT of the independent jobs (baselines, models) into the output
+    /// folder; then `--merge` writes the results (e.g. a Slurm array: scripts/slurm-experiment.sh).
+    #[arg(long, conflicts_with = "merge")]
+    pub shard: Option<articulate::experiment::protocol::Shard>,
+    /// Compute nothing: read every shard's units from the output folder and write the results.
+    #[arg(long)]
+    pub merge: bool,
 }
 
 #[derive(Args)]
@@ -103,8 +110,13 @@ fn run_experiment(config: Option<PathBuf>, args: ExperimentArgs) -> Result<()> {
     if let Some(o) = args.out {
         exp.out = Some(o);
     }
+    let mode = match (args.shard, args.merge) {
+        (Some(s), _) => protocol::Mode::Shard(s),
+        (None, true) => protocol::Mode::Merge,
+        (None, false) => protocol::Mode::All,
+    };
     let t0 = std::time::Instant::now();
-    let units = protocol::run(&exp, &mut |line| tracing::info!("[{:>7.1} s] {line}", t0.elapsed().as_secs_f64()))
+    let units = protocol::run(&exp, mode, &mut |line| tracing::info!("[{:>7.1} s] {line}", t0.elapsed().as_secs_f64()))
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     tracing::info!("{} units in {:.1} s; results in {}", units.len(), t0.elapsed().as_secs_f64(), exp.out_dir().display());
     Ok(())

@@ -131,134 +131,243 @@ fn strategy_name(s: Strategy) -> &'static str {
     }
 }
 
-/// Runs (or resumes) the whole protocol; returns all units.
-pub fn run(exp: &ExperimentConfig, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit>, BoxError> {
+/// One independent piece of the protocol: a baseline on one domain, or one model (its data,
+/// its trainings at every L, and their evaluations). Jobs share nothing but the output folder.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Job {
+    Baseline { domain: MechanismKind, agent: AgentKind },
+    Model { domain: MechanismKind, strategy: Strategy, model: usize },
+}
+
+/// Which jobs this process runs: job k belongs to shard k mod count.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    /// "i/n", 0 ≤ i < n.
+    fn from_str(text: &str) -> Result<Self, String> {
+        let (i, n) = text.split_once('/').ok_or_else(|| format!("`{text}`: a shard is INDEX/COUNT, e.g. 0/3"))?;
+        let parse = |v: &str| v.trim().parse::<usize>().map_err(|e| format!("`{text}`: {e}"));
+        let (index, count) = (parse(i)?, parse(n)?);
+        if count == 0 || index >= count {
+            return Err(format!("`{text}`: need 0 ≤ INDEX < COUNT"));
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+/// What a run does with the jobs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Every job, then the results (one process; resumes from the output folder).
+    All,
+    /// This shard's jobs only, no results (run the shards, then `Merge`).
+    Shard(Shard),
+    /// No computing: read every job's units from the output folder and write the results.
+    Merge,
+}
+
+fn jobs(exp: &ExperimentConfig) -> Vec<Job> {
+    let mut jobs = vec![];
+    for &domain in &exp.domains {
+        jobs.extend(exp.baselines.iter().map(|&agent| Job::Baseline { domain, agent }));
+        for &strategy in &exp.strategies {
+            jobs.extend((0..exp.models).map(|model| Job::Model { domain, strategy, model }));
+        }
+    }
+    jobs
+}
+
+/// State shared by the jobs of one process: the renderer and each domain's evaluation images.
+struct Runner<'a> {
+    exp: &'a ExperimentConfig,
+    out: PathBuf,
+    renderer: Option<ContextRenderer>,
+    eval_images: HashMap<MechanismKind, Vec<RgbImage>>,
+    /// Merge mode: a missing unit is an error instead of work.
+    read_only: bool,
+}
+
+/// Runs (or resumes) the protocol in `mode`; returns the units it holds.
+pub fn run(exp: &ExperimentConfig, mode: Mode, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit>, BoxError> {
     let session = std::time::Instant::now();
     let out = exp.out_dir();
     std::fs::create_dir_all(out.join("units"))?;
-    let config = &exp.config;
-    let resolved = serde_json::json!({"experiment": exp, "git_hash": crate::GIT_HASH, "counting": super::COUNTING,
-        "seeds": {"training_data": "model k: k*100000 + i", "training": "model k: seed k", "evaluation": exp.eval_seed_start}});
-    write_atomic(&out.join("resolved.json"), &serde_json::to_string_pretty(&resolved)?)?;
+    if mode != Mode::Merge {
+        let resolved = serde_json::json!({"experiment": exp, "git_hash": crate::GIT_HASH, "counting": super::COUNTING,
+            "seeds": {"training_data": "model k: k*100000 + i", "training": "model k: seed k", "evaluation": exp.eval_seed_start}});
+        write_atomic(&out.join("resolved.json"), &serde_json::to_string_pretty(&resolved)?)?;
+    }
+    let mut runner = Runner { exp, out: out.clone(), renderer: None, eval_images: HashMap::new(), read_only: mode == Mode::Merge };
     let mut units = vec![];
-    let mut renderer: Option<ContextRenderer> = None;
-    for &domain in &exp.domains {
-        // Context images of the evaluation mechanisms, rendered once per domain.
-        let eval_mechs: Vec<Mechanism> = (0..exp.n as u64).map(|i| Mechanism::from_seed(domain, exp.eval_seed_start + i, config)).collect();
-        let mut eval_images: Option<Vec<RgbImage>> = None;
-        for &agent in &exp.baselines {
-            let path = out.join("units").join(format!("{domain}-baseline-{}.json", agent.name()));
-            let unit = cached(&path, || {
-                let t0 = std::time::Instant::now();
-                let spec = EvaluateSpec { domain, agent, seed_start: exp.eval_seed_start, count: exp.n, t: None, prior: None };
-                let outcomes = evaluate(&spec, config, None, &|_| {})?;
-                let seconds = t0.elapsed().as_secs_f64();
-                note_time(&out, "evaluate-baselines", &format!("{domain}-{}", agent.name()), None, seconds)?;
-                Ok(Unit { domain, agent, strategy: None, model: None, l: None, outcomes, seconds, shared_session: false })
-            })?;
-            log(&format!(
-                "{domain} baseline {}: median {}",
-                agent.name(),
-                Summary::of(&unit.outcomes, config.protocol.max_interactions).median
-            ));
-            units.push(unit);
+    for (k, job) in jobs(exp).into_iter().enumerate() {
+        if let Mode::Shard(s) = mode
+            && k % s.count != s.index
+        {
+            continue;
         }
-        for &strategy in &exp.strategies {
-            for model in 0..exp.models {
-                let tag = format!("{domain}-{}-model{model}", strategy_name(strategy));
-                let data_dir = out.join("data").join(&tag);
-                let dataset = if data_dir.join("dataset.json").exists() {
-                    Dataset::load(&data_dir)?
-                } else {
-                    let t0 = std::time::Instant::now();
-                    let spec = CollectSpec { domain, strategy, mechanisms: exp.l_max(), interactions: exp.m, seed_start: data_seed(model) };
-                    let collected = super::collect(&spec, config, &data_dir.join("collect-log.jsonl"), &|_| {})?;
-                    let mechs: Vec<Mechanism> = collected.iter().map(|c| c.mechanism).collect();
-                    let images = renderer_in(&mut renderer, config)?.render_context_batch(&mechs)?;
-                    let ds =
-                        super::dataset_from(domain, serde_json::json!({"collect": spec, "git_hash": crate::GIT_HASH}), &collected, images);
-                    ds.save(&data_dir)?;
-                    note_time(&out, "collect", &tag, None, t0.elapsed().as_secs_f64())?;
-                    log(&format!("{tag}: collected {} × {} in {:.1} s", exp.l_max(), exp.m, t0.elapsed().as_secs_f64()));
-                    ds
-                };
-                let ckpt_of = |l: usize| out.join("models").join(format!("{tag}-L{l}.safetensors"));
-                let mut missing: Vec<usize> = exp.ls.iter().copied().filter(|&l| !ckpt_of(l).exists()).collect();
-                missing.sort_unstable_by(|a, b| b.cmp(a));
-                train_all(exp, &dataset, &tag, model, &missing, &ckpt_of, log)?;
-                for &l in &exp.ls {
-                    let ckpt = ckpt_of(l);
-                    let unit_path = |agent: AgentKind| out.join("units").join(format!("{tag}-L{l}-{}.json", agent.name()));
-                    // CPP, NN-only and CPP-T come from one CPP session per mechanism (equal to
-                    // separate runs, see `agent::evaluate_cpp_family`): computed together when any is missing.
-                    let family: Vec<AgentKind> = exp.agents.iter().copied().filter(|a| a.uses_prior()).collect();
-                    if family.iter().any(|&a| read_unit(&unit_path(a)).is_none()) {
-                        let t0 = std::time::Instant::now();
-                        if eval_images.is_none() {
-                            eval_images = Some(renderer_in(&mut renderer, config)?.render_context_batch(&eval_mechs)?);
-                        }
-                        let (net, _) = load_checkpoint(&ckpt, Some(domain), config, tch::Device::Cpu)?;
-                        let policy = PolicyType::matched(domain);
-                        let priors: Vec<Arc<dyn PriorMean>> = eval_images
-                            .iter()
-                            .flatten()
-                            .map(|img| Ok(Arc::new(NetworkPrior::new(&net, policy, img, config)?) as Arc<dyn PriorMean>))
-                            .collect::<Result<_, crate::prior::PriorError>>()?;
-                        let outcomes = super::evaluate_cpp_family(domain, exp.eval_seed_start, exp.n, exp.t, config, &priors)?;
-                        let seconds = t0.elapsed().as_secs_f64();
-                        note_time(&out, "evaluate-prior-agents", &tag, Some(l), seconds)?;
-                        for &agent in &family {
-                            let pick = |f: &CppFamilyOutcome| match agent {
-                                AgentKind::NnOnly => f.nn_only.clone(),
-                                AgentKind::CppT => f.cpp_t.clone(),
-                                _ => f.cpp.clone(),
-                            };
-                            let unit = Unit {
-                                domain,
-                                agent,
-                                strategy: Some(strategy),
-                                model: Some(model),
-                                l: Some(l),
-                                outcomes: outcomes.iter().map(pick).collect(),
-                                seconds,
-                                shared_session: true,
-                            };
-                            write_atomic(&unit_path(agent), &serde_json::to_string(&unit)?)?;
-                        }
-                    }
-                    for &agent in &exp.agents {
-                        let unit = cached(&unit_path(agent), || {
-                            let t0 = std::time::Instant::now();
-                            let spec =
-                                EvaluateSpec { domain, agent, seed_start: exp.eval_seed_start, count: exp.n, t: Some(exp.t), prior: None };
-                            let outcomes = evaluate(&spec, config, None, &|_| {})?;
-                            Ok(Unit {
-                                domain,
-                                agent,
-                                strategy: Some(strategy),
-                                model: Some(model),
-                                l: Some(l),
-                                outcomes,
-                                seconds: t0.elapsed().as_secs_f64(),
-                                shared_session: false,
-                            })
-                        })?;
-                        log(&format!(
-                            "{tag} L={l} {}: median {} ({:.1} s{})",
-                            agent.name(),
-                            Summary::of(&unit.outcomes, config.protocol.max_interactions).median,
-                            unit.seconds,
-                            if unit.shared_session { ", one session shared by the prior agents" } else { "" }
-                        ));
-                        units.push(unit);
-                    }
-                }
-            }
+        match job {
+            Job::Baseline { domain, agent } => units.push(runner.baseline(domain, agent, log)?),
+            Job::Model { domain, strategy, model } => units.extend(runner.model(domain, strategy, model, log)?),
         }
     }
-    note_time(&out, "wall-clock (this run)", &exp.name, None, session.elapsed().as_secs_f64())?;
-    write_results(exp, &units, &out)?;
+    if mode != Mode::Merge {
+        note_time(&out, "wall-clock (this run)", &exp.name, None, session.elapsed().as_secs_f64())?;
+    }
+    if !matches!(mode, Mode::Shard(_)) {
+        write_results(exp, &units, &out)?;
+    }
     Ok(units)
+}
+
+impl Runner<'_> {
+    fn unit_path(&self, name: &str) -> PathBuf {
+        self.out.join("units").join(format!("{name}.json"))
+    }
+
+    /// Loads a unit, or (unless merging) computes and writes it.
+    fn cached(&self, path: &Path, compute: impl FnOnce() -> Result<Unit, BoxError>) -> Result<Unit, BoxError> {
+        match read_unit(path) {
+            Some(u) => Ok(u),
+            None if self.read_only => Err(format!("merge: {} is missing (run every shard first)", path.display()).into()),
+            None => cached(path, compute),
+        }
+    }
+
+    fn baseline(&mut self, domain: MechanismKind, agent: AgentKind, log: &mut dyn FnMut(&str)) -> Result<Unit, BoxError> {
+        let (exp, out) = (self.exp, self.out.clone());
+        let unit = self.cached(&self.unit_path(&format!("{domain}-baseline-{}", agent.name())), || {
+            let t0 = std::time::Instant::now();
+            let spec = EvaluateSpec { domain, agent, seed_start: exp.eval_seed_start, count: exp.n, t: None, prior: None };
+            let outcomes = evaluate(&spec, &exp.config, None, &|_| {})?;
+            let seconds = t0.elapsed().as_secs_f64();
+            note_time(&out, "evaluate-baselines", &format!("{domain}-{}", agent.name()), None, seconds)?;
+            Ok(Unit { domain, agent, strategy: None, model: None, l: None, outcomes, seconds, shared_session: false })
+        })?;
+        let median = Summary::of(&unit.outcomes, exp.config.protocol.max_interactions).median;
+        log(&format!("{domain} baseline {}: median {median}", agent.name()));
+        Ok(unit)
+    }
+
+    /// One model: its data, its trainings at every L, and the evaluations of each.
+    fn model(&mut self, domain: MechanismKind, strategy: Strategy, model: usize, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit>, BoxError> {
+        let exp = self.exp;
+        let tag = format!("{domain}-{}-model{model}", strategy_name(strategy));
+        let models_dir = self.out.join("models");
+        let ckpt_of = |l: usize| models_dir.join(format!("{tag}-L{l}.safetensors"));
+        let unit_names = |l: usize| exp.agents.iter().map(|a| (*a, format!("{tag}-L{l}-{}", a.name()))).collect::<Vec<_>>();
+        let all_done = exp.ls.iter().all(|&l| unit_names(l).iter().all(|(_, n)| read_unit(&self.unit_path(n)).is_some()));
+        if !all_done && !self.read_only {
+            let dataset = self.dataset(domain, strategy, model, &tag, log)?;
+            let mut missing: Vec<usize> = exp.ls.iter().copied().filter(|&l| !ckpt_of(l).exists()).collect();
+            missing.sort_unstable_by(|a, b| b.cmp(a));
+            train_all(exp, &dataset, &tag, model, &missing, &ckpt_of, log)?;
+        }
+        let mut units = vec![];
+        for &l in &exp.ls {
+            self.evaluate_prior_agents(domain, &tag, l, &ckpt_of(l), strategy, model)?;
+            for (agent, name) in unit_names(l) {
+                let unit = self.cached(&self.unit_path(&name), || {
+                    let t0 = std::time::Instant::now();
+                    let spec = EvaluateSpec { domain, agent, seed_start: exp.eval_seed_start, count: exp.n, t: Some(exp.t), prior: None };
+                    let outcomes = evaluate(&spec, &exp.config, None, &|_| {})?;
+                    let (strategy, model, l) = (Some(strategy), Some(model), Some(l));
+                    Ok(Unit { domain, agent, strategy, model, l, outcomes, seconds: t0.elapsed().as_secs_f64(), shared_session: false })
+                })?;
+                let median = Summary::of(&unit.outcomes, exp.config.protocol.max_interactions).median;
+                let shared = if unit.shared_session { ", one session shared by the prior agents" } else { "" };
+                log(&format!("{tag} L={l} {}: median {median} ({:.1} s{shared})", agent.name(), unit.seconds));
+                units.push(unit);
+            }
+        }
+        Ok(units)
+    }
+
+    /// The model's collected data (loaded, or collected and saved).
+    fn dataset(
+        &mut self,
+        domain: MechanismKind,
+        strategy: Strategy,
+        model: usize,
+        tag: &str,
+        log: &mut dyn FnMut(&str),
+    ) -> Result<Dataset, BoxError> {
+        let (exp, config) = (self.exp, &self.exp.config);
+        let data_dir = self.out.join("data").join(tag);
+        if data_dir.join("dataset.json").exists() {
+            return Ok(Dataset::load(&data_dir)?);
+        }
+        let t0 = std::time::Instant::now();
+        let spec = CollectSpec { domain, strategy, mechanisms: exp.l_max(), interactions: exp.m, seed_start: data_seed(model) };
+        let collected = super::collect(&spec, config, &data_dir.join("collect-log.jsonl"), &|_| {})?;
+        let mechs: Vec<Mechanism> = collected.iter().map(|c| c.mechanism).collect();
+        let images = renderer_in(&mut self.renderer, config)?.render_context_batch(&mechs)?;
+        let ds = super::dataset_from(domain, serde_json::json!({"collect": spec, "git_hash": crate::GIT_HASH}), &collected, images);
+        ds.save(&data_dir)?;
+        note_time(&self.out, "collect", tag, None, t0.elapsed().as_secs_f64())?;
+        log(&format!("{tag}: collected {} × {} in {:.1} s", exp.l_max(), exp.m, t0.elapsed().as_secs_f64()));
+        Ok(ds)
+    }
+
+    /// CPP, NN-only and CPP-T from one CPP session per mechanism (equal to separate runs, see
+    /// `episode::evaluate_cpp_family`): computed together when any of their units is missing.
+    fn evaluate_prior_agents(
+        &mut self,
+        domain: MechanismKind,
+        tag: &str,
+        l: usize,
+        ckpt: &Path,
+        strategy: Strategy,
+        model: usize,
+    ) -> Result<(), BoxError> {
+        let (exp, config) = (self.exp, &self.exp.config);
+        let family: Vec<AgentKind> = exp.agents.iter().copied().filter(|a| a.uses_prior()).collect();
+        let units_dir = self.out.join("units");
+        let path = |agent: AgentKind| units_dir.join(format!("{tag}-L{l}-{}.json", agent.name()));
+        if self.read_only || family.iter().all(|&a| read_unit(&path(a)).is_some()) {
+            return Ok(());
+        }
+        let t0 = std::time::Instant::now();
+        let images = self.eval_images(domain)?;
+        let (net, _) = load_checkpoint(ckpt, Some(domain), config, tch::Device::Cpu)?;
+        let policy = PolicyType::matched(domain);
+        let priors: Vec<Arc<dyn PriorMean>> = images
+            .iter()
+            .map(|img| Ok(Arc::new(NetworkPrior::new(&net, policy, img, config)?) as Arc<dyn PriorMean>))
+            .collect::<Result<_, crate::prior::PriorError>>()?;
+        let outcomes = super::evaluate_cpp_family(domain, exp.eval_seed_start, exp.n, exp.t, config, &priors)?;
+        let seconds = t0.elapsed().as_secs_f64();
+        note_time(&self.out, "evaluate-prior-agents", tag, Some(l), seconds)?;
+        for &agent in &family {
+            let pick = |f: &CppFamilyOutcome| match agent {
+                AgentKind::NnOnly => f.nn_only.clone(),
+                AgentKind::CppT => f.cpp_t.clone(),
+                _ => f.cpp.clone(),
+            };
+            let outcomes = outcomes.iter().map(pick).collect();
+            let unit =
+                Unit { domain, agent, strategy: Some(strategy), model: Some(model), l: Some(l), outcomes, seconds, shared_session: true };
+            write_atomic(&path(agent), &serde_json::to_string(&unit)?)?;
+        }
+        Ok(())
+    }
+
+    /// The domain's evaluation context images, rendered once per process.
+    fn eval_images(&mut self, domain: MechanismKind) -> Result<Vec<RgbImage>, BoxError> {
+        if let Some(images) = self.eval_images.get(&domain) {
+            return Ok(images.clone());
+        }
+        let config = &self.exp.config;
+        let mechs: Vec<Mechanism> =
+            (0..self.exp.n as u64).map(|i| Mechanism::from_seed(domain, self.exp.eval_seed_start + i, config)).collect();
+        let images = renderer_in(&mut self.renderer, config)?.render_context_batch(&mechs)?;
+        self.eval_images.insert(domain, images.clone());
+        Ok(images)
+    }
 }
 
 /// The renderer, started on first use (a bevy app: worth starting once per run).
