@@ -207,7 +207,7 @@ fn prior(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
     use articulate::prior::NetworkPrior;
     use articulate::prior::dataset::{Dataset, Sample};
     use articulate::prior::network::PriorNet;
-    use articulate::prior::train::{TrainOptions, train};
+    use articulate::prior::train::train;
     let mut renderer = ContextRenderer::new(config)?;
     let mechs: Vec<Mechanism> = (0..10u64).map(|s| Mechanism::from_seed(MechanismKind::Slider, s, config)).collect();
     let images = renderer.render_context_batch(&mechs)?;
@@ -227,9 +227,10 @@ fn prior(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
             });
         }
     }
-    let opts = TrainOptions { epochs: 3, validation_fraction: 0.0, ..TrainOptions::from_config(config) };
+    let mut c = config.clone();
+    (c.training.epochs, c.training.validation_fraction, c.training.device) = (3, 0.0, articulate::config::ComputeDevice::Cpu);
     let mut per_epoch = vec![];
-    train(&ds, config, &opts, tch::Device::Cpu, &mut |e| per_epoch.push(e.samples as f64 / e.seconds))?;
+    train(&ds, &c, &mut |e| per_epoch.push(e.samples as f64 / e.seconds))?;
     out.insert("train_samples_per_s".into(), json!(median(&mut per_epoch[1..].to_vec())));
     let net = PriorNet::new(tch::Device::Cpu, config.network.hidden, config.network.kernel_size, config.network.initial_temperature);
     let mut times = vec![];

@@ -418,6 +418,30 @@ pub struct TrainingConfig {
     pub augment: Augment,
     /// Learning-rate schedule over the epochs (named improvement; the reference: constant).
     pub schedule: Schedule,
+    /// How interactions are batched (`grouped`, this project's default, or `reference`).
+    pub batching: Batching,
+    /// Where to train: `auto` (CUDA when libtorch sees a GPU, else the CPU), `cpu` or `cuda`.
+    pub device: ComputeDevice,
+}
+
+/// `training.batching`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Batching {
+    /// Random single-type batches of `batch_size`, image encoded per interaction.
+    Reference,
+    /// Batches of `mechanisms_per_batch` mechanisms with all their interactions.
+    Grouped,
+}
+
+/// `training.device`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum ComputeDevice {
+    #[default]
+    Auto,
+    Cpu,
+    Cuda,
 }
 
 impl Default for TrainingConfig {
@@ -434,6 +458,8 @@ impl Default for TrainingConfig {
             threads: 2,
             augment: Augment::None,
             schedule: Schedule::Constant,
+            batching: Batching::Grouped,
+            device: ComputeDevice::Auto,
         }
     }
 }

@@ -2,10 +2,10 @@
 
 use anyhow::{Context, Result};
 use articulate::config::Config;
+use articulate::config::{Batching, ComputeDevice};
 use articulate::experiment::{CollectSpec, Strategy};
 use articulate::mechanism::{Mechanism, MechanismKind};
 use articulate::prior::dataset::Dataset;
-use articulate::prior::train::{Batching, TrainOptions};
 use articulate::render::ContextRenderer;
 use clap::Args;
 use std::path::PathBuf;
@@ -43,8 +43,12 @@ pub struct TrainArgs {
     pub hidden: Option<i64>,
     #[arg(long)]
     pub seed: Option<u64>,
-    #[arg(long, value_enum, default_value_t = Batching::Grouped)]
-    pub batching: Batching,
+    /// Batching (default `training.batching`, grouped).
+    #[arg(long, value_enum)]
+    pub batching: Option<Batching>,
+    /// Where to train (default `training.device`, auto: CUDA when available).
+    #[arg(long, value_enum)]
+    pub device: Option<ComputeDevice>,
     /// Grouped batching: mechanisms per batch (default `training.mechanisms_per_batch`).
     #[arg(long)]
     pub mechanisms_per_batch: Option<usize>,
@@ -53,7 +57,7 @@ pub struct TrainArgs {
     pub interactions_per_mechanism: Option<usize>,
     /// libtorch threads (default `training.threads`).
     #[arg(long)]
-    pub threads: Option<i32>,
+    pub threads: Option<usize>,
     /// Normalise action inputs to [−1, 1] (`network.normalise_actions`; the reference feeds them raw).
     #[arg(long)]
     pub normalise_actions: bool,
@@ -101,41 +105,37 @@ impl CollectArgs {
 }
 
 impl TrainArgs {
-    /// The config with this command's network flags applied (validated).
-    fn network_config(&self, mut config: Config) -> Result<Config> {
+    /// The config with this command's flags applied (validated): one source of truth for
+    /// the training that runs and for what its checkpoint records.
+    fn apply(&self, mut config: Config) -> Result<Config> {
         let n = &mut config.network;
+        n.hidden = self.hidden.unwrap_or(n.hidden);
+        n.normalise_actions |= self.normalise_actions;
         n.action_features = self.action_features.unwrap_or(n.action_features);
         n.conditioning = self.conditioning.unwrap_or(n.conditioning);
         n.initial_temperature = self.temperature.unwrap_or(n.initial_temperature);
-        config.validate().context("the train flags give an invalid network")?;
+        let t = &mut config.training;
+        t.epochs = self.epochs.unwrap_or(t.epochs);
+        t.batch_size = self.batch_size.unwrap_or(t.batch_size);
+        t.seed = self.seed.unwrap_or(t.seed);
+        t.batching = self.batching.unwrap_or(t.batching);
+        t.device = self.device.unwrap_or(t.device);
+        t.mechanisms_per_batch = self.mechanisms_per_batch.unwrap_or(t.mechanisms_per_batch);
+        t.interactions_per_mechanism = self.interactions_per_mechanism.unwrap_or(t.interactions_per_mechanism);
+        t.threads = self.threads.unwrap_or(t.threads);
+        t.augment = self.augment.unwrap_or(t.augment);
+        t.schedule = self.schedule.unwrap_or(t.schedule);
+        config.validate().context("the train flags give an invalid configuration")?;
         Ok(config)
-    }
-
-    /// The training options: the config's, overridden by this command's flags.
-    fn options(&self, config: &Config) -> TrainOptions {
-        let mut opts = TrainOptions::from_config(config);
-        opts.epochs = self.epochs.unwrap_or(opts.epochs);
-        opts.batch_size = self.batch_size.unwrap_or(opts.batch_size);
-        opts.hidden = self.hidden.unwrap_or(opts.hidden);
-        opts.seed = self.seed.unwrap_or(opts.seed);
-        opts.batching = self.batching;
-        opts.mechanisms_per_batch = self.mechanisms_per_batch.unwrap_or(opts.mechanisms_per_batch).max(1);
-        opts.interactions_per_mechanism = self.interactions_per_mechanism.unwrap_or(opts.interactions_per_mechanism).max(1);
-        opts.threads = self.threads.unwrap_or(opts.threads).max(1);
-        opts.normalise_actions |= self.normalise_actions;
-        opts.augment = self.augment.unwrap_or(opts.augment);
-        opts.schedule = self.schedule.unwrap_or(opts.schedule);
-        opts
     }
 
     pub fn run(self, config: Config) -> Result<()> {
         let ds = Dataset::load(&self.data)?;
         let ds = ds.prefix(self.l.unwrap_or(usize::MAX), self.m.unwrap_or(usize::MAX));
-        let config = self.network_config(config)?;
-        let opts = self.options(&config);
-        let bar = super::progress_bar(opts.epochs as u64, &format!("train on {} interactions", ds.samples.len()));
+        let config = self.apply(config)?;
+        let bar = super::progress_bar(config.training.epochs as u64, &format!("train on {} interactions", ds.samples.len()));
         let meta = std::collections::HashMap::from([("dataset".to_string(), self.data.display().to_string())]);
-        let logs = articulate::experiment::train_to_checkpoint(&ds, &config, &opts, &self.out, meta, &mut |e| {
+        let logs = articulate::experiment::train_to_checkpoint(&ds, &config, &self.out, meta, &mut |e| {
             bar.inc(1);
             let line =
                 format!("epoch {:>3}: train {:.3e}  validation {:.3e}  {:.1} s", e.epoch, e.train_loss, e.validation_loss, e.seconds);

@@ -169,17 +169,18 @@ pub fn dataset_from(
     ds
 }
 
-/// Trains on `ds` and writes the checkpoint and its per-epoch CSV beside it.
+/// Trains on `ds` with `config.training` and writes the checkpoint and its per-epoch CSV beside it.
 pub fn train_to_checkpoint(
     ds: &crate::prior::dataset::Dataset,
     config: &Config,
-    opts: &crate::prior::train::TrainOptions,
     path: &Path,
     mut meta: std::collections::HashMap<String, String>,
     on_epoch: &mut dyn FnMut(&crate::prior::train::EpochLog),
 ) -> Result<Vec<crate::prior::train::EpochLog>, Box<dyn std::error::Error + Send + Sync>> {
-    let (net, logs) = crate::prior::train::train(ds, config, opts, tch::Device::cuda_if_available(), on_epoch)?;
-    meta.insert("training".into(), serde_json::to_string(opts)?);
+    let (net, logs) = crate::prior::train::train(ds, config, on_epoch)?;
+    // The recipe as it ran: the training section and the network's (hidden size, inputs).
+    meta.insert("training".into(), serde_json::to_string(&config.training)?);
+    meta.insert("network".into(), serde_json::to_string(&config.network)?);
     meta.insert("mechanisms".into(), ds.mechanisms.len().to_string());
     meta.insert("interactions".into(), ds.samples.len().to_string());
     let best = logs.iter().map(|e| e.validation_loss).filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);

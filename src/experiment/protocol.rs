@@ -15,7 +15,6 @@ use crate::fsutil::write_atomic;
 use crate::gp::PriorMean;
 use crate::mechanism::{Mechanism, MechanismKind};
 use crate::prior::dataset::Dataset;
-use crate::prior::train::TrainOptions;
 use crate::prior::{NetworkPrior, load_checkpoint};
 use crate::render::{ContextRenderer, RgbImage};
 use serde::{Deserialize, Serialize};
@@ -25,17 +24,11 @@ use std::sync::Arc;
 
 type BoxError = Box<dyn std::error::Error + Send + Sync>;
 
-fn d_epochs() -> usize {
-    10
-}
 fn d_agents() -> Vec<AgentKind> {
     vec![AgentKind::Cpp, AgentKind::NnOnly, AgentKind::CppT]
 }
 fn d_baselines() -> Vec<AgentKind> {
     vec![AgentKind::Random, AgentKind::GpUcb]
-}
-fn d_t() -> usize {
-    10
 }
 fn d_eval_seed() -> u64 {
     1_000_000
@@ -59,15 +52,10 @@ pub struct ExperimentConfig {
     pub n: usize,
     /// Independently trained models (own data and seed each).
     pub models: usize,
-    #[serde(default = "d_epochs")]
-    pub epochs: usize,
     #[serde(default = "d_agents")]
     pub agents: Vec<AgentKind>,
     #[serde(default = "d_baselines")]
     pub baselines: Vec<AgentKind>,
-    /// CPP-T's T.
-    #[serde(default = "d_t")]
-    pub t: usize,
     #[serde(default = "d_eval_seed")]
     pub eval_seed_start: u64,
     /// Trainings run side by side, one libtorch thread each (same results as one at a time).
@@ -273,7 +261,14 @@ impl Runner<'_> {
             for (agent, name) in unit_names(l) {
                 let unit = self.cached(&self.unit_path(&name), || {
                     let t0 = std::time::Instant::now();
-                    let spec = EvaluateSpec { domain, agent, seed_start: exp.eval_seed_start, count: exp.n, t: Some(exp.t), prior: None };
+                    let spec = EvaluateSpec {
+                        domain,
+                        agent,
+                        seed_start: exp.eval_seed_start,
+                        count: exp.n,
+                        t: Some(exp.config.protocol.cpp_t_steps),
+                        prior: None,
+                    };
                     let outcomes = evaluate(&spec, &exp.config, None, &|_| {})?;
                     let (strategy, model, l) = (Some(strategy), Some(model), Some(l));
                     Ok(Unit { domain, agent, strategy, model, l, outcomes, seconds: t0.elapsed().as_secs_f64(), shared_session: false })
@@ -339,7 +334,7 @@ impl Runner<'_> {
             .iter()
             .map(|img| Ok(Arc::new(NetworkPrior::new(&net, policy, img, config)?) as Arc<dyn PriorMean>))
             .collect::<Result<_, crate::prior::PriorError>>()?;
-        let outcomes = super::evaluate_cpp_family(domain, exp.eval_seed_start, exp.n, exp.t, config, &priors)?;
+        let outcomes = super::evaluate_cpp_family(domain, exp.eval_seed_start, exp.n, config.protocol.cpp_t_steps, config, &priors)?;
         let seconds = t0.elapsed().as_secs_f64();
         note_time(&self.out, "evaluate-prior-agents", tag, Some(l), seconds)?;
         for &agent in &family {
@@ -390,7 +385,7 @@ fn train_all(
 ) -> Result<(), BoxError> {
     let config = &exp.config;
     let workers = exp.training_workers.clamp(1, ls.len().max(1));
-    let threads = if workers > 1 { 1 } else { config.training.threads as i32 };
+    let threads = if workers > 1 { 1 } else { config.training.threads };
     let queue = std::sync::Mutex::new(ls.to_vec());
     let (tx, rx) = std::sync::mpsc::channel::<Result<String, BoxError>>();
     std::thread::scope(|scope| {
@@ -400,9 +395,12 @@ fn train_all(
                 while let Some(l) = queue.lock().ok().and_then(|mut q| if q.is_empty() { None } else { Some(q.remove(0)) }) {
                     let t0 = std::time::Instant::now();
                     let ds = dataset.prefix(l, exp.m);
-                    let opts = TrainOptions { epochs: exp.epochs, seed: model as u64, threads, ..TrainOptions::from_config(config) };
+                    // Model k trains with seed k (resolved.json says so; each checkpoint records it).
+                    let mut config = config.clone();
+                    config.training.seed = model as u64;
+                    config.training.threads = threads;
                     let meta = HashMap::from([("dataset".to_string(), tag.to_string())]);
-                    let done = super::train_to_checkpoint(&ds, config, &opts, &ckpt_of(l), meta, &mut |_| {}).and_then(|_| {
+                    let done = super::train_to_checkpoint(&ds, &config, &ckpt_of(l), meta, &mut |_| {}).and_then(|_| {
                         let seconds = t0.elapsed().as_secs_f64();
                         note_time(&exp.out_dir(), "train", tag, Some(l), seconds)?;
                         Ok(format!("{tag} L={l}: trained in {seconds:.1} s"))
@@ -596,7 +594,7 @@ pub fn write_results(exp: &ExperimentConfig, units: &[Unit], out: &Path) -> Resu
         let mut series = vec![];
         for (agent, label, colour) in [
             (AgentKind::NnOnly, "NN only (T = 0)".to_string(), RGBColor(148, 103, 189)),
-            (AgentKind::CppT, format!("CPP, T = {}", exp.t), RGBColor(214, 39, 40)),
+            (AgentKind::CppT, format!("CPP, T = {}", exp.config.protocol.cpp_t_steps), RGBColor(214, 39, 40)),
         ] {
             for &s in &exp.strategies {
                 let points = band_vs_l(exp, units, domain, agent, s, |o| o.final_regret.max(0.0));

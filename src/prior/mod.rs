@@ -40,6 +40,10 @@ pub enum PriorError {
     MissingParameter { path: String, name: String },
     #[error("dataset {path}: {detail}")]
     Dataset { path: String, detail: String },
+    #[error("training diverged: the loss became non-finite at epoch {epoch} (try a lower training.learning_rate)")]
+    Diverged { epoch: usize },
+    #[error("training.device = \"cuda\" but libtorch sees no CUDA device (use \"auto\" or \"cpu\")")]
+    NoCuda,
     #[error("libtorch: {0}")]
     Torch(#[from] tch::TchError),
 }
@@ -209,7 +213,7 @@ impl PriorMean for NetworkPrior {
 #[cfg(test)]
 mod tests {
     use super::dataset::{Dataset, Sample};
-    use super::train::{Batching, TrainOptions, batch_loss_for_test, train};
+    use super::train::{Batching, batch_loss_for_test, train};
     use super::*;
     use crate::mechanism::{Mechanism, MechanismParams, SliderParams};
     use rand::Rng;
@@ -254,15 +258,11 @@ mod tests {
     fn overfits_a_tiny_dataset() {
         let c = Config::default();
         let ds = synthetic(3, 16);
-        let opts = TrainOptions {
-            epochs: 120,
-            validation_fraction: 0.0,
-            batching: Batching::Grouped,
-            mechanisms_per_batch: 3,
-            validate_every: 1,
-            ..TrainOptions::from_config(&c)
-        };
-        let (_, logs) = train(&ds, &c, &opts, Device::Cpu, &mut |_| {}).unwrap();
+        let mut c = c;
+        let t = &mut c.training;
+        (t.epochs, t.validation_fraction, t.batching, t.mechanisms_per_batch, t.validate_every) = (120, 0.0, Batching::Grouped, 3, 1);
+        t.device = crate::config::ComputeDevice::Cpu;
+        let (_, logs) = train(&ds, &c, &mut |_| {}).unwrap();
         let (first, last) = (logs[0].train_loss, logs.last().unwrap().train_loss);
         assert!(last * 10.0 < first, "loss {first} -> {last}");
     }
@@ -273,8 +273,10 @@ mod tests {
         let c = Config::default();
         let ds = synthetic(3, 8);
         let run = |augment| {
-            let opts = TrainOptions { epochs: 2, validation_fraction: 0.0, threads: 1, augment, ..TrainOptions::from_config(&c) };
-            train(&ds, &c, &opts, Device::Cpu, &mut |_| {}).unwrap().1.iter().map(|e| e.train_loss).collect::<Vec<_>>()
+            let mut c = c.clone();
+            let t = &mut c.training;
+            (t.epochs, t.validation_fraction, t.threads, t.augment, t.device) = (2, 0.0, 1, augment, crate::config::ComputeDevice::Cpu);
+            train(&ds, &c, &mut |_| {}).unwrap().1.iter().map(|e| e.train_loss).collect::<Vec<_>>()
         };
         let (a, b, none) = (run(Augment::Symmetry), run(Augment::Symmetry), run(Augment::None));
         assert_eq!(a, b, "same seed, same augmented training");

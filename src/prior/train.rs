@@ -11,8 +11,7 @@ use super::augment::{Augment, BoardSymmetry};
 use super::dataset::Dataset;
 use super::network::{PriorNet, image_tensor};
 use crate::action::PolicyType;
-use crate::config::Config;
-use crate::config::Schedule;
+use crate::config::{ComputeDevice, Config, Schedule, TrainingConfig};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -20,55 +19,7 @@ use serde::{Deserialize, Serialize};
 use tch::nn::OptimizerConfig;
 use tch::{Device, Kind, Tensor};
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "kebab-case")]
-pub enum Batching {
-    /// Random single-type batches of `batch_size`, image encoded per interaction.
-    Reference,
-    /// Batches of `mechanisms_per_batch` mechanisms with all their interactions.
-    Grouped,
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct TrainOptions {
-    pub epochs: usize,
-    pub batch_size: usize,
-    pub batching: Batching,
-    pub mechanisms_per_batch: usize,
-    /// Grouped batching: interactions of one mechanism per batch (its image is encoded once).
-    pub interactions_per_mechanism: usize,
-    pub learning_rate: f64,
-    pub validation_fraction: f64,
-    pub seed: u64,
-    pub hidden: i64,
-    pub threads: i32,
-    pub validate_every: usize,
-    pub normalise_actions: bool,
-    pub augment: Augment,
-    pub schedule: Schedule,
-}
-
-impl TrainOptions {
-    pub fn from_config(config: &Config) -> Self {
-        let t = &config.training;
-        TrainOptions {
-            epochs: t.epochs,
-            batch_size: t.batch_size,
-            batching: Batching::Grouped,
-            mechanisms_per_batch: t.mechanisms_per_batch,
-            interactions_per_mechanism: t.interactions_per_mechanism,
-            learning_rate: t.learning_rate,
-            validation_fraction: t.validation_fraction,
-            seed: t.seed,
-            hidden: config.network.hidden,
-            threads: t.threads as i32,
-            validate_every: t.validate_every.max(1),
-            normalise_actions: config.network.normalise_actions,
-            augment: t.augment,
-            schedule: t.schedule,
-        }
-    }
-}
+pub use crate::config::Batching;
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct EpochLog {
@@ -190,7 +141,7 @@ fn epoch_batches(
     ds: &Dataset,
     t: &Tensors,
     train_mechs: usize,
-    opts: &TrainOptions,
+    opts: &TrainingConfig,
     rng: &mut ChaCha8Rng,
 ) -> Vec<(PolicyType, Vec<usize>)> {
     let mut out = vec![];
@@ -247,20 +198,27 @@ fn validation_loss_with(net: &PriorNet, ds: &Dataset, t: &Tensors, first_val: us
     if losses.is_empty() { f64::NAN } else { losses.iter().sum::<f64>() / losses.len() as f64 }
 }
 
-/// Trains from scratch; returns the best-validation network (the last one without a
+/// `training.device` as a libtorch device; asking for CUDA without one is an error, not a
+/// silent fall-back to the CPU.
+pub fn tch_device(d: ComputeDevice) -> Result<Device, PriorError> {
+    match d {
+        ComputeDevice::Auto => Ok(Device::cuda_if_available()),
+        ComputeDevice::Cpu => Ok(Device::Cpu),
+        ComputeDevice::Cuda if tch::Cuda::is_available() => Ok(Device::Cuda(0)),
+        ComputeDevice::Cuda => Err(PriorError::NoCuda),
+    }
+}
+
+/// Trains from scratch with `config.training` and `config.network`; returns the best-validation network (the last one without a
 /// validation split) and the per-epoch log. `on_epoch` sees each epoch's log as it ends.
-pub fn train(
-    ds: &Dataset,
-    config: &Config,
-    opts: &TrainOptions,
-    device: Device,
-    on_epoch: &mut dyn FnMut(&EpochLog),
-) -> Result<(PriorNet, Vec<EpochLog>), PriorError> {
+pub fn train(ds: &Dataset, config: &Config, on_epoch: &mut dyn FnMut(&EpochLog)) -> Result<(PriorNet, Vec<EpochLog>), PriorError> {
     if ds.samples.is_empty() {
         return Err(PriorError::Dataset { path: "(in memory)".into(), detail: "no interactions to train on".into() });
     }
+    let opts = &config.training;
+    let device = tch_device(opts.device)?;
     // libtorch's intra-op thread count is per calling thread (OpenMP), so set it here.
-    tch::set_num_threads(opts.threads);
+    tch::set_num_threads(opts.threads.max(1) as i32);
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
     // Its own stream, so that `augment = none` draws exactly the batches it always drew.
     let mut augment_rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0xA06_0E47);
@@ -270,11 +228,11 @@ pub fn train(
     let (mut net, mut best_vs) = {
         let _guard = INIT.lock().unwrap_or_else(|e| e.into_inner());
         tch::manual_seed(opts.seed as i64);
-        let arch = super::network::Architecture { hidden: opts.hidden, ..super::network::Architecture::from_config(&config.network) };
+        let arch = super::network::Architecture::from_config(&config.network);
         let new = || PriorNet::build(device, &arch, &config.actions);
         (new(), new())
     };
-    if opts.normalise_actions {
+    if config.network.normalise_actions {
         net.set_action_normalisation(&config.actions);
         best_vs.set_action_normalisation(&config.actions);
     }
@@ -306,14 +264,14 @@ pub fn train(
             samples += batch.len();
         }
         let train_loss = sum / batches.len().max(1) as f64;
-        let validate = epoch % opts.validate_every == 0 || epoch == opts.epochs;
+        let validate = epoch % opts.validate_every.max(1) == 0 || epoch == opts.epochs;
         let validation_loss = match (validate, first_val < l) {
             (false, _) => f64::NAN,
             (true, true) => validation_loss_with(&net, ds, &t, first_val, opts.batch_size, device),
             (true, false) => train_loss,
         };
         if !train_loss.is_finite() {
-            return Err(PriorError::Dataset { path: "(training)".into(), detail: format!("loss became non-finite at epoch {epoch}") });
+            return Err(PriorError::Diverged { epoch });
         }
         if validate && validation_loss < best_loss {
             best_loss = validation_loss;
