@@ -52,6 +52,8 @@ pub enum AgentError {
     NeedsPrior(&'static str),
     #[error("an interaction result arrived while the episode had no move pending")]
     NoPendingMove,
+    #[error("the episode is waiting for its own move's result")]
+    MovePending,
 }
 
 /// One executed exploration action and what the agent believed when it chose it.
@@ -62,6 +64,9 @@ pub struct StepRecord {
     pub prior: Option<f64>,
     pub mean: Option<f64>,
     pub std: Option<f64>,
+    /// Chosen by the user in the explorer, not by the agent.
+    #[serde(default)]
+    pub by_user: bool,
 }
 
 /// A best-estimate test execution (not GP data, not counted as an interaction).
@@ -175,6 +180,7 @@ impl Session {
             prior: decision.map(|d| d.prior),
             mean: decision.map(|d| d.mean),
             std: decision.map(|d| d.std),
+            by_user: false,
             result,
         });
         Ok(())

@@ -150,6 +150,20 @@ impl Episode {
         Ok(())
     }
 
+    /// Records an action the user executed outside the plan (the explorer's map click): it
+    /// becomes GP data like an exploration action, marked as the user's; the episode goes on
+    /// from there (its count is no longer `evaluate`'s).
+    pub fn observe_user(&mut self, result: InteractionResult) -> Result<(), AgentError> {
+        if self.pending.is_some() {
+            return Err(AgentError::MovePending);
+        }
+        self.session.observe(result, None)?;
+        if let Some(last) = self.session.steps.last_mut() {
+            last.by_user = true;
+        }
+        Ok(())
+    }
+
     /// Runs the episode to its end, executing every move in the simulator.
     pub fn run(&mut self) -> Result<EvalOutcome, AgentError> {
         while let Some(m) = self.next_move() {

@@ -142,6 +142,30 @@ impl Slice {
     }
 }
 
+impl Slice {
+    /// The action under (u, v) of a tile (the inverse of [`Slice::uv`]); None outside the disc.
+    pub fn action_at(&self, u: f64, v: f64, b: &ActionBounds) -> Option<Action> {
+        let (x, y) = (2.0 * u - 1.0, 1.0 - 2.0 * v);
+        let r = x.hypot(y);
+        if r > 1.0 {
+            return None;
+        }
+        let theta = y.atan2(x).rem_euclid(2.0 * PI);
+        let params = match self.policy {
+            PolicyType::Prismatic => {
+                let q = r * b.prismatic_q[1];
+                // θ = pitch + π for q ≥ 0, pitch + 2π for q < 0 (see `uv`).
+                if theta < PI { vec![theta - PI, q] } else { vec![theta - 2.0 * PI, -q] }
+            }
+            PolicyType::Revolute => match self.radial {
+                DoorRadial::Radius => vec![theta, b.revolute_radius[0] + r * (b.revolute_radius[1] - b.revolute_radius[0]), self.fixed],
+                DoorRadial::Q => vec![theta, self.fixed, b.revolute_q[1] + r * (b.revolute_q[0] - b.revolute_q[1])],
+            },
+        };
+        Some(Action::clamped(self.policy, params, b))
+    }
+}
+
 /// Values of the four maps on a slice, and the colour range of each.
 #[derive(Debug, Clone, Default)]
 pub struct HeatmapValues {
@@ -307,6 +331,21 @@ mod tests {
 
     fn angle_between(a: f64, b: f64) -> f64 {
         (a - b).sin().atan2((a - b).cos()).abs()
+    }
+
+    #[test]
+    fn action_at_inverts_uv() {
+        let c = Config::default();
+        let b = &c.actions;
+        let slider = Slice { policy: PolicyType::Prismatic, radial: DoorRadial::Radius, fixed: 0.0 };
+        let door = Slice { policy: PolicyType::Revolute, radial: DoorRadial::Q, fixed: 0.1 };
+        for (slice, params) in [(slider, vec![-2.0, 0.15]), (slider, vec![-0.4, -0.2]), (door, vec![4.0, 0.1, -1.0])] {
+            let a = Action::new(slice.policy, params.clone(), b).unwrap();
+            let (u, v) = slice.uv(&a, b).unwrap();
+            let back = slice.action_at(u, v, b).unwrap();
+            assert!(back.params.iter().zip(&params).all(|(x, y)| (x - y).abs() < 1e-9), "{params:?} -> {:?}", back.params);
+        }
+        assert!(slider.action_at(0.0, 0.0, b).is_none(), "outside the disc");
     }
 
     #[test]

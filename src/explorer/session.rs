@@ -20,6 +20,8 @@ pub struct StepEntry {
     /// Regret of the best-estimate test after this step (None when none ran, e.g. CPP-T
     /// before T).
     pub best_estimate_regret: Option<f64>,
+    /// Picked by the user on a map (the explorer's probe), not by the agent.
+    pub by_user: bool,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -49,6 +51,7 @@ impl SessionRecord {
                 reward: s.result.net_motion,
                 regret: s.result.regret,
                 best_estimate_regret: test_after(i + 1),
+                by_user: s.by_user,
             })
             .collect();
         SessionRecord {

@@ -53,6 +53,8 @@ pub enum Request {
     Slower,
     SetBeta(f64),
     SetCandidates(usize),
+    /// Executes an action the user picked on a map; it becomes GP data, marked as the user's.
+    Execute(Action),
 }
 
 /// The network prior of the current mechanism, once its context image is encoded.
@@ -129,11 +131,21 @@ pub fn top_actions(prior: &dyn PriorMean, policy: PolicyType, config: &Config, k
     top
 }
 
+/// Why an interaction is being animated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Purpose {
+    /// The episode's next move: its result goes back to the episode.
+    Move,
+    /// A past action replayed in the 3D view (not recorded).
+    Replay,
+    /// An action the user chose on a map: recorded as an exploration action marked as theirs.
+    User,
+}
+
 /// An interaction being animated and what it is.
 pub struct Animation {
     pub interaction: Interaction,
-    /// A move of the episode (its result goes back to it), or a replay of a past action.
-    pub replay: bool,
+    pub purpose: Purpose,
     /// The result has been handed on (the finished interaction stays for the 3D view).
     reported: bool,
 }
@@ -259,6 +271,7 @@ impl ExplorerState {
                 self.config.gp.beta = b;
                 self.reset();
             }
+            Request::Execute(a) => self.execute_user(a),
             Request::SetCandidates(n) => {
                 self.config.search.candidates_evaluate = n;
                 self.reset();
@@ -355,7 +368,7 @@ impl ExplorerState {
                         return self.fail(e);
                     }
                 }
-                Some(m) => return self.animate(m.action(), false),
+                Some(m) => return self.animate(m.action(), Purpose::Move),
             }
         }
     }
@@ -378,14 +391,30 @@ impl ExplorerState {
             return;
         }
         if let Some(a) = self.steps().get(k).map(|s| s.result.action.clone()) {
-            self.animate(&a, true);
+            self.animate(&a, Purpose::Replay);
         }
     }
 
-    fn animate(&mut self, action: &Action, replay: bool) {
+    /// Starts the user's action (ignored while a move animates or before the prior is ready).
+    fn execute_user(&mut self, action: Action) {
+        if self.is_animating() || self.waiting_for_prior() {
+            return;
+        }
+        if let Err(e) = self.ensure_episode() {
+            return self.fail(e.to_string());
+        }
+        if self.episode.as_ref().is_some_and(|e| e.pending().is_some()) {
+            // A move was handed out but not animated yet: the user's action waits its turn.
+            return;
+        }
+        self.view.step = None;
+        self.animate(&action, Purpose::User);
+    }
+
+    fn animate(&mut self, action: &Action, purpose: Purpose) {
         match Interaction::new(&self.mechanism, action, &self.config) {
             Ok(interaction) => {
-                self.animation = Some(Animation { interaction, replay, reported: false });
+                self.animation = Some(Animation { interaction, purpose, reported: false });
                 self.error = None;
             }
             Err(e) => self.fail(e.to_string()),
@@ -402,9 +431,17 @@ impl ExplorerState {
     }
 
     fn finish_animation(&mut self, result: InteractionResult) {
-        let replay = self.animation.as_ref().is_some_and(|a| a.replay);
-        if !replay {
-            self.complete_move(result);
+        match self.animation.as_ref().map(|a| a.purpose) {
+            Some(Purpose::Move) => self.complete_move(result),
+            Some(Purpose::User) => {
+                if let Some(e) = self.episode.as_mut()
+                    && let Err(err) = e.observe_user(result)
+                {
+                    self.fail(err.to_string());
+                }
+                self.view.heatmap_dirty = true;
+            }
+            Some(Purpose::Replay) | None => {}
         }
         if self.playback == Playback::Step {
             self.playback = Playback::Paused;
@@ -594,8 +631,18 @@ mod tests {
         assert_eq!(s.playback, Playback::Paused, "a step ends paused");
         assert_eq!(s.tests().len(), 1, "the first move is the zero-shot test");
         s.apply(Request::Replay(0));
-        assert!(!s.animation.as_ref().unwrap().replay, "nothing to replay before an exploration action");
+        assert_eq!(s.animation.as_ref().unwrap().purpose, Purpose::Move, "nothing to replay before an exploration action");
         s.complete_animation();
         assert_eq!(s.tests().len(), 1, "a finished move is handed on once");
+        // The user's own action on a map: executed, recorded as theirs, and the episode goes on.
+        let mine = Action::new(PolicyType::Prismatic, vec![-1.0, 0.2], &s.config.actions).unwrap();
+        s.apply(Request::Execute(mine.clone()));
+        assert_eq!(s.animation.as_ref().unwrap().purpose, Purpose::User);
+        s.complete_animation();
+        assert!(s.steps().len() == 1 && s.steps()[0].by_user && s.steps()[0].result.action == mine);
+        assert_eq!(s.shown_gp().unwrap().len(), 1, "the user's action is GP data");
+        s.apply(Request::Step);
+        s.start_move();
+        assert!(matches!(s.episode.as_ref().unwrap().pending(), Some(Move::Test(_))), "then the best estimate is tested");
     }
 }

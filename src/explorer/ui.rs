@@ -279,10 +279,12 @@ fn status_line(ui: &mut egui::Ui, state: &ExplorerState, frame: Option<f32>) {
     let n = state.steps().len();
     if let Some(a) = state.animation.as_ref().filter(|a| !a.interaction.is_done()) {
         let i = &a.interaction;
-        let what = match (a.replay, state.episode.as_ref().and_then(|e| e.pending())) {
-            (true, _) => "replaying",
-            (false, Some(crate::episode::Move::Test(_))) => "testing the best estimate",
-            (false, _) => "exploring",
+        use super::state::Purpose;
+        let what = match (a.purpose, state.episode.as_ref().and_then(|e| e.pending())) {
+            (Purpose::Replay, _) => "replaying",
+            (Purpose::User, _) => "your action",
+            (Purpose::Move, Some(crate::episode::Move::Test(_))) => "testing the best estimate",
+            (Purpose::Move, _) => "exploring",
         };
         ui.monospace(format!("{what}: step {} · waypoint {}/{}", i.steps(), i.current_waypoint() + 1, i.waypoints().len()));
     }
@@ -345,7 +347,7 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
         ui.small("angle = motion direction as seen in the 3D view, radius = |q|");
     }
     let tile = 200.0;
-    let resp = ui.add(egui::Image::new(egui::load::SizedTexture::new(tex, egui::vec2(2.0 * tile, 2.0 * tile))));
+    let resp = ui.add(egui::Image::new(egui::load::SizedTexture::new(tex, egui::vec2(2.0 * tile, 2.0 * tile))).sense(egui::Sense::click()));
     let rect = resp.rect;
     let painter = ui.painter_at(rect);
     let r_star = state.mechanism.max_net_motion(&state.config) as f32;
@@ -371,12 +373,13 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
         for h in state.steps().iter().take(k) {
             if let Some((u, v)) = slice.uv(&h.result.action, &bounds) {
                 let c = viridis(h.result.net_motion as f32 / r_star.max(1e-6));
-                painter.circle(
-                    to_screen(u, v),
-                    3.0,
-                    egui::Color32::from_rgb(c[0], c[1], c[2]),
-                    egui::Stroke::new(1.0, egui::Color32::WHITE),
-                );
+                let (fill, stroke) = (egui::Color32::from_rgb(c[0], c[1], c[2]), egui::Stroke::new(1.0, egui::Color32::WHITE));
+                if h.by_user {
+                    let r = egui::Rect::from_center_size(to_screen(u, v), egui::vec2(7.0, 7.0));
+                    painter.rect(r, 0.0, fill, stroke, egui::StrokeKind::Middle);
+                } else {
+                    painter.circle(to_screen(u, v), 3.0, fill, stroke);
+                }
             }
         }
         if let Some((u, v)) = next.as_ref().and_then(|a| slice.uv(a, &bounds)) {
@@ -420,7 +423,36 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
             );
         }
     }
-    ui.small("dots: tried actions (colour = reward) · ring: next action · cross: best estimate");
+    ui.small("dots: tried actions (colour = reward; square: yours) · ring: next · cross: best estimate");
+    probe(ui, state, &resp, tile);
+}
+
+/// Hovering a map reads the action under the pointer and the four values there; a click
+/// executes that action on the mechanism (it becomes data, marked as the user's).
+fn probe(ui: &mut egui::Ui, state: &mut ExplorerState, resp: &egui::Response, tile: f32) {
+    let Some(pos) = resp.hover_pos() else {
+        ui.small("hover a map to read it · click to execute that action");
+        return;
+    };
+    let local = pos - resp.rect.min;
+    let (col, row) = ((local.x / tile).floor().clamp(0.0, 1.0), (local.y / tile).floor().clamp(0.0, 1.0));
+    let (u, v) = (((local.x - col * tile) / tile) as f64, ((local.y - row * tile) / tile) as f64);
+    let Some(action) = state.view.slice.action_at(u, v, &state.config.actions) else {
+        ui.small("hover a map to read it · click to execute that action");
+        return;
+    };
+    let text = match state.shown_gp() {
+        Ok(gp) => {
+            let g = crate::gp::GridValues::evaluate(&gp, state.prior_mean().as_ref(), &action.params, crate::gp::Acquisition::ucb(&state.config));
+            let params: Vec<String> = action.params.iter().map(|p| format!("{p:+.3}")).collect();
+            format!("[{}] prior {:.3} · mean {:.3} · σ {:.3} · UCB {:.3}", params.join(", "), g.prior[0], g.prior[0] + g.mean[0], g.std[0], g.ucb[0])
+        }
+        Err(e) => format!("cannot read the GP: {e}"),
+    };
+    ui.small(egui::RichText::new(text).monospace());
+    if resp.clicked() {
+        state.requests.push(Request::Execute(action));
+    }
 }
 
 fn convergence(ui: &mut egui::Ui, state: &mut ExplorerState, comparison: &mut super::convergence::Comparison) {
