@@ -59,3 +59,24 @@ pub fn orbit_camera_system(
         *transform = orbit.transform();
     }
 }
+
+/// Frames each new mechanism: the focus moves halfway from the board's centre to the handle
+/// and the view closes in, so a small door in a corner fills the view; orbiting and zooming
+/// are the user's until the mechanism changes.
+pub fn frame_mechanism_system(
+    state: Res<super::state::ExplorerState>,
+    mut framed: Local<Option<crate::mechanism::Mechanism>>,
+    mut cameras: Query<&mut OrbitCamera>,
+) {
+    if *framed == Some(state.mechanism) {
+        return;
+    }
+    *framed = Some(state.mechanism);
+    let handle = crate::mechanism::geometry::handle_base_at_rest(&state.config, &state.mechanism).as_vec3();
+    let c = state.config.busybox.board_centre;
+    let board = Vec3::new(c[0] as f32, handle.y, c[2] as f32);
+    for mut orbit in &mut cameras {
+        orbit.focus = board.lerp(handle, 0.5);
+        orbit.radius = 0.95;
+    }
+}

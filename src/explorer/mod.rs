@@ -116,6 +116,7 @@ impl Plugin for ExplorerPlugin {
                     view::rebuild_scene,
                     view::sync_moving_part,
                     view::draw_paths,
+                    camera::frame_mechanism_system,
                     orbit_camera_system,
                     ui::keyboard_system,
                     frame_time_system,

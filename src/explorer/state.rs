@@ -167,6 +167,8 @@ pub struct ViewState {
     pub heatmap_dirty: bool,
     /// The prior-path field while the user edits it.
     pub prior_text: Option<String>,
+    /// Show the mechanism's ground-truth action (off by default: the agent never sees it).
+    pub show_truth: bool,
 }
 
 #[derive(Resource)]
@@ -205,6 +207,7 @@ impl ExplorerState {
             scene_dirty: true,
             heatmap_dirty: true,
             prior_text: None,
+            show_truth: false,
         };
         ExplorerState {
             prior_path: default_prior_path(domain),

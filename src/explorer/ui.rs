@@ -11,17 +11,19 @@ use bevy::render::view::screenshot::{Screenshot, save_to_disk};
 use bevy_egui::{EguiContexts, EguiTextureHandle, egui};
 
 /// Every key the explorer understands (the F1 overlay lists them).
-pub const KEYS: [(&str, &str); 10] = [
+pub const KEYS: [(&str, &str); 12] = [
     ("Space", "play / pause the agent"),
     ("Right arrow", "one agent step"),
     ("Left arrow", "back one step in history (heatmaps as they were)"),
     ("- / =", "slower / faster playback"),
     ("Backspace", "reset the session"),
     ("Tab", "hide / show the panels"),
+    ("G", "show / hide the ground-truth action (green)"),
     ("F1", "this help"),
     ("Ctrl+P", "screenshot into screenshots/"),
     ("Mouse", "left drag orbits, right drag pans, wheel zooms"),
     ("History", "click a step to scrub to it; replay re-runs its action"),
+    ("Maps", "hover to read prior, mean, σ, UCB; click to execute that action"),
 ];
 
 #[derive(bevy::ecs::system::SystemParam)]
@@ -306,6 +308,7 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
     let door = state.domain == MechanismKind::Door;
     ui.horizontal(|ui| {
         ui.strong("Action space");
+        ui.checkbox(&mut state.view.show_truth, "truth").on_hover_text("the ground-truth action (green), which no agent sees");
         if door {
             ui.label("radius:");
             let mut r = state.view.slice.radial;
@@ -360,6 +363,7 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
     };
     let best = state.shown_test().map(|t| t.result.action.clone());
     let slice = state.view.slice;
+    let truth = state.view.show_truth.then(|| crate::action::Action::ground_truth(&state.mechanism, &state.config));
     for (m, map) in Map::ALL.iter().enumerate() {
         let origin = rect.min + egui::vec2((m % 2) as f32 * tile, (m / 2) as f32 * tile);
         let to_screen = |u: f64, v: f64| origin + egui::vec2(u as f32 * tile, v as f32 * tile);
@@ -391,6 +395,9 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
             let st = egui::Stroke::new(2.0, egui::Color32::from_rgb(255, 60, 60));
             painter.line_segment([p - egui::vec2(s, s), p + egui::vec2(s, s)], st);
             painter.line_segment([p - egui::vec2(s, -s), p + egui::vec2(s, -s)], st);
+        }
+        if let Some((u, v)) = truth.as_ref().and_then(|a| slice.uv(a, &bounds)) {
+            painter.circle_stroke(to_screen(u, v), 7.0, egui::Stroke::new(2.5, egui::Color32::from_rgb(0, 200, 120)));
         }
         // Colour bar along the tile's bottom edge, with its range.
         if let Some(vals) = values {
@@ -443,9 +450,21 @@ fn probe(ui: &mut egui::Ui, state: &mut ExplorerState, resp: &egui::Response, ti
     };
     let text = match state.shown_gp() {
         Ok(gp) => {
-            let g = crate::gp::GridValues::evaluate(&gp, state.prior_mean().as_ref(), &action.params, crate::gp::Acquisition::ucb(&state.config));
+            let g = crate::gp::GridValues::evaluate(
+                &gp,
+                state.prior_mean().as_ref(),
+                &action.params,
+                crate::gp::Acquisition::ucb(&state.config),
+            );
             let params: Vec<String> = action.params.iter().map(|p| format!("{p:+.3}")).collect();
-            format!("[{}] prior {:.3} · mean {:.3} · σ {:.3} · UCB {:.3}", params.join(", "), g.prior[0], g.prior[0] + g.mean[0], g.std[0], g.ucb[0])
+            format!(
+                "[{}] prior {:.3} · mean {:.3} · σ {:.3} · UCB {:.3}",
+                params.join(", "),
+                g.prior[0],
+                g.prior[0] + g.mean[0],
+                g.std[0],
+                g.ucb[0]
+            )
         }
         Err(e) => format!("cannot read the GP: {e}"),
     };
@@ -540,6 +559,9 @@ pub fn keyboard_system(
     }
     if pressed(KeyCode::Tab) {
         state.view.show_panels = !state.view.show_panels;
+    }
+    if pressed(KeyCode::KeyG) {
+        state.view.show_truth = !state.view.show_truth;
     }
     if pressed(KeyCode::F1) {
         state.view.show_help = !state.view.show_help;

@@ -129,6 +129,15 @@ pub fn draw_paths(state: Res<ExplorerState>, mut gizmos: Gizmos) {
             }
         }
     }
+    if state.view.show_truth {
+        let origin = crate::mechanism::geometry::handle_base_at_rest(&state.config, &state.mechanism);
+        let truth = crate::action::Action::ground_truth(&state.mechanism, &state.config);
+        let pts: Vec<Vec3> = truth.trajectory(origin, 0.02).iter().map(|p| p.as_vec3() + Vec3::Y * 0.006).collect();
+        if let [.., a, b] = pts[..] {
+            gizmos.linestrip(pts[..pts.len() - 1].iter().copied(), Color::srgb(0.0, 0.8, 0.45));
+            gizmos.arrow(a, b, Color::srgb(0.0, 0.8, 0.45)).with_tip_length(0.02);
+        }
+    }
     if let Some(best) = state.shown_test().map(|t| &t.result.action) {
         let origin = crate::mechanism::geometry::handle_base_at_rest(&state.config, &state.mechanism);
         let pts: Vec<Vec3> = best.trajectory(origin, 0.02).iter().map(|p| p.as_vec3() + Vec3::Y * 0.004).collect();
