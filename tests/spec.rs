@@ -396,6 +396,8 @@ fn headless_explorer_writes_screenshots_of_the_whole_ui() {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_articulate"))
         .args(["explore", "--headless", "--steps", "2", "--domain", "slider", "--seed", "4", "--agent", "gp-ucb", "--screenshots"])
         .arg(&dir)
+        .arg("--gif")
+        .arg(dir.join("session.gif"))
         .output()
         .expect("run the explorer");
     assert!(out.status.success(), "explorer failed: {}", String::from_utf8_lossy(&out.stderr));
@@ -407,6 +409,13 @@ fn headless_explorer_writes_screenshots_of_the_whole_ui() {
     shots.sort();
     assert_eq!(shots.len(), 2, "{shots:?}");
     assert!(dir.join("session.json").is_file(), "the session is written beside the screenshots");
+    let gif = std::fs::File::open(dir.join("session.gif")).expect("the recording");
+    let mut decoder = gif::DecodeOptions::new().read_info(gif).expect("a GIF");
+    let mut frames = 0;
+    while decoder.read_next_frame().expect("a frame").is_some() {
+        frames += 1;
+    }
+    assert!(frames >= 3, "the recording of two steps has {frames} frames");
     let img = image::open(shots.last().unwrap()).unwrap().to_rgb8();
     assert_eq!(img.dimensions(), (1280, 720));
     let distinct = |x0: u32, y0: u32, x1: u32, y1: u32| {

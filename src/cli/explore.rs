@@ -42,6 +42,9 @@ pub struct ExploreArgs {
     /// Also run GP-UCB and Random on the mechanism for the convergence plot.
     #[arg(long)]
     pub compare: bool,
+    /// Headless: record the whole session as an animated GIF (then the screenshots).
+    #[arg(long)]
+    pub gif: Option<PathBuf>,
     #[arg(long, default_value_t = 1280)]
     pub width: u32,
     #[arg(long, default_value_t = 720)]
@@ -60,9 +63,26 @@ impl ExploreArgs {
     }
 
     pub fn run(self, config: Config) -> Result<()> {
-        let ExploreArgs { domain, seed, agent, prior, headless, play, help_overlay, compare, steps, every, screenshots, width, height } =
-            self;
-        let options = ExplorerOptions { config, domain, seed, agent, prior, width, height, play, help: help_overlay, compare };
+        let ExploreArgs {
+            domain,
+            seed,
+            agent,
+            prior,
+            headless,
+            play,
+            help_overlay,
+            compare,
+            gif,
+            steps,
+            every,
+            screenshots,
+            width,
+            height,
+        } = self;
+        if gif.is_some() && !headless {
+            anyhow::bail!("--gif records a headless session: add --headless");
+        }
+        let options = ExplorerOptions { config, domain, seed, agent, prior, width, height, play, help: help_overlay, compare, gif };
         if !headless {
             explorer::run_windowed(options)?;
             return Ok(());

@@ -8,6 +8,7 @@
 pub mod camera;
 pub mod convergence;
 pub mod heatmap;
+pub mod record;
 pub mod session;
 pub mod state;
 mod ui;
@@ -44,6 +45,8 @@ pub enum ExplorerError {
     Screenshots { path: String, source: std::io::Error },
     #[error("the explorer's episode failed: {0}")]
     Session(String),
+    #[error(transparent)]
+    Record(#[from] record::RecordError),
 }
 
 /// What to open.
@@ -62,6 +65,8 @@ pub struct ExplorerOptions {
     pub help: bool,
     /// Start the GP-UCB and Random comparison runs for the convergence plot at once.
     pub compare: bool,
+    /// Headless: record the whole session as an animated GIF here.
+    pub gif: Option<PathBuf>,
 }
 
 /// Whether a window can be opened at all.
@@ -413,6 +418,9 @@ pub fn run_headless(options: ExplorerOptions, steps: usize, every: usize, dir: &
     if let Some(e) = &app.world().resource::<ExplorerState>().error {
         return Err(ExplorerError::Session(e.clone()));
     }
+    if let Some(path) = options.gif.clone() {
+        record_session(&mut app, &target, steps, &path, &mut |app| update(app, &mut frames))?;
+    }
     let mut shots = vec![];
     for step in 1..=steps {
         let more = app.world_mut().resource_mut::<ExplorerState>().run_exploration_step();
@@ -445,4 +453,42 @@ pub fn run_headless(options: ExplorerOptions, steps: usize, every: usize, dir: &
     let mean_frame_ms = t_all.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;
     let latency = app.world().resource::<heatmap::HeatmapLatency>().0.clone();
     Ok(HeadlessReport { screenshots: shots, frames, mean_frame_ms, heatmap_update_ms: latency, session })
+}
+
+/// Plays the episode (up to `steps` exploration actions) physics chunk by chunk, capturing
+/// the whole UI after each chunk into a GIF at `path` (3× real time, half size).
+fn record_session(
+    app: &mut App,
+    target: &Handle<Image>,
+    steps: usize,
+    path: &std::path::Path,
+    update: &mut dyn FnMut(&mut App),
+) -> Result<(), ExplorerError> {
+    const CHUNK: usize = 72; // physics steps per frame: 0.3 s of simulated time at 240 Hz
+    const MAX_FRAMES: usize = 600;
+    let mut rec = record::Recording::default();
+    while rec.len() < MAX_FRAMES {
+        let more = {
+            let mut s = app.world_mut().resource_mut::<ExplorerState>();
+            if s.steps().len() >= steps && !s.is_animating() { false } else { s.play_physics(CHUNK) }
+        };
+        if let Some(e) = &app.world().resource::<ExplorerState>().error {
+            return Err(ExplorerError::Session(e.clone()));
+        }
+        // Let a finished move's maps arrive before the frame is taken.
+        for _ in 0..4 {
+            update(app);
+            if app.world().resource::<HeatmapTask>().0.is_none() && !app.world().resource::<ExplorerState>().view.heatmap_dirty {
+                break;
+            }
+        }
+        let slot = crate::render::request_capture(app.world_mut(), target.clone());
+        rec.push(&crate::render::wait_for_capture(app, &slot, 16)?);
+        if !more {
+            break;
+        }
+    }
+    rec.save_gif(path, 10)?;
+    bevy::log::info!("wrote {} ({} frames)", path.display(), rec.len());
+    Ok(())
 }

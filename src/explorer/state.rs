@@ -501,6 +501,17 @@ impl ExplorerState {
         }
     }
 
+    /// Recording: `physics_steps` more steps of the animation, or the next move when none
+    /// is animating. Returns false once the episode has ended (or failed).
+    pub fn play_physics(&mut self, physics_steps: usize) -> bool {
+        if self.is_animating() {
+            self.run_physics(Some(physics_steps));
+        } else if self.error.is_none() && self.outcome().is_none() {
+            self.start_move();
+        }
+        self.error.is_none() && (self.outcome().is_none() || self.is_animating())
+    }
+
     /// Headless: moves until one more exploration action is done or the episode ends.
     /// Returns false once the episode has ended (or failed).
     pub fn run_exploration_step(&mut self) -> bool {
