@@ -38,6 +38,8 @@ pub struct MechanismDiagnosis {
     pub keypoint_entropy: Vec<f64>,
     /// The handle at rest in keypoint units ([−1, 1] over the encoder's input).
     pub handle: [f64; 2],
+    /// Doors: the prior's best value with the hinge on the true side, and on the other side.
+    pub hinge_sides: Option<[f64; 2]>,
 }
 
 /// Summary over the evaluated mechanisms.
@@ -60,6 +62,10 @@ pub struct DiagnosisSummary {
     pub handle_spread: f64,
     /// Largest |correlation| between one keypoint coordinate and the handle's x or y.
     pub best_keypoint_handle_correlation: f64,
+    /// Doors: mechanisms where the prior rates the wrong hinge side at least as high as the
+    /// true one, and the median of (wrong-side best) / (true-side best).
+    pub wrong_side_preferred: Option<usize>,
+    pub wrong_to_true_side_ratio: Option<f64>,
     /// Linear probe from the keypoints, fitted on the probe mechanisms, tested on these (None
     /// when it could not be fitted: non-finite keypoints).
     pub probe: Option<Probe>,
@@ -102,12 +108,39 @@ fn diagnose_one(m: &Mechanism, prior: &Arc<NetworkPrior>, config: &Config) -> Re
         keypoints: prior.keypoints.clone(),
         keypoint_entropy: prior.keypoint_entropy.clone(),
         handle: handle_in_keypoint_units(m, config),
+        hinge_sides: hinge_sides(prior.as_ref(), m, config),
     })
 }
 
 /// The best point of a dense grid (sliders 400 pitch × 200 q; doors 200 pitch × 40 radius ×
 /// 10 q: 80,000 points either way).
 pub fn grid_argmax(prior: &dyn PriorMean, policy: PolicyType, config: &Config) -> Action {
+    let (xs, dim, values) = grid_values(prior, policy, config);
+    let best = values.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map_or(0, |(i, _)| i);
+    Action::clamped(policy, xs[best * dim..(best + 1) * dim].to_vec(), &config.actions)
+}
+
+/// Doors: the prior's best value with the hinge on the true side and on the other side (pitch
+/// within 0.3 rad of 0/2π or of π), from the same dense grid.
+fn hinge_sides(prior: &dyn PriorMean, m: &Mechanism, config: &Config) -> Option<[f64; 2]> {
+    let MechanismParams::Door(d) = &m.params else { return None };
+    let (xs, dim, values) = grid_values(prior, PolicyType::Revolute, config);
+    let true_pitch = if d.flipped { 0.0 } else { std::f64::consts::PI };
+    let near = |p: f64, to: f64| (p - to).sin().atan2((p - to).cos()).abs() < 0.3;
+    let (mut right, mut wrong) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for (i, v) in values.iter().enumerate() {
+        let p = xs[i * dim];
+        if near(p, true_pitch) {
+            right = right.max(*v);
+        } else if near(p, true_pitch + std::f64::consts::PI) {
+            wrong = wrong.max(*v);
+        }
+    }
+    Some([right, wrong])
+}
+
+/// The dense grid's points (row-major, `dim` each) and the prior's values there.
+fn grid_values(prior: &dyn PriorMean, policy: PolicyType, config: &Config) -> (Vec<f64>, usize, Vec<f64>) {
     let b = &config.actions;
     let lerp = |r: [f64; 2], i: usize, n: usize| r[0] + (r[1] - r[0]) * i as f64 / (n - 1) as f64;
     let (xs, dim) = match policy {
@@ -126,8 +159,7 @@ pub fn grid_argmax(prior: &dyn PriorMean, policy: PolicyType, config: &Config) -
     };
     let mut values = vec![0.0; xs.len() / dim];
     prior.mean_batch(&xs, dim, &mut values);
-    let best = values.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map_or(0, |(i, _)| i);
-    Action::clamped(policy, xs[best * dim..(best + 1) * dim].to_vec(), b)
+    (xs, dim, values)
 }
 
 /// The handle base at rest in the keypoints' coordinates: [−1, 1] over the encoder's input,
@@ -171,8 +203,14 @@ pub fn summarise(
         keypoint_spread_max: columns.iter().map(|c| std_dev(c)).fold(0.0, f64::max),
         handle_spread: std_dev(&handle_x).max(std_dev(&handle_y)),
         best_keypoint_handle_correlation: best_corr,
+        wrong_side_preferred: sides(eval).map(|s| s.iter().filter(|[r, w]| w >= r).count()),
+        wrong_to_true_side_ratio: sides(eval).map(|s| crate::stats::median(&mut s.iter().map(|[r, w]| w / r).collect::<Vec<_>>())),
         probe: probe(eval, probe_fit, mechanisms, fit_mechanisms, coords),
     }
+}
+
+fn sides(eval: &[MechanismDiagnosis]) -> Option<Vec<[f64; 2]>> {
+    eval.iter().map(|d| d.hinge_sides).collect()
 }
 
 fn probe(
