@@ -5,8 +5,8 @@ use std::path::Path;
 
 #[derive(Debug, thiserror::Error)]
 pub enum RasterError {
-    #[error("cannot write image {path}: {source}")]
-    Write { path: String, source: image::ImageError },
+    #[error("cannot write image {path}: {cause}")]
+    Write { path: String, cause: image::ImageError },
 }
 
 /// An RGB image, row-major, 3 bytes per pixel.
@@ -58,6 +58,6 @@ impl RgbImage {
                 image::ImageFormat::Png,
             )
         })
-        .map_err(|source| RasterError::Write { path: path.display().to_string(), source })
+        .map_err(|cause| RasterError::Write { path: path.display().to_string(), cause })
     }
 }

@@ -106,7 +106,7 @@ impl Cli {
 fn run_experiment(config: Option<PathBuf>, args: ExperimentArgs) -> Result<()> {
     use articulate::experiment::protocol;
     let path = config.context("say which experiment to run: articulate experiment --config experiments/quick.toml")?;
-    let mut exp = protocol::ExperimentConfig::load(&path).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut exp = protocol::ExperimentConfig::load(&path).context("loading the experiment")?;
     if let Some(o) = args.out {
         exp.out = Some(o);
     }
@@ -117,7 +117,7 @@ fn run_experiment(config: Option<PathBuf>, args: ExperimentArgs) -> Result<()> {
     };
     let t0 = std::time::Instant::now();
     let units = protocol::run(&exp, mode, &mut |line| tracing::info!("[{:>7.1} s] {line}", t0.elapsed().as_secs_f64()))
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+        .context("running the experiment")?;
     tracing::info!("{} units in {:.1} s; results in {}", units.len(), t0.elapsed().as_secs_f64(), exp.out_dir().display());
     Ok(())
 }

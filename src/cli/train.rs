@@ -90,7 +90,7 @@ impl CollectArgs {
         let t0 = std::time::Instant::now();
         let bar = super::progress_bar(mechanisms as u64, &format!("collect {domain} ({strategy:?})"));
         let collected = articulate::experiment::collect(&spec, config, &out.join("collect-log.jsonl"), &|n| bar.set_position(n as u64))
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+            .context("collecting")?;
         bar.finish_and_clear();
         let t_sim = t0.elapsed().as_secs_f64();
         let mechs: Vec<Mechanism> = collected.iter().map(|c| c.mechanism).collect();
@@ -141,7 +141,7 @@ impl TrainArgs {
                 format!("epoch {:>3}: train {:.3e}  validation {:.3e}  {:.1} s", e.epoch, e.train_loss, e.validation_loss, e.seconds);
             if bar.is_hidden() { tracing::info!("{line}") } else { bar.println(line) }
         })
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+        .context("training")?;
         bar.finish_and_clear();
         let best = logs.iter().filter(|e| e.validation_loss.is_finite()).map(|e| e.validation_loss).fold(f64::INFINITY, f64::min);
         tracing::info!("wrote {} (best validation loss {best:.3e}) and {}", self.out.display(), self.out.with_extension("csv").display());

@@ -15,6 +15,36 @@ use std::sync::Arc;
 /// The counting convention, written into every results file.
 pub const COUNTING: &str = "interactions-to-success = executed exploration actions before the best-estimate test first reaches regret < success_regret (0 is possible); best-estimate test executions are recorded separately and are not GP data; Random's best estimate is its best action so far, so its count includes the successful try; capped at max_interactions";
 
+/// Why an experiment step failed (one enum for collection, training, evaluation and the
+/// protocol; the binary adds context).
+#[derive(Debug, thiserror::Error)]
+pub enum ExperimentError {
+    #[error(transparent)]
+    Agent(#[from] AgentError),
+    #[error(transparent)]
+    Prior(#[from] crate::prior::PriorError),
+    #[error(transparent)]
+    Render(#[from] crate::render::RenderError),
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
+    #[error(transparent)]
+    Plot(#[from] plots::PlotError),
+    #[error("file system: {0}")]
+    Io(#[from] std::io::Error),
+    #[error("cannot read {path}: {cause}")]
+    Read { path: String, cause: std::io::Error },
+    #[error("JSON: {0}")]
+    Json(#[from] serde_json::Error),
+    #[error("{path} is not a valid experiment: {cause}")]
+    Toml { path: String, cause: toml::de::Error },
+    #[error("{path}: {why}")]
+    Invalid { path: String, why: &'static str },
+    #[error("merge: {0} is missing (run every shard first)")]
+    MissingUnit(String),
+    #[error("a training worker stopped without reporting")]
+    WorkerLost,
+}
+
 /// Median and quartiles (linear interpolation, as numpy's quantile), mean and capped count.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Summary {
@@ -176,7 +206,7 @@ pub fn train_to_checkpoint(
     path: &Path,
     mut meta: std::collections::HashMap<String, String>,
     on_epoch: &mut dyn FnMut(&crate::prior::train::EpochLog),
-) -> Result<Vec<crate::prior::train::EpochLog>, Box<dyn std::error::Error + Send + Sync>> {
+) -> Result<Vec<crate::prior::train::EpochLog>, ExperimentError> {
     let (net, logs) = crate::prior::train::train(ds, config, on_epoch)?;
     // The recipe as it ran: the training section and the network's (hidden size, inputs).
     meta.insert("training".into(), serde_json::to_string(&config.training)?);
@@ -202,7 +232,7 @@ pub fn collect(
     config: &Config,
     log: &Path,
     progress: &(dyn Fn(usize) + Sync),
-) -> Result<Vec<CollectedMechanism>, Box<dyn std::error::Error + Send + Sync>> {
+) -> Result<Vec<CollectedMechanism>, ExperimentError> {
     use std::io::Write;
     let mut done: Vec<CollectedMechanism> = match std::fs::read_to_string(log) {
         Ok(text) => text.lines().filter_map(|l| serde_json::from_str(l).ok()).collect(),
@@ -221,10 +251,10 @@ pub fn collect(
     let todo: Vec<usize> = (0..spec.mechanisms).filter(|i| !have.contains(i)).collect();
     let fresh: Vec<CollectedMechanism> = todo
         .into_par_iter()
-        .map(|i| -> Result<CollectedMechanism, Box<dyn std::error::Error + Send + Sync>> {
+        .map(|i| -> Result<CollectedMechanism, ExperimentError> {
             let c = collect_mechanism(spec, i, config)?;
             let line = serde_json::to_string(&c)?;
-            let mut f = file.lock().map_err(|_| "resume log lock poisoned")?;
+            let mut f = file.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
             writeln!(f, "{line}")?;
             f.flush()?;
             progress(counter.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);

@@ -22,7 +22,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-type BoxError = Box<dyn std::error::Error + Send + Sync>;
+use super::ExperimentError;
 
 fn d_agents() -> Vec<AgentKind> {
     vec![AgentKind::Cpp, AgentKind::NnOnly, AgentKind::CppT]
@@ -72,12 +72,13 @@ pub struct ExperimentConfig {
 }
 
 impl ExperimentConfig {
-    pub fn load(path: &Path) -> Result<Self, BoxError> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-        let c: ExperimentConfig = toml::from_str(&text).map_err(|e| format!("{} is not a valid experiment: {e}", path.display()))?;
+    pub fn load(path: &Path) -> Result<Self, ExperimentError> {
+        let shown = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|cause| ExperimentError::Read { path: shown.clone(), cause })?;
+        let c: ExperimentConfig = toml::from_str(&text).map_err(|cause| ExperimentError::Toml { path: shown.clone(), cause })?;
         c.config.validate()?;
         if c.ls.is_empty() || c.models == 0 || c.n == 0 || c.m == 0 {
-            return Err(format!("{}: ls, models, n and m must be non-empty / positive", path.display()).into());
+            return Err(ExperimentError::Invalid { path: shown, why: "ls, models, n and m must be non-empty / positive" });
         }
         Ok(c)
     }
@@ -181,7 +182,7 @@ struct Runner<'a> {
 }
 
 /// Runs (or resumes) the protocol in `mode`; returns the units it holds.
-pub fn run(exp: &ExperimentConfig, mode: Mode, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit>, BoxError> {
+pub fn run(exp: &ExperimentConfig, mode: Mode, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit>, ExperimentError> {
     let session = std::time::Instant::now();
     let out = exp.out_dir();
     std::fs::create_dir_all(out.join("units"))?;
@@ -218,15 +219,15 @@ impl Runner<'_> {
     }
 
     /// Loads a unit, or (unless merging) computes and writes it.
-    fn cached(&self, path: &Path, compute: impl FnOnce() -> Result<Unit, BoxError>) -> Result<Unit, BoxError> {
+    fn cached(&self, path: &Path, compute: impl FnOnce() -> Result<Unit, ExperimentError>) -> Result<Unit, ExperimentError> {
         match read_unit(path) {
             Some(u) => Ok(u),
-            None if self.read_only => Err(format!("merge: {} is missing (run every shard first)", path.display()).into()),
+            None if self.read_only => Err(ExperimentError::MissingUnit(path.display().to_string())),
             None => cached(path, compute),
         }
     }
 
-    fn baseline(&mut self, domain: MechanismKind, agent: AgentKind, log: &mut dyn FnMut(&str)) -> Result<Unit, BoxError> {
+    fn baseline(&mut self, domain: MechanismKind, agent: AgentKind, log: &mut dyn FnMut(&str)) -> Result<Unit, ExperimentError> {
         let (exp, out) = (self.exp, self.out.clone());
         let unit = self.cached(&self.unit_path(&format!("{domain}-baseline-{}", agent.name())), || {
             let t0 = std::time::Instant::now();
@@ -242,7 +243,13 @@ impl Runner<'_> {
     }
 
     /// One model: its data, its trainings at every L, and the evaluations of each.
-    fn model(&mut self, domain: MechanismKind, strategy: Strategy, model: usize, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit>, BoxError> {
+    fn model(
+        &mut self,
+        domain: MechanismKind,
+        strategy: Strategy,
+        model: usize,
+        log: &mut dyn FnMut(&str),
+    ) -> Result<Vec<Unit>, ExperimentError> {
         let exp = self.exp;
         let tag = format!("{domain}-{}-model{model}", strategy_name(strategy));
         let models_dir = self.out.join("models");
@@ -290,7 +297,7 @@ impl Runner<'_> {
         model: usize,
         tag: &str,
         log: &mut dyn FnMut(&str),
-    ) -> Result<Dataset, BoxError> {
+    ) -> Result<Dataset, ExperimentError> {
         let (exp, config) = (self.exp, &self.exp.config);
         let data_dir = self.out.join("data").join(tag);
         if data_dir.join("dataset.json").exists() {
@@ -318,7 +325,7 @@ impl Runner<'_> {
         ckpt: &Path,
         strategy: Strategy,
         model: usize,
-    ) -> Result<(), BoxError> {
+    ) -> Result<(), ExperimentError> {
         let (exp, config) = (self.exp, &self.exp.config);
         let family: Vec<AgentKind> = exp.agents.iter().copied().filter(|a| a.uses_prior()).collect();
         let units_dir = self.out.join("units");
@@ -352,7 +359,7 @@ impl Runner<'_> {
     }
 
     /// The domain's evaluation context images, rendered once per process.
-    fn eval_images(&mut self, domain: MechanismKind) -> Result<Vec<RgbImage>, BoxError> {
+    fn eval_images(&mut self, domain: MechanismKind) -> Result<Vec<RgbImage>, ExperimentError> {
         if let Some(images) = self.eval_images.get(&domain) {
             return Ok(images.clone());
         }
@@ -366,7 +373,7 @@ impl Runner<'_> {
 }
 
 /// The renderer, started on first use (a bevy app: worth starting once per run).
-fn renderer_in<'a>(slot: &'a mut Option<ContextRenderer>, config: &Config) -> Result<&'a mut ContextRenderer, BoxError> {
+fn renderer_in<'a>(slot: &'a mut Option<ContextRenderer>, config: &Config) -> Result<&'a mut ContextRenderer, ExperimentError> {
     if slot.is_none() {
         *slot = Some(ContextRenderer::new(config)?);
     }
@@ -382,12 +389,12 @@ fn train_all(
     ls: &[usize],
     ckpt_of: &(dyn Fn(usize) -> PathBuf + Sync),
     log: &mut dyn FnMut(&str),
-) -> Result<(), BoxError> {
+) -> Result<(), ExperimentError> {
     let config = &exp.config;
     let workers = exp.training_workers.clamp(1, ls.len().max(1));
     let threads = if workers > 1 { 1 } else { config.training.threads };
     let queue = std::sync::Mutex::new(ls.to_vec());
-    let (tx, rx) = std::sync::mpsc::channel::<Result<String, BoxError>>();
+    let (tx, rx) = std::sync::mpsc::channel::<Result<String, ExperimentError>>();
     std::thread::scope(|scope| {
         for _ in 0..workers {
             let (tx, queue) = (tx.clone(), &queue);
@@ -421,7 +428,7 @@ fn train_all(
 }
 
 /// Appends one timed piece of work to `timings.jsonl` (work loaded from disk is not timed again).
-fn note_time(out: &Path, phase: &str, tag: &str, l: Option<usize>, seconds: f64) -> Result<(), BoxError> {
+fn note_time(out: &Path, phase: &str, tag: &str, l: Option<usize>, seconds: f64) -> Result<(), ExperimentError> {
     use std::io::Write;
     static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
     let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
@@ -450,7 +457,7 @@ fn read_unit(path: &Path) -> Option<Unit> {
 }
 
 /// Loads a unit from `path`, or computes and writes it.
-fn cached(path: &Path, compute: impl FnOnce() -> Result<Unit, BoxError>) -> Result<Unit, BoxError> {
+fn cached(path: &Path, compute: impl FnOnce() -> Result<Unit, ExperimentError>) -> Result<Unit, ExperimentError> {
     if let Some(u) = read_unit(path) {
         return Ok(u);
     }
@@ -521,7 +528,7 @@ fn pooled_table(units: &[Unit]) -> String {
 }
 
 /// results.json / results.csv and the PNG figures.
-pub fn write_results(exp: &ExperimentConfig, units: &[Unit], out: &Path) -> Result<(), BoxError> {
+pub fn write_results(exp: &ExperimentConfig, units: &[Unit], out: &Path) -> Result<(), ExperimentError> {
     use plotters::style::RGBColor;
     let cap = exp.config.protocol.max_interactions;
     let mut csv = String::from("domain,agent,strategy,model,L,seed,interactions,success,final_regret\n");

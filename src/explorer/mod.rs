@@ -41,8 +41,8 @@ pub enum ExplorerError {
     Render(#[from] crate::render::RenderError),
     #[error(transparent)]
     Raster(#[from] crate::raster::RasterError),
-    #[error("cannot write screenshots to {path}: {source}")]
-    Screenshots { path: String, source: std::io::Error },
+    #[error("cannot write screenshots to {path}: {cause}")]
+    Screenshots { path: String, cause: std::io::Error },
     #[error("the explorer's episode failed: {0}")]
     Session(String),
     #[error(transparent)]
@@ -380,7 +380,7 @@ pub struct HeadlessReport {
 /// every `every`-th step and at the end (`every` = 0: only at the end), and the session as
 /// `session.json` beside them.
 pub fn run_headless(options: ExplorerOptions, steps: usize, every: usize, dir: &std::path::Path) -> Result<HeadlessReport, ExplorerError> {
-    std::fs::create_dir_all(dir).map_err(|source| ExplorerError::Screenshots { path: dir.display().to_string(), source })?;
+    std::fs::create_dir_all(dir).map_err(|cause| ExplorerError::Screenshots { path: dir.display().to_string(), cause })?;
     let (w, h) = (options.width, options.height);
     let mut app = crate::render::guard_adapter(|| {
         let mut app = App::new();
@@ -449,7 +449,7 @@ pub fn run_headless(options: ExplorerOptions, steps: usize, every: usize, dir: &
     let path = dir.join("session.json");
     let text = serde_json::to_string_pretty(&session).map_err(|e| ExplorerError::Session(e.to_string()))?;
     crate::fsutil::write_atomic(&path, text.as_bytes())
-        .map_err(|source| ExplorerError::Screenshots { path: path.display().to_string(), source })?;
+        .map_err(|cause| ExplorerError::Screenshots { path: path.display().to_string(), cause })?;
     let mean_frame_ms = t_all.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;
     let latency = app.world().resource::<heatmap::HeatmapLatency>().0.clone();
     Ok(HeadlessReport { screenshots: shots, frames, mean_frame_ms, heatmap_update_ms: latency, session })

@@ -94,6 +94,6 @@ mod tests {
         }
         assert_eq!((frames, size), (3, (4, 3)), "three half-size frames");
         std::fs::remove_file(&path).unwrap();
-        assert!(rec.save_gif(Path::new("/nonexistent-dir/x.gif"), 5).is_err(), "an unwritable path is an error");
+        assert!(rec.save_gif(Path::new("/dev/null/x.gif"), 5).is_err(), "an unwritable path is an error");
     }
 }

@@ -7,10 +7,10 @@ use std::path::Path;
 
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
-    #[error("cannot read {path}: {source}")]
-    Read { path: String, source: std::io::Error },
-    #[error("cannot write {path}: {source}")]
-    Write { path: String, source: std::io::Error },
+    #[error("cannot read {path}: {cause}")]
+    Read { path: String, cause: std::io::Error },
+    #[error("cannot write {path}: {cause}")]
+    Write { path: String, cause: std::io::Error },
     #[error("{path} is not a valid safetensors file (corrupt or truncated?): {detail}")]
     Corrupt { path: String, detail: String },
     #[error("{path} has no tensor `{name}`")]
@@ -46,7 +46,7 @@ pub fn write(path: &Path, arrays: Vec<(String, Array<'_>)>, metadata: HashMap<St
         .map_err(|e| StoreError::Corrupt { path: path.display().to_string(), detail: e.to_string() })?;
     let bytes = safetensors::serialize(views, Some(metadata))
         .map_err(|e| StoreError::Corrupt { path: path.display().to_string(), detail: e.to_string() })?;
-    crate::fsutil::write_atomic(path, bytes).map_err(|source| StoreError::Write { path: path.display().to_string(), source })
+    crate::fsutil::write_atomic(path, bytes).map_err(|cause| StoreError::Write { path: path.display().to_string(), cause })
 }
 
 /// A loaded file: its bytes, parsed on access.
@@ -57,7 +57,7 @@ pub struct Loaded {
 
 impl Loaded {
     pub fn open(path: &Path) -> Result<Self, StoreError> {
-        let bytes = std::fs::read(path).map_err(|source| StoreError::Read { path: path.display().to_string(), source })?;
+        let bytes = std::fs::read(path).map_err(|cause| StoreError::Read { path: path.display().to_string(), cause })?;
         let l = Loaded { path: path.display().to_string(), bytes };
         l.parsed()?;
         Ok(l)
