@@ -159,7 +159,7 @@ impl Action {
         let mut k = 0usize;
         loop {
             let s = sign * step * k as f64;
-            if s.abs() >= q.abs() || k >= 400 {
+            if s.abs() >= q.abs() || k >= MAX_WAYPOINTS {
                 break;
             }
             waypoints.push(self.forward_kinematics(origin, s));
@@ -169,6 +169,10 @@ impl Action {
         waypoints
     }
 }
+
+/// The reference's cap on intermediate waypoints per trajectory (§5; the default bounds and
+/// step give at most 158, so it never binds there).
+pub const MAX_WAYPOINTS: usize = 400;
 
 /// Parses "a,b[,c]" into numbers, with an error that quotes the bad piece.
 pub fn parse_action_list(text: &str) -> Result<Vec<f64>, String> {

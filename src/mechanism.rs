@@ -11,6 +11,9 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
+/// Evaluation (novel) mechanisms have seeds from here on; training data uses seeds below it.
+pub const EVAL_SEED_START: u64 = 1_000_000;
+
 /// Which kind of mechanism a busybox holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]

@@ -24,7 +24,7 @@ pub struct EvaluateArgs {
     /// CPP-T: GP-UCB steps before the best estimate.
     #[arg(long)]
     pub t: Option<usize>,
-    #[arg(long, default_value_t = 1_000_000)]
+    #[arg(long, default_value_t = articulate::mechanism::EVAL_SEED_START)]
     pub seed_start: u64,
     #[arg(long, default_value_t = 20)]
     pub count: usize,
@@ -40,7 +40,7 @@ pub struct DiagnoseArgs {
     /// Prior network checkpoint (default assets/priors/DOMAIN.safetensors).
     #[arg(long)]
     pub prior: Option<PathBuf>,
-    #[arg(long, default_value_t = 1_000_000)]
+    #[arg(long, default_value_t = articulate::mechanism::EVAL_SEED_START)]
     pub seed_start: u64,
     #[arg(long, default_value_t = 50)]
     pub count: usize,

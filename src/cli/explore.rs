@@ -13,7 +13,7 @@ pub struct ExploreArgs {
     #[arg(long, value_enum, default_value_t = MechanismKind::Slider)]
     pub domain: MechanismKind,
     /// Mechanism seed (evaluation seeds start at 1,000,000; the shipped priors were trained on 0–99).
-    #[arg(long, default_value_t = 1_000_000)]
+    #[arg(long, default_value_t = articulate::mechanism::EVAL_SEED_START)]
     pub seed: u64,
     /// Agent to step.
     #[arg(long, value_enum, default_value_t = AgentKind::Cpp)]

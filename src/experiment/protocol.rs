@@ -31,7 +31,7 @@ fn d_baselines() -> Vec<AgentKind> {
     vec![AgentKind::Random, AgentKind::GpUcb]
 }
 fn d_eval_seed() -> u64 {
-    1_000_000
+    crate::mechanism::EVAL_SEED_START
 }
 fn d_workers() -> usize {
     1

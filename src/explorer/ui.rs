@@ -140,7 +140,7 @@ fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::Tex
         if ui.button("New random").clicked() {
             let s = std::time::SystemTime::now()
                 .duration_since(std::time::UNIX_EPOCH)
-                .map(|d| 1_000_000 + d.subsec_nanos() as u64 % 1_000_000)
+                .map(|d| crate::mechanism::EVAL_SEED_START + d.subsec_nanos() as u64 % 1_000_000)
                 .unwrap_or(0);
             state.requests.push(Request::Load(state.domain, s));
         }
@@ -221,14 +221,15 @@ fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::Tex
     );
     let size = egui::vec2(2.0 * (cam.crop_cols[1] - cam.crop_cols[0]) as f32, 2.0 * (cam.crop_rows[1] - cam.crop_rows[0]) as f32);
     let resp = ui.add(egui::Image::new(egui::load::SizedTexture::new(context_tex, size)).uv(uv));
-    // Spatial-softmax keypoints: (x, y) in [−1, 1] over the encoder's 115 × 117 input, which
-    // drops the crop's first row and column.
+    // Spatial-softmax keypoints: (x, y) in [−1, 1] over the encoder's input, which drops the
+    // crop's first row and column.
     if let Some(p) = &state.prior {
         let r = resp.rect;
         let painter = ui.painter_at(r);
         for (k, kp) in p.keypoints.iter().enumerate() {
-            let x = r.left() + r.width() * ((1.0 + (kp[0] as f32 + 1.0) / 2.0 * 114.0) / 116.0);
-            let y = r.top() + r.height() * ((1.0 + (kp[1] as f32 + 1.0) / 2.0 * 116.0) / 118.0);
+            let (w, h) = ((cam.crop_cols[1] - cam.crop_cols[0]) as f32, (cam.crop_rows[1] - cam.crop_rows[0]) as f32);
+            let x = r.left() + r.width() * ((1.0 + (kp[0] as f32 + 1.0) / 2.0 * (w - 2.0)) / w);
+            let y = r.top() + r.height() * ((1.0 + (kp[1] as f32 + 1.0) / 2.0 * (h - 2.0)) / h);
             let c = viridis(k as f32 / p.keypoints.len().max(1) as f32);
             painter.circle_stroke(egui::pos2(x, y), 3.5, egui::Stroke::new(1.5, egui::Color32::from_rgb(c[0], c[1], c[2])));
         }
