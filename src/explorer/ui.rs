@@ -415,24 +415,41 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
                 );
             }
             let font = egui::FontId::proportional(10.0);
-            painter.text(
+            // Values beyond the scale are clipped to its ends: say so (the prior often exceeds r*).
+            let (below, above) = vals.maps[m].iter().fold((false, false), |(b, a), &v| (b || v < lo - 1e-6, a || v > hi + 1e-6));
+            let label = |v: f32, clipped: bool, sign: &str| format!("{}{v:.3} m", if clipped { sign } else { "" });
+            let grey = egui::Color32::LIGHT_GRAY;
+            boxed_text(
+                &painter,
                 bar.left_top() - egui::vec2(0.0, 1.0),
                 egui::Align2::LEFT_BOTTOM,
-                format!("{lo:.3}"),
+                label(lo, below, "≤"),
                 font.clone(),
-                egui::Color32::LIGHT_GRAY,
+                grey,
             );
-            painter.text(
-                bar.right_top() - egui::vec2(0.0, 1.0),
-                egui::Align2::RIGHT_BOTTOM,
-                format!("{hi:.3}"),
-                font,
-                egui::Color32::LIGHT_GRAY,
-            );
+            boxed_text(&painter, bar.right_top() - egui::vec2(0.0, 1.0), egui::Align2::RIGHT_BOTTOM, label(hi, above, "≥"), font, grey);
+        }
+        // Angle ticks: the map's angle is the direction seen on screen (0° right, 90° up).
+        let tick_font = egui::FontId::proportional(9.0);
+        let c = origin + egui::vec2(tile / 2.0, tile / 2.0);
+        for (deg, dir, align) in [
+            (0, egui::vec2(1.0, 0.0), egui::Align2::RIGHT_CENTER),
+            (90, egui::vec2(0.0, -1.0), egui::Align2::CENTER_TOP),
+            (180, egui::vec2(-1.0, 0.0), egui::Align2::LEFT_CENTER),
+        ] {
+            boxed_text(&painter, c + dir * (tile / 2.0 - 2.0), align, format!("{deg}°"), tick_font.clone(), egui::Color32::from_gray(200));
         }
     }
     ui.small("dots: tried actions (colour = reward; square: yours) · ring: next · cross: best estimate");
     probe(ui, state, &resp, tile);
+}
+
+/// Text on a translucent dark box, legible over any colour of the maps.
+fn boxed_text(painter: &egui::Painter, pos: egui::Pos2, align: egui::Align2, text: String, font: egui::FontId, colour: egui::Color32) {
+    let galley = painter.layout_no_wrap(text, font, colour);
+    let rect = align.anchor_size(pos, galley.size());
+    painter.rect_filled(rect.expand(1.5), 2.0, egui::Color32::from_black_alpha(170));
+    painter.galley(rect.min, galley, colour);
 }
 
 /// Hovering a map reads the action under the pointer and the four values there; a click

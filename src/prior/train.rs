@@ -39,8 +39,11 @@ struct Tensors {
 
 fn tensors(ds: &Dataset, config: &Config, device: Device) -> Tensors {
     let imgs: Vec<Tensor> = ds.images.iter().map(|i| image_tensor(i, &config.camera)).collect();
-    let images =
-        if imgs.is_empty() { Tensor::zeros([0, 3, super::network::IMAGE_ROWS, super::network::IMAGE_COLS], (Kind::Float, device)) } else { Tensor::stack(&imgs, 0).to_device(device) };
+    let images = if imgs.is_empty() {
+        Tensor::zeros([0, 3, super::network::IMAGE_ROWS, super::network::IMAGE_COLS], (Kind::Float, device))
+    } else {
+        Tensor::stack(&imgs, 0).to_device(device)
+    };
     let mut index = [vec![], vec![]];
     for (i, s) in ds.samples.iter().enumerate() {
         index[s.policy.index()].push(i);
