@@ -17,6 +17,11 @@ pub struct StepEntry {
     pub policy: crate::action::PolicyType,
     pub reward: f64,
     pub regret: f64,
+    /// What the prior predicted for this action when the agent chose it (None: random or
+    /// the user's), and the GP's full mean and σ there: reward − prior is the GP's residual.
+    pub prior: Option<f64>,
+    pub mean: Option<f64>,
+    pub std: Option<f64>,
     /// Regret of the best-estimate test after this step (None when none ran, e.g. CPP-T
     /// before T).
     pub best_estimate_regret: Option<f64>,
@@ -50,6 +55,9 @@ impl SessionRecord {
                 policy: s.result.action.policy,
                 reward: s.result.net_motion,
                 regret: s.result.regret,
+                prior: s.prior,
+                mean: s.prior.zip(s.mean).map(|(p, m)| p + m),
+                std: s.std,
                 best_estimate_regret: test_after(i + 1),
                 by_user: s.by_user,
             })
