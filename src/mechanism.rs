@@ -31,6 +31,17 @@ impl MechanismKind {
     }
 }
 
+impl std::str::FromStr for MechanismKind {
+    type Err = String;
+    /// The inverse of [`MechanismKind::name`].
+    fn from_str(s: &str) -> Result<Self, String> {
+        [MechanismKind::Slider, MechanismKind::Door]
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| format!("`{s}` is not slider or door"))
+    }
+}
+
 impl std::fmt::Display for MechanismKind {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())

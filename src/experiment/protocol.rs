@@ -171,10 +171,42 @@ fn jobs(exp: &ExperimentConfig) -> Vec<Job> {
     jobs
 }
 
+/// Every file name of a run's output folder, in one place.
+#[derive(Debug, Clone)]
+pub struct Layout {
+    pub out: PathBuf,
+}
+
+impl Layout {
+    /// The name of one model's data, checkpoints and units.
+    pub fn tag(domain: MechanismKind, strategy: Strategy, model: usize) -> String {
+        format!("{domain}-{}-model{model}", strategy_name(strategy))
+    }
+    pub fn data(&self, tag: &str) -> PathBuf {
+        self.out.join("data").join(tag)
+    }
+    pub fn checkpoint(&self, tag: &str, l: usize) -> PathBuf {
+        self.out.join("models").join(format!("{tag}-L{l}.safetensors"))
+    }
+    pub fn units(&self) -> PathBuf {
+        self.out.join("units")
+    }
+    pub fn prior_unit(&self, tag: &str, l: usize, agent: AgentKind) -> PathBuf {
+        self.units().join(format!("{tag}-L{l}-{}.json", agent.name()))
+    }
+    pub fn baseline_unit(&self, domain: MechanismKind, agent: AgentKind) -> PathBuf {
+        self.units().join(format!("{domain}-baseline-{}.json", agent.name()))
+    }
+    pub fn plot(&self, name: &str, domain: MechanismKind) -> PathBuf {
+        self.out.join("plots").join(format!("{name}-{domain}.png"))
+    }
+}
+
 /// State shared by the jobs of one process: the renderer and each domain's evaluation images.
 struct Runner<'a> {
     exp: &'a ExperimentConfig,
     out: PathBuf,
+    layout: Layout,
     renderer: Option<ContextRenderer>,
     eval_images: HashMap<MechanismKind, Vec<RgbImage>>,
     /// Merge mode: a missing unit is an error instead of work.
@@ -185,13 +217,20 @@ struct Runner<'a> {
 pub fn run(exp: &ExperimentConfig, mode: Mode, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit>, ExperimentError> {
     let session = std::time::Instant::now();
     let out = exp.out_dir();
-    std::fs::create_dir_all(out.join("units"))?;
+    std::fs::create_dir_all(Layout { out: out.clone() }.units())?;
     if mode != Mode::Merge {
         let resolved = serde_json::json!({"experiment": exp, "git_hash": crate::GIT_HASH, "counting": super::COUNTING,
             "seeds": {"training_data": "model k: k*100000 + i", "training": "model k: seed k", "evaluation": exp.eval_seed_start}});
         write_atomic(&out.join("resolved.json"), &serde_json::to_string_pretty(&resolved)?)?;
     }
-    let mut runner = Runner { exp, out: out.clone(), renderer: None, eval_images: HashMap::new(), read_only: mode == Mode::Merge };
+    let mut runner = Runner {
+        exp,
+        out: out.clone(),
+        layout: Layout { out: out.clone() },
+        renderer: None,
+        eval_images: HashMap::new(),
+        read_only: mode == Mode::Merge,
+    };
     let mut units = vec![];
     for (k, job) in jobs(exp).into_iter().enumerate() {
         if let Mode::Shard(s) = mode
@@ -214,10 +253,6 @@ pub fn run(exp: &ExperimentConfig, mode: Mode, log: &mut dyn FnMut(&str)) -> Res
 }
 
 impl Runner<'_> {
-    fn unit_path(&self, name: &str) -> PathBuf {
-        self.out.join("units").join(format!("{name}.json"))
-    }
-
     /// Loads a unit, or (unless merging) computes and writes it.
     fn cached(&self, path: &Path, compute: impl FnOnce() -> Result<Unit, ExperimentError>) -> Result<Unit, ExperimentError> {
         match read_unit(path) {
@@ -229,7 +264,7 @@ impl Runner<'_> {
 
     fn baseline(&mut self, domain: MechanismKind, agent: AgentKind, log: &mut dyn FnMut(&str)) -> Result<Unit, ExperimentError> {
         let (exp, out) = (self.exp, self.out.clone());
-        let unit = self.cached(&self.unit_path(&format!("{domain}-baseline-{}", agent.name())), || {
+        let unit = self.cached(&self.layout.baseline_unit(domain, agent), || {
             let t0 = std::time::Instant::now();
             let spec = EvaluateSpec { domain, agent, seed_start: exp.eval_seed_start, count: exp.n, t: None, prior: None };
             let outcomes = evaluate(&spec, &exp.config, None, &|_| {})?;
@@ -251,11 +286,11 @@ impl Runner<'_> {
         log: &mut dyn FnMut(&str),
     ) -> Result<Vec<Unit>, ExperimentError> {
         let exp = self.exp;
-        let tag = format!("{domain}-{}-model{model}", strategy_name(strategy));
-        let models_dir = self.out.join("models");
-        let ckpt_of = |l: usize| models_dir.join(format!("{tag}-L{l}.safetensors"));
-        let unit_names = |l: usize| exp.agents.iter().map(|a| (*a, format!("{tag}-L{l}-{}", a.name()))).collect::<Vec<_>>();
-        let all_done = exp.ls.iter().all(|&l| unit_names(l).iter().all(|(_, n)| read_unit(&self.unit_path(n)).is_some()));
+        let tag = Layout::tag(domain, strategy, model);
+        let layout = self.layout.clone();
+        let ckpt_of = |l: usize| layout.checkpoint(&tag, l);
+        let unit_paths = |l: usize| exp.agents.iter().map(|a| (*a, layout.prior_unit(&tag, l, *a))).collect::<Vec<_>>();
+        let all_done = exp.ls.iter().all(|&l| unit_paths(l).iter().all(|(_, p)| read_unit(p).is_some()));
         if !all_done && !self.read_only {
             let dataset = self.dataset(domain, strategy, model, &tag, log)?;
             let mut missing: Vec<usize> = exp.ls.iter().copied().filter(|&l| !ckpt_of(l).exists()).collect();
@@ -265,8 +300,8 @@ impl Runner<'_> {
         let mut units = vec![];
         for &l in &exp.ls {
             self.evaluate_prior_agents(domain, &tag, l, &ckpt_of(l), strategy, model)?;
-            for (agent, name) in unit_names(l) {
-                let unit = self.cached(&self.unit_path(&name), || {
+            for (agent, path) in unit_paths(l) {
+                let unit = self.cached(&path, || {
                     let t0 = std::time::Instant::now();
                     let spec = EvaluateSpec {
                         domain,
@@ -299,7 +334,7 @@ impl Runner<'_> {
         log: &mut dyn FnMut(&str),
     ) -> Result<Dataset, ExperimentError> {
         let (exp, config) = (self.exp, &self.exp.config);
-        let data_dir = self.out.join("data").join(tag);
+        let data_dir = self.layout.data(tag);
         if data_dir.join("dataset.json").exists() {
             return Ok(Dataset::load(&data_dir)?);
         }
@@ -328,8 +363,8 @@ impl Runner<'_> {
     ) -> Result<(), ExperimentError> {
         let (exp, config) = (self.exp, &self.exp.config);
         let family: Vec<AgentKind> = exp.agents.iter().copied().filter(|a| a.uses_prior()).collect();
-        let units_dir = self.out.join("units");
-        let path = |agent: AgentKind| units_dir.join(format!("{tag}-L{l}-{}.json", agent.name()));
+        let layout = self.layout.clone();
+        let path = |agent: AgentKind| layout.prior_unit(tag, l, agent);
         if self.read_only || family.iter().all(|&a| read_unit(&path(a)).is_some()) {
             return Ok(());
         }
@@ -530,6 +565,7 @@ fn pooled_table(units: &[Unit]) -> String {
 /// results.json / results.csv and the PNG figures.
 pub fn write_results(exp: &ExperimentConfig, units: &[Unit], out: &Path) -> Result<(), ExperimentError> {
     use plotters::style::RGBColor;
+    let layout = Layout { out: out.to_path_buf() };
     let cap = exp.config.protocol.max_interactions;
     let mut csv = String::from("domain,agent,strategy,model,L,seed,interactions,success,final_regret\n");
     for u in units {
@@ -591,7 +627,7 @@ pub fn write_results(exp: &ExperimentConfig, units: &[Unit], out: &Path) -> Resu
             }
         }
         super::plots::bands(
-            &out.join("plots").join(format!("regret-{domain}.png")),
+            &layout.plot("regret", domain),
             &format!("{domain}s: interactions to success (median, 25-75 %)"),
             "interactions",
             (cap + 10) as f64,
@@ -617,16 +653,17 @@ pub fn write_results(exp: &ExperimentConfig, units: &[Unit], out: &Path) -> Resu
             }
         }
         super::plots::bands(
-            &out.join("plots").join(format!("nn-vs-cpp-{domain}.png")),
+            &layout.plot("nn-vs-cpp", domain),
             &format!("{domain}s: regret after T steps (median, 25-75 %)"),
             "regret",
             1.05,
             &series,
         )?;
-        // Fig. "door-hists": motion/max of the training data, per strategy (model 0, L_max).
+        // Fig. "door-hists": motion/max of the training data per strategy — the first model's
+        // data at L_max, as the paper's figure shows one collection.
         let mut panels = vec![];
         for &s in &exp.strategies {
-            let dir = out.join("data").join(format!("{domain}-{}-model0", strategy_name(s)));
+            let dir = layout.data(&Layout::tag(domain, s, 0));
             if let Ok(ds) = Dataset::load(&dir) {
                 let v: Vec<f64> =
                     ds.samples.iter().map(|x| x.net_motion / ds.mechanisms[x.mechanism].max_net_motion(&exp.config)).collect();
@@ -634,11 +671,7 @@ pub fn write_results(exp: &ExperimentConfig, units: &[Unit], out: &Path) -> Resu
             }
         }
         if !panels.is_empty() {
-            super::plots::histograms(
-                &out.join("plots").join(format!("hists-{domain}.png")),
-                &format!("{domain}s: training data, net motion / max"),
-                &panels,
-            )?;
+            super::plots::histograms(&layout.plot("hists", domain), &format!("{domain}s: training data, net motion / max"), &panels)?;
         }
     }
     Ok(())

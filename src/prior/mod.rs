@@ -113,11 +113,7 @@ pub fn load_checkpoint(
     if version != CHECKPOINT_VERSION {
         return Err(PriorError::Version { path: p, got: version, expected: CHECKPOINT_VERSION.into() });
     }
-    let domain = match file.meta("domain")?.as_str() {
-        "slider" => MechanismKind::Slider,
-        "door" => MechanismKind::Door,
-        _ => return Err(StoreError::Metadata { path: p, key: "domain".into() }.into()),
-    };
+    let domain: MechanismKind = file.meta("domain")?.parse().map_err(|_| StoreError::Metadata { path: p.clone(), key: "domain".into() })?;
     if let Some(d) = expect_domain
         && d != domain
     {
