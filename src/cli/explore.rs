@@ -45,6 +45,9 @@ pub struct ExploreArgs {
     /// Headless: record the whole session as an animated GIF (then the screenshots).
     #[arg(long)]
     pub gif: Option<PathBuf>,
+    /// A second prior to show beside the first (and, with --compare, to run CPP with).
+    #[arg(long)]
+    pub prior_b: Option<PathBuf>,
     #[arg(long, default_value_t = 1280)]
     pub width: u32,
     #[arg(long, default_value_t = 720)]
@@ -73,6 +76,7 @@ impl ExploreArgs {
             help_overlay,
             compare,
             gif,
+            prior_b,
             steps,
             every,
             screenshots,
@@ -82,7 +86,8 @@ impl ExploreArgs {
         if gif.is_some() && !headless {
             anyhow::bail!("--gif records a headless session: add --headless");
         }
-        let options = ExplorerOptions { config, domain, seed, agent, prior, width, height, play, help: help_overlay, compare, gif };
+        let options =
+            ExplorerOptions { config, domain, seed, agent, prior, width, height, play, help: help_overlay, compare, gif, prior_b };
         if !headless {
             explorer::run_windowed(options)?;
             return Ok(());

@@ -6,15 +6,18 @@ use super::state::ExplorerState;
 use crate::agent::{AgentKind, Session};
 use crate::config::Config;
 use crate::episode::{Episode, Plan};
+use crate::gp::PriorMean;
 use crate::mechanism::Mechanism;
 use bevy::prelude::*;
 use bevy::tasks::{AsyncComputeTaskPool, Task};
 use bevy_egui::egui;
+use std::sync::Arc;
 
 /// Best-estimate regret after k exploration actions, for one agent on one mechanism.
 #[derive(Debug, Clone)]
 pub struct Curve {
     pub agent: AgentKind,
+    pub label: String,
     pub points: Vec<(usize, f64)>,
 }
 
@@ -27,13 +30,18 @@ pub struct Comparison {
 }
 
 impl Comparison {
-    /// Starts GP-UCB and Random episodes on `mechanism` in the background.
-    pub fn start(&mut self, mechanism: Mechanism, config: &Config) {
+    /// Starts GP-UCB and Random episodes on `mechanism` in the background, and CPP with the
+    /// comparison prior B when one is given.
+    pub fn start(&mut self, mechanism: Mechanism, config: &Config, prior_b: Option<Arc<dyn PriorMean>>) {
         let config = config.clone();
         self.mechanism = Some(mechanism);
         self.curves.clear();
         self.task = Some(AsyncComputeTaskPool::get().spawn(async move {
-            [AgentKind::GpUcb, AgentKind::Random].into_iter().map(|agent| reference(agent, mechanism, &config)).collect()
+            let mut runs: Vec<(AgentKind, Option<Arc<dyn PriorMean>>)> = vec![(AgentKind::GpUcb, None), (AgentKind::Random, None)];
+            if let Some(b) = prior_b {
+                runs.push((AgentKind::Cpp, Some(b)));
+            }
+            runs.into_iter().map(|(agent, prior)| reference(agent, prior, mechanism, &config)).collect()
         }));
     }
 
@@ -54,23 +62,26 @@ impl Comparison {
     }
 }
 
-fn reference(agent: AgentKind, mechanism: Mechanism, config: &Config) -> Result<Curve, String> {
-    let session = Session::new(agent, mechanism, config, None, config.search.candidates_evaluate).map_err(|e| e.to_string())?;
+fn reference(agent: AgentKind, prior: Option<Arc<dyn PriorMean>>, mechanism: Mechanism, config: &Config) -> Result<Curve, String> {
+    let label = if prior.is_some() { format!("{} (prior B)", agent.name()) } else { agent.name().to_string() };
+    let session = Session::new(agent, mechanism, config, prior, config.search.candidates_evaluate).map_err(|e| e.to_string())?;
     let mut episode = Episode::new(session, Plan::UntilSuccess { cap: config.protocol.max_interactions });
     episode.run().map_err(|e| format!("{} comparison: {e}", agent.name()))?;
-    Ok(Curve { agent, points: test_points(episode.session()) })
+    Ok(Curve { agent, label, points: test_points(episode.session()) })
 }
 
 fn test_points(session: &Session) -> Vec<(usize, f64)> {
     session.tests.iter().map(|t| (t.after, t.result.regret)).collect()
 }
 
-/// A colour-blind-safe colour per series (Okabe–Ito).
-fn colour(agent: Option<AgentKind>) -> egui::Color32 {
+/// A colour-blind-safe colour per series (Okabe–Ito): the shown agent (None), GP-UCB,
+/// Random, and CPP with prior B.
+pub fn colour(agent: Option<AgentKind>) -> egui::Color32 {
     match agent {
         None => egui::Color32::from_rgb(230, 159, 0),
         Some(AgentKind::GpUcb) => egui::Color32::from_rgb(86, 180, 233),
-        Some(_) => egui::Color32::from_rgb(204, 121, 167),
+        Some(AgentKind::Random) => egui::Color32::from_rgb(204, 121, 167),
+        Some(_) => egui::Color32::from_rgb(0, 114, 178),
     }
 }
 

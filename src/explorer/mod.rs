@@ -67,6 +67,8 @@ pub struct ExplorerOptions {
     pub compare: bool,
     /// Headless: record the whole session as an animated GIF here.
     pub gif: Option<PathBuf>,
+    /// A second prior to compare with (its map, and its CPP run when comparing).
+    pub prior_b: Option<PathBuf>,
 }
 
 /// Whether a window can be opened at all.
@@ -90,11 +92,7 @@ impl Plugin for ExplorerPlugin {
             state.playback = state::Playback::Running;
         }
         state.view.show_help = o.help;
-        if o.compare {
-            let mut comparison = convergence::Comparison::default();
-            comparison.start(state.mechanism, &state.config);
-            app.insert_resource(comparison);
-        }
+        state.prior_b_path = o.prior_b.clone();
         // The primary egui context goes on the main camera explicitly: the explorer has
         // several cameras (context image, heatmaps) and egui's auto-attach picks any of them.
         app.insert_resource(bevy_egui::EguiGlobalSettings { auto_create_primary_context: false, ..default() });
@@ -104,7 +102,7 @@ impl Plugin for ExplorerPlugin {
             .init_resource::<HeatmapTask>()
             .init_resource::<heatmap::HeatmapLatency>()
             .init_resource::<ShownHeatmaps>()
-            .init_resource::<convergence::Comparison>() // unless `compare` inserted one
+            .init_resource::<convergence::Comparison>()
             .init_resource::<PriorCapture>()
             .insert_non_send(PriorNets::default())
             .add_plugins(MaterialPlugin::<HeatmapMaterial>::default())
@@ -335,6 +333,37 @@ fn prior_system(world: &mut World) {
         let keypoints = prior.keypoints.clone();
         let loaded = state::LoadedPrior::new(std::sync::Arc::new(prior), keypoints, policy, &s.config);
         s.set_prior(loaded);
+        if let Some(path_b) = s.prior_b_path.clone() {
+            encode_prior_b(world, &path_b, &crop, mechanism, &config);
+        }
+    }
+}
+
+/// Loads the comparison prior B and encodes the same context image with it.
+fn encode_prior_b(world: &mut World, path: &std::path::Path, crop: &crate::raster::RgbImage, mechanism: Mechanism, config: &Config) {
+    let domain = mechanism.kind();
+    let policy = crate::action::PolicyType::matched(domain);
+    let encoded = {
+        let mut nets = world.non_send_mut::<PriorNets>();
+        let net = nets.0.entry(path.to_path_buf()).or_insert_with(|| {
+            crate::prior::load_checkpoint(path, Some(domain), config, tch::Device::Cpu).map(|(n, _)| n).map_err(|e| e.to_string())
+        });
+        match net {
+            Ok(net) => crate::prior::NetworkPrior::new(net, policy, crop, config).map_err(|e| e.to_string()),
+            Err(e) => Err(e.clone()),
+        }
+    };
+    let mut s = world.resource_mut::<ExplorerState>();
+    match encoded {
+        Ok(p) => {
+            let keypoints = p.keypoints.clone();
+            s.prior_b = Some(state::LoadedPrior::new(std::sync::Arc::new(p), keypoints, policy, config));
+        }
+        Err(e) => {
+            s.error = Some(format!("prior B {}: {e}", path.display()));
+            s.prior_b_path = None;
+            world.non_send_mut::<PriorNets>().0.remove(path);
+        }
     }
 }
 
@@ -417,6 +446,15 @@ pub fn run_headless(options: ExplorerOptions, steps: usize, every: usize, dir: &
     settle(&mut app, &mut frames, &mut update);
     if let Some(e) = &app.world().resource::<ExplorerState>().error {
         return Err(ExplorerError::Session(e.clone()));
+    }
+    if options.compare {
+        // After the priors are encoded, so that prior B's CPP run can join.
+        let (m, config, b) = {
+            let s = app.world().resource::<ExplorerState>();
+            (s.mechanism, s.config.clone(), s.prior_b.as_ref().map(|b| b.mean.clone()))
+        };
+        app.world_mut().resource_mut::<convergence::Comparison>().start(m, &config, b);
+        settle(&mut app, &mut frames, &mut update);
     }
     if let Some(path) = options.gif.clone() {
         record_session(&mut app, &target, steps, &path, &mut |app| update(app, &mut frames))?;

@@ -55,6 +55,8 @@ pub enum Request {
     SetCandidates(usize),
     /// Executes an action the user picked on a map; it becomes GP data, marked as the user's.
     Execute(Action),
+    /// A second prior to show beside the first (None: none).
+    SetPriorB(Option<PathBuf>),
 }
 
 /// The network prior of the current mechanism, once its context image is encoded.
@@ -165,8 +167,9 @@ pub struct ViewState {
     pub animate_tests: bool,
     pub scene_dirty: bool,
     pub heatmap_dirty: bool,
-    /// The prior-path field while the user edits it.
+    /// The prior-path fields while the user edits them.
     pub prior_text: Option<String>,
+    pub prior_b_text: Option<String>,
     /// Show the mechanism's ground-truth action (off by default: the agent never sees it).
     pub show_truth: bool,
 }
@@ -182,6 +185,9 @@ pub struct ExplorerState {
     pub prior: Option<LoadedPrior>,
     /// Why the prior could not be loaded (not retried until [`Request::RetryPrior`]).
     pub prior_error: Option<String>,
+    /// A second prior to compare with on the same mechanism (its map and its CPP curve).
+    pub prior_b_path: Option<PathBuf>,
+    pub prior_b: Option<LoadedPrior>,
     /// Path of the prior model for the current domain.
     pub prior_path: PathBuf,
     pub animation: Option<Animation>,
@@ -207,6 +213,7 @@ impl ExplorerState {
             scene_dirty: true,
             heatmap_dirty: true,
             prior_text: None,
+            prior_b_text: None,
             show_truth: false,
         };
         ExplorerState {
@@ -219,6 +226,8 @@ impl ExplorerState {
             episode: None,
             prior: None,
             prior_error: None,
+            prior_b_path: None,
+            prior_b: None,
             animation: None,
             playback: Playback::Paused,
             view,
@@ -275,6 +284,14 @@ impl ExplorerState {
                 self.reset();
             }
             Request::Execute(a) => self.execute_user(a),
+            Request::SetPriorB(p) => {
+                // Both are encoded from the same capture: start over.
+                self.prior_b_path = p;
+                self.prior_b = None;
+                self.prior = None;
+                self.prior_error = None;
+                self.reset();
+            }
             Request::SetCandidates(n) => {
                 self.config.search.candidates_evaluate = n;
                 self.reset();
@@ -290,7 +307,8 @@ impl ExplorerState {
 
     /// Switches to mechanism `seed` of `domain` and clears the episode.
     pub fn load(&mut self, domain: MechanismKind, seed: u64) {
-        if domain != self.domain {
+        let domain_changed = domain != self.domain;
+        if domain_changed {
             self.view.slice = default_slice(domain, &self.config);
             self.prior_path = default_prior_path(domain);
         }
@@ -298,6 +316,10 @@ impl ExplorerState {
         self.seed = seed;
         self.mechanism = Mechanism::from_seed(domain, seed, &self.config);
         self.prior = None;
+        self.prior_b = None;
+        if domain_changed {
+            self.prior_b_path = None;
+        }
         self.prior_error = None;
         self.reset();
     }
@@ -626,6 +648,20 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_second_prior_is_encoded_again_for_each_mechanism_and_dropped_with_its_domain() {
+        let c = Config::default();
+        let mut s = ExplorerState::new(c, MechanismKind::Slider, 3, AgentKind::Cpp);
+        s.set_prior(LoadedPrior { mean: Arc::new(Wavy), keypoints: vec![], top: vec![] });
+        s.apply(Request::SetPriorB(Some("b.safetensors".into())));
+        assert!(s.prior.is_none() && s.prior_b.is_none(), "both are encoded again from one capture");
+        s.prior_b = Some(LoadedPrior { mean: Arc::new(Wavy), keypoints: vec![], top: vec![] });
+        s.apply(Request::Load(MechanismKind::Slider, 4));
+        assert!(s.prior_b.is_none() && s.prior_b_path.is_some(), "a new mechanism needs a new encoding, same prior B");
+        s.apply(Request::Load(MechanismKind::Door, 4));
+        assert!(s.prior_b_path.is_none(), "a slider prior cannot compare on doors");
     }
 
     #[test]

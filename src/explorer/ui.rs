@@ -40,6 +40,7 @@ pub fn panel_system(
     mut over_ui: ResMut<PointerOverUi>,
     views: Views,
     mut comparison: ResMut<super::convergence::Comparison>,
+    mut b_map: Local<PriorBMap>,
     mut main_camera: Query<&mut Camera, With<super::MainCamera>>,
 ) -> Result {
     let context_tex = contexts.add_image(EguiTextureHandle::Strong(views.context.target.clone()));
@@ -56,7 +57,10 @@ pub fn panel_system(
             .resizable(false)
             .exact_size(290.0)
             .show(&mut root, |ui| {
-                egui::ScrollArea::vertical().show(ui, |ui| controls(ui, &mut state, context_tex, views.frame.as_ref().map(|f| f.0)));
+                egui::ScrollArea::vertical().show(ui, |ui| {
+                    controls(ui, &mut state, context_tex, views.frame.as_ref().map(|f| f.0), &mut b_map);
+                    prior_b_field(ui, &mut state);
+                });
             })
             .response
             .rect
@@ -115,7 +119,7 @@ pub fn panel_system(
     Ok(())
 }
 
-fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::TextureId, frame: Option<f32>) {
+fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::TextureId, frame: Option<f32>, b_map: &mut PriorBMap) {
     ui.heading("articulate");
     ui.label("Contextual Prior Prediction explorer");
     ui.separator();
@@ -212,14 +216,27 @@ fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::Tex
     });
     status_line(ui, state, frame);
     ui.separator();
-    ui.label("What the network sees (×2)");
+    // With a second prior its map sits beside the context image, both smaller.
+    let scale = if state.prior_b.is_some() { 1.2 } else { 2.0 };
+    ui.label(if state.prior_b.is_some() { "What the network sees · prior B's map" } else { "What the network sees (×2)" });
+    ui.horizontal_top(|ui| {
+        context_image(ui, state, context_tex, scale);
+        prior_b_map(ui, state, b_map, 126.0);
+    });
+    if let Some(p) = &state.prior {
+        ui.small(format!("{} spatial-softmax keypoints · orange: the prior's top {} actions", p.keypoints.len(), p.top.len()));
+    }
+}
+
+/// The context image the network encodes, with its keypoints and the prior's top actions.
+fn context_image(ui: &mut egui::Ui, state: &ExplorerState, context_tex: egui::TextureId, scale: f32) {
     let cam = state.config.camera.clone();
     let (w, h) = (cam.width as f32, cam.height as f32);
     let uv = egui::Rect::from_min_max(
         egui::pos2(cam.crop_cols[0] as f32 / w, cam.crop_rows[0] as f32 / h),
         egui::pos2(cam.crop_cols[1] as f32 / w, cam.crop_rows[1] as f32 / h),
     );
-    let size = egui::vec2(2.0 * (cam.crop_cols[1] - cam.crop_cols[0]) as f32, 2.0 * (cam.crop_rows[1] - cam.crop_rows[0]) as f32);
+    let size = egui::vec2(scale * (cam.crop_cols[1] - cam.crop_cols[0]) as f32, scale * (cam.crop_rows[1] - cam.crop_rows[0]) as f32);
     let resp = ui.add(egui::Image::new(egui::load::SizedTexture::new(context_tex, size)).uv(uv));
     // Spatial-softmax keypoints: (x, y) in [−1, 1] over the encoder's input, which drops the
     // crop's first row and column.
@@ -253,8 +270,77 @@ fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::Tex
                 painter.add(egui::Shape::convex_polygon(vec![b + dir * 0.3, b - dir + side, b - dir - side], orange, egui::Stroke::NONE));
             }
         }
-        ui.small(format!("{} spatial-softmax keypoints · orange: the prior's top {} actions", p.keypoints.len(), p.top.len()));
     }
+}
+
+/// The cached polar map of prior B on the current slice (recomputed when either changes).
+#[derive(Default)]
+pub struct PriorBMap {
+    key: Option<(u64, u64, String)>,
+    texture: Option<egui::TextureHandle>,
+}
+
+/// Pixels of the B map's disc, in each direction.
+const B_MAP_PX: usize = 120;
+
+/// The path of a second prior to compare with (its map and its CPP curve).
+fn prior_b_field(ui: &mut egui::Ui, state: &mut ExplorerState) {
+    if !state.agent.uses_prior() {
+        return;
+    }
+    ui.separator();
+    ui.horizontal(|ui| {
+        ui.label("compare with");
+        let shown = state.prior_b_path.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
+        let mut text = state.view.prior_b_text.clone().unwrap_or_else(|| shown.clone());
+        let resp = ui.add(egui::TextEdit::singleline(&mut text).hint_text("prior B path").desired_width(150.0));
+        if resp.changed() {
+            state.view.prior_b_text = Some(text.clone());
+        }
+        if resp.lost_focus() {
+            state.view.prior_b_text = None;
+            if text != shown {
+                state.requests.push(Request::SetPriorB((!text.trim().is_empty()).then(|| text.trim().into())));
+            }
+        }
+    });
+    if state.prior_b_path.is_some() && state.prior_b.is_none() {
+        ui.small("prior B: encoding…");
+    }
+}
+
+/// Prior B's NN-prior map on the current slice and on the same scale (0 … r*) as the first.
+fn prior_b_map(ui: &mut egui::Ui, state: &ExplorerState, cache: &mut PriorBMap, size: f32) {
+    let Some(b) = state.prior_b.as_ref().filter(|_| state.agent.uses_prior()) else { return };
+    let slice = state.view.slice;
+    let key = (state.mechanism.seed, slice.fixed.to_bits(), format!("{:?}{:p}", slice.radial, std::sync::Arc::as_ptr(&b.mean)));
+    if cache.key.as_ref() != Some(&key) || cache.texture.is_none() {
+        let image = b_map_image(b, &slice, &state.config.actions, state.mechanism.max_net_motion(&state.config));
+        cache.texture = Some(ui.ctx().load_texture("prior-b", image, egui::TextureOptions::LINEAR));
+        cache.key = Some(key);
+    }
+    if let Some(t) = &cache.texture {
+        ui.image((t.id(), egui::vec2(size, size)))
+            .on_hover_text("prior B's NN prior: same slice and colour scale (0 … r*) as the maps on the right");
+    }
+}
+
+fn b_map_image(
+    b: &super::state::LoadedPrior,
+    slice: &super::heatmap::Slice,
+    bounds: &crate::config::ActionBounds,
+    r_star: f64,
+) -> egui::ColorImage {
+    let n = B_MAP_PX;
+    let mut pixels = vec![egui::Color32::from_rgb(3, 3, 4); n * n];
+    for (i, px) in pixels.iter_mut().enumerate() {
+        let (u, v) = (((i % n) as f64 + 0.5) / n as f64, ((i / n) as f64 + 0.5) / n as f64);
+        if let Some(a) = slice.action_at(u, v, bounds) {
+            let c = viridis((b.mean.mean(&a.params) / r_star.max(1e-9)) as f32);
+            *px = egui::Color32::from_rgb(c[0], c[1], c[2]);
+        }
+    }
+    egui::ColorImage { size: [n, n], pixels, source_size: egui::vec2(n as f32, n as f32) }
 }
 
 fn mechanism_summary(ui: &mut egui::Ui, state: &ExplorerState) {
@@ -499,16 +585,14 @@ fn convergence(ui: &mut egui::Ui, state: &mut ExplorerState, comparison: &mut su
     ui.horizontal(|ui| {
         ui.strong("Convergence");
         if comparison.task.is_some() {
-            ui.small("running GP-UCB and Random…");
+            ui.small("running the comparison…");
         } else if comparison.curves.is_empty() && ui.small_button("compare with GP-UCB and Random").clicked() {
-            comparison.start(state.mechanism, &state.config);
+            let b = state.prior_b.as_ref().map(|b| b.mean.clone());
+            comparison.start(state.mechanism, &state.config, b);
         }
         for c in &comparison.curves {
-            let colour = if c.agent == crate::agent::AgentKind::GpUcb { (86, 180, 233) } else { (204, 121, 167) };
             let ends = c.points.last().map(|p| p.0).unwrap_or(0);
-            ui.small(
-                egui::RichText::new(format!("{} ({ends})", c.agent.name())).color(egui::Color32::from_rgb(colour.0, colour.1, colour.2)),
-            );
+            ui.small(egui::RichText::new(format!("{} ({ends})", c.label)).color(super::convergence::colour(Some(c.agent))));
         }
     });
     super::convergence::plot(ui, state, comparison);
