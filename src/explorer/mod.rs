@@ -81,6 +81,18 @@ pub struct ExplorerPlugin {
     pub options: ExplorerOptions,
 }
 
+/// The order of the explorer's per-frame work: apply the GUI's requests and advance physics,
+/// encode the prior, refresh the maps, pose the 3D scene, read the input, then render.
+#[derive(SystemSet, Debug, Clone, PartialEq, Eq, Hash)]
+pub enum ExplorerSet {
+    Simulate,
+    Prior,
+    Maps,
+    Scene,
+    Input,
+    Frame,
+}
+
 impl Plugin for ExplorerPlugin {
     fn build(&self, app: &mut App) {
         let o = &self.options;
@@ -96,37 +108,73 @@ impl Plugin for ExplorerPlugin {
         // The primary egui context goes on the main camera explicitly: the explorer has
         // several cameras (context image, heatmaps) and egui's auto-attach picks any of them.
         app.insert_resource(bevy_egui::EguiGlobalSettings { auto_create_primary_context: false, ..default() });
-        app.insert_resource(state)
-            .insert_resource(ClearColor(Color::srgb(0.16, 0.17, 0.2)))
-            .init_resource::<PointerOverUi>()
+        app.insert_resource(state).insert_resource(ClearColor(Color::srgb(0.16, 0.17, 0.2)));
+        use ExplorerSet::*;
+        app.configure_sets(Update, (Simulate, Prior, Maps, Scene, Input, Frame).chain())
+            // Set-up order matters across concerns: the scene and cameras before the views that use them.
+            .add_systems(Startup, (view::setup_view, spawn_camera, view::setup_context_view, heatmap::setup_heatmaps).chain())
+            .add_systems(Update, advance_simulation.in_set(Simulate))
+            .add_plugins((ScenePlugin, PriorPlugin, MapsPlugin, InputPlugin, PanelsPlugin));
+    }
+}
+
+/// The 3D view and the context view: scene, moving part, paths and arrows, camera framing.
+struct ScenePlugin;
+
+impl Plugin for ScenePlugin {
+    fn build(&self, app: &mut App) {
+        app.add_plugins(MaterialPlugin::<view::ShadedMaterial>::default())
+            .add_plugins(crate::render::ContextRenderPlugin)
+            .add_systems(
+                Update,
+                (view::rebuild_scene, view::sync_moving_part, view::draw_paths, camera::frame_mechanism_system)
+                    .chain()
+                    .in_set(ExplorerSet::Scene),
+            )
+            .add_systems(Update, render_on_demand_system.in_set(ExplorerSet::Frame));
+    }
+}
+
+/// The network prior: one context capture per mechanism, encoded by prior A (and B).
+struct PriorPlugin;
+
+impl Plugin for PriorPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<PriorCapture>()
+            .insert_non_send(PriorNets::default())
+            .add_systems(Update, (view::sync_context_view, prior_system).chain().in_set(ExplorerSet::Prior));
+    }
+}
+
+/// The four polar maps, computed on the async pool and drawn by their shader.
+struct MapsPlugin;
+
+impl Plugin for MapsPlugin {
+    fn build(&self, app: &mut App) {
+        app.add_plugins(MaterialPlugin::<HeatmapMaterial>::default())
             .init_resource::<HeatmapTask>()
             .init_resource::<heatmap::HeatmapLatency>()
             .init_resource::<ShownHeatmaps>()
-            .init_resource::<convergence::Comparison>()
-            .init_resource::<PriorCapture>()
-            .insert_non_send(PriorNets::default())
-            .add_plugins(MaterialPlugin::<HeatmapMaterial>::default())
-            .add_plugins(MaterialPlugin::<view::ShadedMaterial>::default())
-            .add_plugins(crate::render::ContextRenderPlugin)
-            .add_systems(Startup, (view::setup_view, spawn_camera, view::setup_context_view, heatmap::setup_heatmaps).chain())
-            .add_systems(
-                Update,
-                (
-                    advance_simulation,
-                    view::sync_context_view,
-                    prior_system,
-                    heatmap_system,
-                    view::rebuild_scene,
-                    view::sync_moving_part,
-                    view::draw_paths,
-                    camera::frame_mechanism_system,
-                    orbit_camera_system,
-                    ui::keyboard_system,
-                    frame_time_system,
-                    render_on_demand_system,
-                )
-                    .chain(),
-            )
+            .add_systems(Update, heatmap_system.in_set(ExplorerSet::Maps));
+    }
+}
+
+/// Mouse and keys: the orbit camera and the shortcuts (both yield to egui).
+struct InputPlugin;
+
+impl Plugin for InputPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<PointerOverUi>().add_systems(Update, (orbit_camera_system, ui::keyboard_system).in_set(ExplorerSet::Input));
+    }
+}
+
+/// The egui panels (controls, maps' overlays, convergence plot, history, help, errors).
+struct PanelsPlugin;
+
+impl Plugin for PanelsPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_resource::<convergence::Comparison>()
+            .add_systems(Update, frame_time_system.in_set(ExplorerSet::Frame))
             .add_systems(EguiPrimaryContextPass, ui::panel_system);
     }
 }
