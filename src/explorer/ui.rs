@@ -13,7 +13,7 @@ use bevy_egui::{EguiContexts, EguiTextureHandle, egui};
 /// Every key the explorer understands (the F1 overlay lists them).
 pub const KEYS: [(&str, &str); 12] = [
     ("Space", "play / pause the agent"),
-    ("Right arrow", "one agent step"),
+    ("Right arrow", "one move (test or exploration), then pause"),
     ("Left arrow", "back one step in history (heatmaps as they were)"),
     ("- / =", "slower / faster playback"),
     ("Backspace", "reset the session"),
