@@ -599,6 +599,8 @@ fn shipped_priors_load_and_record_their_recipe() {
     use articulate::prior::load_checkpoint;
     let c = Config::default();
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/priors");
+    // The best priors (the explorer's defaults): the slider one at L = 100, the door one at L = 1,000.
+    let best_l = |kind| if kind == MechanismKind::Door { "1000" } else { "100" };
     for (dir, augment, min_epochs) in [("", "symmetry", 100), ("L100", "symmetry", 100), ("faithful-L100", "none", 10)] {
         for kind in [MechanismKind::Slider, MechanismKind::Door] {
             let path = root.join(dir).join(format!("{kind}.safetensors"));
@@ -607,7 +609,8 @@ fn shipped_priors_load_and_record_their_recipe() {
             assert_eq!(training["augment"], augment, "{}", path.display());
             let epochs = training["epochs"].as_u64().unwrap();
             assert!(epochs >= min_epochs && (augment == "symmetry" || epochs == 10), "{}: {epochs} epochs", path.display());
-            assert_eq!(info.extra["mechanisms"], "100", "{}: trained on L = 100", path.display());
+            let l = if dir.is_empty() { best_l(kind) } else { "100" };
+            assert_eq!(info.extra["mechanisms"], l, "{}: trained on L = {l}", path.display());
         }
     }
 }
