@@ -57,7 +57,7 @@ impl Map {
     pub fn title(self) -> &'static str {
         match self {
             Map::Prior => "NN prior",
-            Map::Mean => "GP mean (prior + residual)",
+            Map::Mean => "GP mean",
             Map::Std => "GP σ",
             Map::Ucb => "UCB",
         }

@@ -527,6 +527,7 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
         }
     }
     ui.small("dots: tried actions (colour = reward; square: yours) · ring: next · cross: best estimate");
+    ui.small("GP mean = prior + GP residual · hover a map to read it, click to execute that action");
     probe(ui, state, &resp, tile);
 }
 
@@ -541,17 +542,11 @@ fn boxed_text(painter: &egui::Painter, pos: egui::Pos2, align: egui::Align2, tex
 /// Hovering a map reads the action under the pointer and the four values there; a click
 /// executes that action on the mechanism (it becomes data, marked as the user's).
 fn probe(ui: &mut egui::Ui, state: &mut ExplorerState, resp: &egui::Response, tile: f32) {
-    let Some(pos) = resp.hover_pos() else {
-        ui.small("hover a map to read it · click to execute that action");
-        return;
-    };
+    let Some(pos) = resp.hover_pos() else { return };
     let local = pos - resp.rect.min;
     let (col, row) = ((local.x / tile).floor().clamp(0.0, 1.0), (local.y / tile).floor().clamp(0.0, 1.0));
     let (u, v) = (((local.x - col * tile) / tile) as f64, ((local.y - row * tile) / tile) as f64);
-    let Some(action) = state.view.slice.action_at(u, v, &state.config.actions) else {
-        ui.small("hover a map to read it · click to execute that action");
-        return;
-    };
+    let Some(action) = state.view.slice.action_at(u, v, &state.config.actions) else { return };
     let text = match state.shown_gp() {
         Ok(gp) => {
             let g = crate::gp::GridValues::evaluate(
