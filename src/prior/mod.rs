@@ -343,6 +343,7 @@ mod tests {
                 let _ = std::fs::remove_file(&path);
             }
             let ds = synthetic(1, 20);
+            let mut kinks = 0;
             let prior = NetworkPrior::new(&net, PolicyType::Prismatic, &ds.images[0], &c).unwrap();
             let xs: Vec<f64> = ds.samples.iter().flat_map(|s| s.params.clone()).collect();
             let mut batched = vec![0.0; ds.samples.len()];
@@ -354,16 +355,28 @@ mod tests {
                 assert!((one - batched[i]).abs() < 1e-5, "sample {i}: tch {one} vs batched {}", batched[i]);
                 let mut g = [0.0; 2];
                 prior.mean_and_gradient(&s.params, &mut g);
-                for j in 0..2 {
-                    let h = 1e-5;
-                    let (mut p, mut m) = (s.params.clone(), s.params.clone());
-                    p[j] += h;
-                    m[j] -= h;
-                    let fd = (prior.mean(&p) - prior.mean(&m)) / (2.0 * h);
-                    assert!((fd - g[j]).abs() < 1e-6 + 1e-4 * fd.abs(), "gradient {j}: {} vs {fd}", g[j]);
+                for (j, gj) in g.iter().enumerate() {
+                    match central_difference(&prior, &s.params, j) {
+                        Some(fd) => assert!((fd - gj).abs() < 1e-6 + 1e-4 * fd.abs(), "gradient {j}: {gj} vs {fd}"),
+                        None => kinks += 1,
+                    }
                 }
             }
+            assert!(kinks <= 4, "{kinks} of 40 gradient checks sat on a ReLU kink");
         }
+    }
+
+    /// ∂prior/∂x_j by central differences, or None when h = 1e-5 and 1e-6 disagree: a ReLU kink
+    /// lies within h of x (the networks here are random), where a difference is no derivative.
+    fn central_difference(prior: &NetworkPrior, x: &[f64], j: usize) -> Option<f64> {
+        let fd = |h: f64| {
+            let (mut p, mut m) = (x.to_vec(), x.to_vec());
+            p[j] += h;
+            m[j] -= h;
+            (prior.mean(&p) - prior.mean(&m)) / (2.0 * h)
+        };
+        let (coarse, fine) = (fd(1e-5), fd(1e-6));
+        ((coarse - fine).abs() <= 1e-4 * (1.0 + fine.abs())).then_some(fine)
     }
 
     /// Every named architecture: the plain-Rust head (FiLM folded, seam-free features chained)
@@ -397,13 +410,11 @@ mod tests {
                         assert!((prior.mean(&x) - want).abs() < 1e-5, "{arch:?} {policy:?}: rust {} vs tch {want}", prior.mean(&x));
                         let mut g = vec![0.0; x.len()];
                         prior.mean_and_gradient(&x, &mut g);
-                        for j in 0..x.len() {
-                            let h = 1e-6;
-                            let (mut p, mut m) = (x.clone(), x.clone());
-                            p[j] += h;
-                            m[j] -= h;
-                            let fd = (prior.mean(&p) - prior.mean(&m)) / (2.0 * h);
-                            assert!((fd - g[j]).abs() < 1e-5 + 1e-3 * fd.abs(), "{arch:?} {policy:?} ∂/∂x{j}: {} vs {fd}", g[j]);
+                        for (j, gj) in g.iter().enumerate() {
+                            // None: a ReLU kink within h (random network); no derivative to compare.
+                            if let Some(fd) = central_difference(&prior, &x, j) {
+                                assert!((fd - gj).abs() < 1e-5 + 1e-3 * fd.abs(), "{arch:?} {policy:?} ∂/∂x{j}: {gj} vs {fd}");
+                            }
                         }
                     }
                 }
