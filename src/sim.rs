@@ -179,6 +179,11 @@ impl MechanismWorld {
     }
 }
 
+fn frame_of(world: &MechanismWorld, waypoint: usize) -> Frame {
+    let (translation, rotation) = world.world_from_moving();
+    Frame { translation, rotation, joint_position: world.joint_position(), waypoint }
+}
+
 /// How an interaction ended (§6.4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -206,6 +211,18 @@ pub struct InteractionResult {
     pub final_joint_position: f64,
 }
 
+/// The moving part after one physics step, kept so an interaction can be scrubbed afterwards.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Frame {
+    /// world_from_moving.
+    pub translation: DVec3,
+    pub rotation: DQuat,
+    /// Joint position (m or rad).
+    pub joint_position: f64,
+    /// The waypoint the controller was driving to.
+    pub waypoint: usize,
+}
+
 /// One action being executed on one mechanism, one physics step at a time.
 pub struct Interaction {
     world: MechanismWorld,
@@ -221,6 +238,8 @@ pub struct Interaction {
     steps: usize,
     /// Handle-base positions: the start, then one per physics step.
     path: Vec<DVec3>,
+    /// The moving part at the start, then after each physics step (read only by viewers).
+    frames: Vec<Frame>,
     end: Option<EndReason>,
     gains: (f64, f64),
     rules: crate::config::ControllerConfig,
@@ -237,8 +256,10 @@ impl Interaction {
             PolicyType::Prismatic => (c.prismatic_k, c.prismatic_d),
             PolicyType::Revolute => (c.revolute_k, c.revolute_d),
         };
+        let first = frame_of(&world, 0);
         Ok(Interaction {
             waypoints: action.trajectory(start, c.trajectory_step),
+            frames: vec![first],
             world,
             action: action.clone(),
             max_net_motion: m.max_net_motion(config),
@@ -305,6 +326,7 @@ impl Interaction {
                 return Err(SimError::NonFinite { step: self.steps, position: b.to_array() });
             }
             self.path.push(self.world.handle_base());
+            self.frames.push(frame_of(&self.world, self.waypoint));
             return Ok(true);
         }
     }
@@ -345,6 +367,16 @@ impl Interaction {
     /// Actual handle-base path so far.
     pub fn path(&self) -> &[DVec3] {
         &self.path
+    }
+
+    /// The moving part at the start and after each physics step.
+    pub fn frames(&self) -> &[Frame] {
+        &self.frames
+    }
+
+    /// Why the interaction ended (None while it runs).
+    pub fn end_reason(&self) -> Option<EndReason> {
+        self.end
     }
 
     pub fn steps(&self) -> usize {
@@ -397,6 +429,12 @@ mod tests {
             assert_eq!(n, stepped.steps);
             assert_eq!(batch, stepped);
             assert_eq!(batch.net_motion.to_bits(), stepped.net_motion.to_bits());
+            // The timeline: the start and one frame per physics step, ending where the result does.
+            let frames = it.frames();
+            assert_eq!(frames.len(), stepped.steps + 1);
+            assert_eq!(frames.last().unwrap().joint_position, stepped.final_joint_position);
+            assert!(frames.windows(2).all(|w| w[1].waypoint >= w[0].waypoint), "waypoints only advance");
+            assert_eq!(it.end_reason(), Some(stepped.end));
         }
     }
 

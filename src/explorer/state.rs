@@ -172,6 +172,8 @@ pub struct ViewState {
     pub prior_b_text: Option<String>,
     /// Show the mechanism's ground-truth action (off by default: the agent never sees it).
     pub show_truth: bool,
+    /// Scrubbed to this physics step of the animated (or last) interaction (None: live).
+    pub physics_step: Option<usize>,
 }
 
 #[derive(Resource)]
@@ -215,6 +217,7 @@ impl ExplorerState {
             prior_text: None,
             prior_b_text: None,
             show_truth: false,
+            physics_step: None,
         };
         ExplorerState {
             prior_path: default_prior_path(domain),
@@ -439,6 +442,7 @@ impl ExplorerState {
     fn animate(&mut self, action: &Action, purpose: Purpose) {
         match Interaction::new(&self.mechanism, action, &self.config) {
             Ok(interaction) => {
+                self.view.physics_step = None;
                 self.animation = Some(Animation { interaction, purpose, reported: false });
                 self.error = None;
             }

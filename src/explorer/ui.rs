@@ -215,6 +215,7 @@ fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::Tex
         ui.label(format!("{}×", SPEEDS[idx]));
     });
     status_line(ui, state, frame);
+    timeline(ui, state);
     ui.separator();
     // With a second prior its map sits beside the context image, both smaller.
     let scale = if state.prior_b.is_some() { 1.2 } else { 2.0 };
@@ -362,6 +363,29 @@ fn mechanism_summary(ui: &mut egui::Ui, state: &ExplorerState) {
         }
     }
     ui.monospace(format!("r* = {:.3} m", state.mechanism.max_net_motion(&state.config)));
+}
+
+/// Within-interaction timeline: scrub the animated (or last) interaction physics step by
+/// physics step; the 3D view shows the recorded pose and the path up to it.
+fn timeline(ui: &mut egui::Ui, state: &mut ExplorerState) {
+    let running = state.is_animating() && state.playback != Playback::Paused;
+    let Some(anim) = state.animation.as_ref().filter(|_| !running) else { return };
+    let frames = anim.interaction.frames();
+    let n = frames.len().saturating_sub(1);
+    let mut k = state.view.physics_step.unwrap_or(n).min(n);
+    ui.horizontal(|ui| {
+        ui.label("physics step");
+        if ui.add(egui::Slider::new(&mut k, 0..=n)).changed() {
+            state.view.physics_step = (k < n).then_some(k);
+        }
+    });
+    let f = frames[k];
+    let end = match (k == n, anim.interaction.end_reason()) {
+        (true, Some(reason)) => format!(" · ended: {reason:?}"),
+        _ => String::new(),
+    };
+    let waypoints = anim.interaction.waypoints().len();
+    ui.small(format!("joint {:.3} · waypoint {}/{waypoints}{end}", f.joint_position, f.waypoint + 1));
 }
 
 fn status_line(ui: &mut egui::Ui, state: &ExplorerState, frame: Option<f32>) {

@@ -94,6 +94,12 @@ pub fn rebuild_scene(
 /// Poses the moving part from the running interaction (or at rest).
 pub fn sync_moving_part(state: Res<ExplorerState>, mut q: Query<&mut Transform, With<MovingPart>>) {
     let (t, r) = match &state.animation {
+        // Scrubbed: the recorded pose of that physics step.
+        Some(super::state::Animation { interaction: i, .. }) if state.view.physics_step.is_some() => {
+            let frames = i.frames();
+            let f = frames[state.view.physics_step.unwrap_or(0).min(frames.len() - 1)];
+            (f.translation, f.rotation.as_quat())
+        }
         Some(super::state::Animation { interaction: i, .. }) => {
             let (t, r) = i.world().world_from_moving();
             (t, r.as_quat())
@@ -112,7 +118,8 @@ pub fn draw_paths(state: Res<ExplorerState>, mut gizmos: Gizmos) {
     if let Some(i) = state.animation.as_ref().map(|a| &a.interaction) {
         let ghost: Vec<Vec3> = i.waypoints().iter().map(|p| p.as_vec3() + Vec3::Y * 0.002).collect();
         gizmos.linestrip(ghost, Color::srgba(0.3, 0.8, 1.0, 0.7));
-        let path: Vec<Vec3> = i.path().iter().map(|p| p.as_vec3() + Vec3::Y * 0.003).collect();
+        let shown = state.view.physics_step.map_or(i.path().len(), |k| (k + 1).min(i.path().len()));
+        let path: Vec<Vec3> = i.path()[..shown].iter().map(|p| p.as_vec3() + Vec3::Y * 0.003).collect();
         gizmos.linestrip(path, Color::srgb(1.0, 0.85, 0.1));
     }
     // The prior's top guesses, in orange (brightest first), where the user looks.
