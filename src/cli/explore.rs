@@ -48,6 +48,9 @@ pub struct ExploreArgs {
     /// A second prior to show beside the first (and, with --compare, to run CPP with).
     #[arg(long)]
     pub prior_b: Option<PathBuf>,
+    /// Also simulate and show the true reward on the maps' slice.
+    #[arg(long)]
+    pub true_map: bool,
     #[arg(long, default_value_t = 1280)]
     pub width: u32,
     #[arg(long, default_value_t = 720)]
@@ -77,6 +80,7 @@ impl ExploreArgs {
             compare,
             gif,
             prior_b,
+            true_map,
             steps,
             every,
             screenshots,
@@ -86,8 +90,21 @@ impl ExploreArgs {
         if gif.is_some() && !headless {
             anyhow::bail!("--gif records a headless session: add --headless");
         }
-        let options =
-            ExplorerOptions { config, domain, seed, agent, prior, width, height, play, help: help_overlay, compare, gif, prior_b };
+        let options = ExplorerOptions {
+            config,
+            domain,
+            seed,
+            agent,
+            prior,
+            width,
+            height,
+            play,
+            help: help_overlay,
+            compare,
+            gif,
+            prior_b,
+            true_map,
+        };
         if !headless {
             explorer::run_windowed(options)?;
             return Ok(());

@@ -11,6 +11,7 @@ pub mod heatmap;
 pub mod record;
 pub mod session;
 pub mod state;
+pub mod truth;
 mod ui;
 pub mod view;
 
@@ -69,6 +70,8 @@ pub struct ExplorerOptions {
     pub gif: Option<PathBuf>,
     /// A second prior to compare with (its map, and its CPP run when comparing).
     pub prior_b: Option<PathBuf>,
+    /// Open with the simulated true reward map shown.
+    pub true_map: bool,
 }
 
 /// Whether a window can be opened at all.
@@ -105,6 +108,7 @@ impl Plugin for ExplorerPlugin {
         }
         state.view.show_help = o.help;
         state.prior_b_path = o.prior_b.clone();
+        state.view.show_true_map = o.true_map;
         // The primary egui context goes on the main camera explicitly: the explorer has
         // several cameras (context image, heatmaps) and egui's auto-attach picks any of them.
         app.insert_resource(bevy_egui::EguiGlobalSettings { auto_create_primary_context: false, ..default() });
@@ -174,6 +178,7 @@ struct PanelsPlugin;
 impl Plugin for PanelsPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<convergence::Comparison>()
+            .init_resource::<ui::PanelMaps>()
             .add_systems(Update, frame_time_system.in_set(ExplorerSet::Frame))
             .add_systems(EguiPrimaryContextPass, ui::panel_system);
     }
@@ -486,7 +491,8 @@ pub fn run_headless(options: ExplorerOptions, steps: usize, every: usize, dir: &
             update(app, frames);
             let s = app.world().resource::<ExplorerState>();
             let waiting_prior = s.waiting_for_prior() && s.error.is_none();
-            let comparing = app.world().resource::<convergence::Comparison>().task.is_some();
+            let comparing = app.world().resource::<convergence::Comparison>().task.is_some()
+                || app.world().resource::<ui::PanelMaps>().truth.computing();
             let busy = s.view.heatmap_dirty || app.world().resource::<HeatmapTask>().0.is_some() || waiting_prior || comparing;
             if !busy {
                 break;

@@ -174,6 +174,8 @@ pub struct ViewState {
     pub show_truth: bool,
     /// Scrubbed to this physics step of the animated (or last) interaction (None: live).
     pub physics_step: Option<usize>,
+    /// Also simulate the true reward on the maps' slice (40 × 20 interactions, background).
+    pub show_true_map: bool,
 }
 
 #[derive(Resource)]
@@ -218,6 +220,7 @@ impl ExplorerState {
             prior_b_text: None,
             show_truth: false,
             physics_step: None,
+            show_true_map: false,
         };
         ExplorerState {
             prior_path: default_prior_path(domain),

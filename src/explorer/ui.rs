@@ -40,7 +40,7 @@ pub fn panel_system(
     mut over_ui: ResMut<PointerOverUi>,
     views: Views,
     mut comparison: ResMut<super::convergence::Comparison>,
-    mut b_map: Local<PriorBMap>,
+    mut maps: ResMut<PanelMaps>,
     mut main_camera: Query<&mut Camera, With<super::MainCamera>>,
 ) -> Result {
     let context_tex = contexts.add_image(EguiTextureHandle::Strong(views.context.target.clone()));
@@ -58,7 +58,7 @@ pub fn panel_system(
             .exact_size(290.0)
             .show(&mut root, |ui| {
                 egui::ScrollArea::vertical().show(ui, |ui| {
-                    controls(ui, &mut state, context_tex, views.frame.as_ref().map(|f| f.0), &mut b_map);
+                    controls(ui, &mut state, context_tex, views.frame.as_ref().map(|f| f.0), &mut maps);
                     prior_b_field(ui, &mut state);
                 });
             })
@@ -119,7 +119,7 @@ pub fn panel_system(
     Ok(())
 }
 
-fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::TextureId, frame: Option<f32>, b_map: &mut PriorBMap) {
+fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::TextureId, frame: Option<f32>, maps: &mut PanelMaps) {
     ui.heading("articulate");
     ui.label("Contextual Prior Prediction explorer");
     ui.separator();
@@ -217,13 +217,24 @@ fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::Tex
     status_line(ui, state, frame);
     timeline(ui, state);
     ui.separator();
-    // With a second prior its map sits beside the context image, both smaller.
-    let scale = if state.prior_b.is_some() { 1.2 } else { 2.0 };
-    ui.label(if state.prior_b.is_some() { "What the network sees · prior B's map" } else { "What the network sees (×2)" });
+    // A second prior's map, or else the true reward map, sits beside the context image.
+    let (with_b, with_truth) = (state.prior_b.is_some() && state.agent.uses_prior(), state.view.show_true_map);
+    let scale = if with_b || with_truth { 1.2 } else { 2.0 };
+    ui.label(match (with_b, with_truth) {
+        (true, _) => "What the network sees · prior B's map",
+        (false, true) => "What the network sees · the true reward",
+        _ => "What the network sees (×2)",
+    });
     ui.horizontal_top(|ui| {
         context_image(ui, state, context_tex, scale);
-        prior_b_map(ui, state, b_map, 126.0);
+        prior_b_map(ui, state, &mut maps.prior_b, 126.0);
+        if !with_b {
+            true_reward_map(ui, state, &mut maps.truth);
+        }
     });
+    if with_b {
+        true_reward_map(ui, state, &mut maps.truth);
+    }
     if let Some(p) = &state.prior {
         ui.small(format!("{} spatial-softmax keypoints · orange: the prior's top {} actions", p.keypoints.len(), p.top.len()));
     }
@@ -274,6 +285,13 @@ fn context_image(ui: &mut egui::Ui, state: &ExplorerState, context_tex: egui::Te
     }
 }
 
+/// The left panel's maps, kept between frames (a resource: headless mode waits for them).
+#[derive(Resource, Default)]
+pub struct PanelMaps {
+    prior_b: PriorBMap,
+    pub truth: super::truth::TruthMap,
+}
+
 /// The cached polar map of prior B on the current slice (recomputed when either changes).
 #[derive(Default)]
 pub struct PriorBMap {
@@ -283,6 +301,26 @@ pub struct PriorBMap {
 
 /// Pixels of the B map's disc, in each direction.
 const B_MAP_PX: usize = 120;
+
+/// The true reward on the maps' slice, simulated in the background when asked for.
+fn true_reward_map(ui: &mut egui::Ui, state: &mut ExplorerState, cache: &mut super::truth::TruthMap) {
+    if !state.view.show_true_map {
+        return;
+    }
+    let (m, slice, config) = (state.mechanism, state.view.slice, state.config.clone());
+    let texture = cache.update(ui.ctx(), m, slice, &config, &mut state.error);
+    match texture {
+        Some(t) => {
+            ui.image((t, egui::vec2(126.0, 126.0)))
+                .on_hover_text("the true reward on the maps' slice: every grid point simulated (0 … r*)");
+        }
+        None if cache.computing() => {
+            ui.small("simulating 800 interactions…");
+            ui.ctx().request_repaint();
+        }
+        None => {}
+    }
+}
 
 /// The path of a second prior to compare with (its map and its CPP curve).
 fn prior_b_field(ui: &mut egui::Ui, state: &mut ExplorerState) {
@@ -420,6 +458,8 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
     ui.horizontal(|ui| {
         ui.strong("Action space");
         ui.checkbox(&mut state.view.show_truth, "truth").on_hover_text("the ground-truth action (green), which no agent sees");
+        ui.checkbox(&mut state.view.show_true_map, "true map")
+            .on_hover_text("simulate the true reward on this slice in the background (left panel)");
         if door {
             ui.label("radius:");
             let mut r = state.view.slice.radial;
