@@ -51,6 +51,9 @@ pub struct ExploreArgs {
     /// Also simulate and show the true reward on the maps' slice.
     #[arg(long)]
     pub true_map: bool,
+    /// Window: record it from the start until the episode ends, as a GIF here (R toggles too).
+    #[arg(long)]
+    pub record: Option<PathBuf>,
     #[arg(long, default_value_t = 1280)]
     pub width: u32,
     #[arg(long, default_value_t = 720)]
@@ -81,6 +84,7 @@ impl ExploreArgs {
             gif,
             prior_b,
             true_map,
+            record,
             steps,
             every,
             screenshots,
@@ -88,7 +92,10 @@ impl ExploreArgs {
             height,
         } = self;
         if gif.is_some() && !headless {
-            anyhow::bail!("--gif records a headless session: add --headless");
+            anyhow::bail!("--gif records a headless session: add --headless (in a window: --record FILE, or R)");
+        }
+        if record.is_some() && headless {
+            anyhow::bail!("--record records the window: headless, use --gif FILE");
         }
         let options = ExplorerOptions {
             config,
@@ -104,6 +111,7 @@ impl ExploreArgs {
             gif,
             prior_b,
             true_map,
+            record,
         };
         if !headless {
             explorer::run_windowed(options)?;

@@ -72,6 +72,8 @@ pub struct ExplorerOptions {
     pub prior_b: Option<PathBuf>,
     /// Open with the simulated true reward map shown.
     pub true_map: bool,
+    /// Window: record from the start until the episode ends, as a GIF here.
+    pub record: Option<PathBuf>,
 }
 
 /// Whether a window can be opened at all.
@@ -168,7 +170,9 @@ struct InputPlugin;
 
 impl Plugin for InputPlugin {
     fn build(&self, app: &mut App) {
-        app.init_resource::<PointerOverUi>().add_systems(Update, (orbit_camera_system, ui::keyboard_system).in_set(ExplorerSet::Input));
+        app.init_resource::<PointerOverUi>()
+            .init_resource::<record::WindowRecorder>()
+            .add_systems(Update, (orbit_camera_system, ui::keyboard_system, ui::record_system).in_set(ExplorerSet::Input));
     }
 }
 
@@ -441,7 +445,11 @@ pub fn run_windowed(options: ExplorerOptions) -> Result<(), ExplorerError> {
         app.add_plugins(DefaultPlugins.set(WindowPlugin { primary_window: Some(window), ..default() }).disable::<bevy::log::LogPlugin>());
         app
     })?;
+    let record = options.record.clone();
     app.add_plugins(EguiPlugin::default()).add_plugins(ExplorerPlugin { options });
+    if let Some(path) = record {
+        app.insert_resource(record::WindowRecorder::until_episode_end(path));
+    }
     app.run();
     Ok(())
 }

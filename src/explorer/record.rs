@@ -72,6 +72,61 @@ fn half(img: &RgbImage) -> RgbImage {
     RgbImage { width: w, height: h, data }
 }
 
+/// Recording the window (key R, or `explore --record FILE` from the start): a screenshot of
+/// the primary window every few frames, saved as a GIF when recording stops (R again, or the
+/// episode's end when started by `--record`).
+#[derive(bevy::prelude::Resource, Default)]
+pub struct WindowRecorder {
+    pub active: bool,
+    /// Where to save; None: screenshots/session-DOMAIN-SEED.gif.
+    pub path: Option<std::path::PathBuf>,
+    /// Stop (and save) when the episode ends.
+    pub until_episode_end: bool,
+    frames: std::sync::Arc<std::sync::Mutex<Recording>>,
+    tick: u32,
+}
+
+/// Frames between two captures: window screenshots are expensive on a software renderer.
+const CAPTURE_EVERY: u32 = 4;
+
+impl WindowRecorder {
+    /// Recording from the start until the episode ends, into `path`.
+    pub fn until_episode_end(path: std::path::PathBuf) -> Self {
+        let mut r = WindowRecorder { path: Some(path), until_episode_end: true, ..Default::default() };
+        r.start();
+        r
+    }
+
+    pub fn start(&mut self) {
+        self.active = true;
+        self.tick = 0;
+        if let Ok(mut f) = self.frames.lock() {
+            *f = Recording::default();
+        }
+    }
+
+    /// Whether to capture this frame.
+    pub fn tick(&mut self) -> bool {
+        self.tick += 1;
+        self.active && self.tick.is_multiple_of(CAPTURE_EVERY)
+    }
+
+    /// The sink a screenshot observer pushes into.
+    pub fn sink(&self) -> std::sync::Arc<std::sync::Mutex<Recording>> {
+        self.frames.clone()
+    }
+
+    /// Stops and writes the GIF (4 captures ≈ one real-time frame group at the window's pace).
+    pub fn stop(&mut self, default_path: &Path) -> Result<std::path::PathBuf, RecordError> {
+        self.active = false;
+        self.until_episode_end = false;
+        let path = self.path.take().unwrap_or_else(|| default_path.to_path_buf());
+        let frames = std::mem::take(&mut *self.frames.lock().unwrap_or_else(|p| p.into_inner()));
+        frames.save_gif(&path, 12)?;
+        Ok(path)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

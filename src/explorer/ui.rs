@@ -11,7 +11,7 @@ use bevy::render::view::screenshot::{Screenshot, save_to_disk};
 use bevy_egui::{EguiContexts, EguiTextureHandle, egui};
 
 /// Every key the explorer understands (the F1 overlay lists them).
-pub const KEYS: [(&str, &str); 12] = [
+pub const KEYS: [(&str, &str); 13] = [
     ("Space", "play / pause the agent"),
     ("Right arrow", "one move (test or exploration), then pause"),
     ("Left arrow", "back one step in history (heatmaps as they were)"),
@@ -21,6 +21,7 @@ pub const KEYS: [(&str, &str); 12] = [
     ("G", "show / hide the ground-truth action (green)"),
     ("F1", "this help"),
     ("Ctrl+P", "screenshot into screenshots/"),
+    ("R", "start / stop recording the window as a GIF (screenshots/)"),
     ("Mouse", "left drag orbits, right drag pans, wheel zooms"),
     ("History", "click a step to scrub to it; replay re-runs its action"),
     ("Maps", "hover to read prior, mean, σ, UCB; click to execute that action"),
@@ -692,6 +693,49 @@ fn history(ui: &mut egui::Ui, state: &mut ExplorerState) {
         }
     });
     state.requests.extend(requests);
+}
+
+/// Window recording: captures every few frames while active; R toggles it, and a recording
+/// started by `--record` stops at the episode's end. The GIF goes to screenshots/ (or the path).
+pub fn record_system(
+    keys: Res<ButtonInput<KeyCode>>,
+    wants: Option<Res<bevy_egui::input::EguiWantsInput>>,
+    mut recorder: ResMut<super::record::WindowRecorder>,
+    mut state: ResMut<ExplorerState>,
+    mut commands: Commands,
+) {
+    let typing = wants.is_some_and(|w| w.wants_keyboard_input());
+    let default_path = std::path::PathBuf::from(format!("screenshots/session-{}-{}.gif", state.domain, state.seed));
+    let episode_over = state.outcome().is_some() && !state.is_animating();
+    let stop = recorder.active && ((!typing && keys.just_pressed(KeyCode::KeyR)) || (recorder.until_episode_end && episode_over));
+    if stop {
+        match recorder.stop(&default_path) {
+            Ok(path) => bevy::log::info!("wrote {}", path.display()),
+            Err(e) => state.error = Some(e.to_string()),
+        }
+        return;
+    }
+    if !recorder.active && !typing && keys.just_pressed(KeyCode::KeyR) {
+        recorder.start();
+    }
+    if recorder.tick() {
+        let sink = recorder.sink();
+        commands.spawn(Screenshot::primary_window()).observe(move |ev: On<bevy::render::view::screenshot::ScreenshotCaptured>| {
+            // Window surfaces are often BGRA: swap to RGB order before the shared conversion.
+            let mut image = ev.image.clone();
+            let bgra = matches!(
+                image.texture_descriptor.format,
+                bevy::render::render_resource::TextureFormat::Bgra8Unorm | bevy::render::render_resource::TextureFormat::Bgra8UnormSrgb
+            );
+            if bgra && let Some(data) = image.data.as_mut() {
+                data.chunks_exact_mut(4).for_each(|p| p.swap(0, 2));
+            }
+            let img = crate::render::rgba_to_rgb(image);
+            if let Ok(mut r) = sink.lock() {
+                r.push(&img);
+            }
+        });
+    }
 }
 
 /// Keys in the MuJoCo tradition; none act while a text field has the keyboard.
