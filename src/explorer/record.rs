@@ -37,24 +37,19 @@ impl Recording {
     pub fn save_gif(&self, path: &Path, delay_cs: u16) -> Result<(), RecordError> {
         let first = self.frames.first().ok_or(RecordError::Empty)?;
         let (w, h) = (first.width as u16, first.height as u16);
-        let fail = |detail: String| RecordError::Write { path: path.display().to_string(), detail };
-        crate::fsutil::write_atomic_with(path, |tmp| -> Result<(), RecordError> {
-            let file = std::fs::File::create(tmp).map_err(|e| fail(e.to_string()))?;
-            let mut encoder = gif::Encoder::new(std::io::BufWriter::new(file), w, h, &[]).map_err(|e| fail(e.to_string()))?;
-            encoder.set_repeat(gif::Repeat::Infinite).map_err(|e| fail(e.to_string()))?;
+        // Everything that can fail here is a write of `path`: one error that names it.
+        let written = crate::fsutil::write_atomic_with(path, |tmp| -> std::io::Result<()> {
+            let file = std::fs::File::create(tmp)?;
+            let mut encoder = gif::Encoder::new(std::io::BufWriter::new(file), w, h, &[]).map_err(std::io::Error::other)?;
+            encoder.set_repeat(gif::Repeat::Infinite).map_err(std::io::Error::other)?;
             for (i, img) in self.frames.iter().enumerate() {
                 let mut frame = gif::Frame::from_rgb_speed(w, h, &img.data, 10);
                 frame.delay = if i + 1 == self.frames.len() { 200 } else { delay_cs };
-                encoder.write_frame(&frame).map_err(|e| fail(e.to_string()))?;
+                encoder.write_frame(&frame).map_err(std::io::Error::other)?;
             }
             Ok(())
-        })
-    }
-}
-
-impl From<std::io::Error> for RecordError {
-    fn from(e: std::io::Error) -> Self {
-        RecordError::Write { path: "(temporary file)".into(), detail: e.to_string() }
+        });
+        written.map_err(|e| RecordError::Write { path: path.display().to_string(), detail: e.to_string() })
     }
 }
 
