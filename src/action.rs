@@ -170,6 +170,30 @@ impl Action {
     }
 }
 
+/// A dense grid over the whole action space of `policy`, row-major (`counts.len()` numbers per
+/// point, the first parameter slowest): `counts[k]` values of parameter k, bounds included —
+/// except the revolute hinge pitch, whose [0, 2π) does not repeat its seam.
+pub fn dense_grid(policy: PolicyType, bounds: &ActionBounds, counts: &[usize]) -> Vec<f64> {
+    let ranges = policy.bounds(bounds);
+    let value = |k: usize, i: usize| {
+        let (r, n) = (ranges[k], counts[k]);
+        let denominator = if policy == PolicyType::Revolute && k == 0 { n } else { n - 1 };
+        r[0] + (r[1] - r[0]) * i as f64 / denominator as f64
+    };
+    let total: usize = counts.iter().product();
+    let mut xs = Vec::with_capacity(total * counts.len());
+    for flat in 0..total {
+        let mut rest = flat;
+        let mut index = vec![0; counts.len()];
+        for k in (0..counts.len()).rev() {
+            index[k] = rest % counts[k];
+            rest /= counts[k];
+        }
+        xs.extend(index.iter().enumerate().map(|(k, &i)| value(k, i)));
+    }
+    xs
+}
+
 /// The reference's cap on intermediate waypoints per trajectory (§5; the default bounds and
 /// step give at most 158, so it never binds there).
 pub const MAX_WAYPOINTS: usize = 400;
@@ -213,6 +237,40 @@ mod tests {
         let end = rev.forward_kinematics(DVec3::ZERO, -PI / 2.0);
         assert!((end - DVec3::new(r, r, 0.0)).length() < 1e-12, "{end}");
         assert!((end.length() - 2f64.sqrt() * r).abs() < 1e-12);
+    }
+
+    #[test]
+    fn dense_grids_cover_the_bounds_without_repeating_the_hinge_seam() {
+        let c = Config::default();
+        let b = &c.actions;
+        let g = dense_grid(PolicyType::Prismatic, b, &[3, 2]);
+        assert_eq!(
+            g,
+            vec![
+                b.prismatic_pitch[0],
+                b.prismatic_q[0],
+                b.prismatic_pitch[0],
+                b.prismatic_q[1],
+                0.5 * (b.prismatic_pitch[0] + b.prismatic_pitch[1]),
+                b.prismatic_q[0],
+                0.5 * (b.prismatic_pitch[0] + b.prismatic_pitch[1]),
+                b.prismatic_q[1],
+                b.prismatic_pitch[1],
+                b.prismatic_q[0],
+                b.prismatic_pitch[1],
+                b.prismatic_q[1]
+            ]
+        );
+        let r = dense_grid(PolicyType::Revolute, b, &[4, 2, 3]);
+        assert_eq!(r.len(), 4 * 2 * 3 * 3);
+        let pitches: Vec<f64> = r.chunks(3).map(|x| x[0]).step_by(6).collect();
+        let span = b.revolute_pitch[1] - b.revolute_pitch[0];
+        assert_eq!(pitches, (0..4).map(|i| b.revolute_pitch[0] + span * i as f64 / 4.0).collect::<Vec<_>>(), "2π is not repeated");
+        assert_eq!(
+            (r[2], r[5], r[8]),
+            (b.revolute_q[0], 0.5 * (b.revolute_q[0] + b.revolute_q[1]), b.revolute_q[1]),
+            "the last parameter fastest"
+        );
     }
 
     #[test]

@@ -262,16 +262,13 @@ pub fn evaluate_cpp_family(session: Session, t: usize) -> Result<CppFamilyOutcom
     Ok(CppFamilyOutcome { cpp, nn_only, cpp_t })
 }
 
+/// A synthetic prior for the episode tests here and the explorer's.
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::config::Config;
+pub(crate) mod testing {
     use crate::gp::PriorMean;
-    use crate::mechanism::{Mechanism, MechanismKind};
-    use std::sync::Arc;
 
     /// A smooth prior that is informative but wrong in places, so sessions take several steps.
-    struct Wavy;
+    pub struct Wavy;
     impl PriorMean for Wavy {
         fn mean_batch(&self, xs: &[f64], dim: usize, out: &mut [f64]) {
             for (i, o) in out.iter_mut().enumerate() {
@@ -280,6 +277,15 @@ mod tests {
             }
         }
     }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::testing::Wavy;
+    use super::*;
+    use crate::config::Config;
+    use crate::mechanism::{Mechanism, MechanismKind};
+    use std::sync::Arc;
 
     fn session(kind: AgentKind, m: Mechanism, c: &Config) -> Session {
         Session::new(kind, m, c, Some(Arc::new(Wavy)), 200).unwrap()

@@ -141,22 +141,11 @@ fn hinge_sides(prior: &dyn PriorMean, m: &Mechanism, config: &Config) -> Option<
 
 /// The dense grid's points (row-major, `dim` each) and the prior's values there.
 fn grid_values(prior: &dyn PriorMean, policy: PolicyType, config: &Config) -> (Vec<f64>, usize, Vec<f64>) {
-    let b = &config.actions;
-    let lerp = |r: [f64; 2], i: usize, n: usize| r[0] + (r[1] - r[0]) * i as f64 / (n - 1) as f64;
-    let (xs, dim) = match policy {
-        PolicyType::Prismatic => {
-            let xs = (0..400).flat_map(|i| (0..200).flat_map(move |j| [lerp(b.prismatic_pitch, i, 400), lerp(b.prismatic_q, j, 200)]));
-            (xs.collect::<Vec<f64>>(), 2)
-        }
-        PolicyType::Revolute => {
-            let cells = (0..200).flat_map(|i| (0..40).flat_map(move |j| (0..10).map(move |l| (i, j, l))));
-            let xs = cells.flat_map(|(i, j, l)| {
-                let pitch = b.revolute_pitch[0] + (b.revolute_pitch[1] - b.revolute_pitch[0]) * i as f64 / 200.0;
-                [pitch, lerp(b.revolute_radius, j, 40), lerp(b.revolute_q, l, 10)]
-            });
-            (xs.collect::<Vec<f64>>(), 3)
-        }
+    let counts: &[usize] = match policy {
+        PolicyType::Prismatic => &[400, 200],
+        PolicyType::Revolute => &[200, 40, 10],
     };
+    let (xs, dim) = (crate::action::dense_grid(policy, &config.actions, counts), counts.len());
     let mut values = vec![0.0; xs.len() / dim];
     prior.mean_batch(&xs, dim, &mut values);
     (xs, dim, values)

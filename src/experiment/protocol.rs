@@ -205,7 +205,6 @@ impl Layout {
 /// State shared by the jobs of one process: the renderer and each domain's evaluation images.
 struct Runner<'a> {
     exp: &'a ExperimentConfig,
-    out: PathBuf,
     layout: Layout,
     renderer: Option<ContextRenderer>,
     eval_images: HashMap<MechanismKind, Vec<RgbImage>>,
@@ -223,14 +222,8 @@ pub fn run(exp: &ExperimentConfig, mode: Mode, log: &mut dyn FnMut(&str)) -> Res
             "seeds": {"training_data": "model k: k*100000 + i", "training": "model k: seed k", "evaluation": exp.eval_seed_start}});
         write_atomic(&out.join("resolved.json"), &serde_json::to_string_pretty(&resolved)?)?;
     }
-    let mut runner = Runner {
-        exp,
-        out: out.clone(),
-        layout: Layout { out: out.clone() },
-        renderer: None,
-        eval_images: HashMap::new(),
-        read_only: mode == Mode::Merge,
-    };
+    let mut runner =
+        Runner { exp, layout: Layout { out: out.clone() }, renderer: None, eval_images: HashMap::new(), read_only: mode == Mode::Merge };
     let mut units = vec![];
     for (k, job) in jobs(exp).into_iter().enumerate() {
         if let Mode::Shard(s) = mode
@@ -263,7 +256,7 @@ impl Runner<'_> {
     }
 
     fn baseline(&mut self, domain: MechanismKind, agent: AgentKind, log: &mut dyn FnMut(&str)) -> Result<Unit, ExperimentError> {
-        let (exp, out) = (self.exp, self.out.clone());
+        let (exp, out) = (self.exp, self.layout.out.clone());
         let unit = self.cached(&self.layout.baseline_unit(domain, agent), || {
             let t0 = std::time::Instant::now();
             let spec = EvaluateSpec { domain, agent, seed_start: exp.eval_seed_start, count: exp.n, t: None, prior: None };
@@ -345,7 +338,7 @@ impl Runner<'_> {
         let images = renderer_in(&mut self.renderer, config)?.render_context_batch(&mechs)?;
         let ds = super::dataset_from(domain, serde_json::json!({"collect": spec, "git_hash": crate::GIT_HASH}), &collected, images);
         ds.save(&data_dir)?;
-        note_time(&self.out, "collect", tag, None, t0.elapsed().as_secs_f64())?;
+        note_time(&self.layout.out, "collect", tag, None, t0.elapsed().as_secs_f64())?;
         log(&format!("{tag}: collected {} × {} in {:.1} s", exp.l_max(), exp.m, t0.elapsed().as_secs_f64()));
         Ok(ds)
     }
@@ -378,7 +371,7 @@ impl Runner<'_> {
             .collect::<Result<_, crate::prior::PriorError>>()?;
         let outcomes = super::evaluate_cpp_family(domain, exp.eval_seed_start, exp.n, config.protocol.cpp_t_steps, config, &priors)?;
         let seconds = t0.elapsed().as_secs_f64();
-        note_time(&self.out, "evaluate-prior-agents", tag, Some(l), seconds)?;
+        note_time(&self.layout.out, "evaluate-prior-agents", tag, Some(l), seconds)?;
         for &agent in &family {
             let pick = |f: &CppFamilyOutcome| match agent {
                 AgentKind::NnOnly => f.nn_only.clone(),

@@ -67,11 +67,11 @@ fn reference(agent: AgentKind, prior: Option<Arc<dyn PriorMean>>, mechanism: Mec
     let session = Session::new(agent, mechanism, config, prior, config.search.candidates_evaluate).map_err(|e| e.to_string())?;
     let mut episode = Episode::new(session, Plan::UntilSuccess { cap: config.protocol.max_interactions });
     episode.run().map_err(|e| format!("{} comparison: {e}", agent.name()))?;
-    Ok(Curve { agent, label, points: test_points(episode.session()) })
+    Ok(Curve { agent, label, points: test_points(&episode.session().tests) })
 }
 
-fn test_points(session: &Session) -> Vec<(usize, f64)> {
-    session.tests.iter().map(|t| (t.after, t.result.regret)).collect()
+fn test_points(tests: &[crate::agent::TestRecord]) -> Vec<(usize, f64)> {
+    tests.iter().map(|t| (t.after, t.result.regret)).collect()
 }
 
 /// A colour-blind-safe colour per series (Okabe–Ito): the shown agent (None), GP-UCB,
@@ -93,7 +93,7 @@ pub fn plot(ui: &mut egui::Ui, state: &ExplorerState, comparison: &Comparison) {
     let painter = ui.painter_at(rect);
     painter.rect_filled(rect, 2.0, egui::Color32::from_gray(24));
     let plot = rect.shrink2(egui::vec2(24.0, 10.0));
-    let tests: Vec<(usize, f64)> = state.tests().iter().map(|t| (t.after, t.result.regret)).collect();
+    let tests = test_points(state.tests());
     let longest = comparison.curves.iter().flat_map(|c| c.points.last().map(|p| p.0)).max().unwrap_or(0);
     let x_max = state.steps().len().max(longest).max(5) as f32;
     let to_screen = |k: f32, r: f64| {

@@ -166,6 +166,25 @@ impl Slice {
     }
 }
 
+/// Pixels across the small egui-drawn maps (prior B, the true reward).
+pub const DISC_PX: usize = 120;
+
+/// A polar map drawn on the CPU for egui: `value` of the action under each pixel of the disc,
+/// viridis on 0 … `top`, with the tiles' mapping ([`Slice::action_at`]).
+pub fn polar_disc(slice: &Slice, bounds: &ActionBounds, top: f64, value: impl Fn(&Action) -> f64) -> bevy_egui::egui::ColorImage {
+    use bevy_egui::egui;
+    let n = DISC_PX;
+    let mut pixels = vec![egui::Color32::from_rgb(3, 3, 4); n * n];
+    for (i, px) in pixels.iter_mut().enumerate() {
+        let (u, v) = (((i % n) as f64 + 0.5) / n as f64, ((i / n) as f64 + 0.5) / n as f64);
+        if let Some(a) = slice.action_at(u, v, bounds) {
+            let c = viridis((value(&a) / top.max(1e-9)) as f32);
+            *px = egui::Color32::from_rgb(c[0], c[1], c[2]);
+        }
+    }
+    egui::ColorImage { size: [n, n], pixels, source_size: egui::vec2(n as f32, n as f32) }
+}
+
 /// Values of the four maps on a slice, and the colour range of each.
 #[derive(Debug, Clone, Default)]
 pub struct HeatmapValues {

@@ -44,7 +44,7 @@ pub struct SessionRecord {
 
 impl SessionRecord {
     pub fn of(state: &ExplorerState) -> Self {
-        let test_after = |k: usize| state.tests().iter().rev().find(|t| t.after == k).map(|t| t.result.regret);
+        let test_after = |k: usize| state.test_after(k).map(|t| t.result.regret);
         let steps = state
             .steps()
             .iter()

@@ -80,30 +80,14 @@ impl LoadedPrior {
 /// the better ones (another motion direction, hinge side or radius) to be a distinct guess.
 pub fn top_actions(prior: &dyn PriorMean, policy: PolicyType, config: &Config, k: usize) -> Vec<(Action, f64)> {
     let b = &config.actions;
-    let lerp = |r: [f64; 2], i: usize, n: usize| r[0] + (r[1] - r[0]) * i as f64 / (n - 1) as f64;
-    let grid: Vec<Vec<f64>> = match policy {
-        PolicyType::Prismatic => (0..180)
-            .flat_map(|i| (0..25).map(move |j| (i, j)))
-            .map(|(i, j)| vec![lerp(b.prismatic_pitch, i, 180), lerp(b.prismatic_q, j, 25)])
-            .collect(),
-        PolicyType::Revolute => (0..72)
-            .flat_map(|i| (0..12).flat_map(move |j| (0..4).map(move |l| (i, j, l))))
-            .map(|(i, j, l)| {
-                vec![
-                    b.revolute_pitch[0] + (b.revolute_pitch[1] - b.revolute_pitch[0]) * i as f64 / 72.0,
-                    lerp(b.revolute_radius, j, 12),
-                    lerp(b.revolute_q, l, 4),
-                ]
-            })
-            .collect(),
+    let counts: &[usize] = match policy {
+        PolicyType::Prismatic => &[180, 25],
+        PolicyType::Revolute => &[72, 12, 4],
     };
-    let mut scored: Vec<(Vec<f64>, f64)> = grid
-        .into_iter()
-        .map(|x| {
-            let v = prior.mean(&x);
-            (x, v)
-        })
-        .collect();
+    let xs = crate::action::dense_grid(policy, b, counts);
+    let mut values = vec![0.0; xs.len() / counts.len()];
+    prior.mean_batch(&xs, counts.len(), &mut values);
+    let mut scored: Vec<(Vec<f64>, f64)> = xs.chunks(counts.len()).map(<[f64]>::to_vec).zip(values).collect();
     scored.sort_by(|a, b| b.1.total_cmp(&a.1));
     let direction = |x: &[f64]| match policy {
         // The motion direction: (p, q) and (p ± π, −q) are the same motion.
@@ -577,7 +561,11 @@ impl ExplorerState {
 
     /// The best-estimate test after the shown number of exploration actions, if one ran.
     pub fn shown_test(&self) -> Option<&TestRecord> {
-        let k = self.shown_steps();
+        self.test_after(self.shown_steps())
+    }
+
+    /// The best-estimate test after `k` exploration actions, if one ran.
+    pub fn test_after(&self, k: usize) -> Option<&TestRecord> {
         self.tests().iter().rev().find(|t| t.after == k)
     }
 
@@ -606,17 +594,7 @@ fn default_slice(domain: MechanismKind, config: &Config) -> Slice {
 mod tests {
     use super::*;
     use crate::episode::evaluate_mechanism;
-
-    /// A smooth prior, informative but wrong in places, so episodes take several steps.
-    struct Wavy;
-    impl PriorMean for Wavy {
-        fn mean_batch(&self, xs: &[f64], dim: usize, out: &mut [f64]) {
-            for (i, o) in out.iter_mut().enumerate() {
-                let x = &xs[i * dim..(i + 1) * dim];
-                *o = 0.08 * (2.0 * x[0]).sin().abs() * (1.0 + x[dim - 1]);
-            }
-        }
-    }
+    use crate::episode::testing::Wavy;
 
     /// Drives the explorer as a user pressing "step" until the episode ends.
     fn explore(c: &Config, domain: MechanismKind, seed: u64, agent: AgentKind, animate_tests: bool) -> EvalOutcome {

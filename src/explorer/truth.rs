@@ -39,7 +39,8 @@ impl TruthMap {
             self.task = None;
             match done {
                 Ok(values) => {
-                    let image = polar_image(&values, &slice, &config.actions, m.max_net_motion(config));
+                    let b = &config.actions;
+                    let image = super::heatmap::polar_disc(&slice, b, m.max_net_motion(config), |a| values[grid_index(a, &slice, b)]);
                     self.texture = Some(ctx.load_texture("true-reward", image, egui::TextureOptions::LINEAR));
                 }
                 Err(e) => *error = Some(format!("true reward map: {e}")),
@@ -69,24 +70,8 @@ fn simulate(m: &Mechanism, slice: &Slice, config: &Config) -> Result<Vec<f64>, S
         .collect()
 }
 
-/// The grid as a polar disc with the maps' mapping (nearest grid point), viridis on 0 … r*.
-fn polar_image(values: &[f64], slice: &Slice, bounds: &ActionBounds, r_star: f64) -> egui::ColorImage {
-    const PX: usize = 120;
-    let mut pixels = vec![egui::Color32::from_rgb(3, 3, 4); PX * PX];
-    for (i, px) in pixels.iter_mut().enumerate() {
-        let (u, v) = (((i % PX) as f64 + 0.5) / PX as f64, ((i / PX) as f64 + 0.5) / PX as f64);
-        if let Some(a) = slice.action_at(u, v, bounds)
-            && let Some(k) = grid_index(&a, slice, bounds)
-        {
-            let c = super::heatmap::viridis((values[k] / r_star.max(1e-9)) as f32);
-            *px = egui::Color32::from_rgb(c[0], c[1], c[2]);
-        }
-    }
-    egui::ColorImage { size: [PX, PX], pixels, source_size: egui::vec2(PX as f32, PX as f32) }
-}
-
 /// The nearest point of `Slice::points` to an action on the slice.
-fn grid_index(a: &Action, slice: &Slice, b: &ActionBounds) -> Option<usize> {
+fn grid_index(a: &Action, slice: &Slice, b: &ActionBounds) -> usize {
     let frac = |v: f64, r: [f64; 2]| (v - r[0]) / (r[1] - r[0]);
     let (i, j) = match slice.policy {
         PolicyType::Prismatic => {
@@ -103,7 +88,7 @@ fn grid_index(a: &Action, slice: &Slice, b: &ActionBounds) -> Option<usize> {
         }
     };
     let (i, j) = (i.clamp(0.0, (ANGLES - 1) as f64) as usize, j.clamp(0.0, (RADII - 1) as f64) as usize);
-    Some(j * ANGLES + i)
+    j * ANGLES + i
 }
 
 #[cfg(test)]
@@ -122,7 +107,7 @@ mod tests {
             let points = slice.points(&c.actions);
             for k in [0, 7, 41, 399, 799] {
                 let a = Action::clamped(slice.policy, points[k * dim..(k + 1) * dim].to_vec(), &c.actions);
-                assert_eq!(grid_index(&a, &slice, &c.actions), Some(k), "{slice:?} point {k}");
+                assert_eq!(grid_index(&a, &slice, &c.actions), k, "{slice:?} point {k}");
             }
         }
     }

@@ -296,12 +296,10 @@ pub struct PanelMaps {
 /// The cached polar map of prior B on the current slice (recomputed when either changes).
 #[derive(Default)]
 pub struct PriorBMap {
-    key: Option<(u64, u64, String)>,
+    /// (mechanism, slice value, radial parameter, prior B): what the texture shows.
+    key: Option<(crate::mechanism::Mechanism, u64, super::heatmap::DoorRadial, usize)>,
     texture: Option<egui::TextureHandle>,
 }
-
-/// Pixels of the B map's disc, in each direction.
-const B_MAP_PX: usize = 120;
 
 /// The true reward on the maps' slice, simulated in the background when asked for.
 fn true_reward_map(ui: &mut egui::Ui, state: &mut ExplorerState, cache: &mut super::truth::TruthMap) {
@@ -353,9 +351,11 @@ fn prior_b_field(ui: &mut egui::Ui, state: &mut ExplorerState) {
 fn prior_b_map(ui: &mut egui::Ui, state: &ExplorerState, cache: &mut PriorBMap, size: f32) {
     let Some(b) = state.prior_b.as_ref().filter(|_| state.agent.uses_prior()) else { return };
     let slice = state.view.slice;
-    let key = (state.mechanism.seed, slice.fixed.to_bits(), format!("{:?}{:p}", slice.radial, std::sync::Arc::as_ptr(&b.mean)));
+    let key = (state.mechanism, slice.fixed.to_bits(), slice.radial, std::sync::Arc::as_ptr(&b.mean) as *const () as usize);
     if cache.key.as_ref() != Some(&key) || cache.texture.is_none() {
-        let image = b_map_image(b, &slice, &state.config.actions, state.mechanism.max_net_motion(&state.config));
+        let image = super::heatmap::polar_disc(&slice, &state.config.actions, state.mechanism.max_net_motion(&state.config), |a| {
+            b.mean.mean(&a.params)
+        });
         cache.texture = Some(ui.ctx().load_texture("prior-b", image, egui::TextureOptions::LINEAR));
         cache.key = Some(key);
     }
@@ -363,24 +363,6 @@ fn prior_b_map(ui: &mut egui::Ui, state: &ExplorerState, cache: &mut PriorBMap, 
         ui.image((t.id(), egui::vec2(size, size)))
             .on_hover_text("prior B's NN prior: same slice and colour scale (0 … r*) as the maps on the right");
     }
-}
-
-fn b_map_image(
-    b: &super::state::LoadedPrior,
-    slice: &super::heatmap::Slice,
-    bounds: &crate::config::ActionBounds,
-    r_star: f64,
-) -> egui::ColorImage {
-    let n = B_MAP_PX;
-    let mut pixels = vec![egui::Color32::from_rgb(3, 3, 4); n * n];
-    for (i, px) in pixels.iter_mut().enumerate() {
-        let (u, v) = (((i % n) as f64 + 0.5) / n as f64, ((i / n) as f64 + 0.5) / n as f64);
-        if let Some(a) = slice.action_at(u, v, bounds) {
-            let c = viridis((b.mean.mean(&a.params) / r_star.max(1e-9)) as f32);
-            *px = egui::Color32::from_rgb(c[0], c[1], c[2]);
-        }
-    }
-    egui::ColorImage { size: [n, n], pixels, source_size: egui::vec2(n as f32, n as f32) }
 }
 
 fn mechanism_summary(ui: &mut egui::Ui, state: &ExplorerState) {
@@ -672,7 +654,7 @@ fn history(ui: &mut egui::Ui, state: &mut ExplorerState) {
     });
     let r_star = state.mechanism.max_net_motion(&state.config);
     let mut requests = vec![];
-    let test_after = |k: usize| state.tests().iter().rev().find(|t| t.after == k).map(|t| t.result.regret);
+    let test_after = |k: usize| state.test_after(k).map(|t| t.result.regret);
     egui::ScrollArea::vertical().max_height(ui.available_height() - 8.0).show(ui, |ui| {
         for (i, h) in state.steps().iter().enumerate().rev() {
             ui.horizontal(|ui| {
@@ -721,16 +703,7 @@ pub fn record_system(
     if recorder.tick() {
         let sink = recorder.sink();
         commands.spawn(Screenshot::primary_window()).observe(move |ev: On<bevy::render::view::screenshot::ScreenshotCaptured>| {
-            // Window surfaces are often BGRA: swap to RGB order before the shared conversion.
-            let mut image = ev.image.clone();
-            let bgra = matches!(
-                image.texture_descriptor.format,
-                bevy::render::render_resource::TextureFormat::Bgra8Unorm | bevy::render::render_resource::TextureFormat::Bgra8UnormSrgb
-            );
-            if bgra && let Some(data) = image.data.as_mut() {
-                data.chunks_exact_mut(4).for_each(|p| p.swap(0, 2));
-            }
-            let img = crate::render::rgba_to_rgb(image);
+            let img = crate::render::rgba_to_rgb(ev.image.clone());
             if let Ok(mut r) = sink.lock() {
                 r.push(&img);
             }

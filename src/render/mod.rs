@@ -204,8 +204,10 @@ fn take_ready(slots: &[Captured], images: &mut [Option<RgbImage>]) -> bool {
 
 pub fn rgba_to_rgb(img: Image) -> RgbImage {
     let (w, h) = (img.width(), img.height());
+    // Offscreen targets are RGBA; window surfaces are often BGRA.
+    let bgra = matches!(img.texture_descriptor.format, TextureFormat::Bgra8Unorm | TextureFormat::Bgra8UnormSrgb);
     let rgba = img.data.unwrap_or_default();
-    let data = rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
+    let data = rgba.chunks_exact(4).flat_map(|p| if bgra { [p[2], p[1], p[0]] } else { [p[0], p[1], p[2]] }).collect();
     RgbImage { width: w, height: h, data }
 }
 
