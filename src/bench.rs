@@ -182,6 +182,82 @@ fn gp(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
     Ok(())
 }
 
+/// The GP's linear algebra against nalgebra's (issue #14: keep the hand-written kernels only
+/// where they are faster). Same kernel, same points; `*_nalgebra` is the dense-matrix version:
+/// `DMatrix::cholesky` for a refit, `Cholesky::insert_column` (which copies the whole factor and
+/// panics instead of reporting lost definiteness) for an append, `solve_lower_triangular` for a
+/// prediction's variance.
+fn gp_linalg(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
+    use nalgebra::{DMatrix, DVector};
+    let policy = PolicyType::Revolute;
+    let kernel = Kernel::for_policy(policy, &config.gp);
+    let diag = kernel.signal_variance + kernel.noise_variance + kernel.jitter;
+    let timed = |reps: usize, f: &mut dyn FnMut()| {
+        let mut times: Vec<f64> = (0..reps)
+            .map(|_| {
+                let t0 = Instant::now();
+                f();
+                t0.elapsed().as_secs_f64() * 1e6
+            })
+            .collect();
+        median(&mut times)
+    };
+    for n in [50usize, 100, 200] {
+        let mut rng = rng_for(9, n as u64);
+        let mut gp = Gp::new(kernel.clone());
+        for _ in 0..n {
+            gp.add(&Action::random(policy, &mut rng, &config.actions).params, rng.random_range(0.0..0.1))?;
+        }
+        let x_new = Action::random(policy, &mut rng, &config.actions).params;
+        let point = |i: usize| if i < n { gp.point(i).to_vec() } else { x_new.clone() };
+        let gram = |m: usize| DMatrix::from_fn(m, m, |i, j| if i == j { diag } else { kernel.k(&point(i), &point(j)) });
+        let r = DVector::from_column_slice(gp.residuals());
+        let reps = if n > 100 { 9 } else { 25 };
+        // Refit from scratch (both checked once outside the timing).
+        let mut g = gp.clone();
+        g.refit()?;
+        let chol = gram(n).cholesky().ok_or_else(|| anyhow::anyhow!("nalgebra: the n = {n} kernel matrix is not positive definite"))?;
+        out.insert(format!("gp_refit_n{n}_us"), json!(timed(reps, &mut || _ = std::hint::black_box(g.refit().is_ok()))));
+        out.insert(
+            format!("gp_refit_n{n}_nalgebra_us"),
+            json!(timed(reps, &mut || _ = std::hint::black_box(gram(n).cholesky().map(|c| c.solve(&r))))),
+        );
+        // Append one point (factor row + α).
+        let mut times = Vec::new();
+        for _ in 0..reps {
+            let mut g = gp.clone();
+            let t0 = Instant::now();
+            g.add(&x_new, 0.01)?;
+            times.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
+        out.insert(format!("gp_append_n{n}_us"), json!(median(&mut times)));
+        let col = DVector::from_fn(n + 1, |i, _| if i == n { diag } else { kernel.k(&point(i), &x_new) });
+        let mut r1 = r.clone().insert_row(n, 0.01);
+        out.insert(
+            format!("gp_append_n{n}_nalgebra_us"),
+            json!(timed(reps, &mut || {
+                let c = chol.insert_column(n, col.clone());
+                c.solve_mut(&mut r1);
+                std::hint::black_box(&r1);
+            })),
+        );
+        // One prediction (mean and latent variance).
+        out.insert(format!("gp_predict_n{n}_us"), json!(timed(reps, &mut || _ = std::hint::black_box(gp.predict(&x_new)))));
+        let l = chol.l();
+        let alpha = chol.solve(&r);
+        out.insert(
+            format!("gp_predict_n{n}_nalgebra_us"),
+            json!(timed(reps, &mut || {
+                let k = DVector::from_fn(n, |i, _| kernel.k(gp.point(i), &x_new));
+                let mean = k.dot(&alpha);
+                let v = l.solve_lower_triangular(&k).map(|v| kernel.signal_variance - v.norm_squared());
+                std::hint::black_box((mean, v));
+            })),
+        );
+    }
+    Ok(())
+}
+
 fn render(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
     let t0 = Instant::now();
     let mut renderer = ContextRenderer::new(config)?;
@@ -248,7 +324,8 @@ fn prior(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
 pub fn run(config: &Config, json_out: bool, file: Option<PathBuf>, skip: &[String]) -> Result<()> {
     let mut out = Map::new();
     type Group = (&'static str, fn(&Config, &mut Map<String, Value>) -> Result<()>);
-    let groups: [Group; 5] = [("physics", physics), ("physics_ecs", physics_ecs), ("gp", gp), ("render", render), ("prior", prior)];
+    let groups: [Group; 6] =
+        [("physics", physics), ("physics_ecs", physics_ecs), ("gp", gp), ("gp_linalg", gp_linalg), ("render", render), ("prior", prior)];
     for (name, f) in groups {
         if skip.iter().any(|s| s == name) {
             continue;

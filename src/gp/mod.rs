@@ -500,6 +500,42 @@ mod tests {
         assert!((inc.log_marginal_likelihood() - full.log_marginal_likelihood()).abs() < 1e-8);
     }
 
+    /// The hand-written factor (kept because `articulate bench` measures it 2–5× faster than
+    /// nalgebra's for refits and appends, docs/RESULTS.md) against nalgebra's dense Cholesky:
+    /// the same L, α and posterior, for appended and refitted states.
+    #[test]
+    fn factor_and_posterior_equal_nalgebras_dense_cholesky() {
+        use nalgebra::{DMatrix, DVector};
+        let mut gp = Gp::new(kernel2());
+        for (x, y) in data(60) {
+            gp.add(&x, y).unwrap();
+        }
+        let n = gp.len();
+        let k = DMatrix::from_fn(n, n, |i, j| if i == j { gp.diag() } else { gp.kernel.k(gp.point(i), gp.point(j)) });
+        let chol = k.cholesky().expect("positive definite");
+        let l = chol.l();
+        for refit in [false, true] {
+            if refit {
+                gp.refit().unwrap();
+            }
+            for i in 0..n {
+                for j in 0..=i {
+                    assert!((gp.chol_row(i)[j] - l[(i, j)]).abs() < 1e-10 * l[(j, j)], "L[{i},{j}] (refit {refit})");
+                }
+            }
+            let alpha = chol.solve(&DVector::from_column_slice(gp.residuals()));
+            let scale = alpha.amax();
+            assert!(gp.alpha.iter().zip(alpha.iter()).all(|(a, b)| (a - b).abs() < 1e-9 * scale), "alpha (refit {refit})");
+            for (x, _) in data(80).into_iter().skip(60) {
+                let ks = DVector::from_fn(n, |i, _| gp.kernel.k(gp.point(i), &x));
+                let v = l.solve_lower_triangular(&ks).unwrap();
+                let p = gp.predict(&x);
+                assert!((p.mean - ks.dot(&alpha)).abs() < 1e-12);
+                assert!((p.var_latent - (gp.kernel.signal_variance - v.norm_squared()).max(0.0)).abs() < 1e-12);
+            }
+        }
+    }
+
     #[test]
     fn gradients_match_finite_differences() {
         let seam = Kernel { seam: Seam::Prismatic, ..kernel2() };
