@@ -577,10 +577,11 @@ fn cpp_beats_gp_ucb_beats_random_on_sliders_and_repeats_exactly() {
     };
     // CPP uses the shipped prior (L = 100, M = 100, GP-UCB data), as `evaluate` does by default.
     let (cpp, gp, random) = (evaluate("cpp", "cpp.json"), evaluate("gp-ucb", "gp.json"), evaluate("random", "random.json"));
-    let stat = |v: &serde_json::Value, k: &str| v["summary"][k].as_f64().unwrap();
-    for k in ["median", "mean"] {
-        assert!(stat(&cpp, k) < stat(&gp, k), "{k}: CPP {} vs GP-UCB {}", stat(&cpp, k), stat(&gp, k));
-        assert!(stat(&gp, k) < stat(&random, k), "{k}: GP-UCB {} vs Random {}", stat(&gp, k), stat(&random, k));
+    let summary = |v: &serde_json::Value| -> articulate::experiment::Summary { serde_json::from_value(v["summary"].clone()).unwrap() };
+    let (c, g, r) = (summary(&cpp), summary(&gp), summary(&random));
+    for (name, [c, g, r]) in [("median", [c.median, g.median, r.median]), ("mean", [c.mean, g.mean, r.mean])] {
+        assert!(c < g, "{name}: CPP {c} vs GP-UCB {g}");
+        assert!(g < r, "{name}: GP-UCB {g} vs Random {r}");
     }
     assert_eq!(cpp["per_mechanism"].as_array().unwrap().len(), 30);
     assert!(cpp["config"]["counting"].as_str().unwrap().contains("before the best-estimate test"));
@@ -600,17 +601,20 @@ fn shipped_priors_load_and_record_their_recipe() {
     let c = Config::default();
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/priors");
     // The best priors (the explorer's defaults): the slider one at L = 100, the door one at L = 1,000.
-    let best_l = |kind| if kind == MechanismKind::Door { "1000" } else { "100" };
-    for (dir, augment, min_epochs) in [("", "symmetry", 100), ("L100", "symmetry", 100), ("faithful-L100", "none", 10)] {
+    use articulate::config::Augment;
+    let best_l = |kind| if kind == MechanismKind::Door { 1000 } else { 100 };
+    for (dir, augment, min_epochs) in [("", Augment::Symmetry, 100), ("L100", Augment::Symmetry, 100), ("faithful-L100", Augment::None, 10)] {
         for kind in [MechanismKind::Slider, MechanismKind::Door] {
             let path = root.join(dir).join(format!("{kind}.safetensors"));
             let (_, info) = load_checkpoint(&path, Some(kind), &c, tch::Device::Cpu).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            let training: serde_json::Value = serde_json::from_str(&info.extra["training"]).unwrap();
-            assert_eq!(training["augment"], augment, "{}", path.display());
-            let epochs = training["epochs"].as_u64().unwrap();
-            assert!(epochs >= min_epochs && (augment == "symmetry" || epochs == 10), "{}: {epochs} epochs", path.display());
-            let l = if dir.is_empty() { best_l(kind) } else { "100" };
-            assert_eq!(info.extra["mechanisms"], l, "{}: trained on L = {l}", path.display());
+            let p = &info.provenance;
+            let training = p.training.as_ref().unwrap_or_else(|| panic!("{}: no training recipe recorded", path.display()));
+            assert_eq!(training.augment, augment, "{}", path.display());
+            let epochs = training.epochs;
+            assert!(epochs >= min_epochs && (augment == Augment::Symmetry || epochs == 10), "{}: {epochs} epochs", path.display());
+            let l = if dir.is_empty() { best_l(kind) } else { 100 };
+            assert_eq!(p.mechanisms, Some(l), "{}: trained on L = {l}", path.display());
+            assert!(p.network.is_some() && p.best_validation_mse.is_some_and(|v| v > 0.0 && v < 1e-2), "{}: {p:?}", path.display());
         }
     }
 }

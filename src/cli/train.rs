@@ -134,8 +134,8 @@ impl TrainArgs {
         let ds = ds.prefix(self.l.unwrap_or(usize::MAX), self.m.unwrap_or(usize::MAX));
         let config = self.apply(config)?;
         let bar = super::progress_bar(config.training.epochs as u64, &format!("train on {} interactions", ds.samples.len()));
-        let meta = std::collections::HashMap::from([("dataset".to_string(), self.data.display().to_string())]);
-        let logs = articulate::experiment::train_to_checkpoint(&ds, &config, &self.out, meta, &mut |e| {
+        let dataset = self.data.display().to_string();
+        let logs = articulate::experiment::train_to_checkpoint(&ds, &config, &self.out, &dataset, &mut |e| {
             bar.inc(1);
             let line =
                 format!("epoch {:>3}: train {:.3e}  validation {:.3e}  {:.1} s", e.epoch, e.train_loss, e.validation_loss, e.seconds);

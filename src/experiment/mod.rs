@@ -204,20 +204,22 @@ pub fn train_to_checkpoint(
     ds: &crate::prior::dataset::Dataset,
     config: &Config,
     path: &Path,
-    mut meta: std::collections::HashMap<String, String>,
+    dataset: &str,
     on_epoch: &mut dyn FnMut(&crate::prior::train::EpochLog),
 ) -> Result<Vec<crate::prior::train::EpochLog>, ExperimentError> {
     let (net, logs) = crate::prior::train::train(ds, config, on_epoch)?;
     // The recipe as it ran: the training section and the network's (hidden size, inputs).
-    meta.insert("training".into(), serde_json::to_string(&config.training)?);
-    meta.insert("network".into(), serde_json::to_string(&config.network)?);
-    meta.insert("mechanisms".into(), ds.mechanisms.len().to_string());
-    meta.insert("interactions".into(), ds.samples.len().to_string());
     let best = logs.iter().map(|e| e.validation_loss).filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
-    if best.is_finite() {
-        meta.insert("best_validation_mse".into(), format!("{best:.4e}"));
-    }
-    crate::prior::save_checkpoint(&net, path, ds.domain, meta)?;
+    let provenance = crate::prior::Provenance {
+        dataset: Some(dataset.into()),
+        training: Some(config.training.clone()),
+        network: Some(config.network.clone()),
+        mechanisms: Some(ds.mechanisms.len()),
+        interactions: Some(ds.samples.len()),
+        best_validation_mse: best.is_finite().then_some(best),
+        git_hash: None,
+    };
+    crate::prior::save_checkpoint(&net, path, ds.domain, &provenance)?;
     let csv: String = std::iter::once("epoch,train_loss,validation_loss,seconds,samples\n".to_string())
         .chain(logs.iter().map(|e| format!("{},{},{},{},{}\n", e.epoch, e.train_loss, e.validation_loss, e.seconds, e.samples)))
         .collect();

@@ -434,8 +434,7 @@ fn train_all(
                     let mut config = config.clone();
                     config.training.seed = model as u64;
                     config.training.threads = threads;
-                    let meta = HashMap::from([("dataset".to_string(), tag.to_string())]);
-                    let done = super::train_to_checkpoint(&ds, &config, &ckpt_of(l), meta, &mut |_| {}).and_then(|_| {
+                    let done = super::train_to_checkpoint(&ds, &config, &ckpt_of(l), tag, &mut |_| {}).and_then(|_| {
                         let seconds = t0.elapsed().as_secs_f64();
                         note_time(&exp.out_dir(), "train", tag, Some(l), seconds)?;
                         Ok(format!("{tag} L={l}: trained in {seconds:.1} s"))

@@ -314,9 +314,40 @@ fn heatmap_system(world: &mut World) {
     *world.resource_mut::<HeatmapTask>() = HeatmapTask(Some(task), Some(t0));
 }
 
-/// Loaded prior networks per domain (libtorch tensors are not `Sync`: a non-send resource).
+/// Loaded prior networks by path, with their provenance (libtorch tensors are not `Sync`: a
+/// non-send resource). Priors A and B load and encode through the same two methods.
 #[derive(Default)]
-struct PriorNets(HashMap<PathBuf, Result<PriorNet, String>>);
+struct PriorNets(HashMap<PathBuf, Result<(PriorNet, crate::prior::Provenance), String>>);
+
+impl PriorNets {
+    /// The network at `path`, loaded on first use; a failed load stays until `forget`.
+    fn load(&mut self, path: &std::path::Path, domain: MechanismKind, config: &Config) -> Result<&(PriorNet, crate::prior::Provenance), String> {
+        self.0
+            .entry(path.to_path_buf())
+            .or_insert_with(|| {
+                crate::prior::load_checkpoint(path, Some(domain), config, tch::Device::Cpu)
+                    .map(|(n, info)| (n, info.provenance))
+                    .map_err(|e| e.to_string())
+            })
+            .as_ref()
+            .map_err(Clone::clone)
+    }
+
+    /// So that the next `load` reads the file again (after the user retries or picks a path).
+    fn forget(&mut self, path: &std::path::Path) {
+        self.0.remove(path);
+    }
+
+    /// The context image `crop` encoded by the network at `path`, as the explorer shows it.
+    fn encode(&mut self, path: &std::path::Path, crop: &crate::raster::RgbImage, mechanism: Mechanism, config: &Config) -> Result<state::LoadedPrior, String> {
+        let policy = crate::action::PolicyType::matched(mechanism.kind());
+        let (net, provenance) = self.load(path, mechanism.kind(), config)?;
+        let prior = crate::prior::NetworkPrior::new(net, policy, crop, config)
+            .map_err(|e| format!("encoding the context image with {}: {e}", path.display()))?;
+        let keypoints = prior.keypoints.clone();
+        Ok(state::LoadedPrior::new(std::sync::Arc::new(prior), keypoints, provenance.summary(), policy, config))
+    }
+}
 
 /// The context-image capture that feeds the prior's image encoder.
 #[derive(Resource, Default)]
@@ -335,18 +366,11 @@ fn prior_system(world: &mut World) {
         return;
     }
     let domain = mechanism.kind();
-    {
-        let mut nets = world.non_send_mut::<PriorNets>();
-        nets.0.entry(path.clone()).or_insert_with(|| {
-            crate::prior::load_checkpoint(&path, Some(domain), &config, tch::Device::Cpu)
-                .map(|(n, _)| n)
-                .map_err(|e| format!("{e} — train one with `articulate train`, or pick another agent"))
-        });
-    }
-    if let Some(Err(e)) = world.non_send::<PriorNets>().0.get(&path) {
+    let loaded = world.non_send_mut::<PriorNets>().load(&path, domain, &config).map(|_| ());
+    if let Err(e) = loaded {
         // Shown until dismissed; not tried again until the user retries (or picks a path).
-        let e = e.clone();
-        world.non_send_mut::<PriorNets>().0.remove(&path);
+        let e = format!("{e} — train one with `articulate train`, or pick another agent");
+        world.non_send_mut::<PriorNets>().forget(&path);
         let mut s = world.resource_mut::<ExplorerState>();
         s.error = Some(e.clone());
         s.prior_error = Some(e);
@@ -376,24 +400,17 @@ fn prior_system(world: &mut World) {
     {
         bevy::log::warn!("ARTICULATE_DUMP_CONTEXT: {e}");
     }
-    let policy = crate::action::PolicyType::matched(domain);
-    let prior = match world.non_send::<PriorNets>().0.get(&path) {
-        Some(Ok(net)) => crate::prior::NetworkPrior::new(net, policy, &crop, &config),
-        _ => return,
-    };
+    let encoded = world.non_send_mut::<PriorNets>().encode(&path, &crop, mechanism, &config);
     let mut s = world.resource_mut::<ExplorerState>();
-    let prior = match prior {
+    let loaded = match encoded {
         Ok(p) => p,
         Err(e) => {
-            let e = format!("encoding the context image with {}: {e}", path.display());
             s.error = Some(e.clone());
             s.prior_error = Some(e);
             return;
         }
     };
     if s.mechanism == mechanism {
-        let keypoints = prior.keypoints.clone();
-        let loaded = state::LoadedPrior::new(std::sync::Arc::new(prior), keypoints, policy, &s.config);
         s.set_prior(loaded);
         if let Some(path_b) = s.prior_b_path.clone() {
             encode_prior_b(world, &path_b, &crop, mechanism, &config);
@@ -403,28 +420,14 @@ fn prior_system(world: &mut World) {
 
 /// Loads the comparison prior B and encodes the same context image with it.
 fn encode_prior_b(world: &mut World, path: &std::path::Path, crop: &crate::raster::RgbImage, mechanism: Mechanism, config: &Config) {
-    let domain = mechanism.kind();
-    let policy = crate::action::PolicyType::matched(domain);
-    let encoded = {
-        let mut nets = world.non_send_mut::<PriorNets>();
-        let net = nets.0.entry(path.to_path_buf()).or_insert_with(|| {
-            crate::prior::load_checkpoint(path, Some(domain), config, tch::Device::Cpu).map(|(n, _)| n).map_err(|e| e.to_string())
-        });
-        match net {
-            Ok(net) => crate::prior::NetworkPrior::new(net, policy, crop, config).map_err(|e| e.to_string()),
-            Err(e) => Err(e.clone()),
-        }
-    };
+    let encoded = world.non_send_mut::<PriorNets>().encode(path, crop, mechanism, config);
     let mut s = world.resource_mut::<ExplorerState>();
     match encoded {
-        Ok(p) => {
-            let keypoints = p.keypoints.clone();
-            s.prior_b = Some(state::LoadedPrior::new(std::sync::Arc::new(p), keypoints, policy, config));
-        }
+        Ok(p) => s.prior_b = Some(p),
         Err(e) => {
             s.error = Some(format!("prior B {}: {e}", path.display()));
             s.prior_b_path = None;
-            world.non_send_mut::<PriorNets>().0.remove(path);
+            world.non_send_mut::<PriorNets>().forget(path);
         }
     }
 }

@@ -67,12 +67,14 @@ pub struct LoadedPrior {
     pub keypoints: Vec<[f64; 2]>,
     /// The prior's best few distinct actions on a dense grid, best first, with their values.
     pub top: Vec<(Action, f64)>,
+    /// How its checkpoint was made, one line (`Provenance::summary`).
+    pub provenance: String,
 }
 
 impl LoadedPrior {
-    pub fn new(mean: Arc<dyn PriorMean>, keypoints: Vec<[f64; 2]>, policy: PolicyType, config: &Config) -> Self {
+    pub fn new(mean: Arc<dyn PriorMean>, keypoints: Vec<[f64; 2]>, provenance: String, policy: PolicyType, config: &Config) -> Self {
         let top = top_actions(mean.as_ref(), policy, config, 3);
-        LoadedPrior { mean, keypoints, top }
+        LoadedPrior { mean, keypoints, top, provenance }
     }
 }
 
@@ -601,7 +603,7 @@ mod tests {
         let mut s = ExplorerState::new(c.clone(), domain, seed, agent);
         s.view.animate_tests = animate_tests;
         if agent.uses_prior() {
-            s.set_prior(LoadedPrior { mean: Arc::new(Wavy), keypoints: vec![], top: vec![] });
+            s.set_prior(LoadedPrior { mean: Arc::new(Wavy), keypoints: vec![], top: vec![], provenance: String::new() });
         }
         for _ in 0..10 * c.protocol.max_interactions + 10 {
             s.apply(Request::Step);
@@ -639,10 +641,10 @@ mod tests {
     fn a_second_prior_is_encoded_again_for_each_mechanism_and_dropped_with_its_domain() {
         let c = Config::default();
         let mut s = ExplorerState::new(c, MechanismKind::Slider, 3, AgentKind::Cpp);
-        s.set_prior(LoadedPrior { mean: Arc::new(Wavy), keypoints: vec![], top: vec![] });
+        s.set_prior(LoadedPrior { mean: Arc::new(Wavy), keypoints: vec![], top: vec![], provenance: String::new() });
         s.apply(Request::SetPriorB(Some("b.safetensors".into())));
         assert!(s.prior.is_none() && s.prior_b.is_none(), "both are encoded again from one capture");
-        s.prior_b = Some(LoadedPrior { mean: Arc::new(Wavy), keypoints: vec![], top: vec![] });
+        s.prior_b = Some(LoadedPrior { mean: Arc::new(Wavy), keypoints: vec![], top: vec![], provenance: String::new() });
         s.apply(Request::Load(MechanismKind::Slider, 4));
         assert!(s.prior_b.is_none() && s.prior_b_path.is_some(), "a new mechanism needs a new encoding, same prior B");
         s.apply(Request::Load(MechanismKind::Door, 4));

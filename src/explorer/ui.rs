@@ -182,6 +182,9 @@ fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::Tex
             }
             ui.small(status);
         });
+        if let Some(p) = &state.prior {
+            ui.small(&p.provenance);
+        }
     }
     ui.horizontal(|ui| {
         ui.label("β");

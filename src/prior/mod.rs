@@ -55,11 +55,127 @@ pub struct CheckpointInfo {
     pub hidden: i64,
     pub image_rows: i64,
     pub image_cols: i64,
-    pub extra: HashMap<String, String>,
+    pub provenance: Provenance,
 }
 
-/// Saves the network and its metadata as safetensors.
-pub fn save_checkpoint(net: &PriorNet, path: &Path, domain: MechanismKind, extra: HashMap<String, String>) -> Result<(), PriorError> {
+/// How a checkpoint was made, as its metadata records it. Every field is optional: unit-test
+/// networks and hand-made checkpoints record none, and a reader must say "unknown", not guess.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Provenance {
+    /// The dataset it was trained on (a path or a protocol tag).
+    pub dataset: Option<String>,
+    /// The training section and network section as they ran.
+    pub training: Option<crate::config::TrainingConfig>,
+    pub network: Option<crate::config::NetworkConfig>,
+    /// L, and the number of interactions (L × M).
+    pub mechanisms: Option<usize>,
+    pub interactions: Option<usize>,
+    pub best_validation_mse: Option<f64>,
+    pub git_hash: Option<String>,
+}
+
+impl Provenance {
+    const DATASET: &str = "dataset";
+    const TRAINING: &str = "training";
+    const NETWORK: &str = "network";
+    const MECHANISMS: &str = "mechanisms";
+    const INTERACTIONS: &str = "interactions";
+    const BEST_MSE: &str = "best_validation_mse";
+    const GIT_HASH: &str = "git_hash";
+
+    /// A provenance that records only the dataset.
+    pub fn from_dataset(dataset: impl Into<String>) -> Self {
+        Provenance { dataset: Some(dataset.into()), ..Default::default() }
+    }
+
+    fn write(&self, meta: &mut HashMap<String, String>, path: &Path) -> Result<(), PriorError> {
+        let mut put = |k: &str, v: Option<String>| {
+            if let Some(v) = v {
+                meta.insert(k.into(), v);
+            }
+        };
+        put(Self::DATASET, self.dataset.clone());
+        put(Self::MECHANISMS, self.mechanisms.map(|v| v.to_string()));
+        put(Self::INTERACTIONS, self.interactions.map(|v| v.to_string()));
+        put(Self::BEST_MSE, self.best_validation_mse.map(|v| format!("{v:.4e}")));
+        put(Self::GIT_HASH, self.git_hash.clone());
+        put(Self::TRAINING, self.training.as_ref().map(|t| meta_json(t, path)).transpose()?);
+        put(Self::NETWORK, self.network.as_ref().map(|n| meta_json(n, path)).transpose()?);
+        Ok(())
+    }
+
+    /// Reads what is there; a key that is present but does not parse is an error naming it.
+    fn read(all: &HashMap<String, String>, p: &str) -> Result<Self, PriorError> {
+        let bad = |key: &str| -> PriorError { StoreError::Metadata { path: p.into(), key: key.into() }.into() };
+        let number = |key: &str| all.get(key).map(|t| t.parse::<usize>().map_err(|_| bad(key))).transpose();
+        let (training, network) = match optional::<crate::config::TrainingConfig>(all, p, Self::TRAINING) {
+            Ok(t) => (t, optional(all, p, Self::NETWORK)?),
+            Err(e) => Self::read_legacy_training(all).ok_or(e)?,
+        };
+        Ok(Provenance {
+            dataset: all.get(Self::DATASET).cloned(),
+            training,
+            network,
+            mechanisms: number(Self::MECHANISMS)?,
+            interactions: number(Self::INTERACTIONS)?,
+            best_validation_mse: all.get(Self::BEST_MSE).map(|t| t.parse::<f64>().map_err(|_| bad(Self::BEST_MSE))).transpose()?,
+            git_hash: all.get(Self::GIT_HASH).cloned(),
+        })
+    }
+
+    /// Checkpoints written before `TrainOptions` was folded into the config (the shipped priors
+    /// among them) record the network's `hidden` and `normalise_actions` inside `training`:
+    /// those two become the network record, the rest is today's training section. The other
+    /// network fields were the reference's then (kernel, temperature), and features and
+    /// conditioning have their own keys.
+    fn read_legacy_training(all: &HashMap<String, String>) -> Option<(Option<crate::config::TrainingConfig>, Option<crate::config::NetworkConfig>)> {
+        let mut v: serde_json::Value = serde_json::from_str(all.get(Self::TRAINING)?).ok()?;
+        let obj = v.as_object_mut()?;
+        let hidden = obj.remove("hidden")?.as_i64()?;
+        let normalise_actions = obj.remove("normalise_actions")?.as_bool()?;
+        let training = serde_json::from_value(v).ok()?;
+        fn parsed<T: serde::de::DeserializeOwned + Default>(all: &HashMap<String, String>, key: &str) -> T {
+            all.get(key).and_then(|t| serde_json::from_str(t).ok()).unwrap_or_default()
+        }
+        let network = crate::config::NetworkConfig {
+            hidden,
+            normalise_actions,
+            action_features: parsed(all, "action_features"),
+            conditioning: parsed(all, "conditioning"),
+            ..Default::default()
+        };
+        Some((Some(training), Some(network)))
+    }
+
+    /// One line for people: "L = 100 · symmetry · 200 epochs · val MSE 1.1e-4".
+    pub fn summary(&self) -> String {
+        let mut parts = vec![];
+        if let Some(l) = self.mechanisms {
+            parts.push(format!("L = {l}"));
+        }
+        if let Some(t) = &self.training {
+            parts.push(match t.augment {
+                crate::config::Augment::None => "no augmentation".into(),
+                crate::config::Augment::Symmetry => "symmetry augmentation".into(),
+            });
+            parts.push(format!("{} epochs", t.epochs));
+        }
+        if let Some(v) = self.best_validation_mse {
+            parts.push(format!("val MSE {v:.1e}"));
+        }
+        if parts.is_empty() { "provenance not recorded".into() } else { parts.join(" · ") }
+    }
+}
+
+/// Keys written only when they apply (named improvements, provenance); absent means none.
+fn optional<T: serde::de::DeserializeOwned>(all: &HashMap<String, String>, p: &str, key: &str) -> Result<Option<T>, PriorError> {
+    all.get(key)
+        .map(|t| serde_json::from_str(t).map_err(|_| StoreError::Metadata { path: p.into(), key: key.into() }.into()))
+        .transpose()
+}
+
+/// Saves the network, its metadata and provenance as safetensors.
+pub fn save_checkpoint(net: &PriorNet, path: &Path, domain: MechanismKind, provenance: &Provenance) -> Result<(), PriorError> {
     let vars = net.vs.variables();
     let mut names: Vec<&String> = vars.keys().collect();
     names.sort();
@@ -73,13 +189,13 @@ pub fn save_checkpoint(net: &PriorNet, path: &Path, domain: MechanismKind, extra
         })
         .collect::<Result<_, tch::TchError>>()?;
     let arrays = data.iter().map(|(n, v, s)| (n.clone(), store::Array::F32(v, s.clone()))).collect();
-    let mut meta = extra;
+    let mut meta = HashMap::new();
+    Provenance { git_hash: Some(crate::GIT_HASH.into()), ..provenance.clone() }.write(&mut meta, path)?;
     meta.insert("format_version".into(), CHECKPOINT_VERSION.into());
     meta.insert("domain".into(), domain.name().into());
     meta.insert("hidden".into(), net.hidden.to_string());
     meta.insert("image_rows".into(), network::IMAGE_ROWS.to_string());
     meta.insert("image_cols".into(), network::IMAGE_COLS.to_string());
-    meta.insert("git_hash".into(), crate::GIT_HASH.into());
     if let Some(a) = net.action_affine() {
         meta.insert("action_affine".into(), meta_json(a, path)?);
     }
@@ -128,12 +244,6 @@ pub fn load_checkpoint(
         return Err(StoreError::Metadata { path: p, key: "hidden/image_rows/image_cols".into() }.into());
     }
     let all = file.metadata()?;
-    // Keys written only for the named improvements; absent means the reference's value.
-    fn optional<T: serde::de::DeserializeOwned>(all: &HashMap<String, String>, p: &str, key: &str) -> Result<Option<T>, PriorError> {
-        all.get(key)
-            .map(|t| serde_json::from_str(t).map_err(|_| StoreError::Metadata { path: p.into(), key: key.into() }.into()))
-            .transpose()
-    }
     let features: ActionFeatures = optional(&all, &p, "action_features")?.unwrap_or_default();
     let conditioning: Conditioning = optional(&all, &p, "conditioning")?.unwrap_or_default();
     let bounds: ActionBounds = optional(&all, &p, "feature_bounds")?.unwrap_or_else(|| config.actions.clone());
@@ -161,12 +271,11 @@ pub fn load_checkpoint(
         Ok(())
     })?;
     net.vs.set_kind(Kind::Float);
-    if let Some(text) = file.metadata()?.get("action_affine") {
-        let affine: [(Vec<f64>, Vec<f64>); 2] =
-            serde_json::from_str(text).map_err(|_| StoreError::Metadata { path: p.clone(), key: "action_affine".into() })?;
-        net.set_action_affine(Some(affine));
+    let affine: Option<[(Vec<f64>, Vec<f64>); 2]> = optional(&all, &p, "action_affine")?;
+    if affine.is_some() {
+        net.set_action_affine(affine);
     }
-    let info = CheckpointInfo { domain, hidden, image_rows: rows, image_cols: cols, extra: file.metadata()? };
+    let info = CheckpointInfo { domain, hidden, image_rows: rows, image_cols: cols, provenance: Provenance::read(&all, &p)? };
     Ok((net, info))
 }
 
@@ -287,9 +396,21 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("articulate-ckpt-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("prior.safetensors");
-        save_checkpoint(&net, &path, MechanismKind::Slider, HashMap::new()).unwrap();
+        let provenance = Provenance {
+            dataset: Some("runs/data".into()),
+            training: Some(c.training.clone()),
+            network: Some(c.network.clone()),
+            mechanisms: Some(100),
+            interactions: Some(10_000),
+            best_validation_mse: Some(1.234e-4),
+            git_hash: None,
+        };
+        save_checkpoint(&net, &path, MechanismKind::Slider, &provenance).unwrap();
         let (loaded, info) = load_checkpoint(&path, Some(MechanismKind::Slider), &c, Device::Cpu).unwrap();
         assert_eq!(info.hidden, 8);
+        // Provenance round-trips (the git hash is the build's own).
+        assert_eq!(info.provenance, Provenance { git_hash: Some(crate::GIT_HASH.into()), ..provenance });
+        assert_eq!(info.provenance.summary(), format!("L = 100 · no augmentation · {} epochs · val MSE 1.2e-4", c.training.epochs));
         let ds = synthetic(1, 4);
         let img = &ds.images[0];
         let (a, b) = (
@@ -325,6 +446,14 @@ mod tests {
         let e = load_checkpoint(&mismatched, None, &c, Device::Cpu).unwrap_err();
         assert!(matches!(e, PriorError::Shape { .. }), "{e}");
         assert!(e.to_string().contains("expects"), "{e}");
+        // A provenance key that does not parse is named, not dropped.
+        let file = Loaded::open(&path).unwrap();
+        let mut meta = file.metadata().unwrap();
+        meta.insert("mechanisms".into(), "a hundred".into());
+        let arrays = data.iter().map(|(n, v, s)| (n.clone(), store::Array::F32(v, s.clone()))).collect();
+        store::write(&mismatched, arrays, meta).unwrap();
+        let e = load_checkpoint(&mismatched, None, &c, Device::Cpu).unwrap_err();
+        assert!(matches!(&e, PriorError::Store(StoreError::Metadata { key, .. }) if key == "mechanisms"), "{e}");
         let _ = std::fs::remove_dir_all(&dir);
     }
 
@@ -337,7 +466,7 @@ mod tests {
                 net.set_action_normalisation(&c.actions);
                 // Round trip through a checkpoint keeps the normalisation.
                 let path = std::env::temp_dir().join(format!("articulate-norm-{}.safetensors", std::process::id()));
-                save_checkpoint(&net, &path, MechanismKind::Slider, HashMap::new()).unwrap();
+                save_checkpoint(&net, &path, MechanismKind::Slider, &Provenance::default()).unwrap();
                 let (back, _) = load_checkpoint(&path, None, &c, Device::Cpu).unwrap();
                 assert_eq!(back.action_affine(), net.action_affine());
                 let _ = std::fs::remove_file(&path);
@@ -396,7 +525,7 @@ mod tests {
                 let net = PriorNet::build(Device::Cpu, &arch, &c.actions);
                 let path =
                     std::env::temp_dir().join(format!("articulate-arch-{}-{features:?}{conditioning:?}.safetensors", std::process::id()));
-                save_checkpoint(&net, &path, MechanismKind::Door, HashMap::new()).unwrap();
+                save_checkpoint(&net, &path, MechanismKind::Door, &Provenance::default()).unwrap();
                 let (back, _) = load_checkpoint(&path, None, &c, Device::Cpu).unwrap();
                 let _ = std::fs::remove_file(&path);
                 assert_eq!((back.features, back.conditioning()), (features, conditioning));
