@@ -67,6 +67,25 @@ pub enum ActionError {
     NotFinite { name: &'static str, value: f64 },
 }
 
+/// An action's parameters by name. The vector in [`Action::params`] is what the GP and the
+/// network see; code that means "the pitch" or "the radius" reads it through this.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Motion {
+    /// Prismatic: move the handle by `q` (m, signed) along e = Ry(pitch)·x̂.
+    Slide { pitch: f64, q: f64 },
+    /// Revolute: turn the handle by `q` (rad) on a circle of `radius` (m) about a hinge axis
+    /// set by `pitch`.
+    Turn { pitch: f64, radius: f64, q: f64 },
+}
+
+impl Motion {
+    pub fn pitch(self) -> f64 {
+        match self {
+            Motion::Slide { pitch, .. } | Motion::Turn { pitch, .. } => pitch,
+        }
+    }
+}
+
 /// A concrete action: policy type and parameter vector, checked against the bounds.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Action {
@@ -121,22 +140,31 @@ impl Action {
         }
     }
 
+    /// The parameters by name (the vector's length is the policy's, by construction).
+    pub fn motion(&self) -> Motion {
+        let p = |i: usize| self.params.get(i).copied().unwrap_or(0.0);
+        match self.policy {
+            PolicyType::Prismatic => Motion::Slide { pitch: p(0), q: p(1) },
+            PolicyType::Revolute => Motion::Turn { pitch: p(0), radius: p(1), q: p(2) },
+        }
+    }
+
     /// Goal configuration q (last parameter for both types).
     pub fn q(&self) -> f64 {
-        *self.params.last().unwrap_or(&0.0)
+        match self.motion() {
+            Motion::Slide { q, .. } | Motion::Turn { q, .. } => q,
+        }
     }
 
     /// Forward kinematics: the commanded handle-base position at configuration `s`, for an
     /// action whose origin is the handle base `origin`.
     pub fn forward_kinematics(&self, origin: DVec3, s: f64) -> DVec3 {
-        match self.policy {
-            PolicyType::Prismatic => {
-                let pitch = self.params[0];
+        match self.motion() {
+            Motion::Slide { pitch, .. } => {
                 // e = Ry(pitch)·x̂ = (cos p, 0, −sin p).
                 origin + s * DVec3::new(pitch.cos(), 0.0, -pitch.sin())
             }
-            PolicyType::Revolute => {
-                let (pitch, r) = (self.params[0], self.params[1]);
+            Motion::Turn { pitch, radius: r, .. } => {
                 let world_from_action = DQuat::from_rotation_y(pitch);
                 let centre = origin + world_from_action * DVec3::new(-r, 0.0, 0.0);
                 centre + world_from_action * (DQuat::from_rotation_z(-s) * DVec3::new(r, 0.0, 0.0))
@@ -146,8 +174,10 @@ impl Action {
 
     /// World centre of rotation of a revolute action (None for prismatic).
     pub fn rotation_centre(&self, origin: DVec3) -> Option<DVec3> {
-        (self.policy == PolicyType::Revolute)
-            .then(|| origin + DQuat::from_rotation_y(self.params[0]) * DVec3::new(-self.params[1], 0.0, 0.0))
+        match self.motion() {
+            Motion::Turn { pitch, radius, .. } => Some(origin + DQuat::from_rotation_y(pitch) * DVec3::new(-radius, 0.0, 0.0)),
+            Motion::Slide { .. } => None,
+        }
     }
 
     /// §5: waypoints every `step` in configuration space from 0 towards q, start included,
@@ -206,6 +236,17 @@ pub fn parse_action_list(text: &str) -> Result<Vec<f64>, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn motion_names_the_vector_in_the_order_the_gp_sees() {
+        let b = Config::default().actions;
+        let slide = Action::new(PolicyType::Prismatic, vec![-1.0, 0.1], &b).unwrap();
+        assert_eq!(slide.motion(), Motion::Slide { pitch: -1.0, q: 0.1 });
+        let turn = Action::new(PolicyType::Revolute, vec![2.0, 0.1, -0.5], &b).unwrap();
+        assert_eq!(turn.motion(), Motion::Turn { pitch: 2.0, radius: 0.1, q: -0.5 });
+        assert_eq!((slide.q(), turn.q(), turn.motion().pitch()), (0.1, -0.5, 2.0));
+        assert!(slide.rotation_centre(DVec3::ZERO).is_none() && turn.rotation_centre(DVec3::ZERO).is_some());
+    }
 
     #[test]
     fn trajectory_lengths_match_the_reference() {

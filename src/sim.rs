@@ -33,9 +33,17 @@ pub struct MechanismWorld {
     handle_centre_local: Vec3,
     /// Handle-base point in the moving body's frame (where errors and motion are measured).
     handle_base_local: Vec3,
-    /// Slider axis (world) or hinge point (world), for reading the joint position.
-    joint_reference: (DVec3, DVec3),
-    is_door: bool,
+    /// What the joint position is measured against.
+    joint: JointReference,
+}
+
+/// The joint as the world sees it, for reading its position.
+#[derive(Debug, Clone, Copy)]
+enum JointReference {
+    /// A slider: the handle's rest position and its unit axis (world).
+    Prismatic { origin: DVec3, axis: DVec3 },
+    /// A door: rotation about +z (the hinge is vertical, right-handed).
+    Revolute,
 }
 
 impl MechanismWorld {
@@ -77,8 +85,7 @@ impl MechanismWorld {
                     moving,
                     handle_centre_local: Vec3::ZERO,
                     handle_base_local: Vec3::new(0.0, -l / 2.0, 0.0),
-                    joint_reference: (centre, axis),
-                    is_door: false,
+                    joint: JointReference::Prismatic { origin: centre, axis },
                 }
             }
             MechanismParams::Door(d) => {
@@ -114,8 +121,7 @@ impl MechanismWorld {
                     moving,
                     handle_centre_local: centre,
                     handle_base_local: centre - Vec3::new(0.0, (l / 2.0) as f32, 0.0),
-                    joint_reference: (hinge, DVec3::Z),
-                    is_door: true,
+                    joint: JointReference::Revolute,
                 }
             }
         }
@@ -148,13 +154,13 @@ impl MechanismWorld {
 
     /// Joint position: displacement along the axis (m) or hinge angle (rad, right-handed about +z).
     pub fn joint_position(&self) -> f64 {
-        let (origin, axis) = self.joint_reference;
-        if self.is_door {
-            let (_, rot) = self.world_from_moving();
-            let v = rot * DVec3::X;
-            v.y.atan2(v.x) * axis.z.signum()
-        } else {
-            (self.world_from_moving().0 - origin).dot(axis)
+        match self.joint {
+            JointReference::Revolute => {
+                let (_, rot) = self.world_from_moving();
+                let v = rot * DVec3::X;
+                v.y.atan2(v.x)
+            }
+            JointReference::Prismatic { origin, axis } => (self.world_from_moving().0 - origin).dot(axis),
         }
     }
 

@@ -603,7 +603,8 @@ fn shipped_priors_load_and_record_their_recipe() {
     // The best priors (the explorer's defaults): the slider one at L = 100, the door one at L = 1,000.
     use articulate::config::Augment;
     let best_l = |kind| if kind == MechanismKind::Door { 1000 } else { 100 };
-    for (dir, augment, min_epochs) in [("", Augment::Symmetry, 100), ("L100", Augment::Symmetry, 100), ("faithful-L100", Augment::None, 10)] {
+    for (dir, augment, min_epochs) in [("", Augment::Symmetry, 100), ("L100", Augment::Symmetry, 100), ("faithful-L100", Augment::None, 10)]
+    {
         for kind in [MechanismKind::Slider, MechanismKind::Door] {
             let path = root.join(dir).join(format!("{kind}.safetensors"));
             let (_, info) = load_checkpoint(&path, Some(kind), &c, tch::Device::Cpu).unwrap_or_else(|e| panic!("{}: {e}", path.display()));

@@ -6,7 +6,7 @@
 //! into an image that the panel shows with egui markers on top. Grid values are computed on
 //! the async compute pool, never on the frame.
 
-use crate::action::{Action, PolicyType};
+use crate::action::{Action, Motion, PolicyType};
 use crate::config::ActionBounds;
 use crate::gp::{Acquisition, Gp, GridValues, PriorMean};
 use bevy::asset::{RenderAssetUsages, uuid_handle};
@@ -120,21 +120,20 @@ impl Slice {
         if a.policy != self.policy {
             return None;
         }
-        let (theta, r) = match self.policy {
-            PolicyType::Prismatic => {
-                let (pitch, q) = (a.params[0], a.params[1]);
+        let (theta, r) = match a.motion() {
+            Motion::Slide { pitch, q } => {
                 let r = q.abs() / b.prismatic_q[1].max(1e-9);
                 // The motion direction on screen: e = (cos p, 0, −sin p) seen from +y with
                 // world +x on screen-left points at θ = p + π (q > 0), or at p (q < 0).
                 let theta = if q >= 0.0 { pitch + PI } else { pitch + 2.0 * PI };
                 (theta, r)
             }
-            PolicyType::Revolute => {
+            Motion::Turn { pitch, radius, q } => {
                 let r = match self.radial {
-                    DoorRadial::Radius => (a.params[1] - b.revolute_radius[0]) / (b.revolute_radius[1] - b.revolute_radius[0]),
-                    DoorRadial::Q => (a.params[2] - b.revolute_q[1]) / (b.revolute_q[0] - b.revolute_q[1]),
+                    DoorRadial::Radius => (radius - b.revolute_radius[0]) / (b.revolute_radius[1] - b.revolute_radius[0]),
+                    DoorRadial::Q => (q - b.revolute_q[1]) / (b.revolute_q[0] - b.revolute_q[1]),
                 };
-                (a.params[0], r)
+                (pitch, r)
             }
         };
         let (x, y) = (r * theta.cos(), r * theta.sin());

@@ -321,7 +321,12 @@ struct PriorNets(HashMap<PathBuf, Result<(PriorNet, crate::prior::Provenance), S
 
 impl PriorNets {
     /// The network at `path`, loaded on first use; a failed load stays until `forget`.
-    fn load(&mut self, path: &std::path::Path, domain: MechanismKind, config: &Config) -> Result<&(PriorNet, crate::prior::Provenance), String> {
+    fn load(
+        &mut self,
+        path: &std::path::Path,
+        domain: MechanismKind,
+        config: &Config,
+    ) -> Result<&(PriorNet, crate::prior::Provenance), String> {
         self.0
             .entry(path.to_path_buf())
             .or_insert_with(|| {
@@ -339,7 +344,13 @@ impl PriorNets {
     }
 
     /// The context image `crop` encoded by the network at `path`, as the explorer shows it.
-    fn encode(&mut self, path: &std::path::Path, crop: &crate::raster::RgbImage, mechanism: Mechanism, config: &Config) -> Result<state::LoadedPrior, String> {
+    fn encode(
+        &mut self,
+        path: &std::path::Path,
+        crop: &crate::raster::RgbImage,
+        mechanism: Mechanism,
+        config: &Config,
+    ) -> Result<state::LoadedPrior, String> {
         let policy = crate::action::PolicyType::matched(mechanism.kind());
         let (net, provenance) = self.load(path, mechanism.kind(), config)?;
         let prior = crate::prior::NetworkPrior::new(net, policy, crop, config)

@@ -3,7 +3,7 @@
 //! have predicted.
 
 use super::heatmap::{ANGLES, RADII, Slice};
-use crate::action::{Action, PolicyType};
+use crate::action::{Action, Motion, PolicyType};
 use crate::config::{ActionBounds, Config};
 use crate::mechanism::Mechanism;
 use bevy::tasks::{AsyncComputeTaskPool, Task};
@@ -73,16 +73,16 @@ fn simulate(m: &Mechanism, slice: &Slice, config: &Config) -> Result<Vec<f64>, S
 /// The nearest point of `Slice::points` to an action on the slice.
 fn grid_index(a: &Action, slice: &Slice, b: &ActionBounds) -> usize {
     let frac = |v: f64, r: [f64; 2]| (v - r[0]) / (r[1] - r[0]);
-    let (i, j) = match slice.policy {
-        PolicyType::Prismatic => {
-            let i = (frac(a.params[0], b.prismatic_pitch) * (ANGLES - 1) as f64).round();
-            (i, (frac(a.params[1], b.prismatic_q) * (RADII - 1) as f64).round())
+    let (i, j) = match a.motion() {
+        Motion::Slide { pitch, q } => {
+            let i = (frac(pitch, b.prismatic_pitch) * (ANGLES - 1) as f64).round();
+            (i, (frac(q, b.prismatic_q) * (RADII - 1) as f64).round())
         }
-        PolicyType::Revolute => {
-            let i = (frac(a.params[0], b.revolute_pitch) * ANGLES as f64).round() % ANGLES as f64;
+        Motion::Turn { pitch, radius, q } => {
+            let i = (frac(pitch, b.revolute_pitch) * ANGLES as f64).round() % ANGLES as f64;
             let radial = match slice.radial {
-                super::heatmap::DoorRadial::Radius => frac(a.params[1], b.revolute_radius),
-                super::heatmap::DoorRadial::Q => frac(a.params[2], [b.revolute_q[1], b.revolute_q[0]]),
+                super::heatmap::DoorRadial::Radius => frac(radius, b.revolute_radius),
+                super::heatmap::DoorRadial::Q => frac(q, [b.revolute_q[1], b.revolute_q[0]]),
             };
             (i, (radial * (RADII - 1) as f64).round())
         }

@@ -128,7 +128,9 @@ impl Provenance {
     /// those two become the network record, the rest is today's training section. The other
     /// network fields were the reference's then (kernel, temperature), and features and
     /// conditioning have their own keys.
-    fn read_legacy_training(all: &HashMap<String, String>) -> Option<(Option<crate::config::TrainingConfig>, Option<crate::config::NetworkConfig>)> {
+    fn read_legacy_training(
+        all: &HashMap<String, String>,
+    ) -> Option<(Option<crate::config::TrainingConfig>, Option<crate::config::NetworkConfig>)> {
         let mut v: serde_json::Value = serde_json::from_str(all.get(Self::TRAINING)?).ok()?;
         let obj = v.as_object_mut()?;
         let hidden = obj.remove("hidden")?.as_i64()?;
@@ -169,9 +171,7 @@ impl Provenance {
 
 /// Keys written only when they apply (named improvements, provenance); absent means none.
 fn optional<T: serde::de::DeserializeOwned>(all: &HashMap<String, String>, p: &str, key: &str) -> Result<Option<T>, PriorError> {
-    all.get(key)
-        .map(|t| serde_json::from_str(t).map_err(|_| StoreError::Metadata { path: p.into(), key: key.into() }.into()))
-        .transpose()
+    all.get(key).map(|t| serde_json::from_str(t).map_err(|_| StoreError::Metadata { path: p.into(), key: key.into() }.into())).transpose()
 }
 
 /// Saves the network, its metadata and provenance as safetensors.
