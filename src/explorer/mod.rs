@@ -294,7 +294,7 @@ fn heatmap_system(world: &mut World) {
             }
         }
         let gp = match s.shown_gp() {
-            Ok(gp) => gp,
+            Ok(gp) => gp.into_owned(),
             Err(e) => {
                 s.error = Some(format!("cannot rebuild the GP for the maps: {e}"));
                 return;

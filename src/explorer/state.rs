@@ -291,10 +291,36 @@ impl ExplorerState {
         }
     }
 
+    /// Scrubs the history to "after k exploration actions" (None or the latest: live). The 3D
+    /// view and the physics-step timeline follow: they show action k's own interaction.
     fn scrub(&mut self, k: Option<usize>) {
         let n = self.steps().len();
         self.view.step = k.filter(|&k| k < n);
         self.view.heatmap_dirty = true;
+        if let Some(k) = self.view.step.filter(|&k| k > 0)
+            && !self.is_animating()
+        {
+            self.show_interaction(k - 1);
+        }
+    }
+
+    /// Exploration action i's interaction, simulated again at once for the 3D view and the
+    /// timeline (the simulator is deterministic: the same frames as when it ran; not recorded).
+    fn show_interaction(&mut self, i: usize) {
+        let Some(action) = self.steps().get(i).map(|s| s.result.action.clone()) else { return };
+        let shown = Interaction::new(&self.mechanism, &action, &self.config).and_then(|mut it| {
+            while !it.is_done() {
+                it.step()?;
+            }
+            Ok(it)
+        });
+        match shown {
+            Ok(interaction) => {
+                self.view.physics_step = None;
+                self.animation = Some(Animation { interaction, purpose: Purpose::Replay, reported: true });
+            }
+            Err(e) => self.fail(e.to_string()),
+        }
     }
 
     /// Switches to mechanism `seed` of `domain` and clears the episode.
@@ -571,12 +597,14 @@ impl ExplorerState {
         self.tests().iter().rev().find(|t| t.after == k)
     }
 
-    /// The agent's GP after the shown number of exploration actions.
-    pub fn shown_gp(&self) -> Result<Gp, AgentError> {
+    /// The agent's GP after the shown number of exploration actions: borrowed when that is
+    /// the latest step (every hover frame of the map probe), rebuilt when scrubbed back.
+    pub fn shown_gp(&self) -> Result<std::borrow::Cow<'_, Gp>, AgentError> {
+        use std::borrow::Cow;
         match &self.episode {
-            Some(e) if self.shown_steps() == e.session().steps.len() => Ok(e.session().gp().clone()),
-            Some(e) => e.session().gp_after(self.shown_steps()),
-            None => Ok(Gp::new(Kernel::for_policy(PolicyType::matched(self.domain), &self.config.gp))),
+            Some(e) if self.shown_steps() == e.session().steps.len() => Ok(Cow::Borrowed(e.session().gp())),
+            Some(e) => e.session().gp_after(self.shown_steps()).map(Cow::Owned),
+            None => Ok(Cow::Owned(Gp::new(Kernel::for_policy(PolicyType::matched(self.domain), &self.config.gp)))),
         }
     }
 }
@@ -681,5 +709,22 @@ mod tests {
         s.apply(Request::Step);
         s.start_move();
         assert!(matches!(s.episode.as_ref().unwrap().pending(), Some(Move::Test(_))), "then the best estimate is tested");
+    }
+
+    #[test]
+    fn scrubbing_the_history_shows_that_steps_interaction() {
+        let mut s = ExplorerState::new(Config::default(), MechanismKind::Slider, 3, AgentKind::GpUcb);
+        while s.steps().len() < 3 {
+            s.start_move();
+            s.complete_animation();
+        }
+        s.apply(Request::Scrub(Some(2)));
+        let anim = s.animation.as_ref().unwrap();
+        assert_eq!(anim.purpose, Purpose::Replay);
+        assert_eq!(anim.interaction.result().as_ref(), Some(&s.steps()[1].result), "action 2's own interaction, frame for frame");
+        assert_eq!(anim.interaction.frames().len(), s.steps()[1].result.steps + 1);
+        assert_eq!(s.steps().len(), 3, "scrubbing records nothing");
+        s.start_move();
+        assert!(s.is_animating(), "the episode goes on from the live state");
     }
 }

@@ -81,7 +81,7 @@ pub fn panel_system(
             .width();
     }
     // Centre the 3D view between the panels by shifting its projection (a viewport would
-    // also move egui, which shares this camera).
+    // also move egui, which shares this camera; a second camera for egui measured slower).
     if let Ok(mut camera) = main_camera.single_mut()
         && let (Some(size), Some(scale)) = (camera.physical_target_size(), camera.target_scaling_factor())
     {
@@ -486,10 +486,10 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
     } else {
         ui.small("angle = motion direction as seen in the 3D view, radius = |q|");
     }
-    let tile = 200.0;
-    let resp = ui.add(egui::Image::new(egui::load::SizedTexture::new(tex, egui::vec2(2.0 * tile, 2.0 * tile))).sense(egui::Sense::click()));
-    let rect = resp.rect;
-    let painter = ui.painter_at(rect);
+    let (rect, resp) = ui.allocate_exact_size(MapLayout::SIZE, egui::Sense::click());
+    let layout = MapLayout { origin: rect.min };
+    // The outer angle ticks may reach into the panel's margin.
+    let painter = ui.painter().with_clip_rect(rect.expand(8.0));
     let r_star = state.mechanism.max_net_motion(&state.config) as f32;
     let bounds = state.config.actions.clone();
     let k = state.shown_steps();
@@ -502,10 +502,11 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
     let slice = state.view.slice;
     let truth = state.view.show_truth.then(|| crate::action::Action::ground_truth(&state.mechanism, &state.config));
     for (m, map) in Map::ALL.iter().enumerate() {
-        let origin = rect.min + egui::vec2((m % 2) as f32 * tile, (m / 2) as f32 * tile);
-        let to_screen = |u: f64, v: f64| origin + egui::vec2(u as f32 * tile, v as f32 * tile);
+        let disc = layout.disc(m);
+        painter.image(tex, disc, MapLayout::uv(m), egui::Color32::WHITE);
+        let to_screen = |u: f64, v: f64| disc.min + egui::vec2(u as f32 * disc.width(), v as f32 * disc.height());
         painter.text(
-            origin + egui::vec2(4.0, 2.0),
+            layout.cell(m).min + egui::vec2(2.0, 0.0),
             egui::Align2::LEFT_TOP,
             map.title(),
             egui::FontId::proportional(11.0),
@@ -536,66 +537,92 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
         if let Some((u, v)) = truth.as_ref().and_then(|a| slice.uv(a, &bounds)) {
             painter.circle_stroke(to_screen(u, v), 7.0, egui::Stroke::new(2.5, egui::Color32::from_rgb(0, 200, 120)));
         }
-        // Colour bar along the tile's bottom edge, with its range.
         if let Some(vals) = values {
-            let (lo, hi) = vals.ranges[m];
-            let bar = egui::Rect::from_min_size(origin + egui::vec2(8.0, tile - 16.0), egui::vec2(tile - 16.0, 5.0));
-            let n = 32;
-            for i in 0..n {
-                let c = viridis(i as f32 / (n - 1) as f32);
-                let x0 = bar.left() + bar.width() * i as f32 / n as f32;
-                painter.rect_filled(
-                    egui::Rect::from_min_max(egui::pos2(x0, bar.top()), egui::pos2(x0 + bar.width() / n as f32 + 0.5, bar.bottom())),
-                    0.0,
-                    egui::Color32::from_rgb(c[0], c[1], c[2]),
-                );
-            }
-            let font = egui::FontId::proportional(10.0);
-            // Values beyond the scale are clipped to its ends: say so (the prior often exceeds r*).
-            let (below, above) = vals.maps[m].iter().fold((false, false), |(b, a), &v| (b || v < lo - 1e-6, a || v > hi + 1e-6));
-            let label = |v: f32, clipped: bool, sign: &str| format!("{}{v:.3} m", if clipped { sign } else { "" });
-            let grey = egui::Color32::LIGHT_GRAY;
-            boxed_text(
-                &painter,
-                bar.left_top() - egui::vec2(0.0, 1.0),
-                egui::Align2::LEFT_BOTTOM,
-                label(lo, below, "≤"),
-                font.clone(),
-                grey,
-            );
-            boxed_text(&painter, bar.right_top() - egui::vec2(0.0, 1.0), egui::Align2::RIGHT_BOTTOM, label(hi, above, "≥"), font, grey);
+            let (below, above) = vals.maps[m].iter().fold((false, false), |(b, a), &v| (b || v < vals.ranges[m].0 - 1e-6, a || v > vals.ranges[m].1 + 1e-6));
+            colour_bar(&painter, layout.bar(m), vals.ranges[m], (below, above));
         }
-        // Angle ticks: the map's angle is the direction seen on screen (0° right, 90° up).
+        // Angle ticks outside the disc: the map's angle is the direction seen on screen.
         let tick_font = egui::FontId::proportional(9.0);
-        let c = origin + egui::vec2(tile / 2.0, tile / 2.0);
+        let grey = egui::Color32::from_gray(200);
+        let c = disc.center();
+        let r = disc.width() / 2.0;
         for (deg, dir, align) in [
-            (0, egui::vec2(1.0, 0.0), egui::Align2::RIGHT_CENTER),
-            (90, egui::vec2(0.0, -1.0), egui::Align2::CENTER_TOP),
-            (180, egui::vec2(-1.0, 0.0), egui::Align2::LEFT_CENTER),
+            (0, egui::vec2(1.0, 0.0), egui::Align2::LEFT_CENTER),
+            (90, egui::vec2(0.0, -1.0), egui::Align2::CENTER_BOTTOM),
+            (180, egui::vec2(-1.0, 0.0), egui::Align2::RIGHT_CENTER),
         ] {
-            boxed_text(&painter, c + dir * (tile / 2.0 - 2.0), align, format!("{deg}°"), tick_font.clone(), egui::Color32::from_gray(200));
+            painter.text(c + dir * (r + 2.0), align, format!("{deg}°"), tick_font.clone(), grey);
         }
     }
     ui.small("dots: tried actions (colour = reward; square: yours) · ring: next · cross: best estimate");
     ui.small("GP mean = prior + GP residual · hover a map to read it, click to execute that action");
-    probe(ui, state, &resp, tile);
+    probe(ui, state, &resp, &layout);
 }
 
-/// Text on a translucent dark box, legible over any colour of the maps.
-fn boxed_text(painter: &egui::Painter, pos: egui::Pos2, align: egui::Align2, text: String, font: egui::FontId, colour: egui::Color32) {
-    let galley = painter.layout_no_wrap(text, font, colour);
-    let rect = align.anchor_size(pos, galley.size());
-    painter.rect_filled(rect.expand(1.5), 2.0, egui::Color32::from_black_alpha(170));
-    painter.galley(rect.min, galley, colour);
+/// Where the four maps sit: a 2 × 2 grid of cells, each a title row, the disc, and under it (outside
+/// the disc) the band of its colour bar; the angle ticks sit in the margins beside the disc.
+struct MapLayout {
+    origin: egui::Pos2,
+}
+
+impl MapLayout {
+    const DISC: f32 = 168.0;
+    const TITLE: f32 = 13.0;
+    const BAR: f32 = 21.0;
+    const CELL: egui::Vec2 = egui::vec2(Self::DISC + 32.0, Self::TITLE + Self::DISC + Self::BAR);
+    const SIZE: egui::Vec2 = egui::vec2(2.0 * Self::CELL.x, 2.0 * Self::CELL.y);
+
+    fn cell(&self, m: usize) -> egui::Rect {
+        let min = self.origin + egui::vec2((m % 2) as f32 * Self::CELL.x, (m / 2) as f32 * Self::CELL.y);
+        egui::Rect::from_min_size(min, Self::CELL)
+    }
+
+    fn disc(&self, m: usize) -> egui::Rect {
+        let cell = self.cell(m);
+        egui::Rect::from_min_size(cell.min + egui::vec2((Self::CELL.x - Self::DISC) / 2.0, Self::TITLE), egui::vec2(Self::DISC, Self::DISC))
+    }
+
+    /// The colour bar's own strip, under the disc.
+    fn bar(&self, m: usize) -> egui::Rect {
+        let disc = self.disc(m);
+        egui::Rect::from_min_size(disc.left_bottom() + egui::vec2(0.0, 4.0), egui::vec2(Self::DISC, 5.0))
+    }
+
+    /// Map tile m's quarter of the shader's 2 × 2 texture.
+    fn uv(m: usize) -> egui::Rect {
+        let min = egui::pos2((m % 2) as f32 * 0.5, (m / 2) as f32 * 0.5);
+        egui::Rect::from_min_size(min, egui::vec2(0.5, 0.5))
+    }
+
+    /// The point (u, v) ∈ [0, 1]² of the disc under `pos`, if any.
+    fn hit(&self, pos: egui::Pos2) -> Option<(f64, f64)> {
+        (0..4).map(|m| self.disc(m)).find(|d| d.contains(pos)).map(|d| {
+            let local = pos - d.min;
+            ((local.x / d.width()) as f64, (local.y / d.height()) as f64)
+        })
+    }
+}
+
+/// A viridis bar with its range in metres at both ends; ≤ / ≥ when values were clipped to it.
+fn colour_bar(painter: &egui::Painter, bar: egui::Rect, (lo, hi): (f32, f32), (below, above): (bool, bool)) {
+    let n = 32;
+    for i in 0..n {
+        let c = viridis(i as f32 / (n - 1) as f32);
+        let x0 = bar.left() + bar.width() * i as f32 / n as f32;
+        let cell = egui::Rect::from_min_max(egui::pos2(x0, bar.top()), egui::pos2(x0 + bar.width() / n as f32 + 0.5, bar.bottom()));
+        painter.rect_filled(cell, 0.0, egui::Color32::from_rgb(c[0], c[1], c[2]));
+    }
+    let font = egui::FontId::proportional(10.0);
+    let label = |v: f32, clipped: bool, sign: &str| format!("{}{v:.3} m", if clipped { sign } else { "" });
+    let grey = egui::Color32::LIGHT_GRAY;
+    painter.text(bar.left_bottom() + egui::vec2(0.0, 1.0), egui::Align2::LEFT_TOP, label(lo, below, "≤"), font.clone(), grey);
+    painter.text(bar.right_bottom() + egui::vec2(0.0, 1.0), egui::Align2::RIGHT_TOP, label(hi, above, "≥"), font, grey);
 }
 
 /// Hovering a map reads the action under the pointer and the four values there; a click
 /// executes that action on the mechanism (it becomes data, marked as the user's).
-fn probe(ui: &mut egui::Ui, state: &mut ExplorerState, resp: &egui::Response, tile: f32) {
-    let Some(pos) = resp.hover_pos() else { return };
-    let local = pos - resp.rect.min;
-    let (col, row) = ((local.x / tile).floor().clamp(0.0, 1.0), (local.y / tile).floor().clamp(0.0, 1.0));
-    let (u, v) = (((local.x - col * tile) / tile) as f64, ((local.y - row * tile) / tile) as f64);
+fn probe(ui: &mut egui::Ui, state: &mut ExplorerState, resp: &egui::Response, layout: &MapLayout) {
+    let Some((u, v)) = resp.hover_pos().and_then(|pos| layout.hit(pos)) else { return };
     let Some(action) = state.view.slice.action_at(u, v, &state.config.actions) else { return };
     let text = match state.shown_gp() {
         Ok(gp) => {
@@ -658,8 +685,19 @@ fn history(ui: &mut egui::Ui, state: &mut ExplorerState) {
     let r_star = state.mechanism.max_net_motion(&state.config);
     let mut requests = vec![];
     let test_after = |k: usize| state.test_after(k).map(|t| t.result.regret);
-    egui::ScrollArea::vertical().max_height(ui.available_height() - 8.0).show(ui, |ui| {
-        for (i, h) in state.steps().iter().enumerate().rev() {
+    // Newest first; only the rows in view are laid out (a capped door session has 100).
+    let zero_shot = test_after(0);
+    let rows = n + usize::from(zero_shot.is_some());
+    let row_height = ui.spacing().interact_size.y;
+    egui::ScrollArea::vertical().max_height(ui.available_height() - 8.0).show_rows(ui, row_height, rows, |ui, range| {
+        for row in range {
+            let Some(i) = n.checked_sub(row + 1) else {
+                if let Some(r) = zero_shot {
+                    ui.monospace(egui::RichText::new(format!("  0 zero-shot test · best e {r:.2}")).size(11.0));
+                }
+                continue;
+            };
+            let h = &state.steps()[i];
             ui.horizontal(|ui| {
                 if ui.small_button("replay").on_hover_text("replay this action in the 3D view").clicked() {
                     requests.push(Request::Replay(i));
@@ -672,9 +710,6 @@ fn history(ui: &mut egui::Ui, state: &mut ExplorerState) {
                     requests.push(Request::Scrub(Some(i + 1)));
                 }
             });
-        }
-        if let Some(r) = test_after(0) {
-            ui.monospace(egui::RichText::new(format!("  0 zero-shot test · best e {r:.2}")).size(11.0));
         }
     });
     state.requests.extend(requests);
