@@ -2,6 +2,7 @@
 //! test against the step, with the success line, and on request the same mechanism under
 //! GP-UCB and Random (run in the background through the same [`Episode`]).
 
+use super::fault::Fault;
 use super::state::ExplorerState;
 use crate::agent::{AgentKind, Session};
 use crate::config::Config;
@@ -25,7 +26,7 @@ pub struct Curve {
 #[derive(Resource, Default)]
 pub struct Comparison {
     pub mechanism: Option<Mechanism>,
-    pub task: Option<Task<Result<Vec<Curve>, String>>>,
+    pub task: Option<Task<Result<Vec<Curve>, Fault>>>,
     pub curves: Vec<Curve>,
 }
 
@@ -46,7 +47,7 @@ impl Comparison {
     }
 
     /// Picks up finished curves; forgets them when the mechanism changed.
-    pub fn poll(&mut self, shown: Mechanism) -> Option<String> {
+    pub fn poll(&mut self, shown: Mechanism) -> Option<Fault> {
         if self.mechanism.is_some_and(|m| m != shown) {
             *self = Comparison::default();
         }
@@ -62,11 +63,12 @@ impl Comparison {
     }
 }
 
-fn reference(agent: AgentKind, prior: Option<Arc<dyn PriorMean>>, mechanism: Mechanism, config: &Config) -> Result<Curve, String> {
+fn reference(agent: AgentKind, prior: Option<Arc<dyn PriorMean>>, mechanism: Mechanism, config: &Config) -> Result<Curve, Fault> {
     let label = if prior.is_some() { format!("{} (prior B)", agent.name()) } else { agent.name().to_string() };
-    let session = Session::new(agent, mechanism, config, prior, config.search.candidates_evaluate).map_err(|e| e.to_string())?;
+    let fault = |e| Fault::Comparison { agent: agent.name(), cause: Arc::new(e) };
+    let session = Session::new(agent, mechanism, config, prior, config.search.candidates_evaluate).map_err(fault)?;
     let mut episode = Episode::new(session, Plan::UntilSuccess { cap: config.protocol.max_interactions });
-    episode.run().map_err(|e| format!("{} comparison: {e}", agent.name()))?;
+    episode.run().map_err(fault)?;
     Ok(Curve { agent, label, points: test_points(&episode.session().tests) })
 }
 

@@ -7,6 +7,7 @@
 
 pub mod camera;
 pub mod convergence;
+pub mod fault;
 pub mod heatmap;
 pub mod record;
 pub mod session;
@@ -24,10 +25,12 @@ use bevy::prelude::*;
 use bevy::window::{PresentMode, WindowResolution};
 use bevy_egui::{EguiPlugin, EguiPrimaryContextPass};
 use camera::{OrbitCamera, PointerOverUi, orbit_camera_system};
+use fault::{Fault, PriorStage};
 use heatmap::{HeatmapMaterial, HeatmapTask, HeatmapValues};
 use state::ExplorerState;
 use std::collections::HashMap;
 use std::path::PathBuf;
+use std::sync::Arc;
 
 /// Why the explorer could not start.
 #[derive(Debug, thiserror::Error)]
@@ -44,8 +47,10 @@ pub enum ExplorerError {
     Raster(#[from] crate::raster::RasterError),
     #[error("cannot write screenshots to {path}: {cause}")]
     Screenshots { path: String, cause: std::io::Error },
-    #[error("the explorer's episode failed: {0}")]
-    Session(String),
+    #[error(transparent)]
+    Session(Fault),
+    #[error("cannot serialise session.json: {0}")]
+    SessionJson(serde_json::Error),
     #[error(transparent)]
     Record(#[from] record::RecordError),
 }
@@ -296,7 +301,7 @@ fn heatmap_system(world: &mut World) {
         let gp = match s.shown_gp() {
             Ok(gp) => gp.into_owned(),
             Err(e) => {
-                s.error = Some(format!("cannot rebuild the GP for the maps: {e}"));
+                s.error = Some(Fault::Maps(Arc::new(e)));
                 return;
             }
         };
@@ -317,7 +322,7 @@ fn heatmap_system(world: &mut World) {
 /// Loaded prior networks by path, with their provenance (libtorch tensors are not `Sync`: a
 /// non-send resource). Priors A and B load and encode through the same two methods.
 #[derive(Default)]
-struct PriorNets(HashMap<PathBuf, Result<(PriorNet, crate::prior::Provenance), String>>);
+struct PriorNets(HashMap<PathBuf, Result<(PriorNet, crate::prior::Provenance), Arc<crate::prior::PriorError>>>);
 
 impl PriorNets {
     /// The network at `path`, loaded on first use; a failed load stays until `forget`.
@@ -326,13 +331,13 @@ impl PriorNets {
         path: &std::path::Path,
         domain: MechanismKind,
         config: &Config,
-    ) -> Result<&(PriorNet, crate::prior::Provenance), String> {
+    ) -> Result<&(PriorNet, crate::prior::Provenance), Arc<crate::prior::PriorError>> {
         self.0
             .entry(path.to_path_buf())
             .or_insert_with(|| {
                 crate::prior::load_checkpoint(path, Some(domain), config, tch::Device::Cpu)
                     .map(|(n, info)| (n, info.provenance))
-                    .map_err(|e| e.to_string())
+                    .map_err(Arc::new)
             })
             .as_ref()
             .map_err(Clone::clone)
@@ -343,20 +348,22 @@ impl PriorNets {
         self.0.remove(path);
     }
 
-    /// The context image `crop` encoded by the network at `path`, as the explorer shows it.
+    /// The context image `crop` encoded by the network at `path` (prior A, or B when `b`).
     fn encode(
         &mut self,
         path: &std::path::Path,
         crop: &crate::raster::RgbImage,
         mechanism: Mechanism,
         config: &Config,
-    ) -> Result<state::LoadedPrior, String> {
+        b: bool,
+    ) -> Result<state::LoadedPrior, Fault> {
+        let fault = |stage, source| Fault::Prior { stage, path: path.to_path_buf(), cause: source };
+        let (load, encode) = if b { (PriorStage::LoadB, PriorStage::EncodeB) } else { (PriorStage::Load, PriorStage::Encode) };
         let policy = crate::action::PolicyType::matched(mechanism.kind());
-        let (net, provenance) = self.load(path, mechanism.kind(), config)?;
-        let prior = crate::prior::NetworkPrior::new(net, policy, crop, config)
-            .map_err(|e| format!("encoding the context image with {}: {e}", path.display()))?;
+        let (net, provenance) = self.load(path, mechanism.kind(), config).map_err(|e| fault(load, e))?;
+        let prior = crate::prior::NetworkPrior::new(net, policy, crop, config).map_err(|e| fault(encode, Arc::new(e)))?;
         let keypoints = prior.keypoints.clone();
-        Ok(state::LoadedPrior::new(std::sync::Arc::new(prior), keypoints, provenance.summary(), policy, config))
+        Ok(state::LoadedPrior::new(Arc::new(prior), keypoints, provenance.summary(), policy, config))
     }
 }
 
@@ -380,7 +387,7 @@ fn prior_system(world: &mut World) {
     let loaded = world.non_send_mut::<PriorNets>().load(&path, domain, &config).map(|_| ());
     if let Err(e) = loaded {
         // Shown until dismissed; not tried again until the user retries (or picks a path).
-        let e = format!("{e} — train one with `articulate train`, or pick another agent");
+        let e = Fault::Prior { stage: PriorStage::Load, path: path.clone(), cause: e };
         world.non_send_mut::<PriorNets>().forget(&path);
         let mut s = world.resource_mut::<ExplorerState>();
         s.error = Some(e.clone());
@@ -411,7 +418,7 @@ fn prior_system(world: &mut World) {
     {
         bevy::log::warn!("ARTICULATE_DUMP_CONTEXT: {e}");
     }
-    let encoded = world.non_send_mut::<PriorNets>().encode(&path, &crop, mechanism, &config);
+    let encoded = world.non_send_mut::<PriorNets>().encode(&path, &crop, mechanism, &config, false);
     let mut s = world.resource_mut::<ExplorerState>();
     let loaded = match encoded {
         Ok(p) => p,
@@ -431,12 +438,12 @@ fn prior_system(world: &mut World) {
 
 /// Loads the comparison prior B and encodes the same context image with it.
 fn encode_prior_b(world: &mut World, path: &std::path::Path, crop: &crate::raster::RgbImage, mechanism: Mechanism, config: &Config) {
-    let encoded = world.non_send_mut::<PriorNets>().encode(path, crop, mechanism, config);
+    let encoded = world.non_send_mut::<PriorNets>().encode(path, crop, mechanism, config, true);
     let mut s = world.resource_mut::<ExplorerState>();
     match encoded {
         Ok(p) => s.prior_b = Some(p),
         Err(e) => {
-            s.error = Some(format!("prior B {}: {e}", path.display()));
+            s.error = Some(e);
             s.prior_b_path = None;
             world.non_send_mut::<PriorNets>().forget(path);
         }
@@ -566,7 +573,7 @@ pub fn run_headless(options: ExplorerOptions, steps: usize, every: usize, dir: &
     }
     let session = session::SessionRecord::of(app.world().resource::<ExplorerState>());
     let path = dir.join("session.json");
-    let text = serde_json::to_string_pretty(&session).map_err(|e| ExplorerError::Session(e.to_string()))?;
+    let text = serde_json::to_string_pretty(&session).map_err(ExplorerError::SessionJson)?;
     crate::fsutil::write_atomic(&path, text.as_bytes())
         .map_err(|cause| ExplorerError::Screenshots { path: path.display().to_string(), cause })?;
     let mean_frame_ms = t_all.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;

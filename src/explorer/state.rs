@@ -4,6 +4,7 @@
 //! episode is [`crate::episode::Episode`], the same code as `evaluate`, so the explorer counts
 //! interactions exactly as `evaluate` does (tested).
 
+use super::fault::Fault;
 use super::heatmap::{DoorRadial, Slice};
 use crate::action::{Action, PolicyType};
 use crate::agent::{AgentError, AgentKind, Session, StepRecord, TestRecord};
@@ -174,7 +175,7 @@ pub struct ExplorerState {
     pub episode: Option<Episode>,
     pub prior: Option<LoadedPrior>,
     /// Why the prior could not be loaded (not retried until [`Request::RetryPrior`]).
-    pub prior_error: Option<String>,
+    pub prior_error: Option<Fault>,
     /// A second prior to compare with on the same mechanism (its map and its CPP curve).
     pub prior_b_path: Option<PathBuf>,
     pub prior_b: Option<LoadedPrior>,
@@ -183,7 +184,7 @@ pub struct ExplorerState {
     pub animation: Option<Animation>,
     pub playback: Playback,
     pub view: ViewState,
-    pub error: Option<String>,
+    pub error: Option<Fault>,
     /// Requests from the GUI, applied by [`ExplorerState::apply_requests`].
     pub requests: Vec<Request>,
     step_budget: f32,
@@ -319,7 +320,7 @@ impl ExplorerState {
                 self.view.physics_step = None;
                 self.animation = Some(Animation { interaction, purpose: Purpose::Replay, reported: true });
             }
-            Err(e) => self.fail(e.to_string()),
+            Err(e) => self.fail(e.into()),
         }
     }
 
@@ -399,7 +400,7 @@ impl ExplorerState {
             let animate_tests = self.view.animate_tests;
             let next = match self.ensure_episode() {
                 Ok(e) => e.next_move().cloned(),
-                Err(e) => return self.fail(e.to_string()),
+                Err(e) => return self.fail(e.into()),
             };
             match next {
                 None => {
@@ -416,13 +417,13 @@ impl ExplorerState {
         }
     }
 
-    fn run_at_once(&mut self, action: &Action) -> Result<(), String> {
-        let result = crate::sim::execute(&self.mechanism, action, &self.config).map_err(|e| e.to_string())?;
+    fn run_at_once(&mut self, action: &Action) -> Result<(), Fault> {
+        let result = crate::sim::execute(&self.mechanism, action, &self.config)?;
         self.complete_move(result);
         Ok(())
     }
 
-    fn fail(&mut self, e: String) {
+    fn fail(&mut self, e: Fault) {
         self.error = Some(e);
         self.playback = Playback::Paused;
     }
@@ -444,7 +445,7 @@ impl ExplorerState {
             return;
         }
         if let Err(e) = self.ensure_episode() {
-            return self.fail(e.to_string());
+            return self.fail(e.into());
         }
         if self.episode.as_ref().is_some_and(|e| e.pending().is_some()) {
             // A move was handed out but not animated yet: the user's action waits its turn.
@@ -461,7 +462,7 @@ impl ExplorerState {
                 self.animation = Some(Animation { interaction, purpose, reported: false });
                 self.error = None;
             }
-            Err(e) => self.fail(e.to_string()),
+            Err(e) => self.fail(e.into()),
         }
     }
 
@@ -469,7 +470,7 @@ impl ExplorerState {
         if let Some(e) = self.episode.as_mut()
             && let Err(err) = e.complete(result)
         {
-            self.fail(err.to_string());
+            self.fail(err.into());
         }
         self.view.heatmap_dirty = true;
     }
@@ -481,7 +482,7 @@ impl ExplorerState {
                 if let Some(e) = self.episode.as_mut()
                     && let Err(err) = e.observe_user(result)
                 {
-                    self.fail(err.to_string());
+                    self.fail(err.into());
                 }
                 self.view.heatmap_dirty = true;
             }
@@ -525,13 +526,13 @@ impl ExplorerState {
         while left > 0 && !anim.interaction.is_done() {
             left -= 1;
             if let Err(e) = anim.interaction.step() {
-                failed = Some(e.to_string());
+                failed = Some(e);
                 break;
             }
         }
         if let Some(e) = failed {
             self.animation = None;
-            return self.fail(e);
+            return self.fail(e.into());
         }
         if anim.interaction.is_done() {
             self.step_budget = 0.0;

@@ -13,7 +13,7 @@ use bevy_egui::egui;
 #[derive(Default)]
 pub struct TruthMap {
     key: Option<(Mechanism, u64, bool)>,
-    task: Option<Task<Result<Vec<f64>, String>>>,
+    task: Option<Task<Result<Vec<f64>, crate::sim::SimError>>>,
     texture: Option<egui::TextureHandle>,
 }
 
@@ -26,7 +26,7 @@ impl TruthMap {
         m: Mechanism,
         slice: Slice,
         config: &Config,
-        error: &mut Option<String>,
+        error: &mut Option<super::fault::Fault>,
     ) -> Option<egui::TextureId> {
         let key = (m, slice.fixed.to_bits(), slice.radial == super::heatmap::DoorRadial::Q);
         if self.key != Some(key) {
@@ -43,7 +43,7 @@ impl TruthMap {
                     let image = super::heatmap::polar_disc(&slice, b, m.max_net_motion(config), |a| values[grid_index(a, &slice, b)]);
                     self.texture = Some(ctx.load_texture("true-reward", image, egui::TextureOptions::LINEAR));
                 }
-                Err(e) => *error = Some(format!("true reward map: {e}")),
+                Err(e) => *error = Some(super::fault::Fault::TrueMap(std::sync::Arc::new(e))),
             }
         }
         self.texture.as_ref().map(|t| t.id())
@@ -54,7 +54,7 @@ impl TruthMap {
     }
 }
 
-fn simulate(m: &Mechanism, slice: &Slice, config: &Config) -> Result<Vec<f64>, String> {
+fn simulate(m: &Mechanism, slice: &Slice, config: &Config) -> Result<Vec<f64>, crate::sim::SimError> {
     use rayon::prelude::*;
     let dim = match slice.policy {
         PolicyType::Prismatic => 2,
@@ -65,7 +65,7 @@ fn simulate(m: &Mechanism, slice: &Slice, config: &Config) -> Result<Vec<f64>, S
         .par_chunks(dim)
         .map(|x| {
             let a = Action::clamped(slice.policy, x.to_vec(), &config.actions);
-            crate::sim::execute(m, &a, config).map(|r| r.net_motion).map_err(|e| e.to_string())
+            crate::sim::execute(m, &a, config).map(|r| r.net_motion)
         })
         .collect()
 }

@@ -105,7 +105,7 @@ pub fn panel_system(
     }
     if let Some(err) = state.error.clone() {
         egui::Window::new("Error").anchor(egui::Align2::CENTER_BOTTOM, [0.0, -12.0]).collapsible(false).show(&ctx, |ui| {
-            ui.colored_label(egui::Color32::from_rgb(255, 120, 120), &err);
+            ui.colored_label(egui::Color32::from_rgb(255, 120, 120), err.to_string());
             ui.horizontal(|ui| {
                 if ui.button("Dismiss").clicked() {
                     state.error = None;
@@ -538,7 +538,8 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
             painter.circle_stroke(to_screen(u, v), 7.0, egui::Stroke::new(2.5, egui::Color32::from_rgb(0, 200, 120)));
         }
         if let Some(vals) = values {
-            let (below, above) = vals.maps[m].iter().fold((false, false), |(b, a), &v| (b || v < vals.ranges[m].0 - 1e-6, a || v > vals.ranges[m].1 + 1e-6));
+            let (below, above) =
+                vals.maps[m].iter().fold((false, false), |(b, a), &v| (b || v < vals.ranges[m].0 - 1e-6, a || v > vals.ranges[m].1 + 1e-6));
             colour_bar(&painter, layout.bar(m), vals.ranges[m], (below, above));
         }
         // Angle ticks outside the disc: the map's angle is the direction seen on screen.
@@ -731,7 +732,7 @@ pub fn record_system(
     if stop {
         match recorder.stop(&default_path) {
             Ok(path) => bevy::log::info!("wrote {}", path.display()),
-            Err(e) => state.error = Some(e.to_string()),
+            Err(e) => state.error = Some(super::fault::Fault::Record(std::sync::Arc::new(e))),
         }
         return;
     }
@@ -785,7 +786,7 @@ pub fn keyboard_system(
     let ctrl = keys.pressed(KeyCode::ControlLeft) || keys.pressed(KeyCode::ControlRight);
     if ctrl && pressed(KeyCode::KeyP) {
         if let Err(e) = std::fs::create_dir_all("screenshots") {
-            state.error = Some(format!("cannot create screenshots/: {e}"));
+            state.error = Some(super::fault::Fault::Screenshots(std::sync::Arc::new(e)));
             return;
         }
         let name = format!("screenshots/explorer-{}-{}-{}.png", state.domain, state.seed, state.steps().len());
