@@ -554,11 +554,33 @@ fn pooled_table(units: &[Unit]) -> String {
     csv
 }
 
-/// results.json / results.csv and the PNG figures.
+/// results.json / results.csv / pooled.csv and the PNG figures.
 pub fn write_results(exp: &ExperimentConfig, units: &[Unit], out: &Path) -> Result<(), ExperimentError> {
-    use plotters::style::RGBColor;
     let layout = Layout { out: out.to_path_buf() };
     let cap = exp.config.protocol.max_interactions;
+    write_atomic(&out.join("results.csv"), results_csv(units))?;
+    let summary: Vec<_> = units
+        .iter()
+        .map(|u| {
+            serde_json::json!({"domain": u.domain, "agent": u.agent, "strategy": u.strategy, "model": u.model, "L": u.l,
+                "summary": Summary::of(&u.outcomes, cap), "seconds": u.seconds})
+        })
+        .collect();
+    let results = serde_json::json!({"experiment": exp, "git_hash": crate::GIT_HASH, "counting": super::COUNTING,
+        "seconds_per_phase": timing_totals(out), "units": summary});
+    write_atomic(&out.join("results.json"), &serde_json::to_string_pretty(&results)?)?;
+    write_atomic(&out.join("pooled.csv"), pooled_table(units))?;
+    std::fs::create_dir_all(out.join("plots"))?;
+    for &domain in &exp.domains {
+        regret_figure(exp, units, domain, &layout)?;
+        nn_vs_cpp_figure(exp, units, domain, &layout)?;
+        training_data_figure(exp, domain, &layout)?;
+    }
+    Ok(())
+}
+
+/// One row per evaluated mechanism of every unit.
+fn results_csv(units: &[Unit]) -> String {
     let mut csv = String::from("domain,agent,strategy,model,L,seed,interactions,success,final_regret\n");
     for u in units {
         for o in &u.outcomes {
@@ -576,95 +598,103 @@ pub fn write_results(exp: &ExperimentConfig, units: &[Unit], out: &Path) -> Resu
             ));
         }
     }
-    write_atomic(&out.join("results.csv"), &csv)?;
-    let mut summary = vec![];
-    for u in units {
-        summary.push(serde_json::json!({"domain": u.domain, "agent": u.agent, "strategy": u.strategy, "model": u.model, "L": u.l,
-            "summary": Summary::of(&u.outcomes, cap), "seconds": u.seconds}));
+    csv
+}
+
+fn strategy_colour(s: Strategy) -> plotters::style::RGBColor {
+    match s {
+        Strategy::GpUcb => plotters::style::RGBColor(214, 39, 40),
+        Strategy::Random => plotters::style::RGBColor(23, 190, 207),
     }
-    let results = serde_json::json!({"experiment": exp, "git_hash": crate::GIT_HASH, "counting": super::COUNTING,
-        "seconds_per_phase": timing_totals(out), "units": summary});
-    write_atomic(&out.join("results.json"), &serde_json::to_string_pretty(&results)?)?;
-    write_atomic(&out.join("pooled.csv"), pooled_table(units))?;
-    std::fs::create_dir_all(out.join("plots"))?;
-    let colours = |s: Strategy| match s {
-        Strategy::GpUcb => RGBColor(214, 39, 40),
-        Strategy::Random => RGBColor(23, 190, 207),
-    };
-    for &domain in &exp.domains {
-        // Fig. "regret": interactions-to-success vs L for CPP, per data strategy, with baselines.
-        let mut series = vec![];
+}
+
+fn regret_figure(exp: &ExperimentConfig, units: &[Unit], domain: MechanismKind, layout: &Layout) -> Result<(), ExperimentError> {
+    use plotters::style::RGBColor;
+    let cap = exp.config.protocol.max_interactions;
+    let colours = strategy_colour;
+    // Fig. "regret": interactions-to-success vs L for CPP, per data strategy, with baselines.
+    let mut series = vec![];
+    for &s in &exp.strategies {
+        let points = band_vs_l(exp, units, domain, AgentKind::Cpp, s, |o| o.interactions as f64);
+        if !points.is_empty() {
+            series.push(super::plots::Series {
+                label: format!("CPP, trained on {} data", strategy_name(s)),
+                colour: colours(s),
+                points,
+                constant: false,
+            });
+        }
+    }
+    for &b in &exp.baselines {
+        if let Some((m, a, c)) = pooled(units, |u| u.domain == domain && u.agent == b && u.strategy.is_none(), |o| o.interactions as f64) {
+            let colour = if b == AgentKind::GpUcb { RGBColor(44, 160, 44) } else { RGBColor(31, 119, 180) };
+            series.push(super::plots::Series {
+                label: format!("{} baseline", b.name()),
+                colour,
+                points: vec![(0.0, m, a, c)],
+                constant: true,
+            });
+        }
+    }
+    super::plots::bands(
+        &layout.plot("regret", domain),
+        &format!("{domain}s: interactions to success (median, 25-75 %)"),
+        "interactions",
+        (cap + 10) as f64,
+        &series,
+    )?;
+    Ok(())
+}
+
+fn nn_vs_cpp_figure(exp: &ExperimentConfig, units: &[Unit], domain: MechanismKind, layout: &Layout) -> Result<(), ExperimentError> {
+    use plotters::style::RGBColor;
+    // Fig. "nn-vs-cpp": regret of NN-only (T = 0) and CPP-T (T GP-UCB steps) vs L.
+    let mut series = vec![];
+    for (agent, label, colour) in [
+        (AgentKind::NnOnly, "NN only (T = 0)".to_string(), RGBColor(148, 103, 189)),
+        (AgentKind::CppT, format!("CPP, T = {}", exp.config.protocol.cpp_t_steps), RGBColor(214, 39, 40)),
+    ] {
         for &s in &exp.strategies {
-            let points = band_vs_l(exp, units, domain, AgentKind::Cpp, s, |o| o.interactions as f64);
+            let points = band_vs_l(exp, units, domain, agent, s, |o| o.final_regret.max(0.0));
             if !points.is_empty() {
+                let c = if s == Strategy::Random { RGBColor(colour.0 / 2 + 60, colour.1 / 2 + 60, colour.2 / 2 + 60) } else { colour };
                 series.push(super::plots::Series {
-                    label: format!("CPP, trained on {} data", strategy_name(s)),
-                    colour: colours(s),
+                    label: format!("{label}, {} data", strategy_name(s)),
+                    colour: c,
                     points,
                     constant: false,
                 });
             }
         }
-        for &b in &exp.baselines {
-            if let Some((m, a, c)) =
-                pooled(units, |u| u.domain == domain && u.agent == b && u.strategy.is_none(), |o| o.interactions as f64)
-            {
-                let colour = if b == AgentKind::GpUcb { RGBColor(44, 160, 44) } else { RGBColor(31, 119, 180) };
-                series.push(super::plots::Series {
-                    label: format!("{} baseline", b.name()),
-                    colour,
-                    points: vec![(0.0, m, a, c)],
-                    constant: true,
-                });
-            }
-        }
-        super::plots::bands(
-            &layout.plot("regret", domain),
-            &format!("{domain}s: interactions to success (median, 25-75 %)"),
-            "interactions",
-            (cap + 10) as f64,
-            &series,
-        )?;
-        // Fig. "nn-vs-cpp": regret of NN-only (T = 0) and CPP-T (T GP-UCB steps) vs L.
-        let mut series = vec![];
-        for (agent, label, colour) in [
-            (AgentKind::NnOnly, "NN only (T = 0)".to_string(), RGBColor(148, 103, 189)),
-            (AgentKind::CppT, format!("CPP, T = {}", exp.config.protocol.cpp_t_steps), RGBColor(214, 39, 40)),
-        ] {
-            for &s in &exp.strategies {
-                let points = band_vs_l(exp, units, domain, agent, s, |o| o.final_regret.max(0.0));
-                if !points.is_empty() {
-                    let c = if s == Strategy::Random { RGBColor(colour.0 / 2 + 60, colour.1 / 2 + 60, colour.2 / 2 + 60) } else { colour };
-                    series.push(super::plots::Series {
-                        label: format!("{label}, {} data", strategy_name(s)),
-                        colour: c,
-                        points,
-                        constant: false,
-                    });
-                }
-            }
-        }
-        super::plots::bands(
-            &layout.plot("nn-vs-cpp", domain),
-            &format!("{domain}s: regret after T steps (median, 25-75 %)"),
-            "regret",
-            1.05,
-            &series,
-        )?;
-        // Fig. "door-hists": motion/max of the training data per strategy — the first model's
-        // data at L_max, as the paper's figure shows one collection.
-        let mut panels = vec![];
-        for &s in &exp.strategies {
-            let dir = layout.data(&Layout::tag(domain, s, 0));
-            if let Ok(ds) = Dataset::load(&dir) {
+    }
+    super::plots::bands(
+        &layout.plot("nn-vs-cpp", domain),
+        &format!("{domain}s: regret after T steps (median, 25-75 %)"),
+        "regret",
+        1.05,
+        &series,
+    )?;
+    Ok(())
+}
+
+fn training_data_figure(exp: &ExperimentConfig, domain: MechanismKind, layout: &Layout) -> Result<(), ExperimentError> {
+    // Fig. "door-hists": motion/max of the training data per strategy — the first model's
+    // data at L_max, as the paper's figure shows one collection.
+    let mut panels = vec![];
+    for &s in &exp.strategies {
+        let dir = layout.data(&Layout::tag(domain, s, 0));
+        // A shard or a merge may not hold model 0's data: that panel is left out, and said so.
+        match Dataset::load(&dir) {
+            Ok(ds) => {
                 let v: Vec<f64> =
                     ds.samples.iter().map(|x| x.net_motion / ds.mechanisms[x.mechanism].max_net_motion(&exp.config)).collect();
                 panels.push((format!("{} data ({} interactions)", strategy_name(s), v.len()), v));
             }
+            Err(e) => tracing::warn!("training-data figure: {} data left out ({e})", strategy_name(s)),
         }
-        if !panels.is_empty() {
-            super::plots::histograms(&layout.plot("hists", domain), &format!("{domain}s: training data, net motion / max"), &panels)?;
-        }
+    }
+    if !panels.is_empty() {
+        super::plots::histograms(&layout.plot("hists", domain), &format!("{domain}s: training data, net motion / max"), &panels)?;
     }
     Ok(())
 }

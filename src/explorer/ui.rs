@@ -124,6 +124,19 @@ fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::Tex
     ui.heading("articulate");
     ui.label("Contextual Prior Prediction explorer");
     ui.separator();
+    mechanism_picker(ui, state);
+    mechanism_summary(ui, state);
+    ui.separator();
+    agent_picker(ui, state);
+    playback_controls(ui, state);
+    status_line(ui, state, frame);
+    timeline(ui, state);
+    ui.separator();
+    what_the_network_sees(ui, state, context_tex, maps);
+}
+
+/// Domain and mechanism seed (typed, next, or a fresh novel one).
+fn mechanism_picker(ui: &mut egui::Ui, state: &mut ExplorerState) {
     ui.horizontal(|ui| {
         ui.label("Domain");
         let mut domain = state.domain;
@@ -150,8 +163,10 @@ fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::Tex
             state.requests.push(Request::Load(state.domain, s));
         }
     });
-    mechanism_summary(ui, state);
-    ui.separator();
+}
+
+/// The agent, and for the prior's agents the prior's path, status and provenance.
+fn agent_picker(ui: &mut egui::Ui, state: &mut ExplorerState) {
     ui.horizontal_wrapped(|ui| {
         ui.label("Agent");
         for a in AGENTS {
@@ -186,6 +201,10 @@ fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::Tex
             ui.small(&p.provenance);
         }
     }
+}
+
+/// β, candidates, step / play / reset and the playback speed.
+fn playback_controls(ui: &mut egui::Ui, state: &mut ExplorerState) {
     ui.horizontal(|ui| {
         ui.label("β");
         let mut beta = state.config.gp.beta;
@@ -218,9 +237,10 @@ fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::Tex
         state.view.speed_index = idx;
         ui.label(format!("{}×", SPEEDS[idx]));
     });
-    status_line(ui, state, frame);
-    timeline(ui, state);
-    ui.separator();
+}
+
+/// The context image, with prior B's map or the true reward map beside it when shown.
+fn what_the_network_sees(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::TextureId, maps: &mut PanelMaps) {
     // A second prior's map, or else the true reward map, sits beside the context image.
     let (with_b, with_truth) = (state.prior_b.is_some() && state.agent.uses_prior(), state.view.show_true_map);
     let scale = if with_b || with_truth { 1.2 } else { 2.0 };
@@ -440,6 +460,48 @@ fn status_line(ui: &mut egui::Ui, state: &ExplorerState, frame: Option<f32>) {
 }
 
 fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, values: Option<&super::heatmap::HeatmapValues>) {
+    heatmap_header(ui, state);
+    let (rect, resp) = ui.allocate_exact_size(MapLayout::SIZE, egui::Sense::click());
+    let layout = MapLayout { origin: rect.min };
+    // The outer angle ticks may reach into the panel's margin.
+    let painter = ui.painter().with_clip_rect(rect.expand(8.0));
+    let markers = Markers::of(state);
+    for (m, map) in Map::ALL.iter().enumerate() {
+        let disc = layout.disc(m);
+        painter.image(tex, disc, MapLayout::uv(m), egui::Color32::WHITE);
+        painter.text(
+            layout.cell(m).min + egui::vec2(2.0, 0.0),
+            egui::Align2::LEFT_TOP,
+            map.title(),
+            egui::FontId::proportional(11.0),
+            egui::Color32::WHITE,
+        );
+        markers.draw(&painter, disc);
+        if let Some(vals) = values {
+            let (below, above) =
+                vals.maps[m].iter().fold((false, false), |(b, a), &v| (b || v < vals.ranges[m].0 - 1e-6, a || v > vals.ranges[m].1 + 1e-6));
+            colour_bar(&painter, layout.bar(m), vals.ranges[m], (below, above));
+        }
+        // Angle ticks outside the disc: the map's angle is the direction seen on screen.
+        let tick_font = egui::FontId::proportional(9.0);
+        let grey = egui::Color32::from_gray(200);
+        let c = disc.center();
+        let r = disc.width() / 2.0;
+        for (deg, dir, align) in [
+            (0, egui::vec2(1.0, 0.0), egui::Align2::LEFT_CENTER),
+            (90, egui::vec2(0.0, -1.0), egui::Align2::CENTER_BOTTOM),
+            (180, egui::vec2(-1.0, 0.0), egui::Align2::RIGHT_CENTER),
+        ] {
+            painter.text(c + dir * (r + 2.0), align, format!("{deg}°"), tick_font.clone(), grey);
+        }
+    }
+    ui.small("dots: tried actions (colour = reward; square: yours) · ring: next · cross: best estimate");
+    ui.small("GP mean = prior + GP residual · hover a map to read it, click to execute that action");
+    probe(ui, state, &resp, &layout);
+}
+
+/// The header over the maps: truth toggles and, for doors, the slice through the third parameter.
+fn heatmap_header(ui: &mut egui::Ui, state: &mut ExplorerState) {
     let door = state.domain == MechanismKind::Door;
     ui.horizontal(|ui| {
         ui.strong("Action space");
@@ -486,37 +548,51 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
     } else {
         ui.small("angle = motion direction as seen in the 3D view, radius = |q|");
     }
-    let (rect, resp) = ui.allocate_exact_size(MapLayout::SIZE, egui::Sense::click());
-    let layout = MapLayout { origin: rect.min };
-    // The outer angle ticks may reach into the panel's margin.
-    let painter = ui.painter().with_clip_rect(rect.expand(8.0));
-    let r_star = state.mechanism.max_net_motion(&state.config) as f32;
-    let bounds = state.config.actions.clone();
-    let k = state.shown_steps();
-    let next = if k == state.steps().len() {
-        state.animation.as_ref().filter(|a| !a.interaction.is_done()).map(|a| a.interaction.action().clone())
-    } else {
-        state.steps().get(k).map(|s| s.result.action.clone())
-    };
-    let best = state.shown_test().map(|t| t.result.action.clone());
-    let slice = state.view.slice;
-    let truth = state.view.show_truth.then(|| crate::action::Action::ground_truth(&state.mechanism, &state.config));
-    for (m, map) in Map::ALL.iter().enumerate() {
-        let disc = layout.disc(m);
-        painter.image(tex, disc, MapLayout::uv(m), egui::Color32::WHITE);
+}
+
+/// What every map marks: the tried actions (the user's as squares), the next action, the best
+/// estimate and, on request, the ground truth — as of the shown step.
+struct Markers {
+    tried: Vec<(crate::action::Action, f32, bool)>,
+    next: Option<crate::action::Action>,
+    best: Option<crate::action::Action>,
+    truth: Option<crate::action::Action>,
+    slice: super::heatmap::Slice,
+    bounds: crate::config::ActionBounds,
+}
+
+impl Markers {
+    fn of(state: &ExplorerState) -> Self {
+        let r_star = state.mechanism.max_net_motion(&state.config) as f32;
+        let k = state.shown_steps();
+        let next = if k == state.steps().len() {
+            state.animation.as_ref().filter(|a| !a.interaction.is_done()).map(|a| a.interaction.action().clone())
+        } else {
+            state.steps().get(k).map(|s| s.result.action.clone())
+        };
+        Markers {
+            tried: state
+                .steps()
+                .iter()
+                .take(k)
+                .map(|h| (h.result.action.clone(), h.result.net_motion as f32 / r_star.max(1e-6), h.by_user))
+                .collect(),
+            next,
+            best: state.shown_test().map(|t| t.result.action.clone()),
+            truth: state.view.show_truth.then(|| crate::action::Action::ground_truth(&state.mechanism, &state.config)),
+            slice: state.view.slice,
+            bounds: state.config.actions.clone(),
+        }
+    }
+
+    fn draw(&self, painter: &egui::Painter, disc: egui::Rect) {
         let to_screen = |u: f64, v: f64| disc.min + egui::vec2(u as f32 * disc.width(), v as f32 * disc.height());
-        painter.text(
-            layout.cell(m).min + egui::vec2(2.0, 0.0),
-            egui::Align2::LEFT_TOP,
-            map.title(),
-            egui::FontId::proportional(11.0),
-            egui::Color32::WHITE,
-        );
-        for h in state.steps().iter().take(k) {
-            if let Some((u, v)) = slice.uv(&h.result.action, &bounds) {
-                let c = viridis(h.result.net_motion as f32 / r_star.max(1e-6));
+        let (slice, bounds) = (&self.slice, &self.bounds);
+        for (action, reward, by_user) in &self.tried {
+            if let Some((u, v)) = slice.uv(action, bounds) {
+                let c = viridis(*reward);
                 let (fill, stroke) = (egui::Color32::from_rgb(c[0], c[1], c[2]), egui::Stroke::new(1.0, egui::Color32::WHITE));
-                if h.by_user {
+                if *by_user {
                     let r = egui::Rect::from_center_size(to_screen(u, v), egui::vec2(7.0, 7.0));
                     painter.rect(r, 0.0, fill, stroke, egui::StrokeKind::Middle);
                 } else {
@@ -524,40 +600,20 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
                 }
             }
         }
-        if let Some((u, v)) = next.as_ref().and_then(|a| slice.uv(a, &bounds)) {
+        if let Some((u, v)) = self.next.as_ref().and_then(|a| slice.uv(a, bounds)) {
             painter.circle_stroke(to_screen(u, v), 6.0, egui::Stroke::new(2.0, egui::Color32::from_rgb(255, 80, 200)));
         }
-        if let Some((u, v)) = best.as_ref().and_then(|a| slice.uv(a, &bounds)) {
+        if let Some((u, v)) = self.best.as_ref().and_then(|a| slice.uv(a, bounds)) {
             let p = to_screen(u, v);
             let s = 5.0;
             let st = egui::Stroke::new(2.0, egui::Color32::from_rgb(255, 60, 60));
             painter.line_segment([p - egui::vec2(s, s), p + egui::vec2(s, s)], st);
             painter.line_segment([p - egui::vec2(s, -s), p + egui::vec2(s, -s)], st);
         }
-        if let Some((u, v)) = truth.as_ref().and_then(|a| slice.uv(a, &bounds)) {
+        if let Some((u, v)) = self.truth.as_ref().and_then(|a| slice.uv(a, bounds)) {
             painter.circle_stroke(to_screen(u, v), 7.0, egui::Stroke::new(2.5, egui::Color32::from_rgb(0, 200, 120)));
         }
-        if let Some(vals) = values {
-            let (below, above) =
-                vals.maps[m].iter().fold((false, false), |(b, a), &v| (b || v < vals.ranges[m].0 - 1e-6, a || v > vals.ranges[m].1 + 1e-6));
-            colour_bar(&painter, layout.bar(m), vals.ranges[m], (below, above));
-        }
-        // Angle ticks outside the disc: the map's angle is the direction seen on screen.
-        let tick_font = egui::FontId::proportional(9.0);
-        let grey = egui::Color32::from_gray(200);
-        let c = disc.center();
-        let r = disc.width() / 2.0;
-        for (deg, dir, align) in [
-            (0, egui::vec2(1.0, 0.0), egui::Align2::LEFT_CENTER),
-            (90, egui::vec2(0.0, -1.0), egui::Align2::CENTER_BOTTOM),
-            (180, egui::vec2(-1.0, 0.0), egui::Align2::RIGHT_CENTER),
-        ] {
-            painter.text(c + dir * (r + 2.0), align, format!("{deg}°"), tick_font.clone(), grey);
-        }
     }
-    ui.small("dots: tried actions (colour = reward; square: yours) · ring: next · cross: best estimate");
-    ui.small("GP mean = prior + GP residual · hover a map to read it, click to execute that action");
-    probe(ui, state, &resp, &layout);
 }
 
 /// Where the four maps sit: a 2 × 2 grid of cells, each a title row, the disc, and under it (outside

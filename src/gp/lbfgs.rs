@@ -58,8 +58,7 @@ pub fn minimize_box(mut f: impl FnMut(&[f64], &mut [f64]) -> f64, x0: &[f64], bo
     let mut g = vec![0.0; n];
     let mut fx = f(&x, &mut g);
     let mut evaluations = 1;
-    let mut s_hist: Vec<Vec<f64>> = Vec::new();
-    let mut y_hist: Vec<Vec<f64>> = Vec::new();
+    let mut memory = Memory::default();
     let mut pg = vec![0.0; n];
     let mut iterations = 0;
     let mut x_new = vec![0.0; n];
@@ -69,9 +68,70 @@ pub fn minimize_box(mut f: impl FnMut(&[f64], &mut [f64]) -> f64, x0: &[f64], bo
         if pg.iter().fold(0.0f64, |m, v| m.max(v.abs())) < opts.gradient_tolerance || !fx.is_finite() {
             break;
         }
-        // Two-loop recursion on the free variables.
+        let mut d = memory.direction(&pg);
+        // Keep frozen variables frozen; fall back to steepest descent if not a descent direction.
+        for j in 0..n {
+            if pg[j] == 0.0 && ((x[j] <= bounds[0][j] && d[j] < 0.0) || (x[j] >= bounds[1][j] && d[j] > 0.0)) {
+                d[j] = 0.0;
+            }
+        }
+        if dot(&d, &pg) >= 0.0 {
+            memory.clear();
+            d = pg.iter().map(|v| -v).collect();
+        }
+        let t = first_step(&d, bounds, memory.is_empty());
+        let mut search = LineSearch { x: &x, g: &g, fx, d: &d, bounds, opts, x_new: &mut x_new, g_new: &mut g_new };
+        let accepted = search.run(&mut f, t, &mut evaluations);
+        iterations += 1;
+        let Some(f_new) = accepted else { break };
+        let s: Vec<f64> = (0..n).map(|j| x_new[j] - x[j]).collect();
+        let y: Vec<f64> = (0..n).map(|j| g_new[j] - g[j]).collect();
+        let f_old = fx;
+        x.copy_from_slice(&x_new);
+        g.copy_from_slice(&g_new);
+        fx = f_new;
+        memory.push(s, y, opts.memory);
+        if (f_old - fx) <= opts.relative_tolerance * f_old.abs().max(fx.abs()).max(1.0) {
+            break;
+        }
+    }
+    LbfgsResult { x, f: fx, iterations, evaluations }
+}
+
+/// The last few (s, y) pairs: steps and gradient changes.
+#[derive(Default)]
+struct Memory {
+    s: Vec<Vec<f64>>,
+    y: Vec<Vec<f64>>,
+}
+
+impl Memory {
+    fn is_empty(&self) -> bool {
+        self.s.is_empty()
+    }
+
+    fn clear(&mut self) {
+        self.s.clear();
+        self.y.clear();
+    }
+
+    /// Keeps the pair only when it is a curvature pair (sᵀy > 0, relative to yᵀy).
+    fn push(&mut self, s: Vec<f64>, y: Vec<f64>, capacity: usize) {
+        if dot(&s, &y) > 1e-12 * dot(&y, &y).max(1e-300) {
+            self.s.push(s);
+            self.y.push(y);
+            if self.s.len() > capacity {
+                self.s.remove(0);
+                self.y.remove(0);
+            }
+        }
+    }
+
+    /// The quasi-Newton direction −H·pg by the two-loop recursion.
+    fn direction(&self, pg: &[f64]) -> Vec<f64> {
+        let (n, k) = (pg.len(), self.s.len());
+        let (s_hist, y_hist) = (&self.s, &self.y);
         let mut d: Vec<f64> = pg.iter().map(|v| -v).collect();
-        let k = s_hist.len();
         let mut alphas = vec![0.0; k];
         for i in (0..k).rev() {
             let rho = 1.0 / dot(&y_hist[i], &s_hist[i]);
@@ -91,45 +151,54 @@ pub fn minimize_box(mut f: impl FnMut(&[f64], &mut [f64]) -> f64, x0: &[f64], bo
                 d[j] += s_hist[i][j] * (alphas[i] - beta);
             }
         }
-        // Keep frozen variables frozen; fall back to steepest descent if not a descent direction.
-        for j in 0..n {
-            if pg[j] == 0.0 && ((x[j] <= bounds[0][j] && d[j] < 0.0) || (x[j] >= bounds[1][j] && d[j] > 0.0)) {
-                d[j] = 0.0;
-            }
-        }
-        if dot(&d, &pg) >= 0.0 {
-            s_hist.clear();
-            y_hist.clear();
-            d = pg.iter().map(|v| -v).collect();
-        }
-        // First step of a fresh memory: scale so the step is modest relative to the box.
-        let mut t = if s_hist.is_empty() {
-            let dn = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            let span = (0..n).map(|j| bounds[1][j] - bounds[0][j]).fold(f64::INFINITY, f64::min);
-            if dn > 0.0 { (0.1 * span / dn).min(1.0) } else { 1.0 }
-        } else {
-            1.0
-        };
-        let mut accepted = false;
-        let mut f_new = fx;
-        let slope: f64 = dot(&g, &d);
+        d
+    }
+}
+
+/// First trial step: with a fresh memory, scaled so the step is modest relative to the box.
+fn first_step(d: &[f64], bounds: &Bounds, fresh: bool) -> f64 {
+    if !fresh {
+        return 1.0;
+    }
+    let dn = d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let span = (0..d.len()).map(|j| bounds[1][j] - bounds[0][j]).fold(f64::INFINITY, f64::min);
+    if dn > 0.0 { (0.1 * span / dn).min(1.0) } else { 1.0 }
+}
+
+/// Backtracking along the projected ray x + t·d with the Armijo condition.
+struct LineSearch<'a> {
+    x: &'a [f64],
+    g: &'a [f64],
+    fx: f64,
+    d: &'a [f64],
+    bounds: &'a Bounds,
+    opts: &'a LbfgsOptions,
+    x_new: &'a mut [f64],
+    g_new: &'a mut [f64],
+}
+
+impl LineSearch<'_> {
+    /// The accepted point's value (x_new, g_new hold it), or None when no step is accepted.
+    fn run(&mut self, f: &mut impl FnMut(&[f64], &mut [f64]) -> f64, mut t: f64, evaluations: &mut usize) -> Option<f64> {
+        let (x, g, fx, d, bounds, opts) = (self.x, self.g, self.fx, self.d, self.bounds, self.opts);
+        let n = x.len();
+        let slope: f64 = dot(g, d);
         let f_scale = fx.abs().max(1.0);
         for _ in 0..opts.max_line_search {
             // A step whose whole predicted decrease is below the relative tolerance would end
-            // the search anyway (the f-change test below): stop without evaluating it.
+            // the search anyway (the f-change test): stop without evaluating it.
             if -slope * t <= opts.relative_tolerance * f_scale {
                 break;
             }
             for j in 0..n {
-                x_new[j] = x[j] + t * d[j];
+                self.x_new[j] = x[j] + t * d[j];
             }
-            project(&mut x_new, bounds);
-            f_new = f(&x_new, &mut g_new);
-            evaluations += 1;
-            let decrease: f64 = (0..n).map(|j| g[j] * (x_new[j] - x[j])).sum();
+            project(self.x_new, bounds);
+            let f_new = f(self.x_new, self.g_new);
+            *evaluations += 1;
+            let decrease: f64 = (0..n).map(|j| g[j] * (self.x_new[j] - x[j])).sum();
             if f_new.is_finite() && f_new <= fx + 1e-4 * decrease {
-                accepted = true;
-                break;
+                return Some(f_new);
             }
             // Quadratic interpolation of f along the ray, kept within [0.1 t, 0.5 t].
             let t_q = if f_new.is_finite() && slope < 0.0 { -slope * t * t / (2.0 * (f_new - fx - slope * t)) } else { 0.5 * t };
@@ -139,29 +208,8 @@ pub fn minimize_box(mut f: impl FnMut(&[f64], &mut [f64]) -> f64, x0: &[f64], bo
                 break;
             }
         }
-        iterations += 1;
-        if !accepted {
-            break;
-        }
-        let s: Vec<f64> = (0..n).map(|j| x_new[j] - x[j]).collect();
-        let y: Vec<f64> = (0..n).map(|j| g_new[j] - g[j]).collect();
-        let f_old = fx;
-        x.copy_from_slice(&x_new);
-        g.copy_from_slice(&g_new);
-        fx = f_new;
-        if dot(&s, &y) > 1e-12 * dot(&y, &y).max(1e-300) {
-            s_hist.push(s);
-            y_hist.push(y);
-            if s_hist.len() > opts.memory {
-                s_hist.remove(0);
-                y_hist.remove(0);
-            }
-        }
-        if (f_old - fx) <= opts.relative_tolerance * f_old.abs().max(fx.abs()).max(1.0) {
-            break;
-        }
+        None
     }
-    LbfgsResult { x, f: fx, iterations, evaluations }
 }
 
 #[cfg(test)]
