@@ -619,3 +619,45 @@ fn shipped_priors_load_and_record_their_recipe() {
         }
     }
 }
+
+/// `prior-map` draws the explorer's disc: null outside it, and on a slider the shipped prior
+/// opens zero-shot (1,000,002, the README's help screenshot) its peak lies along the ground
+/// truth's direction (angle = motion direction), at |q| of at least the truth's (a longer push
+/// along the track moves the handle its whole range too).
+#[test]
+fn prior_map_is_the_explorers_disc_and_peaks_along_the_truth() {
+    let path = std::env::temp_dir().join(format!("articulate-prior-map-{}.json", std::process::id()));
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_articulate"))
+        .args(["prior-map", "--domain", "slider", "--seed", "1000002", "--size", "41", "--json"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let n = 41;
+    let values = v["values"].as_array().unwrap();
+    assert_eq!(values.len(), n * n);
+    let mut best = (f64::NEG_INFINITY, 0.0, 0.0);
+    for (k, value) in values.iter().enumerate() {
+        let (u, w) = (((k % n) as f64 + 0.5) / n as f64, ((k / n) as f64 + 0.5) / n as f64);
+        let inside = (2.0 * u - 1.0).hypot(2.0 * w - 1.0) <= 1.0;
+        assert_eq!(value.is_null(), !inside, "pixel {k}");
+        if let Some(x) = value.as_f64() {
+            assert!(x.is_finite());
+            if x > best.0 {
+                best = (x, u, w);
+            }
+        }
+    }
+    let truth = v["ground_truth_uv"].as_array().unwrap();
+    let (tu, tv) = (truth[0].as_f64().unwrap(), truth[1].as_f64().unwrap());
+    let polar = |u: f64, w: f64| ((1.0 - 2.0 * w).atan2(2.0 * u - 1.0), (2.0 * u - 1.0).hypot(1.0 - 2.0 * w));
+    let ((peak_angle, peak_r), (truth_angle, truth_r)) = (polar(best.1, best.2), polar(tu, tv));
+    let gap = (peak_angle - truth_angle + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    assert!(
+        gap.abs() < 0.15 && peak_r > truth_r - 0.05,
+        "peak at angle {peak_angle:.3} r {peak_r:.2}, truth {truth_angle:.3} r {truth_r:.2}"
+    );
+    assert!(v["provenance"].as_str().unwrap().starts_with("L = 100"));
+    let _ = std::fs::remove_file(&path);
+}

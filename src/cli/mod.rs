@@ -4,6 +4,7 @@
 mod act;
 mod evaluate;
 mod explore;
+mod prior_map;
 mod train;
 
 use act::{ActArgs, RenderArgs};
@@ -45,6 +46,8 @@ enum Command {
     Train(TrainArgs),
     /// Evaluate an agent on novel mechanisms with seeds S..S+N−1.
     Evaluate(EvaluateArgs),
+    /// A prior's polar map of one mechanism as JSON numbers (for figures).
+    PriorMap(prior_map::PriorMapArgs),
     /// Diagnose a prior on novel mechanisms: search argmax against a dense grid, keypoint
     /// entropy and spread, a linear probe from the keypoints (docs/RESULTS.md).
     Diagnose(DiagnoseArgs),
@@ -93,6 +96,7 @@ impl Cli {
             Command::Explore(a) => a.run(config),
             Command::Act(a) => a.run(&config),
             Command::Render(a) => a.run(&config),
+            Command::PriorMap(a) => a.run(&config),
             Command::Collect(a) => a.run(&config),
             Command::Train(a) => a.run(config),
             Command::Evaluate(a) => a.run(&config),

@@ -142,6 +142,16 @@ impl Slice {
 }
 
 impl Slice {
+    /// The slice the explorer opens with: sliders whole, doors through the full opening angle.
+    pub fn default_for(domain: crate::mechanism::MechanismKind, config: &crate::config::Config) -> Slice {
+        match domain {
+            crate::mechanism::MechanismKind::Slider => Slice { policy: PolicyType::Prismatic, radial: DoorRadial::Radius, fixed: 0.0 },
+            crate::mechanism::MechanismKind::Door => {
+                Slice { policy: PolicyType::Revolute, radial: DoorRadial::Radius, fixed: config.actions.revolute_q[0] }
+            }
+        }
+    }
+
     /// The action under (u, v) of a tile (the inverse of [`Slice::uv`]); None outside the disc.
     pub fn action_at(&self, u: f64, v: f64, b: &ActionBounds) -> Option<Action> {
         let (x, y) = (2.0 * u - 1.0, 1.0 - 2.0 * v);

@@ -5,7 +5,7 @@
 //! interactions exactly as `evaluate` does (tested).
 
 use super::fault::Fault;
-use super::heatmap::{DoorRadial, Slice};
+use super::heatmap::Slice;
 use crate::action::{Action, PolicyType};
 use crate::agent::{AgentError, AgentKind, Session, StepRecord, TestRecord};
 use crate::config::Config;
@@ -196,7 +196,7 @@ impl ExplorerState {
         let view = ViewState {
             step: None,
             speed_index: 4,
-            slice: default_slice(domain, &config),
+            slice: Slice::default_for(domain, &config),
             slice_follows_best: true,
             show_panels: true,
             show_help: false,
@@ -328,7 +328,7 @@ impl ExplorerState {
     pub fn load(&mut self, domain: MechanismKind, seed: u64) {
         let domain_changed = domain != self.domain;
         if domain_changed {
-            self.view.slice = default_slice(domain, &self.config);
+            self.view.slice = Slice::default_for(domain, &self.config);
             self.prior_path = default_prior_path(domain);
         }
         self.domain = domain;
@@ -612,13 +612,6 @@ impl ExplorerState {
 
 pub fn default_prior_path(domain: MechanismKind) -> PathBuf {
     PathBuf::from(format!("assets/priors/{domain}.safetensors"))
-}
-
-fn default_slice(domain: MechanismKind, config: &Config) -> Slice {
-    match domain {
-        MechanismKind::Slider => Slice { policy: PolicyType::Prismatic, radial: DoorRadial::Radius, fixed: 0.0 },
-        MechanismKind::Door => Slice { policy: PolicyType::Revolute, radial: DoorRadial::Radius, fixed: config.actions.revolute_q[0] },
-    }
 }
 
 #[cfg(test)]
