@@ -30,7 +30,7 @@ OKABE = {
     "yellow": "#F0E442", "blue": "#0072B2", "vermillion": "#D55E00", "purple": "#CC79A7",
 }
 plt.rcParams.update({"font.size": 9, "axes.spines.top": False, "axes.spines.right": False,
-                     "savefig.dpi": 200, "figure.dpi": 100, "legend.frameon": False})
+                     "savefig.dpi": 150, "figure.dpi": 100, "legend.frameon": False})
 
 
 def read_pooled(path):
@@ -43,10 +43,10 @@ def read_pooled(path):
     return rows
 
 
-def save(fig, out, name):
+def save(fig, out, name, dpi=150):
     os.makedirs(out, exist_ok=True)
     for ext in ("png", "svg"):
-        fig.savefig(os.path.join(out, f"{name}.{ext}"), bbox_inches="tight")
+        fig.savefig(os.path.join(out, f"{name}.{ext}"), bbox_inches="tight", dpi=dpi)
     plt.close(fig)
     print(f"wrote {out}/{name}.png/.svg")
 
@@ -186,7 +186,7 @@ def prior_maps(maps_dir, out):
                 continue
             n = m["size"]
             img = np.array([np.nan if v is None else v for v in m["values"]]).reshape(n, n)
-            im = ax.imshow(img / m["r_star"], cmap="viridis", vmin=0, vmax=1, extent=(0, 1, 1, 0))
+            im = ax.imshow(img / m["r_star"], cmap="viridis", vmin=0, vmax=1, extent=(0, 1, 1, 0), interpolation="bilinear")
             t = m.get("ground_truth_uv")
             if t:
                 ax.plot(t[0], t[1], marker="o", ms=7, mfc="none", mec="white", mew=1.5)
@@ -194,12 +194,13 @@ def prior_maps(maps_dir, out):
             if r == 0:
                 ax.set_title(f"L = {l}", fontsize=9)
             if c == 0:
-                ax.set_ylabel(f"{recipe}\nslider {seed}", fontsize=8)
+                name = {"faithful": "faithful recipe", "plus": "paper-plus recipe"}.get(recipe, recipe)
+                ax.set_ylabel(f"{name}\nslider {seed:,}", fontsize=8)
     cb = fig.colorbar(im, ax=axes, shrink=0.7, pad=0.02)
     cb.set_label("prior / r* (clipped at 1)")
     fig.suptitle("The prior on novel sliders: angle = motion direction seen in the view, radius = |q|; "
                  "ring: the ground-truth action; line: the pitch seam", fontsize=8)
-    save(fig, out, "prior-maps-slider")
+    save(fig, out, "prior-maps-slider", dpi=110)
 
 
 def main():

@@ -20,11 +20,14 @@ fn main() {
 }
 
 /// Log lines through `tracing` on stderr: plain (no colour, no time) when stderr is not a
-/// terminal; `ARTICULATE_LOG` sets the filter (default `info`; e.g. `warn`, `articulate=debug`).
+/// terminal; `ARTICULATE_LOG` sets the filter (default: `info` for ours, `warn` for bevy's
+/// renderer, whose adapter and feature lines are noise on every command that renders).
+const DEFAULT_LOG: &str = "info,bevy_render=warn,bevy_pbr=warn";
+
 fn init_logging() {
     use std::io::IsTerminal;
     let filter =
-        tracing_subscriber::EnvFilter::try_from_env("ARTICULATE_LOG").unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+        tracing_subscriber::EnvFilter::try_from_env("ARTICULATE_LOG").unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(DEFAULT_LOG));
     tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
