@@ -167,7 +167,10 @@ fn mechanism_picker(ui: &mut egui::Ui, state: &mut ExplorerState) {
 
 /// The agent, and for the prior's agents the prior's path, status and provenance.
 fn agent_picker(ui: &mut egui::Ui, state: &mut ExplorerState) {
-    ui.horizontal_wrapped(|ui| {
+    ui.horizontal(|ui| {
+        // Five agents on one line of the 290-px panel: tighter spacing than egui's default.
+        ui.spacing_mut().item_spacing.x = 3.0;
+        ui.spacing_mut().button_padding.x = 3.0;
         ui.label("Agent");
         for a in AGENTS {
             if ui.selectable_label(state.agent == a, a.name()).clicked() {
