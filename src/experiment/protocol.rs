@@ -698,3 +698,29 @@ fn training_data_figure(exp: &ExperimentConfig, domain: MechanismKind, layout: &
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every experiment file in the repository loads and validates (a renamed or removed key
+    /// fails here, not an hour into a run).
+    #[test]
+    fn every_shipped_experiment_file_loads() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments");
+        let mut files: Vec<PathBuf> =
+            std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|x| x == "toml")).collect();
+        files.extend(std::fs::read_dir(dir.join("recipes")).into_iter().flatten().map(|e| e.unwrap().path()));
+        let files: Vec<PathBuf> = files.into_iter().filter(|p| p.extension().is_some_and(|x| x == "toml")).collect();
+        assert!(files.len() >= 5, "{files:?}");
+        for f in files {
+            if f.parent().is_some_and(|p| p.ends_with("recipes")) {
+                // Recipes are config overrides (`--config`), not experiments.
+                let text = std::fs::read_to_string(&f).unwrap();
+                Config::from_toml_str(&text, &f.display().to_string()).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+            } else {
+                ExperimentConfig::load(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+            }
+        }
+    }
+}
