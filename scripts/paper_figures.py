@@ -68,11 +68,12 @@ def dodged(ax, ls, m, lo, hi, offset, **kw):
     ax.errorbar(x, m, yerr=[m - lo, hi - m], fmt=fmt, ms=4, lw=1.4, capsize=2.5, elinewidth=1.0, **kw)
 
 
-def baseline(ax, rows, domain, agent, colour, label, field="interactions"):
+def baseline(ax, rows, domain, agent, colour, label):
+    """A baseline's interactions to success: median dashed, quartiles dotted, across the axes."""
     r = rows.get((domain, agent, "-"), {}).get("-")
     if r is None:
         return
-    m, lo, hi = (r["median"], r["q25"], r["q75"]) if field == "interactions" else (r["regret_median"], r["regret_q25"], r["regret_q75"])
+    m, lo, hi = r["median"], r["q25"], r["q75"]
     ax.axhline(m, color=colour, lw=1.3, ls="--", label=f"{label} (median {m:g}, 25-75 % dotted)")
     for v in (lo, hi):
         ax.axhline(v, color=colour, lw=0.8, ls=":")

@@ -337,9 +337,15 @@ impl Interaction {
         }
     }
 
+    /// Steps until the end, keeping the interaction (its frames, path and pose) for a view.
+    pub fn finish(&mut self) -> Result<(), SimError> {
+        while self.step()? {}
+        Ok(())
+    }
+
     /// Steps until the end (the batch path; identical to calling `step` repeatedly).
     pub fn run(mut self) -> Result<InteractionResult, SimError> {
-        while self.step()? {}
+        self.finish()?;
         Ok(self.result().expect("ended"))
     }
 

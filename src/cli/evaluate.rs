@@ -6,7 +6,7 @@ use articulate::agent::AgentKind;
 use articulate::config::Config;
 use articulate::experiment::EvaluateSpec;
 use articulate::mechanism::{Mechanism, MechanismKind};
-use articulate::prior::{NetworkPrior, load_checkpoint};
+use articulate::prior::NetworkPrior;
 use articulate::render::ContextRenderer;
 use clap::Args;
 use std::path::{Path, PathBuf};
@@ -103,8 +103,7 @@ fn diagnose(
     json: Option<PathBuf>,
 ) -> Result<()> {
     use articulate::experiment::diagnose as d;
-    let (net, _) =
-        load_checkpoint(path, Some(domain), config, tch::Device::Cpu).with_context(|| format!("loading the prior {}", path.display()))?;
+    let (net, _) = super::load_prior(config, domain, path)?;
     let mut renderer = ContextRenderer::new(config)?;
     let policy = PolicyType::matched(domain);
     let mut run = |(start, count): (u64, usize)| -> Result<(Vec<Mechanism>, Vec<d::MechanismDiagnosis>)> {

@@ -13,7 +13,8 @@ use articulate::action::PolicyType;
 use articulate::config::Config;
 use articulate::gp::PriorMean;
 use articulate::mechanism::{Mechanism, MechanismKind};
-use articulate::prior::{NetworkPrior, load_checkpoint};
+use articulate::prior::network::PriorNet;
+use articulate::prior::{CheckpointInfo, NetworkPrior, load_checkpoint};
 use articulate::render::ContextRenderer;
 use clap::{Args, Parser, Subcommand};
 use evaluate::{DiagnoseArgs, EvaluateArgs};
@@ -146,15 +147,31 @@ pub(crate) fn network_priors(
     seed_start: u64,
     count: usize,
 ) -> Result<Vec<Arc<dyn PriorMean>>> {
-    let (net, _) = load_checkpoint(path, Some(domain), config, tch::Device::Cpu)
-        .with_context(|| format!("loading the prior {} (train one with `articulate train`, or pass --prior)", path.display()))?;
+    let (net, _) = load_prior(config, domain, path)?;
+    encode_priors(&net, config, domain, seed_start, count)
+}
+
+/// A prior checkpoint for `domain`, with what its metadata says.
+pub(crate) fn load_prior(config: &Config, domain: MechanismKind, path: &Path) -> Result<(PriorNet, CheckpointInfo)> {
+    load_checkpoint(path, Some(domain), config, tch::Device::Cpu)
+        .with_context(|| format!("loading the prior {} (train one with `articulate train`, or pass --prior)", path.display()))
+}
+
+/// The network's prior for mechanisms seed_start.., each from its own context image.
+pub(crate) fn encode_priors(
+    net: &PriorNet,
+    config: &Config,
+    domain: MechanismKind,
+    seed_start: u64,
+    count: usize,
+) -> Result<Vec<Arc<dyn PriorMean>>> {
     let mechs: Vec<Mechanism> = (0..count as u64).map(|i| Mechanism::from_seed(domain, seed_start + i, config)).collect();
     let mut renderer = ContextRenderer::new(config)?;
     let images = renderer.render_context_batch(&mechs)?;
     let policy = PolicyType::matched(domain);
     images
         .iter()
-        .map(|img| Ok(Arc::new(NetworkPrior::new(&net, policy, img, config).context("encoding a context image")?) as Arc<dyn PriorMean>))
+        .map(|img| Ok(Arc::new(NetworkPrior::new(net, policy, img, config).context("encoding a context image")?) as Arc<dyn PriorMean>))
         .collect()
 }
 

@@ -4,12 +4,11 @@
 //! in the 3D view and the context image (sliders: the handle's motion; doors: towards the
 //! hinge), radius = |q| for sliders and the radius for doors (q at its full opening).
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use articulate::action::Action;
 use articulate::config::Config;
 use articulate::explorer::heatmap::Slice;
 use articulate::mechanism::{Mechanism, MechanismKind};
-use articulate::prior::load_checkpoint;
 use clap::Args;
 use std::path::PathBuf;
 
@@ -33,9 +32,8 @@ impl PriorMapArgs {
     pub fn run(self, config: &Config) -> Result<()> {
         anyhow::ensure!((8..=2048).contains(&self.size), "--size {} must be within 8..=2048", self.size);
         let path = super::prior_or_default(self.prior, self.domain);
-        let (_, info) = load_checkpoint(&path, Some(self.domain), config, tch::Device::Cpu)
-            .with_context(|| format!("loading the prior {}", path.display()))?;
-        let prior = super::network_priors(config, self.domain, &path, self.seed, 1)?.remove(0);
+        let (net, info) = super::load_prior(config, self.domain, &path)?;
+        let prior = super::encode_priors(&net, config, self.domain, self.seed, 1)?.remove(0);
         let m = Mechanism::from_seed(self.domain, self.seed, config);
         let slice = Slice::default_for(self.domain, config);
         let b = &config.actions;

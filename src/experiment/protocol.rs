@@ -611,7 +611,6 @@ fn strategy_colour(s: Strategy) -> plotters::style::RGBColor {
 fn regret_figure(exp: &ExperimentConfig, units: &[Unit], domain: MechanismKind, layout: &Layout) -> Result<(), ExperimentError> {
     use plotters::style::RGBColor;
     let cap = exp.config.protocol.max_interactions;
-    let colours = strategy_colour;
     // Fig. "regret": interactions-to-success vs L for CPP, per data strategy, with baselines.
     let mut series = vec![];
     for &s in &exp.strategies {
@@ -619,7 +618,7 @@ fn regret_figure(exp: &ExperimentConfig, units: &[Unit], domain: MechanismKind, 
         if !points.is_empty() {
             series.push(super::plots::Series {
                 label: format!("CPP, trained on {} data", strategy_name(s)),
-                colour: colours(s),
+                colour: strategy_colour(s),
                 points,
                 constant: false,
             });

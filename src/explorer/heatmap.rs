@@ -199,6 +199,9 @@ pub fn polar_disc(slice: &Slice, bounds: &ActionBounds, top: f64, value: impl Fn
 pub struct HeatmapValues {
     pub maps: [Vec<f32>; 4],
     pub ranges: [(f32, f32); 4],
+    /// Whether some values lie below / above each range (clipped to its ends when drawn; the
+    /// prior often exceeds r*), for the colour bars' ≤ / ≥ marks.
+    pub clipped: [(bool, bool); 4],
 }
 
 /// Computes the grids (call off the render thread).
@@ -213,7 +216,12 @@ pub fn compute(gp: &Gp, prior: &dyn PriorMean, slice: &Slice, bounds: &ActionBou
     let (s, u) = (span(&maps[2]), span(&maps[3]));
     // A flat σ map (no data yet) would stretch rounding noise over the whole colour scale.
     let s = if s.1 - s.0 > 1e-6 * s.1.abs().max(1e-9) { s } else { (0.0, s.1.max(1e-6)) };
-    HeatmapValues { ranges: [motion, motion, s, (u.0.min(0.0), u.1.max(1e-6))], maps }
+    let ranges = [motion, motion, s, (u.0.min(0.0), u.1.max(1e-6))];
+    let clipped = std::array::from_fn(|m| {
+        let (lo, hi) = ranges[m];
+        maps[m].iter().fold((false, false), |(b, a), &v| (b || v < lo - 1e-6, a || v > hi + 1e-6))
+    });
+    HeatmapValues { ranges, clipped, maps }
 }
 
 /// The render-side state: data textures, materials and the output image.

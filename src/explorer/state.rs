@@ -309,12 +309,7 @@ impl ExplorerState {
     /// timeline (the simulator is deterministic: the same frames as when it ran; not recorded).
     fn show_interaction(&mut self, i: usize) {
         let Some(action) = self.steps().get(i).map(|s| s.result.action.clone()) else { return };
-        let shown = Interaction::new(&self.mechanism, &action, &self.config).and_then(|mut it| {
-            while !it.is_done() {
-                it.step()?;
-            }
-            Ok(it)
-        });
+        let shown = Interaction::new(&self.mechanism, &action, &self.config).and_then(|mut it| it.finish().map(|()| it));
         match shown {
             Ok(interaction) => {
                 self.view.physics_step = None;

@@ -481,9 +481,7 @@ fn heatmaps(ui: &mut egui::Ui, state: &mut ExplorerState, tex: egui::TextureId, 
         );
         markers.draw(&painter, disc);
         if let Some(vals) = values {
-            let (below, above) =
-                vals.maps[m].iter().fold((false, false), |(b, a), &v| (b || v < vals.ranges[m].0 - 1e-6, a || v > vals.ranges[m].1 + 1e-6));
-            colour_bar(&painter, layout.bar(m), vals.ranges[m], (below, above));
+            colour_bar(&painter, layout.bar(m), vals.ranges[m], vals.clipped[m]);
         }
         // Angle ticks outside the disc: the map's angle is the direction seen on screen.
         let tick_font = egui::FontId::proportional(9.0);
@@ -553,68 +551,65 @@ fn heatmap_header(ui: &mut egui::Ui, state: &mut ExplorerState) {
     }
 }
 
-/// What every map marks: the tried actions (the user's as squares), the next action, the best
-/// estimate and, on request, the ground truth — as of the shown step.
+/// What every map marks, as disc positions (u, v) on the shown slice: the tried actions (with
+/// reward / r*, the user's as squares), the next action, the best estimate and, on request, the
+/// ground truth — as of the shown step. The four maps share one slice, so positions are
+/// computed once per frame, not once per map.
 struct Markers {
-    tried: Vec<(crate::action::Action, f32, bool)>,
-    next: Option<crate::action::Action>,
-    best: Option<crate::action::Action>,
-    truth: Option<crate::action::Action>,
-    slice: super::heatmap::Slice,
-    bounds: crate::config::ActionBounds,
+    tried: Vec<((f64, f64), f32, bool)>,
+    next: Option<(f64, f64)>,
+    best: Option<(f64, f64)>,
+    truth: Option<(f64, f64)>,
 }
 
 impl Markers {
     fn of(state: &ExplorerState) -> Self {
+        let (slice, bounds) = (&state.view.slice, &state.config.actions);
+        let at = |a: &crate::action::Action| slice.uv(a, bounds);
         let r_star = state.mechanism.max_net_motion(&state.config) as f32;
         let k = state.shown_steps();
         let next = if k == state.steps().len() {
-            state.animation.as_ref().filter(|a| !a.interaction.is_done()).map(|a| a.interaction.action().clone())
+            state.animation.as_ref().filter(|a| !a.interaction.is_done()).and_then(|a| at(a.interaction.action()))
         } else {
-            state.steps().get(k).map(|s| s.result.action.clone())
+            state.steps().get(k).and_then(|s| at(&s.result.action))
         };
         Markers {
             tried: state
                 .steps()
                 .iter()
                 .take(k)
-                .map(|h| (h.result.action.clone(), h.result.net_motion as f32 / r_star.max(1e-6), h.by_user))
+                .filter_map(|h| Some((at(&h.result.action)?, h.result.net_motion as f32 / r_star.max(1e-6), h.by_user)))
                 .collect(),
             next,
-            best: state.shown_test().map(|t| t.result.action.clone()),
-            truth: state.view.show_truth.then(|| crate::action::Action::ground_truth(&state.mechanism, &state.config)),
-            slice: state.view.slice,
-            bounds: state.config.actions.clone(),
+            best: state.shown_test().and_then(|t| at(&t.result.action)),
+            truth: state.view.show_truth.then(|| crate::action::Action::ground_truth(&state.mechanism, &state.config)).and_then(|a| at(&a)),
         }
     }
 
     fn draw(&self, painter: &egui::Painter, disc: egui::Rect) {
-        let to_screen = |u: f64, v: f64| disc.min + egui::vec2(u as f32 * disc.width(), v as f32 * disc.height());
-        let (slice, bounds) = (&self.slice, &self.bounds);
-        for (action, reward, by_user) in &self.tried {
-            if let Some((u, v)) = slice.uv(action, bounds) {
-                let c = viridis(*reward);
-                let (fill, stroke) = (egui::Color32::from_rgb(c[0], c[1], c[2]), egui::Stroke::new(1.0, egui::Color32::WHITE));
-                if *by_user {
-                    let r = egui::Rect::from_center_size(to_screen(u, v), egui::vec2(7.0, 7.0));
-                    painter.rect(r, 0.0, fill, stroke, egui::StrokeKind::Middle);
-                } else {
-                    painter.circle(to_screen(u, v), 3.0, fill, stroke);
-                }
+        let to_screen = |(u, v): (f64, f64)| disc.min + egui::vec2(u as f32 * disc.width(), v as f32 * disc.height());
+        for &(uv, reward, by_user) in &self.tried {
+            let c = viridis(reward);
+            let (fill, stroke) = (egui::Color32::from_rgb(c[0], c[1], c[2]), egui::Stroke::new(1.0, egui::Color32::WHITE));
+            if by_user {
+                let r = egui::Rect::from_center_size(to_screen(uv), egui::vec2(7.0, 7.0));
+                painter.rect(r, 0.0, fill, stroke, egui::StrokeKind::Middle);
+            } else {
+                painter.circle(to_screen(uv), 3.0, fill, stroke);
             }
         }
-        if let Some((u, v)) = self.next.as_ref().and_then(|a| slice.uv(a, bounds)) {
-            painter.circle_stroke(to_screen(u, v), 6.0, egui::Stroke::new(2.0, egui::Color32::from_rgb(255, 80, 200)));
+        if let Some(uv) = self.next {
+            painter.circle_stroke(to_screen(uv), 6.0, egui::Stroke::new(2.0, egui::Color32::from_rgb(255, 80, 200)));
         }
-        if let Some((u, v)) = self.best.as_ref().and_then(|a| slice.uv(a, bounds)) {
-            let p = to_screen(u, v);
+        if let Some(uv) = self.best {
+            let p = to_screen(uv);
             let s = 5.0;
             let st = egui::Stroke::new(2.0, egui::Color32::from_rgb(255, 60, 60));
             painter.line_segment([p - egui::vec2(s, s), p + egui::vec2(s, s)], st);
             painter.line_segment([p - egui::vec2(s, -s), p + egui::vec2(s, -s)], st);
         }
-        if let Some((u, v)) = self.truth.as_ref().and_then(|a| slice.uv(a, bounds)) {
-            painter.circle_stroke(to_screen(u, v), 7.0, egui::Stroke::new(2.5, egui::Color32::from_rgb(0, 200, 120)));
+        if let Some(uv) = self.truth {
+            painter.circle_stroke(to_screen(uv), 7.0, egui::Stroke::new(2.5, egui::Color32::from_rgb(0, 200, 120)));
         }
     }
 }

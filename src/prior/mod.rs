@@ -83,11 +83,6 @@ impl Provenance {
     const BEST_MSE: &str = "best_validation_mse";
     const GIT_HASH: &str = "git_hash";
 
-    /// A provenance that records only the dataset.
-    pub fn from_dataset(dataset: impl Into<String>) -> Self {
-        Provenance { dataset: Some(dataset.into()), ..Default::default() }
-    }
-
     fn write(&self, meta: &mut HashMap<String, String>, path: &Path) -> Result<(), PriorError> {
         let mut put = |k: &str, v: Option<String>| {
             if let Some(v) = v {
@@ -110,7 +105,7 @@ impl Provenance {
         let number = |key: &str| all.get(key).map(|t| t.parse::<usize>().map_err(|_| bad(key))).transpose();
         let (training, network) = match optional::<crate::config::TrainingConfig>(all, p, Self::TRAINING) {
             Ok(t) => (t, optional(all, p, Self::NETWORK)?),
-            Err(e) => Self::read_legacy_training(all).ok_or(e)?,
+            Err(e) => Self::read_legacy_training(all, p)?.map(|(t, n)| (Some(t), Some(n))).ok_or(e)?,
         };
         Ok(Provenance {
             dataset: all.get(Self::DATASET).cloned(),
@@ -127,29 +122,32 @@ impl Provenance {
     /// among them) record the network's `hidden` and `normalise_actions` inside `training`:
     /// those two become the network record, the rest is today's training section. The other
     /// network fields were the reference's then (kernel, temperature), and features and
-    /// conditioning have their own keys.
+    /// conditioning have their own keys. `None`: not that layout either (the caller reports the
+    /// `training` key as invalid).
     fn read_legacy_training(
         all: &HashMap<String, String>,
-    ) -> Option<(Option<crate::config::TrainingConfig>, Option<crate::config::NetworkConfig>)> {
-        let mut v: serde_json::Value = serde_json::from_str(all.get(Self::TRAINING)?).ok()?;
-        let obj = v.as_object_mut()?;
-        let hidden = obj.remove("hidden")?.as_i64()?;
-        let normalise_actions = obj.remove("normalise_actions")?.as_bool()?;
-        let training = serde_json::from_value(v).ok()?;
-        fn parsed<T: serde::de::DeserializeOwned + Default>(all: &HashMap<String, String>, key: &str) -> T {
-            all.get(key).and_then(|t| serde_json::from_str(t).ok()).unwrap_or_default()
-        }
+        p: &str,
+    ) -> Result<Option<(crate::config::TrainingConfig, crate::config::NetworkConfig)>, PriorError> {
+        let legacy = || -> Option<(serde_json::Value, i64, bool)> {
+            let mut v: serde_json::Value = serde_json::from_str(all.get(Self::TRAINING)?).ok()?;
+            let obj = v.as_object_mut()?;
+            let hidden = obj.remove("hidden")?.as_i64()?;
+            let normalise_actions = obj.remove("normalise_actions")?.as_bool()?;
+            Some((v, hidden, normalise_actions))
+        };
+        let Some((rest, hidden, normalise_actions)) = legacy() else { return Ok(None) };
+        let Ok(training) = serde_json::from_value(rest) else { return Ok(None) };
         let network = crate::config::NetworkConfig {
             hidden,
             normalise_actions,
-            action_features: parsed(all, "action_features"),
-            conditioning: parsed(all, "conditioning"),
+            action_features: optional(all, p, "action_features")?.unwrap_or_default(),
+            conditioning: optional(all, p, "conditioning")?.unwrap_or_default(),
             ..Default::default()
         };
-        Some((Some(training), Some(network)))
+        Ok(Some((training, network)))
     }
 
-    /// One line for people: "L = 100 · symmetry · 200 epochs · val MSE 1.1e-4".
+    /// One line for people: "L = 100 · symmetry augmentation · 200 epochs · val MSE 1.7e-4".
     pub fn summary(&self) -> String {
         let mut parts = vec![];
         if let Some(l) = self.mechanisms {
@@ -271,10 +269,7 @@ pub fn load_checkpoint(
         Ok(())
     })?;
     net.vs.set_kind(Kind::Float);
-    let affine: Option<[(Vec<f64>, Vec<f64>); 2]> = optional(&all, &p, "action_affine")?;
-    if affine.is_some() {
-        net.set_action_affine(affine);
-    }
+    net.set_action_affine(optional(&all, &p, "action_affine")?);
     let info = CheckpointInfo { domain, hidden, image_rows: rows, image_cols: cols, provenance: Provenance::read(&all, &p)? };
     Ok((net, info))
 }
