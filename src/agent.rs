@@ -69,7 +69,8 @@ pub struct StepRecord {
     pub by_user: bool,
 }
 
-/// A best-estimate test execution (not GP data, not counted as an interaction).
+/// A best-estimate test execution (not counted as an interaction; GP data only with
+/// `protocol.tests_become_data`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct TestRecord {
     /// Exploration actions executed before this test.
@@ -90,6 +91,8 @@ pub struct Session {
     pub steps: Vec<StepRecord>,
     pub tests: Vec<TestRecord>,
     opts: SearchOptions,
+    /// Coarse candidates drawn (kept for [`Session::restarted`]).
+    candidate_count: usize,
 }
 
 impl Session {
@@ -102,6 +105,7 @@ impl Session {
         prior: Option<Arc<dyn PriorMean>>,
         candidates: usize,
     ) -> Result<Self, AgentError> {
+        let candidate_count = candidates;
         let prior: Arc<dyn PriorMean> = match (kind.uses_prior(), prior) {
             (true, Some(p)) => p,
             (true, None) => return Err(AgentError::NeedsPrior(kind.name())),
@@ -122,7 +126,13 @@ impl Session {
             opts: SearchOptions::from_config(config),
             config: config.clone(),
             prior,
+            candidate_count,
         })
+    }
+
+    /// The same agent on the same mechanism from the start (same prior, candidates, streams).
+    pub fn restarted(&self) -> Result<Session, AgentError> {
+        Session::new(self.kind, self.mechanism, &self.config, Some(self.prior.clone()), self.candidate_count)
     }
 
     pub fn gp(&self) -> &Gp {
@@ -194,18 +204,34 @@ impl Session {
         Ok(self.steps.last().expect("just pushed"))
     }
 
-    /// Records an executed best-estimate test (never GP data).
-    pub fn record_test(&mut self, result: InteractionResult) -> &TestRecord {
+    /// Records an executed best-estimate test: GP data only with `protocol.tests_become_data`.
+    pub fn record_test(&mut self, result: InteractionResult) -> Result<&TestRecord, AgentError> {
+        if self.tests_learn() {
+            absorb(&mut self.gp, self.prior.as_ref(), &result, self.policy, &self.config)?;
+        }
         self.tests.push(TestRecord { after: self.steps.len(), result });
-        self.tests.last().expect("just pushed")
+        Ok(self.tests.last().expect("just pushed"))
+    }
+
+    /// Whether tests become GP data (`protocol.tests_become_data`, for agents that learn).
+    pub fn tests_learn(&self) -> bool {
+        self.learns() && self.config.protocol.tests_become_data
     }
 
     /// The GP as it was after the first `k` exploration actions, rebuilt by the same updates
     /// (noise fits included) that built the live one: equal to it at k = steps.
     pub fn gp_after(&self, k: usize) -> Result<Gp, AgentError> {
         let mut gp = Gp::new(Kernel::for_policy(self.policy, &self.config.gp));
-        if self.learns() {
-            for s in self.steps.iter().take(k) {
+        if !self.learns() {
+            return Ok(gp);
+        }
+        // In the order they happened: the tests after i steps come before step i + 1.
+        let tests_after = |i: usize| self.tests.iter().filter(move |t| self.tests_learn() && t.after == i);
+        for i in 0..=k.min(self.steps.len()) {
+            for t in tests_after(i) {
+                absorb(&mut gp, self.prior.as_ref(), &t.result, self.policy, &self.config)?;
+            }
+            if let Some(s) = self.steps.get(i).filter(|_| i < k) {
                 absorb(&mut gp, self.prior.as_ref(), &s.result, self.policy, &self.config)?;
             }
         }

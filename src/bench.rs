@@ -300,6 +300,7 @@ fn prior(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
                 params: a.params,
                 net_motion: rng.random_range(0.0..0.1),
                 steps: 100,
+                displacement: None,
             });
         }
     }

@@ -422,6 +422,11 @@ pub struct TrainingConfig {
     pub batching: Batching,
     /// Where to train: `auto` (CUDA when libtorch sees a GPU, else the CPU), `cpu` or `cuda`.
     pub device: ComputeDevice,
+    /// Named improvement (0 = off, the reference): weight of an auxiliary loss that asks the
+    /// head's last hidden layer to predict the handle's world displacement (m) of each
+    /// interaction — observed by the robot, and unlike the distance it reveals which way the
+    /// mechanism moves (a door's hinge side). Training-only: the checkpoint is unchanged.
+    pub displacement_weight: f64,
 }
 
 /// `training.batching`.
@@ -460,6 +465,7 @@ impl Default for TrainingConfig {
             schedule: Schedule::Constant,
             batching: Batching::Grouped,
             device: ComputeDevice::Auto,
+            displacement_weight: 0.0,
         }
     }
 }
@@ -536,11 +542,22 @@ pub struct ProtocolConfig {
     /// count is then the exploration actions before the first successful execution, test or
     /// not (see `episode`).
     pub stop_when_opened: bool,
+    /// Named option (off = the reference): each best-estimate test's result also becomes GP
+    /// data, as a real robot sees what its test did. Tests still do not count as interactions;
+    /// a test that fails thus informs the next one instead of being repeated.
+    pub tests_become_data: bool,
 }
 
 impl Default for ProtocolConfig {
     fn default() -> Self {
-        Self { success_regret: 0.05, max_interactions: 100, mismatched_first_action: false, cpp_t_steps: 10, stop_when_opened: false }
+        Self {
+            success_regret: 0.05,
+            max_interactions: 100,
+            mismatched_first_action: false,
+            cpp_t_steps: 10,
+            stop_when_opened: false,
+            tests_become_data: false,
+        }
     }
 }
 
@@ -679,6 +696,10 @@ impl Config {
         }
         if !(self.training.validation_fraction >= 0.0 && self.training.validation_fraction < 1.0) {
             return Err(invalid("training.validation_fraction", self.training.validation_fraction, "must be in [0, 1)"));
+        }
+        let w = self.training.displacement_weight;
+        if !(w.is_finite() && w >= 0.0) {
+            return Err(invalid("training.displacement_weight", w, "must be a finite number ≥ 0 (0: off)"));
         }
         check_positive("protocol.success_regret", self.protocol.success_regret)?;
         Ok(())

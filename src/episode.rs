@@ -4,7 +4,8 @@
 //!
 //! Counting convention (one for every method): *interactions-to-success* is the number of
 //! executed exploration actions before the best-estimate test first reaches regret < 0.05.
-//! The test executions are recorded separately and never become GP data. For Random the
+//! The test executions are recorded separately and do not become GP data (with the named
+//! option `protocol.tests_become_data` they do, and still are not counted). For Random the
 //! best estimate is the best action observed so far, so its count equals the number of random
 //! actions up to and including the first successful one (the reference's Random count).
 //!
@@ -105,9 +106,9 @@ impl Episode {
 
     /// The next move to execute (the same one again until [`Episode::complete`] is called), or
     /// None once the episode has stopped.
-    pub fn next_move(&mut self) -> Option<&Move> {
+    pub fn next_move(&mut self) -> Result<Option<&Move>, AgentError> {
         if self.outcome.is_some() {
-            return None;
+            return Ok(None);
         }
         if self.pending.is_none() {
             let steps = self.session.steps.len();
@@ -120,7 +121,7 @@ impl Episode {
                 // Random's best estimate is its best action so far: with none, the test is a
                 // failure that is never executed.
                 let result = unexecuted_test(&mut self.session);
-                self.record_test(result);
+                self.record_test(result)?;
                 return self.next_move();
             }
             self.pending = Some(if test_due {
@@ -130,13 +131,13 @@ impl Episode {
                 Move::Explore(action, decision)
             });
         }
-        self.pending.as_ref()
+        Ok(self.pending.as_ref())
     }
 
     /// Records the executed result of the pending move.
     pub fn complete(&mut self, result: InteractionResult) -> Result<(), AgentError> {
         match self.pending.take() {
-            Some(Move::Test(_)) => self.record_test(result),
+            Some(Move::Test(_)) => self.record_test(result)?,
             Some(Move::Explore(_, decision)) => {
                 let opened = result.regret < self.session.config().protocol.success_regret;
                 self.session.observe(result, decision.as_ref())?;
@@ -166,7 +167,7 @@ impl Episode {
 
     /// Runs the episode to its end, executing every move in the simulator.
     pub fn run(&mut self) -> Result<EvalOutcome, AgentError> {
-        while let Some(m) = self.next_move() {
+        while let Some(m) = self.next_move()? {
             let action = m.action().clone();
             let result = sim::execute(&self.session.mechanism, &action, self.session.config())?;
             self.complete(result)?;
@@ -185,12 +186,12 @@ impl Episode {
         }
         let (action, _) = self.session.best_estimate();
         let result = sim::execute(&self.session.mechanism, &action, self.session.config())?;
-        let test = self.session.record_test(result).clone();
+        let test = self.session.record_test(result)?.clone();
         Ok(self.outcome_of(test, 1))
     }
 
-    fn record_test(&mut self, result: InteractionResult) {
-        let test = self.session.record_test(result).clone();
+    fn record_test(&mut self, result: InteractionResult) -> Result<(), AgentError> {
+        let test = self.session.record_test(result)?.clone();
         let success = test.result.regret < self.session.config().protocol.success_regret;
         let stop = match self.plan {
             Plan::UntilSuccess { cap } => success || test.after >= cap,
@@ -203,6 +204,7 @@ impl Episode {
             };
             self.outcome = Some(self.outcome_of(test, tests));
         }
+        Ok(())
     }
 
     /// The episode ends on an exploration action that opened the mechanism.
@@ -233,7 +235,15 @@ impl Episode {
 
 fn unexecuted_test(session: &mut Session) -> InteractionResult {
     let (action, _) = session.best_estimate();
-    InteractionResult { action, net_motion: 0.0, regret: 1.0, steps: 0, end: EndReason::Stalled, final_joint_position: 0.0 }
+    InteractionResult {
+        action,
+        net_motion: 0.0,
+        regret: 1.0,
+        steps: 0,
+        end: EndReason::Stalled,
+        final_joint_position: 0.0,
+        displacement: [0.0; 3],
+    }
 }
 
 /// §8.5 for one agent on one mechanism: `Plan::for_agent` run to its end.
@@ -242,10 +252,11 @@ pub fn evaluate_mechanism(session: Session, t: usize) -> Result<EvalOutcome, Age
     Episode::new(session, plan).run()
 }
 
-/// CPP, NN-only and CPP-T outcomes from one CPP session. Tests never become GP data and the
+/// CPP, NN-only and CPP-T outcomes from one CPP session. Tests do not become GP data and the
 /// search is deterministic, so CPP's session after k exploration steps is the state CPP-T
 /// reaches with T = k: NN-only is its test at 0, CPP-T its test at T, CPP its first success.
-/// Equal to three separate runs (tested).
+/// Equal to three separate runs (tested). With `protocol.tests_become_data` CPP's later steps
+/// depend on its tests, so CPP-T runs in a session of its own.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct CppFamilyOutcome {
     pub cpp: EvalOutcome,
@@ -255,10 +266,14 @@ pub struct CppFamilyOutcome {
 
 pub fn evaluate_cpp_family(session: Session, t: usize) -> Result<CppFamilyOutcome, AgentError> {
     let cap = session.config().protocol.max_interactions;
+    let fresh = session.tests_learn().then(|| session.restarted()).transpose()?;
     let mut episode = Episode::new(session, Plan::UntilSuccess { cap });
     let cpp = episode.run()?;
     let nn_only = episode.test_after(0)?;
-    let cpp_t = episode.test_after(t)?;
+    let cpp_t = match fresh {
+        Some(s) => Episode::new(s, Plan::Fixed { t }).run()?,
+        None => episode.test_after(t)?,
+    };
     Ok(CppFamilyOutcome { cpp, nn_only, cpp_t })
 }
 
@@ -307,13 +322,48 @@ mod tests {
         }
     }
 
+    /// `protocol.tests_become_data`: the GP holds every executed test too, the rebuilt GP
+    /// (the explorer's scrub) equals the live one, the count still excludes tests, and the
+    /// family's CPP-T is a session of its own; off, nothing of this happens.
+    #[test]
+    fn tests_become_data_when_asked_and_the_family_still_equals_separate_runs() {
+        let mut c = Config::default();
+        c.protocol.max_interactions = 12;
+        c.protocol.tests_become_data = true;
+        for (domain, seed) in [(MechanismKind::Slider, 11), (MechanismKind::Door, 13)] {
+            let m = Mechanism::from_seed(domain, seed, &c);
+            let mut e = Episode::new(session(AgentKind::Cpp, m, &c), Plan::UntilSuccess { cap: 12 });
+            let out = e.run().unwrap();
+            let s = e.session();
+            assert_eq!(s.gp().len(), s.steps.len() + s.tests.len(), "{domain} {seed}");
+            assert_eq!(out.interactions, s.steps.len().min(12));
+            let rebuilt = s.gp_after(s.steps.len()).unwrap();
+            for t in &s.tests {
+                let (a, b) = (rebuilt.predict(&t.result.action.params), s.gp().predict(&t.result.action.params));
+                assert_eq!((a.mean, a.var_latent), (b.mean, b.var_latent), "{domain} {seed}");
+            }
+            for t in [0, 4] {
+                let family = evaluate_cpp_family(session(AgentKind::Cpp, m, &c), t).unwrap();
+                let alone = |kind| evaluate_mechanism(session(kind, m, &c), t).unwrap();
+                assert_eq!(family.cpp, alone(AgentKind::Cpp), "{domain} {seed} T={t}");
+                assert_eq!(family.nn_only, alone(AgentKind::NnOnly), "{domain} {seed} T={t}");
+                assert_eq!(family.cpp_t, alone(AgentKind::CppT), "{domain} {seed} T={t}");
+            }
+        }
+        c.protocol.tests_become_data = false;
+        let m = Mechanism::from_seed(MechanismKind::Door, 13, &c);
+        let mut e = Episode::new(session(AgentKind::Cpp, m, &c), Plan::UntilSuccess { cap: 12 });
+        e.run().unwrap();
+        assert_eq!(e.session().gp().len(), e.session().steps.len());
+    }
+
     #[test]
     fn the_episode_tests_first_and_stops_on_success() {
         let c = Config::default();
         let m = Mechanism::from_seed(MechanismKind::Slider, 5, &c);
         let mut e = Episode::new(session(AgentKind::GpUcb, m, &c), Plan::UntilSuccess { cap: 100 });
-        assert!(matches!(e.next_move(), Some(Move::Test(_))), "the zero-shot test comes first");
-        let again = e.next_move().unwrap().action().clone();
+        assert!(matches!(e.next_move(), Ok(Some(Move::Test(_)))), "the zero-shot test comes first");
+        let again = e.next_move().unwrap().unwrap().action().clone();
         assert_eq!(&again, e.pending().unwrap().action(), "the same move until completed");
         let out = e.run().unwrap();
         let s = e.session();
@@ -321,7 +371,7 @@ mod tests {
         assert_eq!(s.tests.len(), s.steps.len() + 1, "one test before each exploration and one after the last");
         assert!(out.success && s.tests[..s.tests.len() - 1].iter().all(|t| t.result.regret >= c.protocol.success_regret));
         let first = s.tests[0].result.clone();
-        assert!(e.next_move().is_none());
+        assert!(e.next_move().unwrap().is_none());
         assert!(matches!(e.complete(first), Err(AgentError::NoPendingMove)));
     }
 

@@ -215,6 +215,9 @@ pub struct InteractionResult {
     pub end: EndReason,
     /// Final joint position (m or rad).
     pub final_joint_position: f64,
+    /// p_base(end) − p_base(start) in the world (m): what the robot sees its hand do, the
+    /// target of the prior's optional displacement loss (`training.displacement_weight`).
+    pub displacement: [f64; 3],
 }
 
 /// The moving part after one physics step, kept so an interaction can be scrubbed afterwards.
@@ -356,7 +359,8 @@ impl Interaction {
     /// The outcome once the interaction has ended.
     pub fn result(&self) -> Option<InteractionResult> {
         let end = self.end?;
-        let net_motion = (self.world.handle_base() - self.start).length();
+        let displacement = self.world.handle_base() - self.start;
+        let net_motion = displacement.length();
         Some(InteractionResult {
             action: self.action.clone(),
             net_motion,
@@ -364,6 +368,7 @@ impl Interaction {
             steps: self.steps,
             end,
             final_joint_position: self.world.joint_position(),
+            displacement: displacement.to_array(),
         })
     }
 

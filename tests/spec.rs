@@ -341,7 +341,8 @@ mod render {
     }
     /// `training.augment = "symmetry"` is exact: an augmented image is (up to resampling at
     /// edges) the render of the transformed mechanism, and the transformed action moves the
-    /// transformed mechanism as far as the original action moved the original.
+    /// transformed mechanism as far as the original action moved the original, along the
+    /// transformed displacement.
     #[test]
     fn symmetry_augmentation_matches_a_real_render_and_a_real_rollout() {
         use articulate::prior::augment::BoardSymmetry;
@@ -381,6 +382,10 @@ mod render {
                         r0.net_motion,
                         r1.net_motion
                     );
+                    // The displacement loss's target transforms with the board (`apply_vector`).
+                    let (want, got) = (g.apply_vector(r0.displacement), r1.displacement);
+                    let err = (0..3).map(|i| (want[i] - got[i]).powi(2)).sum::<f64>().sqrt();
+                    assert!(err < 2e-3 + 0.02 * r0.net_motion, "{kind} {seed} {g:?}: displacement {got:?}, expected {want:?}");
                 }
             }
         }

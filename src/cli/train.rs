@@ -76,6 +76,9 @@ pub struct TrainArgs {
     /// Initial spatial-softmax temperature (default `network.initial_temperature`, 1.0).
     #[arg(long)]
     pub temperature: Option<f64>,
+    /// Weight of the auxiliary handle-displacement loss (default `training.displacement_weight`, 0: off).
+    #[arg(long)]
+    pub displacement_weight: Option<f64>,
     /// Use only the first L mechanisms and M interactions of each.
     #[arg(long)]
     pub l: Option<usize>,
@@ -125,6 +128,7 @@ impl TrainArgs {
         t.threads = self.threads.unwrap_or(t.threads);
         t.augment = self.augment.unwrap_or(t.augment);
         t.schedule = self.schedule.unwrap_or(t.schedule);
+        t.displacement_weight = self.displacement_weight.unwrap_or(t.displacement_weight);
         config.validate().context("the train flags give an invalid configuration")?;
         Ok(config)
     }
@@ -137,8 +141,11 @@ impl TrainArgs {
         let dataset = self.data.display().to_string();
         let logs = articulate::experiment::train_to_checkpoint(&ds, &config, &self.out, &dataset, &mut |e| {
             bar.inc(1);
-            let line =
+            let mut line =
                 format!("epoch {:>3}: train {:.3e}  validation {:.3e}  {:.1} s", e.epoch, e.train_loss, e.validation_loss, e.seconds);
+            if e.displacement_loss.is_finite() {
+                line += &format!("  displacement {:.3e}", e.displacement_loss);
+            }
             if bar.is_hidden() { tracing::info!("{line}") } else { bar.println(line) }
         })
         .context("training")?;

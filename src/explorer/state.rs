@@ -394,7 +394,10 @@ impl ExplorerState {
         loop {
             let animate_tests = self.view.animate_tests;
             let next = match self.ensure_episode() {
-                Ok(e) => e.next_move().cloned(),
+                Ok(e) => match e.next_move() {
+                    Ok(m) => m.cloned(),
+                    Err(e) => return self.fail(e.into()),
+                },
                 Err(e) => return self.fail(e.into()),
             };
             match next {

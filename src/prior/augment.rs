@@ -126,6 +126,14 @@ impl BoardSymmetry {
         params[0] = p;
     }
 
+    /// A world vector (a handle displacement) under the symmetry: the rotation acts in the
+    /// board's x–z plane as on the mechanism, the mirror negates x, y (depth) is unchanged.
+    pub fn apply_vector(&self, v: [f64; 3]) -> [f64; 3] {
+        let (s, c) = self.rotation.sin_cos();
+        let (x, z) = (c * v[0] - s * v[2], s * v[0] + c * v[2]);
+        [if self.mirror { -x } else { x }, v[1], z]
+    }
+
     /// The transformed mechanism itself (for tests against a real render and a real rollout).
     pub fn apply_mechanism(&self, m: &Mechanism, config: &Config) -> Mechanism {
         let axis = CropFrame::axis_board(config);

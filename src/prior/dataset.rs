@@ -3,7 +3,8 @@
 //!
 //! On disk: `dataset.json` (version, domain, collection settings, mechanisms) and
 //! `arrays.safetensors` (images u8 [L, 118, 116, 3]; per interaction: mechanism i64, policy u8,
-//! params f32 [N, 3] zero-padded, net_motion f32, steps i64).
+//! params f32 [N, 3] zero-padded, net_motion f32, steps i64; and, in datasets collected since
+//! the displacement loss, displacement f32 [N, 3] — absent from older ones, which stay readable).
 
 use super::PriorError;
 use super::store::{self, Array, Loaded};
@@ -23,6 +24,8 @@ pub struct Sample {
     pub params: Vec<f64>,
     pub net_motion: f64,
     pub steps: usize,
+    /// The handle's world displacement (m), when the dataset recorded it.
+    pub displacement: Option<[f64; 3]>,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -52,6 +55,11 @@ impl Dataset {
     }
 
     /// The first `l` mechanisms with the first `m` interactions of each (§9.3).
+    /// Whether every interaction carries its handle displacement (needed by the displacement loss).
+    pub fn has_displacements(&self) -> bool {
+        self.samples.iter().all(|s| s.displacement.is_some())
+    }
+
     pub fn prefix(&self, l: usize, m: usize) -> Dataset {
         let l = l.min(self.mechanisms.len());
         let mut counts = vec![0usize; l];
@@ -99,16 +107,25 @@ impl Dataset {
         let motion: Vec<f32> = self.samples.iter().map(|s| s.net_motion as f32).collect();
         let steps: Vec<i64> = self.samples.iter().map(|s| s.steps as i64).collect();
         let l = self.images.len();
+        let recorded = self.samples.iter().filter(|s| s.displacement.is_some()).count();
+        if recorded != 0 && recorded != n {
+            return Err(err(format!("{recorded} of {n} interactions carry a displacement: all or none must")));
+        }
+        let displacement: Vec<f32> = self.samples.iter().flat_map(|s| s.displacement.unwrap_or_default()).map(|v| v as f32).collect();
+        let mut arrays = vec![
+            ("images".into(), Array::U8(&pixels, vec![l, rows as usize, cols as usize, 3])),
+            ("mechanism".into(), Array::I64(&mech, vec![n])),
+            ("policy".into(), Array::U8(&policy, vec![n])),
+            ("params".into(), Array::F32(&params, vec![n, 3])),
+            ("net_motion".into(), Array::F32(&motion, vec![n])),
+            ("steps".into(), Array::I64(&steps, vec![n])),
+        ];
+        if recorded == n && n > 0 {
+            arrays.push(("displacement".into(), Array::F32(&displacement, vec![n, 3])));
+        }
         store::write(
             &dir.join("arrays.safetensors"),
-            vec![
-                ("images".into(), Array::U8(&pixels, vec![l, rows as usize, cols as usize, 3])),
-                ("mechanism".into(), Array::I64(&mech, vec![n])),
-                ("policy".into(), Array::U8(&policy, vec![n])),
-                ("params".into(), Array::F32(&params, vec![n, 3])),
-                ("net_motion".into(), Array::F32(&motion, vec![n])),
-                ("steps".into(), Array::I64(&steps, vec![n])),
-            ],
+            arrays,
             HashMap::from([("dataset_version".to_string(), DATASET_VERSION.to_string())]),
         )?;
         let header = Header {
@@ -149,6 +166,14 @@ impl Dataset {
         file.expect_shape("net_motion", &[n], &ms, "f32")?;
         let (steps, ss) = file.i64("steps")?;
         file.expect_shape("steps", &[n], &ss, "i64")?;
+        let displacement = match file.has("displacement")? {
+            true => {
+                let (d, ds) = file.f32("displacement")?;
+                file.expect_shape("displacement", &[n, 3], &ds, "f32")?;
+                Some(d)
+            }
+            false => None,
+        };
         let mut samples = Vec::with_capacity(n);
         for i in 0..n {
             let policy = match policy[i] {
@@ -166,6 +191,7 @@ impl Dataset {
                 params: params[i * 3..i * 3 + policy.dim()].iter().map(|&v| v as f64).collect(),
                 net_motion: motion[i] as f64,
                 steps: steps[i].max(0) as usize,
+                displacement: displacement.as_ref().map(|d| [0, 1, 2].map(|j| d[i * 3 + j] as f64)),
             });
         }
         Ok(Dataset { domain: header.domain, mechanisms: header.mechanisms, images, samples, info: header.info })

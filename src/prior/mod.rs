@@ -340,7 +340,14 @@ mod tests {
                 let pitch: f64 = rng.random_range(-3.1..0.0);
                 let q: f64 = rng.random_range(-0.25..0.25);
                 let y = 0.1 * (-(pitch + cx as f64 / 116.0 * 3.0).powi(2)).exp() * q.abs() * 4.0;
-                ds.samples.push(Sample { mechanism: k, policy: PolicyType::Prismatic, params: vec![pitch, q], net_motion: y, steps: 100 });
+                ds.samples.push(Sample {
+                    mechanism: k,
+                    policy: PolicyType::Prismatic,
+                    params: vec![pitch, q],
+                    net_motion: y,
+                    steps: 100,
+                    displacement: None,
+                });
             }
         }
         ds
@@ -382,6 +389,45 @@ mod tests {
         assert_eq!(a, b, "same seed, same augmented training");
         assert_ne!(a, none, "the augmentation must change what the network sees");
         assert!(a.iter().all(|l| l.is_finite()));
+    }
+
+    /// The displacement loss (`training.displacement_weight`): refused on data without
+    /// displacements, trains the same variables as without (the checkpoint is the prior only),
+    /// changes the training, and lowers its own loss; the dataset keeps the displacements.
+    #[test]
+    fn displacement_loss_needs_its_data_and_leaves_the_checkpoint_a_prior() {
+        let mut c = Config::default();
+        let t = &mut c.training;
+        (t.epochs, t.validation_fraction, t.threads, t.validate_every, t.device) = (40, 0.0, 1, 1, crate::config::ComputeDevice::Cpu);
+        let mut ds = synthetic(3, 16);
+        c.training.displacement_weight = 1.0;
+        let e = train(&ds, &c, &mut |_| {}).unwrap_err();
+        assert!(e.to_string().contains("displacement"), "{e}");
+        for s in &mut ds.samples {
+            // A displacement along the commanded direction, as far as the reward says.
+            let (p, q) = (s.params[0], s.params[1]);
+            s.displacement = Some([s.net_motion * q.signum() * p.cos(), 0.0, -s.net_motion * q.signum() * p.sin()]);
+        }
+        let dir = std::env::temp_dir().join(format!("articulate-displacement-{}", std::process::id()));
+        ds.save(&dir).unwrap();
+        let back = Dataset::load(&dir).unwrap();
+        for (a, b) in back.samples.iter().zip(&ds.samples) {
+            assert_eq!(a.displacement, b.displacement.map(|d| d.map(|v| v as f32 as f64)), "stored as f32");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+        let (with, logs) = train(&ds, &c, &mut |_| {}).unwrap();
+        c.training.displacement_weight = 0.0;
+        let (without, plain) = train(&ds, &c, &mut |_| {}).unwrap();
+        let names = |n: &PriorNet| {
+            let mut v: Vec<String> = n.vs.variables().into_keys().collect();
+            v.sort();
+            v
+        };
+        assert_eq!(names(&with), names(&without));
+        assert_ne!(logs.iter().map(|e| e.train_loss).collect::<Vec<_>>(), plain.iter().map(|e| e.train_loss).collect::<Vec<_>>());
+        assert!(plain.iter().all(|e| e.displacement_loss.is_nan()));
+        let (first, last) = (logs[0].displacement_loss, logs.last().unwrap().displacement_loss);
+        assert!(last < 0.5 * first, "displacement loss {first} -> {last}");
     }
 
     #[test]

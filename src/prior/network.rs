@@ -207,6 +207,17 @@ impl PriorNet {
 
     /// Prediction for actions (N × n) with their image embeddings (N × 2h).
     pub fn head(&self, policy: PolicyType, actions: &Tensor, z_im: &Tensor) -> Tensor {
+        self.reward_layer(&self.head_hidden(policy, actions, z_im))
+    }
+
+    /// The reward from the head's last hidden layer.
+    pub fn reward_layer(&self, hidden: &Tensor) -> Tensor {
+        self.fc5.forward(hidden).squeeze_dim(1)
+    }
+
+    /// The head's last hidden layer (N × 2h), which the reward layer reads (and, in training,
+    /// the displacement loss's layer).
+    pub fn head_hidden(&self, policy: PolicyType, actions: &Tensor, z_im: &Tensor) -> Tensor {
         let (l0, l2) = &self.encoders[policy.index()];
         let mut z_a = l2.forward(&l0.forward(&self.encoder_input(policy, actions)).relu());
         if let Some(film) = &self.film {
@@ -216,8 +227,7 @@ impl PriorNet {
         }
         let x = Tensor::cat(&[z_a, z_im.shallow_clone()], 1);
         let x = self.fc1.forward(&x).relu();
-        let x = self.fc2.forward(&x).relu();
-        self.fc5.forward(&x).squeeze_dim(1)
+        self.fc2.forward(&x).relu()
     }
 
     /// Full forward pass, one image per action.

@@ -96,6 +96,11 @@ impl Loaded {
         Ok((v.data().to_vec(), v.shape().to_vec()))
     }
 
+    /// Whether the file holds a tensor of this name (for optional arrays).
+    pub fn has(&self, name: &str) -> Result<bool, StoreError> {
+        Ok(self.parsed()?.names().contains(&name))
+    }
+
     pub fn f32(&self, name: &str) -> Result<(Vec<f32>, Vec<usize>), StoreError> {
         let (b, s) = self.view(name, Dtype::F32)?;
         Ok((b.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect(), s))

@@ -16,7 +16,7 @@ use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
-use tch::nn::OptimizerConfig;
+use tch::nn::{Module, OptimizerConfig};
 use tch::{Device, Kind, Tensor};
 
 pub use crate::config::Batching;
@@ -28,6 +28,8 @@ pub struct EpochLog {
     pub validation_loss: f64,
     pub seconds: f64,
     pub samples: usize,
+    /// Mean batch MSE of the displacement loss (m²; NaN when `training.displacement_weight` is 0).
+    pub displacement_loss: f64,
 }
 
 /// Everything training needs, as tensors.
@@ -69,7 +71,40 @@ pub(crate) fn batch_loss_for_test(
 type BatchSymmetries = std::collections::HashMap<usize, BoardSymmetry>;
 
 fn batch_loss(net: &PriorNet, ds: &Dataset, t: &Tensors, policy: PolicyType, batch: &[usize], grouped: bool, device: Device) -> Tensor {
-    augmented_batch_loss(net, ds, t, policy, batch, grouped, device, None)
+    augmented_batch_loss(net, ds, t, policy, batch, grouped, device, None, None).0
+}
+
+/// The displacement loss's layer (`training.displacement_weight`), in its own variable store
+/// so that the checkpoint holds only the prior.
+struct Displacement {
+    vs: tch::nn::VarStore,
+    layer: tch::nn::Linear,
+    weight: f64,
+}
+
+impl Displacement {
+    fn new(net: &PriorNet, weight: f64, device: Device) -> Self {
+        let vs = tch::nn::VarStore::new(device);
+        let layer = tch::nn::linear(vs.root() / "displacement", 2 * net.hidden, 3, Default::default());
+        Displacement { vs, layer, weight }
+    }
+
+    /// The batch's targets (N × 3, m), transformed with each mechanism's symmetry.
+    fn targets(ds: &Dataset, batch: &[usize], symmetries: Option<&BatchSymmetries>, device: Device) -> Tensor {
+        let flat: Vec<f32> = batch
+            .iter()
+            .flat_map(|&i| {
+                let s = &ds.samples[i];
+                let d = s.displacement.unwrap_or_default();
+                let d = match symmetries.and_then(|g| g.get(&s.mechanism)) {
+                    Some(g) => g.apply_vector(d),
+                    None => d,
+                };
+                d.map(|v| v as f32)
+            })
+            .collect();
+        Tensor::from_slice(&flat).reshape([-1, 3]).to_device(device)
+    }
 }
 
 /// The batch's loss; with symmetries (and the config for the camera model), each mechanism's
@@ -84,7 +119,8 @@ fn augmented_batch_loss(
     grouped: bool,
     device: Device,
     augment: Option<(&BatchSymmetries, &Config)>,
-) -> Tensor {
+    displacement: Option<&Displacement>,
+) -> (Tensor, Option<Tensor>) {
     let dim = policy.dim() as i64;
     let flat: Vec<f32> = batch
         .iter()
@@ -120,13 +156,15 @@ fn augmented_batch_loss(
         }
         None => t.images.index_select(0, &Tensor::from_slice(&unique).to_device(device)),
     };
-    let pred = if grouped {
-        let (z, _) = net.encode_images(&imgs);
-        net.head(policy, &actions, &z.index_select(0, &local))
-    } else {
-        net.forward(policy, &actions, &imgs.index_select(0, &local))
-    };
-    (pred - y).square().mean(Kind::Float)
+    let z = if grouped { net.encode_images(&imgs).0.index_select(0, &local) } else { net.encode_images(&imgs.index_select(0, &local)).0 };
+    let hidden = net.head_hidden(policy, &actions, &z);
+    let pred = net.reward_layer(&hidden);
+    let reward_loss = (pred - y).square().mean(Kind::Float);
+    let displacement_loss = displacement.map(|d| {
+        let target = Displacement::targets(ds, batch, augment.map(|(g, _)| g), device);
+        (d.layer.forward(&hidden) - target).square().mean(Kind::Float)
+    });
+    (reward_loss, displacement_loss)
 }
 
 /// A random symmetry for each mechanism of the batch, from the augmentation's own stream.
@@ -240,6 +278,19 @@ pub fn train(ds: &Dataset, config: &Config, on_epoch: &mut dyn FnMut(&EpochLog))
         best_vs.set_action_normalisation(&config.actions);
     }
     let mut opt = tch::nn::Adam::default().build(&net.vs, opts.learning_rate)?;
+    let displacement = match opts.displacement_weight {
+        0.0 => None,
+        _ if !ds.has_displacements() => {
+            return Err(PriorError::Dataset {
+                path: "(training data)".into(),
+                detail: "training.displacement_weight needs each interaction's handle displacement, which this dataset \
+                         (collected before they were recorded) lacks: collect it again"
+                    .into(),
+            });
+        }
+        w => Some(Displacement::new(&net, w, device)),
+    };
+    let mut displacement_opt = displacement.as_ref().map(|d| tch::nn::Adam::default().build(&d.vs, opts.learning_rate)).transpose()?;
     let l = ds.mechanisms.len();
     let n_val = ((l as f64) * opts.validation_fraction).round() as usize;
     let first_val = l - n_val.min(l.saturating_sub(1));
@@ -249,23 +300,40 @@ pub fn train(ds: &Dataset, config: &Config, on_epoch: &mut dyn FnMut(&EpochLog))
     for epoch in 1..=opts.epochs {
         let t0 = std::time::Instant::now();
         if opts.schedule != Schedule::Constant {
-            opt.set_lr(opts.schedule.rate(opts.learning_rate, epoch, opts.epochs));
+            let rate = opts.schedule.rate(opts.learning_rate, epoch, opts.epochs);
+            opt.set_lr(rate);
+            if let Some(o) = displacement_opt.as_mut() {
+                o.set_lr(rate);
+            }
         }
         let batches = epoch_batches(ds, &t, first_val, opts, &mut rng);
-        let (mut sum, mut samples) = (0.0, 0);
+        let (mut sum, mut displacement_sum, mut samples) = (0.0, 0.0, 0);
         for (policy, batch) in &batches {
             let grouped = opts.batching == Batching::Grouped;
-            let loss = match opts.augment {
-                Augment::None => batch_loss(&net, ds, &t, *policy, batch, grouped, device),
-                Augment::Symmetry => {
-                    let g = draw_symmetries(ds, batch, config, &mut augment_rng);
-                    augmented_batch_loss(&net, ds, &t, *policy, batch, grouped, device, Some((&g, config)))
-                }
+            let symmetries = match opts.augment {
+                Augment::None => None,
+                Augment::Symmetry => Some(draw_symmetries(ds, batch, config, &mut augment_rng)),
             };
-            opt.backward_step(&loss);
+            let augment = symmetries.as_ref().map(|g| (g, config));
+            let (loss, aux) = augmented_batch_loss(&net, ds, &t, *policy, batch, grouped, device, augment, displacement.as_ref());
+            match (aux, displacement.as_ref(), displacement_opt.as_mut()) {
+                (Some(aux), Some(d), Some(aux_opt)) => {
+                    opt.zero_grad();
+                    aux_opt.zero_grad();
+                    (&loss + &aux * d.weight).backward();
+                    opt.step();
+                    aux_opt.step();
+                    displacement_sum += aux.double_value(&[]);
+                }
+                _ => opt.backward_step(&loss),
+            }
             sum += loss.double_value(&[]);
             samples += batch.len();
         }
+        let displacement_loss = match displacement {
+            Some(_) => displacement_sum / batches.len().max(1) as f64,
+            None => f64::NAN,
+        };
         let train_loss = sum / batches.len().max(1) as f64;
         let validate = epoch % opts.validate_every.max(1) == 0 || epoch == opts.epochs;
         let validation_loss = match (validate, first_val < l) {
@@ -280,7 +348,7 @@ pub fn train(ds: &Dataset, config: &Config, on_epoch: &mut dyn FnMut(&EpochLog))
             best_loss = validation_loss;
             best_vs.vs.copy(&net.vs)?;
         }
-        let log = EpochLog { epoch, train_loss, validation_loss, seconds: t0.elapsed().as_secs_f64(), samples };
+        let log = EpochLog { epoch, train_loss, validation_loss, seconds: t0.elapsed().as_secs_f64(), samples, displacement_loss };
         on_epoch(&log);
         logs.push(log);
     }
