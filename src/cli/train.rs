@@ -31,8 +31,10 @@ pub struct CollectArgs {
 
 #[derive(Args)]
 pub struct TrainArgs {
-    #[arg(long)]
-    pub data: PathBuf,
+    /// Training data (`collect`'s folder). Repeat it to train on several datasets of the same
+    /// mechanisms together (e.g. GP-UCB and Random data of the same seeds).
+    #[arg(long, required = true)]
+    pub data: Vec<PathBuf>,
     #[arg(long)]
     pub out: PathBuf,
     #[arg(long)]
@@ -134,11 +136,19 @@ impl TrainArgs {
     }
 
     pub fn run(self, config: Config) -> Result<()> {
-        let ds = Dataset::load(&self.data)?;
-        let ds = ds.prefix(self.l.unwrap_or(usize::MAX), self.m.unwrap_or(usize::MAX));
+        let (l, m) = (self.l.unwrap_or(usize::MAX), self.m.unwrap_or(usize::MAX));
+        let mut merged: Option<Dataset> = None;
+        for path in &self.data {
+            let ds = Dataset::load(path).with_context(|| format!("loading {}", path.display()))?.prefix(l, m);
+            merged = Some(match merged {
+                None => ds,
+                Some(all) => all.merged(ds).with_context(|| format!("merging {}", path.display()))?,
+            });
+        }
+        let ds = merged.context("no --data given")?;
         let config = self.apply(config)?;
         let bar = super::progress_bar(config.training.epochs as u64, &format!("train on {} interactions", ds.samples.len()));
-        let dataset = self.data.display().to_string();
+        let dataset = self.data.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(" + ");
         let logs = articulate::experiment::train_to_checkpoint(&ds, &config, &self.out, &dataset, &mut |e| {
             bar.inc(1);
             let mut line =

@@ -84,6 +84,31 @@ impl Dataset {
         }
     }
 
+    /// This dataset's interactions followed by `other`'s, which must be on the same mechanisms
+    /// in the same order (e.g. GP-UCB and Random data of the same seeds; each with its image).
+    pub fn merged(mut self, other: Dataset) -> Result<Dataset, PriorError> {
+        let err = |detail: String| PriorError::Dataset { path: "(merged datasets)".into(), detail };
+        if other.domain != self.domain {
+            return Err(err(format!("a {} dataset cannot be merged with a {} one", self.domain, other.domain)));
+        }
+        if other.mechanisms != self.mechanisms {
+            let seeds = |d: &Dataset| d.mechanisms.iter().map(|m| m.seed).take(3).collect::<Vec<_>>();
+            return Err(err(format!(
+                "the datasets hold different mechanisms ({} from seeds {:?}…, {} from {:?}…): merge data of the same seeds",
+                self.mechanisms.len(),
+                seeds(&self),
+                other.mechanisms.len(),
+                seeds(&other)
+            )));
+        }
+        if other.has_displacements() != self.has_displacements() {
+            return Err(err("one dataset records displacements and the other does not".into()));
+        }
+        self.samples.extend(other.samples);
+        self.info = serde_json::json!({ "merged": [self.info, other.info] });
+        Ok(self)
+    }
+
     pub fn save(&self, dir: &Path) -> Result<(), PriorError> {
         let err = |detail: String| PriorError::Dataset { path: dir.display().to_string(), detail };
         std::fs::create_dir_all(dir).map_err(|e| err(e.to_string()))?;

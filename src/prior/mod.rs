@@ -431,6 +431,21 @@ mod tests {
     }
 
     #[test]
+    fn datasets_of_the_same_mechanisms_merge_and_others_are_refused() {
+        let a = synthetic(3, 4);
+        let mut b = a.clone();
+        b.samples.truncate(6);
+        let merged = a.clone().merged(b.clone()).unwrap();
+        assert_eq!(merged.samples.len(), 18);
+        assert_eq!(merged.samples[12..], b.samples[..]);
+        let e = a.clone().merged(synthetic(2, 4)).unwrap_err();
+        assert!(e.to_string().contains("different mechanisms"), "{e}");
+        let mut door = b;
+        door.domain = MechanismKind::Door;
+        assert!(a.merged(door).is_err());
+    }
+
+    #[test]
     fn checkpoints_round_trip_and_bad_files_fail_cleanly() {
         let c = Config::default();
         let net = PriorNet::new(Device::Cpu, 8, c.network.kernel_size, 1.0);
