@@ -28,7 +28,8 @@ def main() -> None:
     print("| run | interactions median (q25–q75) | successes | final regret median | capped |")
     print("|---|---|---|---|---|")
     for path in sorted(folder.glob("*.json")):
-        print(row(path))
+        if "summary" in (out := json.loads(path.read_text())) and "median" in out["summary"]:
+            print(row(path))  # evaluate files only (diagnose writes JSON too)
 
 
 if __name__ == "__main__":
