@@ -142,6 +142,21 @@ pub enum Strategy {
     Random,
     /// M steps of no-prior GP-UCB per mechanism (500 candidates).
     GpUcb,
+    /// Named data recipe: M steps of GP-UCB, then M random actions, on each mechanism (2M
+    /// interactions). GP-UCB's own data hardly ever pull on a door's wrong hinge side, which
+    /// leaves the prior side-blind there (docs/RESULTS.md); random actions do.
+    GpUcbRandom,
+}
+
+impl Strategy {
+    /// The agents that collect, one after the other, M interactions each on every mechanism.
+    pub fn passes(self) -> &'static [AgentKind] {
+        match self {
+            Strategy::Random => &[AgentKind::Random],
+            Strategy::GpUcb => &[AgentKind::GpUcb],
+            Strategy::GpUcbRandom => &[AgentKind::GpUcb, AgentKind::Random],
+        }
+    }
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -164,15 +179,15 @@ pub struct CollectedMechanism {
 /// Runs the interactions of one training mechanism.
 pub fn collect_mechanism(spec: &CollectSpec, index: usize, config: &Config) -> Result<CollectedMechanism, AgentError> {
     let m = Mechanism::from_seed(spec.domain, spec.seed_start + index as u64, config);
-    let kind = match spec.strategy {
-        Strategy::Random => AgentKind::Random,
-        Strategy::GpUcb => AgentKind::GpUcb,
-    };
-    let mut s = Session::new(kind, m, config, None, config.search.candidates_collect)?;
-    for _ in 0..spec.interactions {
-        s.explore_step()?;
+    let mut results = Vec::with_capacity(spec.interactions * spec.strategy.passes().len());
+    for &kind in spec.strategy.passes() {
+        let mut s = Session::new(kind, m, config, None, config.search.candidates_collect)?;
+        for _ in 0..spec.interactions {
+            s.explore_step()?;
+        }
+        results.extend(s.steps.into_iter().map(|r| r.result));
     }
-    Ok(CollectedMechanism { index, mechanism: m, results: s.steps.into_iter().map(|r| r.result).collect() })
+    Ok(CollectedMechanism { index, mechanism: m, results })
 }
 
 /// The prior's dataset from collected interactions and each mechanism's context image.
@@ -275,3 +290,21 @@ pub fn collect(
 pub mod diagnose;
 pub mod plots;
 pub mod protocol;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `gp-ucb-random` is GP-UCB's M interactions followed by Random's M on the same mechanism,
+    /// each exactly what its own strategy collects.
+    #[test]
+    fn the_mixed_strategy_is_gp_ucb_then_random_on_the_same_mechanism() {
+        let config = Config::default();
+        let spec = |strategy| CollectSpec { domain: MechanismKind::Door, strategy, mechanisms: 1, interactions: 6, seed_start: 40 };
+        let run = |s| collect_mechanism(&spec(s), 0, &config).unwrap().results;
+        let (mixed, gp, random) = (run(Strategy::GpUcbRandom), run(Strategy::GpUcb), run(Strategy::Random));
+        assert_eq!(mixed.len(), 12);
+        assert_eq!(mixed[..6], gp[..]);
+        assert_eq!(mixed[6..], random[..]);
+    }
+}

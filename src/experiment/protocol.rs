@@ -117,6 +117,7 @@ fn strategy_name(s: Strategy) -> &'static str {
     match s {
         Strategy::Random => "random",
         Strategy::GpUcb => "gp-ucb",
+        Strategy::GpUcbRandom => "gp-ucb-random",
     }
 }
 
@@ -288,7 +289,8 @@ impl Runner<'_> {
             let dataset = self.dataset(domain, strategy, model, &tag, log)?;
             let mut missing: Vec<usize> = exp.ls.iter().copied().filter(|&l| !ckpt_of(l).exists()).collect();
             missing.sort_unstable_by(|a, b| b.cmp(a));
-            train_all(exp, &dataset, &tag, model, &missing, &ckpt_of, log)?;
+            let ds = TrainingData { dataset: &dataset, per_mechanism: exp.m * strategy.passes().len() };
+            train_all(exp, ds, &tag, model, &missing, &ckpt_of, log)?;
         }
         let mut units = vec![];
         for &l in &exp.ls {
@@ -408,10 +410,18 @@ fn renderer_in<'a>(slot: &'a mut Option<ContextRenderer>, config: &Config) -> Re
     Ok(slot.as_mut().expect("just set"))
 }
 
+/// A model's collected data and how many of its interactions per mechanism a training uses
+/// (M per collecting pass of the strategy).
+#[derive(Clone, Copy)]
+struct TrainingData<'a> {
+    dataset: &'a Dataset,
+    per_mechanism: usize,
+}
+
 /// Trains a model for each L in `ls` (largest first), `exp.training_workers` at a time.
 fn train_all(
     exp: &ExperimentConfig,
-    dataset: &Dataset,
+    data: TrainingData<'_>,
     tag: &str,
     model: usize,
     ls: &[usize],
@@ -429,7 +439,7 @@ fn train_all(
             scope.spawn(move || {
                 while let Some(l) = queue.lock().ok().and_then(|mut q| if q.is_empty() { None } else { Some(q.remove(0)) }) {
                     let t0 = std::time::Instant::now();
-                    let ds = dataset.prefix(l, exp.m);
+                    let ds = data.dataset.prefix(l, data.per_mechanism);
                     // Model k trains with seed k (resolved.json says so; each checkpoint records it).
                     let mut config = config.clone();
                     config.training.seed = model as u64;
@@ -605,6 +615,7 @@ fn strategy_colour(s: Strategy) -> plotters::style::RGBColor {
     match s {
         Strategy::GpUcb => plotters::style::RGBColor(214, 39, 40),
         Strategy::Random => plotters::style::RGBColor(23, 190, 207),
+        Strategy::GpUcbRandom => plotters::style::RGBColor(148, 103, 189),
     }
 }
 
