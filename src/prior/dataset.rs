@@ -54,12 +54,12 @@ impl Dataset {
         Dataset { domain, mechanisms: vec![], images: vec![], samples: vec![], info }
     }
 
-    /// The first `l` mechanisms with the first `m` interactions of each (§9.3).
     /// Whether every interaction carries its handle displacement (needed by the displacement loss).
     pub fn has_displacements(&self) -> bool {
         self.samples.iter().all(|s| s.displacement.is_some())
     }
 
+    /// The first `l` mechanisms with the first `m` interactions of each (§9.3).
     pub fn prefix(&self, l: usize, m: usize) -> Dataset {
         let l = l.min(self.mechanisms.len());
         let mut counts = vec![0usize; l];

@@ -74,19 +74,22 @@ fn batch_loss(net: &PriorNet, ds: &Dataset, t: &Tensors, policy: PolicyType, bat
     augmented_batch_loss(net, ds, t, policy, batch, grouped, device, None, None).0
 }
 
-/// The displacement loss's layer (`training.displacement_weight`), in its own variable store
-/// so that the checkpoint holds only the prior.
+/// The displacement loss's layer (`training.displacement_weight`) and its optimiser, in its
+/// own variable store so that the checkpoint holds only the prior.
 struct Displacement {
-    vs: tch::nn::VarStore,
     layer: tch::nn::Linear,
+    opt: tch::nn::Optimizer,
     weight: f64,
+    /// Keeps the layer's variables alive (the optimiser refers to them).
+    _vs: tch::nn::VarStore,
 }
 
 impl Displacement {
-    fn new(net: &PriorNet, weight: f64, device: Device) -> Self {
+    fn new(net: &PriorNet, weight: f64, learning_rate: f64, device: Device) -> Result<Self, tch::TchError> {
         let vs = tch::nn::VarStore::new(device);
         let layer = tch::nn::linear(vs.root() / "displacement", 2 * net.hidden, 3, Default::default());
-        Displacement { vs, layer, weight }
+        let opt = tch::nn::Adam::default().build(&vs, learning_rate)?;
+        Ok(Displacement { layer, opt, weight, _vs: vs })
     }
 
     /// The batch's targets (N × 3, m), transformed with each mechanism's symmetry.
@@ -278,7 +281,7 @@ pub fn train(ds: &Dataset, config: &Config, on_epoch: &mut dyn FnMut(&EpochLog))
         best_vs.set_action_normalisation(&config.actions);
     }
     let mut opt = tch::nn::Adam::default().build(&net.vs, opts.learning_rate)?;
-    let displacement = match opts.displacement_weight {
+    let mut displacement = match opts.displacement_weight {
         0.0 => None,
         _ if !ds.has_displacements() => {
             return Err(PriorError::Dataset {
@@ -288,9 +291,8 @@ pub fn train(ds: &Dataset, config: &Config, on_epoch: &mut dyn FnMut(&EpochLog))
                     .into(),
             });
         }
-        w => Some(Displacement::new(&net, w, device)),
+        w => Some(Displacement::new(&net, w, opts.learning_rate, device)?),
     };
-    let mut displacement_opt = displacement.as_ref().map(|d| tch::nn::Adam::default().build(&d.vs, opts.learning_rate)).transpose()?;
     let l = ds.mechanisms.len();
     let n_val = ((l as f64) * opts.validation_fraction).round() as usize;
     let first_val = l - n_val.min(l.saturating_sub(1));
@@ -302,8 +304,8 @@ pub fn train(ds: &Dataset, config: &Config, on_epoch: &mut dyn FnMut(&EpochLog))
         if opts.schedule != Schedule::Constant {
             let rate = opts.schedule.rate(opts.learning_rate, epoch, opts.epochs);
             opt.set_lr(rate);
-            if let Some(o) = displacement_opt.as_mut() {
-                o.set_lr(rate);
+            if let Some(d) = displacement.as_mut() {
+                d.opt.set_lr(rate);
             }
         }
         let batches = epoch_batches(ds, &t, first_val, opts, &mut rng);
@@ -316,13 +318,13 @@ pub fn train(ds: &Dataset, config: &Config, on_epoch: &mut dyn FnMut(&EpochLog))
             };
             let augment = symmetries.as_ref().map(|g| (g, config));
             let (loss, aux) = augmented_batch_loss(&net, ds, &t, *policy, batch, grouped, device, augment, displacement.as_ref());
-            match (aux, displacement.as_ref(), displacement_opt.as_mut()) {
-                (Some(aux), Some(d), Some(aux_opt)) => {
+            match (aux, displacement.as_mut()) {
+                (Some(aux), Some(d)) => {
                     opt.zero_grad();
-                    aux_opt.zero_grad();
+                    d.opt.zero_grad();
                     (&loss + &aux * d.weight).backward();
                     opt.step();
-                    aux_opt.step();
+                    d.opt.step();
                     displacement_sum += aux.double_value(&[]);
                 }
                 _ => opt.backward_step(&loss),
