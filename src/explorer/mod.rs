@@ -186,6 +186,14 @@ struct PanelsPlugin;
 
 impl Plugin for PanelsPlugin {
     fn build(&self, app: &mut App) {
+        // After EguiPlugin (added first by both apps): replaces its shader by ours.
+        let mut shaders = app.world_mut().resource_mut::<Assets<Shader>>();
+        crate::render::insert_shader(
+            &mut shaders,
+            &bevy_egui::render::EGUI_SHADER_HANDLE,
+            include_str!("../../shaders/egui.wgsl"),
+            "shaders/egui.wgsl",
+        );
         app.init_resource::<convergence::Comparison>()
             .init_resource::<ui::PanelMaps>()
             .add_systems(Update, frame_time_system.in_set(ExplorerSet::Frame))
@@ -220,25 +228,49 @@ pub fn request_render(world: &mut World, camera: Entity) {
     }
 }
 
-/// The main 3D camera (carries egui's primary context).
+/// The 3D camera. Its viewport is the part of the window between the panels, so that the
+/// software rasteriser shades no pixels that the panels cover.
 #[derive(Component)]
 pub struct MainCamera;
 
+/// The camera that carries egui's primary context over the whole window. It shares the 3D
+/// camera's main texture (same target, format and MSAA), draws nothing of its own and clears
+/// nothing, so the frame costs one blit to the window, not two (the 3D camera skips its own).
+#[derive(Component)]
+pub struct UiCamera;
+
 fn spawn_camera(mut commands: Commands, target: Option<Res<HeadlessTarget>>) {
     let orbit = OrbitCamera::default();
-    let mut e = commands.spawn((
+    let mut scene = commands.spawn((
         Camera3d::default(),
+        Camera { output_mode: bevy::camera::CameraOutputMode::Skip, ..default() },
         orbit.transform(),
         orbit,
         bevy::render::view::Msaa::Off,
         bevy::core_pipeline::tonemapping::Tonemapping::None,
         bevy::render::view::NoIndirectDrawing,
         MainCamera,
+    ));
+    if let Some(t) = &target {
+        scene.insert(RenderTarget::Image(t.0.clone().into()));
+    }
+    let mut ui = commands.spawn((
+        Camera2d,
+        Camera {
+            order: 1,
+            output_mode: bevy::camera::CameraOutputMode::Write { blend_state: None, clear_color: ClearColorConfig::None },
+            clear_color: ClearColorConfig::None,
+            ..default()
+        },
+        bevy::camera::visibility::RenderLayers::none(),
+        bevy::render::view::Msaa::Off,
+        bevy::core_pipeline::tonemapping::Tonemapping::None,
+        UiCamera,
         bevy_egui::EguiContext::default(),
         bevy_egui::PrimaryEguiContext,
     ));
     if let Some(t) = target {
-        e.insert(RenderTarget::Image(t.0.clone().into()));
+        ui.insert(RenderTarget::Image(t.0.clone().into()));
     }
 }
 

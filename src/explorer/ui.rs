@@ -55,6 +55,7 @@ pub fn panel_system(
     let (mut left, mut right) = (0.0, 0.0);
     if state.view.show_panels {
         left = egui::Panel::left("controls")
+            .frame(panel_frame(&ctx))
             .resizable(false)
             .exact_size(290.0)
             .show(&mut root, |ui| {
@@ -67,6 +68,7 @@ pub fn panel_system(
             .rect
             .width();
         right = egui::Panel::right("heatmaps")
+            .frame(panel_frame(&ctx))
             .resizable(false)
             .exact_size(2.0 * 200.0 + 24.0)
             .show(&mut root, |ui| {
@@ -80,16 +82,14 @@ pub fn panel_system(
             .rect
             .width();
     }
-    // Centre the 3D view between the panels by shifting its projection (a viewport would
-    // also move egui, which shares this camera; a second camera for egui measured slower).
+    // The 3D view fills the space between the panels (egui has its own camera, UiCamera).
     if let Ok(mut camera) = main_camera.single_mut()
         && let (Some(size), Some(scale)) = (camera.physical_target_size(), camera.target_scaling_factor())
     {
-        let shift = ((right - left) * scale * 0.5).round();
-        let sub = (shift != 0.0).then(|| bevy::camera::SubCameraView { full_size: size, offset: Vec2::new(shift, 0.0), size });
-        let key = |v: &Option<bevy::camera::SubCameraView>| v.map(|v| (v.full_size, v.offset.x as i32));
-        if key(&camera.sub_camera_view) != key(&sub) {
-            camera.sub_camera_view = sub;
+        let viewport = scene_viewport(size, left * scale, right * scale);
+        let key = |v: &Option<bevy::camera::Viewport>| v.as_ref().map(|v| (v.physical_position, v.physical_size));
+        if key(&camera.viewport) != key(&viewport) {
+            camera.viewport = viewport;
         }
     }
     if state.view.show_help {
@@ -118,6 +118,25 @@ pub fn panel_system(
     }
     over_ui.0 = ctx.is_pointer_over_egui() || ctx.egui_wants_pointer_input();
     Ok(())
+}
+
+/// egui's side-panel frame without its fill: the panels lie outside the 3D camera's
+/// viewport, where its clear colour already is, so egui need not shade those pixels again
+/// (on a software rasteriser egui's per-pixel colour conversions are a large part of a frame).
+fn panel_frame(ctx: &egui::Context) -> egui::Frame {
+    egui::Frame::side_top_panel(&ctx.global_style()).fill(egui::Color32::TRANSPARENT)
+}
+
+/// The window's part between panels `left` and `right` px wide (physical); none when the
+/// panels are hidden or leave no room.
+fn scene_viewport(size: UVec2, left: f32, right: f32) -> Option<bevy::camera::Viewport> {
+    let (l, r) = (left.round().max(0.0) as u32, right.round().max(0.0) as u32);
+    let width = size.x.checked_sub(l + r).filter(|w| *w > 0)?;
+    ((l, r) != (0, 0)).then(|| bevy::camera::Viewport {
+        physical_position: UVec2::new(l, 0),
+        physical_size: UVec2::new(width, size.y),
+        ..default()
+    })
 }
 
 fn controls(ui: &mut egui::Ui, state: &mut ExplorerState, context_tex: egui::TextureId, frame: Option<f32>, maps: &mut PanelMaps) {
@@ -853,4 +872,18 @@ pub fn keyboard_system(
 fn three_decimals(v: f64) -> String {
     let s = format!("{v:.3}");
     if s == "-0.000" { "0.000".into() } else { s }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_scene_viewport_lies_between_the_panels() {
+        let size = UVec2::new(1280, 720);
+        let v = scene_viewport(size, 290.0, 424.0).expect("room between the panels");
+        assert_eq!((v.physical_position, v.physical_size), (UVec2::new(290, 0), UVec2::new(566, 720)));
+        assert!(scene_viewport(size, 0.0, 0.0).is_none(), "no panels: the whole window");
+        assert!(scene_viewport(size, 700.0, 700.0).is_none(), "panels wider than the window leave no viewport");
+    }
 }
