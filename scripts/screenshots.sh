@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Retakes the README's explorer screenshots and session GIF (headless, lavapipe), with the
+# commands the README quotes beside each picture. Open each before committing it.
+#
+#   scripts/screenshots.sh [BIN]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bin=${1:-${CARGO_TARGET_DIR:-target}/debug/articulate}
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+shot() {
+    local name=$1
+    shift
+    "$bin" explore --headless --every 0 --screenshots "$tmp/$name" "$@" > "$tmp/$name.log" 2>&1 \
+        || { cat "$tmp/$name.log"; exit 1; }
+    local last
+    last=$(ls "$tmp/$name"/*.png | sort | tail -1)
+    cp "$last" "screenshots/$name.png"
+    echo "screenshots/$name.png"
+}
+shot explorer-slider-cpp --steps 4 --compare --domain slider --seed 1000002 --agent cpp \
+    --prior assets/priors/faithful-L100/slider.safetensors
+shot explorer-door-cpp --steps 100 --compare --domain door --seed 1000003 --agent cpp
+shot explorer-help --steps 1 --help-overlay --domain slider --seed 1000002 --agent cpp
+shot explorer-two-priors --steps 3 --compare --domain slider --seed 1000002 --agent cpp \
+    --prior assets/priors/faithful-L100/slider.safetensors --prior-b assets/priors/slider.safetensors
+shot explorer-door-side --steps 1 --domain door --seed 1000003 --agent cpp \
+    --prior assets/priors/mixed-L100/door.safetensors --prior-b assets/priors/door.safetensors
+"$bin" explore --headless --steps 100 --every 0 --domain door --seed 1000003 --agent cpp \
+    --prior assets/priors/L100/door.safetensors --screenshots "$tmp/gif" --gif screenshots/cpp-door-session.gif \
+    > "$tmp/gif.log" 2>&1 || { cat "$tmp/gif.log"; exit 1; }
+echo screenshots/cpp-door-session.gif
