@@ -10,13 +10,7 @@ import json
 import pathlib
 import sys
 
-
-def quantile(xs, q):
-    xs = sorted(xs)
-    pos = q * (len(xs) - 1)
-    lo = int(pos)
-    hi = min(lo + 1, len(xs) - 1)
-    return xs[lo] + (xs[hi] - xs[lo]) * (pos - lo)
+from quantiles import quantile
 
 
 def main() -> None:

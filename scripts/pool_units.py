@@ -8,14 +8,11 @@ import pathlib
 import statistics
 import sys
 
+from quantiles import quantile
+
 
 def quartiles(v):
-    v = sorted(v)
-    def q(p):
-        pos = p * (len(v) - 1)
-        lo, hi = int(pos), min(int(pos) + 1, len(v) - 1)
-        return v[lo] + (v[hi] - v[lo]) * (pos - lo)
-    return q(0.5), q(0.25), q(0.75)
+    return quantile(v, 0.5), quantile(v, 0.25), quantile(v, 0.75)
 
 
 def main() -> None:
