@@ -18,9 +18,10 @@ pub struct EvaluateArgs {
     pub domain: MechanismKind,
     #[arg(long, value_enum)]
     pub agent: AgentKind,
-    /// Prior network checkpoint (cpp, nn-only, cpp-t).
+    /// Prior network checkpoint (cpp, nn-only, cpp-t). Repeat it for an ensemble prior: the
+    /// mean of the checkpoints' priors (e.g. the protocol's five models of one L).
     #[arg(long)]
-    pub prior: Option<PathBuf>,
+    pub prior: Vec<PathBuf>,
     /// CPP-T: GP-UCB steps before the best estimate.
     #[arg(long)]
     pub t: Option<usize>,
@@ -58,10 +59,10 @@ impl EvaluateArgs {
     pub fn run(self, config: &Config) -> Result<()> {
         let EvaluateArgs { domain, agent, prior, t, seed_start, count, json } = self;
         let t0 = std::time::Instant::now();
-        let prior_path = super::prior_or_default(prior, domain);
-        let priors = if agent.uses_prior() { Some(super::network_priors(config, domain, &prior_path, seed_start, count)?) } else { None };
-        let spec =
-            EvaluateSpec { domain, agent, seed_start, count, t, prior: agent.uses_prior().then(|| prior_path.display().to_string()) };
+        let paths = if prior.is_empty() { vec![super::prior_or_default(None, domain)] } else { prior };
+        let priors = if agent.uses_prior() { Some(super::ensemble_priors(config, domain, &paths, seed_start, count)?) } else { None };
+        let names = paths.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(" + ");
+        let spec = EvaluateSpec { domain, agent, seed_start, count, t, prior: agent.uses_prior().then_some(names) };
         let bar = super::progress_bar(count as u64, &format!("{} on {}", agent.name(), domain));
         let outcomes = articulate::experiment::evaluate(&spec, config, priors.as_deref(), &|_| bar.inc(1))?;
         bar.finish_and_clear();

@@ -151,6 +151,27 @@ pub(crate) fn network_priors(
     encode_priors(&net, config, domain, seed_start, count)
 }
 
+/// Each mechanism's prior from one checkpoint, or the mean of several (`EnsemblePrior`).
+pub(crate) fn ensemble_priors(
+    config: &Config,
+    domain: MechanismKind,
+    paths: &[PathBuf],
+    seed_start: u64,
+    count: usize,
+) -> Result<Vec<Arc<dyn PriorMean>>> {
+    if let [path] = paths {
+        return network_priors(config, domain, path, seed_start, count);
+    }
+    let members = paths.iter().map(|p| network_priors(config, domain, p, seed_start, count)).collect::<Result<Vec<_>>>()?;
+    (0..count)
+        .map(|i| {
+            let prior = articulate::gp::EnsemblePrior::new(members.iter().map(|m| m[i].clone()).collect())
+                .context("an ensemble prior needs at least one --prior")?;
+            Ok(Arc::new(prior) as Arc<dyn PriorMean>)
+        })
+        .collect()
+}
+
 /// A prior checkpoint for `domain`, with what its metadata says.
 pub(crate) fn load_prior(config: &Config, domain: MechanismKind, path: &Path) -> Result<(PriorNet, CheckpointInfo)> {
     load_checkpoint(path, Some(domain), config, tch::Device::Cpu)

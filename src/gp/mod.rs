@@ -140,6 +140,42 @@ pub trait PriorMean: Send + Sync {
     }
 }
 
+/// The mean of several priors (e.g. the protocol's models of one L as one ensemble prior):
+/// averaging models trained on different mechanisms cancels part of each one's error.
+pub struct EnsemblePrior(Vec<std::sync::Arc<dyn PriorMean>>);
+
+impl EnsemblePrior {
+    /// `None` for no members: an empty ensemble has no mean.
+    pub fn new(members: Vec<std::sync::Arc<dyn PriorMean>>) -> Option<Self> {
+        (!members.is_empty()).then_some(EnsemblePrior(members))
+    }
+}
+
+impl PriorMean for EnsemblePrior {
+    fn mean_batch(&self, xs: &[f64], dim: usize, out: &mut [f64]) {
+        let mut member = vec![0.0; out.len()];
+        out.fill(0.0);
+        for p in &self.0 {
+            p.mean_batch(xs, dim, &mut member);
+            out.iter_mut().zip(&member).for_each(|(o, m)| *o += m);
+        }
+        let n = self.0.len() as f64;
+        out.iter_mut().for_each(|o| *o /= n);
+    }
+
+    fn mean_and_gradient(&self, x: &[f64], grad: &mut [f64]) -> Option<f64> {
+        let (mut sum, mut g) = (0.0, vec![0.0; grad.len()]);
+        grad.fill(0.0);
+        for p in &self.0 {
+            sum += p.mean_and_gradient(x, &mut g)?;
+            grad.iter_mut().zip(&g).for_each(|(a, b)| *a += b);
+        }
+        let n = self.0.len() as f64;
+        grad.iter_mut().for_each(|a| *a /= n);
+        Some(sum / n)
+    }
+}
+
 /// No prior: zero everywhere.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct ZeroPrior;
@@ -468,6 +504,46 @@ impl Gp {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// a·x0 + b·x1, with its gradient.
+    struct Plane(f64, f64);
+
+    impl PriorMean for Plane {
+        fn mean_batch(&self, xs: &[f64], dim: usize, out: &mut [f64]) {
+            for (o, x) in out.iter_mut().zip(xs.chunks_exact(dim)) {
+                *o = self.0 * x[0] + self.1 * x[1];
+            }
+        }
+        fn mean_and_gradient(&self, x: &[f64], grad: &mut [f64]) -> Option<f64> {
+            grad.copy_from_slice(&[self.0, self.1]);
+            Some(self.0 * x[0] + self.1 * x[1])
+        }
+    }
+
+    #[test]
+    fn an_ensemble_prior_is_the_mean_of_its_members() {
+        use std::sync::Arc;
+        let members: Vec<Arc<dyn PriorMean>> = vec![Arc::new(Plane(1.0, 0.0)), Arc::new(Plane(0.0, 2.0)), Arc::new(Plane(2.0, 1.0))];
+        let e = EnsemblePrior::new(members).unwrap();
+        let mut out = [0.0; 2];
+        e.mean_batch(&[1.0, 1.0, 3.0, -1.0], 2, &mut out);
+        assert_eq!(out, [2.0, 2.0], "(1 + 2 + 3) / 3 and (3 - 2 + 5) / 3");
+        let mut grad = [9.0; 2];
+        assert_eq!(e.mean_and_gradient(&[1.0, 1.0], &mut grad), Some(2.0));
+        assert_eq!(grad, [1.0, 1.0]);
+        // Without every member's gradient, none (the search falls back to finite differences).
+        let partial: Vec<Arc<dyn PriorMean>> = vec![Arc::new(Plane(1.0, 0.0)), Arc::new(ZeroPrior), Arc::new(NoGradient)];
+        assert_eq!(EnsemblePrior::new(partial).unwrap().mean_and_gradient(&[1.0, 1.0], &mut grad), None);
+        assert!(EnsemblePrior::new(Vec::new()).is_none(), "an empty ensemble has no mean");
+    }
+
+    struct NoGradient;
+
+    impl PriorMean for NoGradient {
+        fn mean_batch(&self, _xs: &[f64], _dim: usize, out: &mut [f64]) {
+            out.fill(0.0);
+        }
+    }
 
     fn kernel2() -> Kernel {
         Kernel { signal_variance: 0.005, length_scales: vec![0.1, 0.1], noise_variance: 1e-5, jitter: 1e-10, seam: Seam::None }
