@@ -570,16 +570,19 @@ fn tiny_experiment_runs_and_resumes_to_the_same_results() {
 fn cpp_beats_gp_ucb_beats_random_on_sliders_and_repeats_exactly() {
     let dir = std::env::temp_dir().join(format!("articulate-agents-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let evaluate = |agent: &str, file: &str| -> serde_json::Value {
+    let evaluate_with = |agent: &str, file: &str, extra: &[&str]| -> serde_json::Value {
         let path = dir.join(file);
         let o = std::process::Command::new(env!("CARGO_BIN_EXE_articulate"))
-            .args(["evaluate", "--domain", "slider", "--agent", agent, "--seed-start", "1000000", "--count", "30", "--json"])
+            .args(["evaluate", "--domain", "slider", "--agent", agent, "--seed-start", "1000000", "--count", "30"])
+            .args(extra)
+            .arg("--json")
             .arg(&path)
             .output()
             .unwrap();
         assert!(o.status.success(), "{agent}: {}", String::from_utf8_lossy(&o.stderr));
         serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap()
     };
+    let evaluate = |agent: &str, file: &str| evaluate_with(agent, file, &[]);
     // CPP uses the shipped prior (L = 100, M = 100, GP-UCB data), as `evaluate` does by default.
     let (cpp, gp, random) = (evaluate("cpp", "cpp.json"), evaluate("gp-ucb", "gp.json"), evaluate("random", "random.json"));
     let summary = |v: &serde_json::Value| -> articulate::experiment::Summary { serde_json::from_value(v["summary"].clone()).unwrap() };
@@ -593,6 +596,11 @@ fn cpp_beats_gp_ucb_beats_random_on_sliders_and_repeats_exactly() {
     // The same seeds twice: byte-identical results files.
     evaluate("cpp", "cpp-again.json");
     assert_eq!(std::fs::read(dir.join("cpp.json")).unwrap(), std::fs::read(dir.join("cpp-again.json")).unwrap());
+    // An ensemble of the shipped prior with itself is that prior, session for session.
+    let shipped = "assets/priors/slider.safetensors";
+    let twice = evaluate_with("cpp", "cpp-ensemble.json", &["--prior", shipped, "--prior", shipped]);
+    assert_eq!(twice["per_mechanism"], cpp["per_mechanism"]);
+    assert_eq!(twice["config"]["evaluate"]["prior"], format!("{shipped} + {shipped}"));
     let _ = std::fs::remove_dir_all(&dir);
 }
 
