@@ -26,6 +26,8 @@ pub enum Fault {
     Record(Arc<super::record::RecordError>),
     #[error("cannot create screenshots/: {0}")]
     Screenshots(Arc<std::io::Error>),
+    #[error("capturing the context image: {0}")]
+    Capture(Arc<crate::render::RenderError>),
 }
 
 /// Which prior failed, and where.

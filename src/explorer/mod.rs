@@ -437,7 +437,13 @@ fn prior_system(world: &mut World) {
         return;
     };
     let Some(img) = slot.lock().ok().and_then(|mut s| s.take()) else { return };
-    let full = crate::render::rgba_to_rgb(img);
+    let full = match crate::render::rgba_to_rgb(img) {
+        Ok(full) => full,
+        Err(e) => {
+            world.resource_mut::<ExplorerState>().error = Some(Fault::Capture(Arc::new(e)));
+            return;
+        }
+    };
     let cam = &config.camera;
     if !crate::render::shows_board(&full, &config) {
         // Rendered before the scene's assets were uploaded: capture again.

@@ -815,9 +815,13 @@ pub fn record_system(
     if recorder.tick() {
         let sink = recorder.sink();
         commands.spawn(Screenshot::primary_window()).observe(move |ev: On<bevy::render::view::screenshot::ScreenshotCaptured>| {
-            let img = crate::render::rgba_to_rgb(ev.image.clone());
-            if let Ok(mut r) = sink.lock() {
-                r.push(&img);
+            match crate::render::rgba_to_rgb(ev.image.clone()) {
+                Ok(img) => {
+                    if let Ok(mut r) = sink.lock() {
+                        r.push(&img);
+                    }
+                }
+                Err(e) => tracing::error!("recording: a frame is missing: {e}"),
             }
         });
     }

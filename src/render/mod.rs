@@ -33,6 +33,8 @@ pub enum RenderError {
     NoAdapter { detail: String },
     #[error("the renderer did not deliver a frame after {updates} updates")]
     NoFrame { updates: usize },
+    #[error("the renderer delivered a {width}×{height} capture without its pixels")]
+    NoPixels { width: u32, height: u32 },
     #[error(transparent)]
     Raster(#[from] RasterError),
 }
@@ -183,7 +185,7 @@ pub fn wait_for_captures(app: &mut App, slots: &[Captured], max_updates: usize) 
     for _ in 0..max_updates {
         app.update();
         wait_for_gpu(app.world());
-        if take_ready(slots, &mut images) {
+        if take_ready(slots, &mut images)? {
             return Ok(images.into_iter().flatten().collect());
         }
     }
@@ -191,24 +193,25 @@ pub fn wait_for_captures(app: &mut App, slots: &[Captured], max_updates: usize) 
 }
 
 /// Moves every capture that has arrived into `images`; true once all have.
-fn take_ready(slots: &[Captured], images: &mut [Option<RgbImage>]) -> bool {
+fn take_ready(slots: &[Captured], images: &mut [Option<RgbImage>]) -> Result<bool, RenderError> {
     for (slot, out) in slots.iter().zip(images.iter_mut()) {
         if out.is_none()
             && let Some(img) = slot.lock().ok().and_then(|mut s| s.take())
         {
-            *out = Some(rgba_to_rgb(img));
+            *out = Some(rgba_to_rgb(img)?);
         }
     }
-    images.iter().all(Option::is_some)
+    Ok(images.iter().all(Option::is_some))
 }
 
-pub fn rgba_to_rgb(img: Image) -> RgbImage {
-    let (w, h) = (img.width(), img.height());
+/// A captured RGBA (or BGRA) image as RGB; an error if the capture came without its pixels.
+pub fn rgba_to_rgb(img: Image) -> Result<RgbImage, RenderError> {
+    let (width, height) = (img.width(), img.height());
     // Offscreen targets are RGBA; window surfaces are often BGRA.
     let bgra = matches!(img.texture_descriptor.format, TextureFormat::Bgra8Unorm | TextureFormat::Bgra8UnormSrgb);
-    let rgba = img.data.unwrap_or_default();
+    let rgba = img.data.filter(|d| d.len() == 4 * width as usize * height as usize).ok_or(RenderError::NoPixels { width, height })?;
     let data = rgba.chunks_exact(4).flat_map(|p| if bgra { [p[2], p[1], p[0]] } else { [p[0], p[1], p[2]] }).collect();
-    RgbImage { width: w, height: h, data }
+    Ok(RgbImage { width, height, data })
 }
 
 /// Renders context images of mechanism after mechanism through the reference camera.
@@ -285,7 +288,7 @@ impl ContextRenderer {
         // The last chunk's readbacks may already be in; otherwise keep pumping.
         let mut images: Vec<Option<RgbImage>> = vec![None; slots.len()];
         for _ in 0..16 {
-            if take_ready(&slots, &mut images) {
+            if take_ready(&slots, &mut images)? {
                 return Ok(images.into_iter().flatten().collect());
             }
             self.app.update();
@@ -437,4 +440,23 @@ pub fn primitive_transform(p: &scene::Primitive) -> Transform {
         Shape::Cylinder { radius, length } => Vec3::new(radius as f32, length as f32, radius as f32),
     };
     Transform { translation: p.translation.as_vec3(), rotation: p.rotation.as_quat(), scale }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bevy::render::render_resource::{Extent3d, TextureDimension};
+
+    #[test]
+    fn captures_convert_to_rgb_and_a_capture_without_pixels_is_an_error() {
+        let size = Extent3d { width: 2, height: 1, depth_or_array_layers: 1 };
+        let px = vec![10, 20, 30, 255, 40, 50, 60, 255];
+        let rgba = Image::new(size, TextureDimension::D2, px.clone(), TextureFormat::Rgba8UnormSrgb, RenderAssetUsages::all());
+        assert_eq!(rgba_to_rgb(rgba).unwrap().data, [10, 20, 30, 40, 50, 60]);
+        let bgra = Image::new(size, TextureDimension::D2, px, TextureFormat::Bgra8UnormSrgb, RenderAssetUsages::all());
+        assert_eq!(rgba_to_rgb(bgra).unwrap().data, [30, 20, 10, 60, 50, 40], "window surfaces are BGRA");
+        let mut empty = Image::new_uninit(size, TextureDimension::D2, TextureFormat::Rgba8UnormSrgb, RenderAssetUsages::all());
+        empty.data = None;
+        assert!(matches!(rgba_to_rgb(empty), Err(RenderError::NoPixels { width: 2, height: 1 })));
+    }
 }
