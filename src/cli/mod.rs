@@ -15,7 +15,7 @@ use articulate::gp::PriorMean;
 use articulate::mechanism::{Mechanism, MechanismKind};
 use articulate::prior::network::PriorNet;
 use articulate::prior::{CheckpointInfo, NetworkPrior, load_checkpoint};
-use articulate::render::ContextRenderer;
+use articulate::render::{ContextRenderer, RgbImage};
 use clap::{Args, Parser, Subcommand};
 use evaluate::{DiagnoseArgs, EvaluateArgs};
 use explore::ExploreArgs;
@@ -139,19 +139,8 @@ fn prior_or_default(prior: Option<PathBuf>, domain: MechanismKind) -> PathBuf {
     prior.unwrap_or_else(|| PathBuf::from(format!("assets/priors/{domain}.safetensors")))
 }
 
-/// Loads a prior checkpoint and encodes the context image of each evaluated mechanism.
-pub(crate) fn network_priors(
-    config: &Config,
-    domain: MechanismKind,
-    path: &Path,
-    seed_start: u64,
-    count: usize,
-) -> Result<Vec<Arc<dyn PriorMean>>> {
-    let (net, _) = load_prior(config, domain, path)?;
-    encode_priors(&net, config, domain, seed_start, count)
-}
-
-/// Each mechanism's prior from one checkpoint, or the mean of several (`EnsemblePrior`).
+/// Each evaluated mechanism's prior from one checkpoint, or the mean of several
+/// (`EnsemblePrior`): the context images are rendered once and encoded by every checkpoint.
 pub(crate) fn ensemble_priors(
     config: &Config,
     domain: MechanismKind,
@@ -159,10 +148,13 @@ pub(crate) fn ensemble_priors(
     seed_start: u64,
     count: usize,
 ) -> Result<Vec<Arc<dyn PriorMean>>> {
-    if let [path] = paths {
-        return network_priors(config, domain, path, seed_start, count);
+    // Checkpoints first: a bad --prior is reported before any rendering starts.
+    let nets = paths.iter().map(|p| Ok(load_prior(config, domain, p)?.0)).collect::<Result<Vec<_>>>()?;
+    let images = context_images(config, domain, seed_start, count)?;
+    let mut members = nets.iter().map(|net| encode_images(net, config, domain, &images)).collect::<Result<Vec<_>>>()?;
+    if members.len() == 1 {
+        return Ok(members.remove(0));
     }
-    let members = paths.iter().map(|p| network_priors(config, domain, p, seed_start, count)).collect::<Result<Vec<_>>>()?;
     (0..count)
         .map(|i| {
             let prior = articulate::gp::EnsemblePrior::new(members.iter().map(|m| m[i].clone()).collect())
@@ -186,9 +178,17 @@ pub(crate) fn encode_priors(
     seed_start: u64,
     count: usize,
 ) -> Result<Vec<Arc<dyn PriorMean>>> {
+    encode_images(net, config, domain, &context_images(config, domain, seed_start, count)?)
+}
+
+/// The context images of mechanisms seed_start...
+fn context_images(config: &Config, domain: MechanismKind, seed_start: u64, count: usize) -> Result<Vec<RgbImage>> {
     let mechs: Vec<Mechanism> = (0..count as u64).map(|i| Mechanism::from_seed(domain, seed_start + i, config)).collect();
-    let mut renderer = ContextRenderer::new(config)?;
-    let images = renderer.render_context_batch(&mechs)?;
+    Ok(ContextRenderer::new(config)?.render_context_batch(&mechs)?)
+}
+
+/// The network's prior for each context image.
+fn encode_images(net: &PriorNet, config: &Config, domain: MechanismKind, images: &[RgbImage]) -> Result<Vec<Arc<dyn PriorMean>>> {
     let policy = PolicyType::matched(domain);
     images
         .iter()
