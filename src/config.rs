@@ -427,6 +427,12 @@ pub struct TrainingConfig {
     /// interaction — observed by the robot, and unlike the distance it reveals which way the
     /// mechanism moves (a door's hinge side). Training-only: the checkpoint is unchanged.
     pub displacement_weight: f64,
+    /// Named improvement (0 = off, the reference): weight of an auxiliary loss that asks the
+    /// image embedding alone to predict the best action the robot observed on that mechanism in
+    /// the training data (its own data: no simulator ground truth), so that the embedding must
+    /// carry where the reward peaks — a door's radius — in a form the head can read.
+    /// Training-only: the checkpoint is unchanged. Exclusive with `displacement_weight`.
+    pub optimum_weight: f64,
 }
 
 /// `training.batching`.
@@ -466,6 +472,7 @@ impl Default for TrainingConfig {
             batching: Batching::Grouped,
             device: ComputeDevice::Auto,
             displacement_weight: 0.0,
+            optimum_weight: 0.0,
         }
     }
 }
@@ -697,9 +704,19 @@ impl Config {
         if !(self.training.validation_fraction >= 0.0 && self.training.validation_fraction < 1.0) {
             return Err(invalid("training.validation_fraction", self.training.validation_fraction, "must be in [0, 1)"));
         }
-        let w = self.training.displacement_weight;
-        if !(w.is_finite() && w >= 0.0) {
-            return Err(invalid("training.displacement_weight", w, "must be a finite number ≥ 0 (0: off)"));
+        for (field, w) in
+            [("training.displacement_weight", self.training.displacement_weight), ("training.optimum_weight", self.training.optimum_weight)]
+        {
+            if !(w.is_finite() && w >= 0.0) {
+                return Err(invalid(field, w, "must be a finite number ≥ 0 (0: off)"));
+            }
+        }
+        if self.training.displacement_weight > 0.0 && self.training.optimum_weight > 0.0 {
+            return Err(invalid(
+                "training.optimum_weight",
+                self.training.optimum_weight,
+                "cannot be combined with training.displacement_weight: choose one auxiliary loss",
+            ));
         }
         check_positive("protocol.success_regret", self.protocol.success_regret)?;
         Ok(())

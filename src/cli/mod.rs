@@ -13,15 +13,16 @@ use articulate::action::PolicyType;
 use articulate::config::Config;
 use articulate::gp::PriorMean;
 use articulate::mechanism::{Mechanism, MechanismKind};
+use articulate::prior::ensemble::encode_with;
 use articulate::prior::network::PriorNet;
-use articulate::prior::{CheckpointInfo, NetworkPrior, load_checkpoint};
+use articulate::prior::{CheckpointInfo, PriorModel, load_checkpoint};
 use articulate::render::{ContextRenderer, RgbImage};
 use clap::{Args, Parser, Subcommand};
 use evaluate::{DiagnoseArgs, EvaluateArgs};
 use explore::ExploreArgs;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use train::{CollectArgs, TrainArgs};
+use train::{CollectArgs, EnsembleArgs, TrainArgs};
 
 #[derive(Parser)]
 #[command(name = "articulate", version, about = "Contextual Prior Prediction: learn visual priors for opening sliders and doors")]
@@ -45,6 +46,8 @@ enum Command {
     Collect(CollectArgs),
     /// Train the prior network on collected data.
     Train(TrainArgs),
+    /// Several priors as one file (an ensemble: its prior is the members' mean).
+    Ensemble(EnsembleArgs),
     /// Evaluate an agent on novel mechanisms with seeds S..S+N−1.
     Evaluate(EvaluateArgs),
     /// A prior's polar map of one mechanism as JSON numbers (for figures).
@@ -100,6 +103,7 @@ impl Cli {
             Command::PriorMap(a) => a.run(&config),
             Command::Collect(a) => a.run(&config),
             Command::Train(a) => a.run(config),
+            Command::Ensemble(a) => a.run(&config),
             Command::Evaluate(a) => a.run(&config),
             Command::Diagnose(a) => a.run(&config),
             Command::Bench(a) => crate::bench::run(&config, a.json, a.out, &a.skip),
@@ -139,8 +143,9 @@ fn prior_or_default(prior: Option<PathBuf>, domain: MechanismKind) -> PathBuf {
     prior.unwrap_or_else(|| PathBuf::from(format!("assets/priors/{domain}.safetensors")))
 }
 
-/// Each evaluated mechanism's prior from one checkpoint, or the mean of several
-/// (`EnsemblePrior`): the context images are rendered once and encoded by every checkpoint.
+/// Each evaluated mechanism's prior from one prior file, or the mean of all the networks in
+/// several (`EnsemblePrior`; an ensemble file counts as its members): the context images are
+/// rendered once and encoded by every network.
 pub(crate) fn ensemble_priors(
     config: &Config,
     domain: MechanismKind,
@@ -149,51 +154,34 @@ pub(crate) fn ensemble_priors(
     count: usize,
 ) -> Result<Vec<Arc<dyn PriorMean>>> {
     // Checkpoints first: a bad --prior is reported before any rendering starts.
-    let nets = paths.iter().map(|p| Ok(load_prior(config, domain, p)?.0)).collect::<Result<Vec<_>>>()?;
-    let images = context_images(config, domain, seed_start, count)?;
-    let mut members = nets.iter().map(|net| encode_images(net, config, domain, &images)).collect::<Result<Vec<_>>>()?;
-    if members.len() == 1 {
-        return Ok(members.remove(0));
+    let mut nets = vec![];
+    for p in paths {
+        nets.extend(load_model(config, domain, p)?.into_members().into_iter().map(|(net, _)| net));
     }
-    (0..count)
-        .map(|i| {
-            let prior = articulate::gp::EnsemblePrior::new(members.iter().map(|m| m[i].clone()).collect())
-                .context("an ensemble prior needs at least one --prior")?;
-            Ok(Arc::new(prior) as Arc<dyn PriorMean>)
-        })
+    anyhow::ensure!(!nets.is_empty(), "an ensemble prior needs at least one --prior");
+    let policy = PolicyType::matched(domain);
+    context_images(config, domain, seed_start, count)?
+        .iter()
+        .map(|img| Ok(encode_with(&nets, policy, img, config).context("encoding a context image")?.mean))
         .collect()
 }
 
-/// A prior checkpoint for `domain`, with what its metadata says.
+/// A one-network prior checkpoint for `domain`, with what its metadata says.
 pub(crate) fn load_prior(config: &Config, domain: MechanismKind, path: &Path) -> Result<(PriorNet, CheckpointInfo)> {
     load_checkpoint(path, Some(domain), config, tch::Device::Cpu)
         .with_context(|| format!("loading the prior {} (train one with `articulate train`, or pass --prior)", path.display()))
 }
 
-/// The network's prior for mechanisms seed_start.., each from its own context image.
-pub(crate) fn encode_priors(
-    net: &PriorNet,
-    config: &Config,
-    domain: MechanismKind,
-    seed_start: u64,
-    count: usize,
-) -> Result<Vec<Arc<dyn PriorMean>>> {
-    encode_images(net, config, domain, &context_images(config, domain, seed_start, count)?)
+/// A prior file for `domain`: one network or an ensemble.
+pub(crate) fn load_model(config: &Config, domain: MechanismKind, path: &Path) -> Result<PriorModel> {
+    PriorModel::load(path, Some(domain), config, tch::Device::Cpu)
+        .with_context(|| format!("loading the prior {} (train one with `articulate train`, or pass --prior)", path.display()))
 }
 
 /// The context images of mechanisms seed_start...
 fn context_images(config: &Config, domain: MechanismKind, seed_start: u64, count: usize) -> Result<Vec<RgbImage>> {
     let mechs: Vec<Mechanism> = (0..count as u64).map(|i| Mechanism::from_seed(domain, seed_start + i, config)).collect();
     Ok(ContextRenderer::new(config)?.render_context_batch(&mechs)?)
-}
-
-/// The network's prior for each context image.
-fn encode_images(net: &PriorNet, config: &Config, domain: MechanismKind, images: &[RgbImage]) -> Result<Vec<Arc<dyn PriorMean>>> {
-    let policy = PolicyType::matched(domain);
-    images
-        .iter()
-        .map(|img| Ok(Arc::new(NetworkPrior::new(net, policy, img, config).context("encoding a context image")?) as Arc<dyn PriorMean>))
-        .collect()
 }
 
 /// A progress bar on a terminal, plain lines otherwise.

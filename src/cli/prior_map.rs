@@ -32,8 +32,8 @@ impl PriorMapArgs {
     pub fn run(self, config: &Config) -> Result<()> {
         anyhow::ensure!((8..=2048).contains(&self.size), "--size {} must be within 8..=2048", self.size);
         let path = super::prior_or_default(self.prior, self.domain);
-        let (net, info) = super::load_prior(config, self.domain, &path)?;
-        let prior = super::encode_priors(&net, config, self.domain, self.seed, 1)?.remove(0);
+        let model = super::load_model(config, self.domain, &path)?;
+        let prior = super::ensemble_priors(config, self.domain, std::slice::from_ref(&path), self.seed, 1)?.remove(0);
         let m = Mechanism::from_seed(self.domain, self.seed, config);
         let slice = Slice::default_for(self.domain, config);
         let b = &config.actions;
@@ -49,8 +49,8 @@ impl PriorMapArgs {
         let out = serde_json::json!({
             "mechanism": {"kind": m.kind(), "seed": self.seed, "params": m.params_json()},
             "prior": path.display().to_string(),
-            "provenance": info.provenance.summary(),
-            "mechanisms": info.provenance.mechanisms,
+            "provenance": model.summary(),
+            "mechanisms": model.members()[0].1.provenance.mechanisms,
             "r_star": m.max_net_motion(config),
             "size": n,
             "values": values,

@@ -81,6 +81,10 @@ pub struct TrainArgs {
     /// Weight of the auxiliary handle-displacement loss (default `training.displacement_weight`, 0: off).
     #[arg(long)]
     pub displacement_weight: Option<f64>,
+    /// Weight of the auxiliary best-observed-action loss on the image embedding (default
+    /// `training.optimum_weight`, 0: off).
+    #[arg(long)]
+    pub optimum_weight: Option<f64>,
     /// Use only the first L mechanisms and M interactions of each.
     #[arg(long)]
     pub l: Option<usize>,
@@ -131,6 +135,7 @@ impl TrainArgs {
         t.augment = self.augment.unwrap_or(t.augment);
         t.schedule = self.schedule.unwrap_or(t.schedule);
         t.displacement_weight = self.displacement_weight.unwrap_or(t.displacement_weight);
+        t.optimum_weight = self.optimum_weight.unwrap_or(t.optimum_weight);
         config.validate().context("the train flags give an invalid configuration")?;
         Ok(config)
     }
@@ -153,8 +158,8 @@ impl TrainArgs {
             bar.inc(1);
             let mut line =
                 format!("epoch {:>3}: train {:.3e}  validation {:.3e}  {:.1} s", e.epoch, e.train_loss, e.validation_loss, e.seconds);
-            if e.displacement_loss.is_finite() {
-                line += &format!("  displacement {:.3e}", e.displacement_loss);
+            if e.auxiliary_loss.is_finite() {
+                line += &format!("  auxiliary {:.3e}", e.auxiliary_loss);
             }
             if bar.is_hidden() { tracing::info!("{line}") } else { bar.println(line) }
         })
@@ -162,6 +167,26 @@ impl TrainArgs {
         bar.finish_and_clear();
         let best = logs.iter().filter(|e| e.validation_loss.is_finite()).map(|e| e.validation_loss).fold(f64::INFINITY, f64::min);
         tracing::info!("wrote {} (best validation loss {best:.3e}) and {}", self.out.display(), self.out.with_extension("csv").display());
+        Ok(())
+    }
+}
+
+/// `articulate ensemble`: several priors as one file whose prior is the mean of its members.
+#[derive(Args)]
+pub struct EnsembleArgs {
+    /// A member: a checkpoint or an ensemble file (flattened); repeat for each.
+    #[arg(long = "prior", required = true)]
+    pub priors: Vec<PathBuf>,
+    /// The ensemble file to write.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+impl EnsembleArgs {
+    pub fn run(self, config: &Config) -> Result<()> {
+        let n = articulate::prior::write_ensemble(&self.priors, &self.out, config)
+            .with_context(|| format!("writing the ensemble {}", self.out.display()))?;
+        tracing::info!("wrote {} ({n} members)", self.out.display());
         Ok(())
     }
 }

@@ -40,6 +40,9 @@ pub struct MechanismDiagnosis {
     pub handle: [f64; 2],
     /// Doors: the prior's best value with the hinge on the true side, and on the other side.
     pub hinge_sides: Option<[f64; 2]>,
+    /// Doors: (radius, prior) at the ground truth's pitch and angle, across the radius bounds —
+    /// where along the radius the prior peaks when pitch and angle are right.
+    pub radius_profile: Option<Vec<[f64; 2]>>,
 }
 
 /// Summary over the evaluated mechanisms.
@@ -109,7 +112,25 @@ fn diagnose_one(m: &Mechanism, prior: &Arc<NetworkPrior>, config: &Config) -> Re
         keypoint_entropy: prior.keypoint_entropy.clone(),
         handle: handle_in_keypoint_units(m, config),
         hinge_sides: hinge_sides(prior.as_ref(), m, config),
+        radius_profile: radius_profile(prior.as_ref(), m, config),
     })
+}
+
+/// Doors: the prior along the radius (40 points over its bounds) at the ground truth's pitch
+/// and angle.
+fn radius_profile(prior: &dyn PriorMean, m: &Mechanism, config: &Config) -> Option<Vec<[f64; 2]>> {
+    let MechanismParams::Door(_) = &m.params else { return None };
+    let truth = Action::ground_truth(m, config).params;
+    let [lo, hi] = config.actions.revolute_radius;
+    let n = 40;
+    Some(
+        (0..n)
+            .map(|i| {
+                let r = lo + (hi - lo) * i as f64 / (n - 1) as f64;
+                [r, prior.mean(&[truth[0], r, truth[2]])]
+            })
+            .collect(),
+    )
 }
 
 /// The best point of a dense grid (sliders 400 pitch × 200 q; doors 200 pitch × 40 radius ×

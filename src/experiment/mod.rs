@@ -236,12 +236,12 @@ pub fn train_to_checkpoint(
         git_hash: None,
     };
     crate::prior::save_checkpoint(&net, path, ds.domain, &provenance)?;
-    let csv: String =
-        std::iter::once("epoch,train_loss,validation_loss,seconds,samples,displacement_loss\n".to_string())
-            .chain(logs.iter().map(|e| {
-                format!("{},{},{},{},{},{}\n", e.epoch, e.train_loss, e.validation_loss, e.seconds, e.samples, e.displacement_loss)
-            }))
-            .collect();
+    let csv: String = std::iter::once("epoch,train_loss,validation_loss,seconds,samples,auxiliary_loss\n".to_string())
+        .chain(
+            logs.iter()
+                .map(|e| format!("{},{},{},{},{},{}\n", e.epoch, e.train_loss, e.validation_loss, e.seconds, e.samples, e.auxiliary_loss)),
+        )
+        .collect();
     crate::fsutil::write_atomic(&path.with_extension("csv"), &csv)?;
     Ok(logs)
 }

@@ -19,7 +19,7 @@ pub mod view;
 use crate::agent::AgentKind;
 use crate::config::Config;
 use crate::mechanism::{Mechanism, MechanismKind};
-use crate::prior::network::PriorNet;
+use crate::prior::PriorModel;
 use bevy::camera::RenderTarget;
 use bevy::prelude::*;
 use bevy::window::{PresentMode, WindowResolution};
@@ -351,10 +351,10 @@ fn heatmap_system(world: &mut World) {
     *world.resource_mut::<HeatmapTask>() = HeatmapTask(Some(task), Some(t0));
 }
 
-/// Loaded prior networks by path, with their provenance (libtorch tensors are not `Sync`: a
+/// Loaded prior files (one network or an ensemble) by path (libtorch tensors are not `Sync`: a
 /// non-send resource). Priors A and B load and encode through the same two methods.
 #[derive(Default)]
-struct PriorNets(HashMap<PathBuf, Result<(PriorNet, crate::prior::Provenance), Arc<crate::prior::PriorError>>>);
+struct PriorNets(HashMap<PathBuf, Result<PriorModel, Arc<crate::prior::PriorError>>>);
 
 impl PriorNets {
     /// The network at `path`, loaded on first use; a failed load stays until `forget`.
@@ -363,14 +363,10 @@ impl PriorNets {
         path: &std::path::Path,
         domain: MechanismKind,
         config: &Config,
-    ) -> Result<&(PriorNet, crate::prior::Provenance), Arc<crate::prior::PriorError>> {
+    ) -> Result<&PriorModel, Arc<crate::prior::PriorError>> {
         self.0
             .entry(path.to_path_buf())
-            .or_insert_with(|| {
-                crate::prior::load_checkpoint(path, Some(domain), config, tch::Device::Cpu)
-                    .map(|(n, info)| (n, info.provenance))
-                    .map_err(Arc::new)
-            })
+            .or_insert_with(|| PriorModel::load(path, Some(domain), config, tch::Device::Cpu).map_err(Arc::new))
             .as_ref()
             .map_err(Clone::clone)
     }
@@ -392,10 +388,9 @@ impl PriorNets {
         let fault = |stage, source| Fault::Prior { stage, path: path.to_path_buf(), cause: source };
         let (load, encode) = if b { (PriorStage::LoadB, PriorStage::EncodeB) } else { (PriorStage::Load, PriorStage::Encode) };
         let policy = crate::action::PolicyType::matched(mechanism.kind());
-        let (net, provenance) = self.load(path, mechanism.kind(), config).map_err(|e| fault(load, e))?;
-        let prior = crate::prior::NetworkPrior::new(net, policy, crop, config).map_err(|e| fault(encode, Arc::new(e)))?;
-        let keypoints = prior.keypoints.clone();
-        Ok(state::LoadedPrior::new(Arc::new(prior), keypoints, provenance.summary(), policy, config))
+        let model = self.load(path, mechanism.kind(), config).map_err(|e| fault(load, e))?;
+        let prior = model.encode(policy, crop, config).map_err(|e| fault(encode, Arc::new(e)))?;
+        Ok(state::LoadedPrior::new(prior.mean, prior.keypoints, model.summary(), policy, config))
     }
 }
 

@@ -7,6 +7,7 @@
 
 pub mod augment;
 pub mod dataset;
+pub mod ensemble;
 pub mod features;
 pub mod network;
 pub mod store;
@@ -17,6 +18,7 @@ use crate::config::{ActionBounds, ActionFeatures, Conditioning, Config};
 use crate::gp::PriorMean;
 use crate::mechanism::MechanismKind;
 use crate::raster::RgbImage;
+pub use ensemble::{EncodedPrior, PriorModel, write_ensemble};
 use network::{ImageHead, PriorNet, image_tensor};
 use std::collections::HashMap;
 use std::path::Path;
@@ -44,6 +46,10 @@ pub enum PriorError {
     Diverged { epoch: usize },
     #[error("training.device = \"cuda\" but libtorch sees no CUDA device (use \"auto\" or \"cpu\")")]
     NoCuda,
+    #[error("{path} holds an ensemble of {members} networks; this command reads one network (pass one member's checkpoint)")]
+    Ensemble { path: String, members: usize },
+    #[error("cannot make an ensemble: {0}")]
+    EnsembleInput(String),
     #[error("libtorch: {0}")]
     Torch(#[from] tch::TchError),
 }
@@ -214,7 +220,9 @@ fn meta_json(v: &impl serde::Serialize, path: &Path) -> Result<String, PriorErro
     serde_json::to_string(v).map_err(|e| StoreError::Corrupt { path: path.display().to_string(), detail: e.to_string() }.into())
 }
 
-/// Loads a checkpoint, checking version, domain (when given) and every parameter's shape.
+/// Loads a one-network checkpoint, checking version, domain (when given) and every parameter's
+/// shape. An ensemble file is refused with [`PriorError::Ensemble`]: load it as a
+/// [`PriorModel`].
 pub fn load_checkpoint(
     path: &Path,
     expect_domain: Option<MechanismKind>,
@@ -222,29 +230,47 @@ pub fn load_checkpoint(
     device: Device,
 ) -> Result<(PriorNet, CheckpointInfo), PriorError> {
     let file = Loaded::open(path)?;
-    let p = file.path().to_string();
-    let version = file.meta("format_version")?;
-    if version != CHECKPOINT_VERSION {
-        return Err(PriorError::Version { path: p, got: version, expected: CHECKPOINT_VERSION.into() });
+    let all = file.metadata()?;
+    if let Some(members) = ensemble::member_count(&all, file.path())? {
+        return Err(PriorError::Ensemble { path: file.path().into(), members });
     }
-    let domain: MechanismKind = file.meta("domain")?.parse().map_err(|_| StoreError::Metadata { path: p.clone(), key: "domain".into() })?;
+    load_network(&file, &all, "", expect_domain, config, device)
+}
+
+/// The network whose metadata is `all` and whose tensors are named `prefix` + parameter name.
+fn load_network(
+    file: &Loaded,
+    all: &HashMap<String, String>,
+    prefix: &str,
+    expect_domain: Option<MechanismKind>,
+    config: &Config,
+    device: Device,
+) -> Result<(PriorNet, CheckpointInfo), PriorError> {
+    let p = file.path().to_string();
+    let meta = |k: &str| -> Result<&String, PriorError> {
+        all.get(k).ok_or_else(|| StoreError::Metadata { path: p.clone(), key: format!("{prefix}{k}") }.into())
+    };
+    let version = meta("format_version")?;
+    if version != CHECKPOINT_VERSION {
+        return Err(PriorError::Version { path: p, got: version.clone(), expected: CHECKPOINT_VERSION.into() });
+    }
+    let domain: MechanismKind = meta("domain")?.parse().map_err(|_| StoreError::Metadata { path: p.clone(), key: "domain".into() })?;
     if let Some(d) = expect_domain
         && d != domain
     {
         return Err(PriorError::Domain { path: p, got: domain.name().into(), expected: d.name().into() });
     }
     let parse = |k: &str| -> Result<i64, PriorError> {
-        file.meta(k)?.parse().map_err(|_| StoreError::Metadata { path: p.clone(), key: k.into() }.into())
+        meta(k)?.parse().map_err(|_| StoreError::Metadata { path: p.clone(), key: format!("{prefix}{k}") }.into())
     };
     let hidden = parse("hidden")?;
     let (rows, cols) = (parse("image_rows")?, parse("image_cols")?);
     if !(1..=4096).contains(&hidden) || rows != network::IMAGE_ROWS || cols != network::IMAGE_COLS {
-        return Err(StoreError::Metadata { path: p, key: "hidden/image_rows/image_cols".into() }.into());
+        return Err(StoreError::Metadata { path: p, key: format!("{prefix}hidden/image_rows/image_cols") }.into());
     }
-    let all = file.metadata()?;
-    let features: ActionFeatures = optional(&all, &p, "action_features")?.unwrap_or_default();
-    let conditioning: Conditioning = optional(&all, &p, "conditioning")?.unwrap_or_default();
-    let bounds: ActionBounds = optional(&all, &p, "feature_bounds")?.unwrap_or_else(|| config.actions.clone());
+    let features: ActionFeatures = optional(all, &p, "action_features")?.unwrap_or_default();
+    let conditioning: Conditioning = optional(all, &p, "conditioning")?.unwrap_or_default();
+    let bounds: ActionBounds = optional(all, &p, "feature_bounds")?.unwrap_or_else(|| config.actions.clone());
     let arch = network::Architecture {
         hidden,
         kernel: config.network.kernel_size,
@@ -256,21 +282,22 @@ pub fn load_checkpoint(
     let mut vars = net.vs.variables();
     tch::no_grad(|| -> Result<(), PriorError> {
         for (name, var) in vars.iter_mut() {
-            let (data, shape) = file.f32(name).map_err(|e| match e {
-                StoreError::Missing { .. } => PriorError::MissingParameter { path: p.clone(), name: name.clone() },
+            let stored = format!("{prefix}{name}");
+            let (data, shape) = file.f32(&stored).map_err(|e| match e {
+                StoreError::Missing { .. } => PriorError::MissingParameter { path: p.clone(), name: stored.clone() },
                 other => other.into(),
             })?;
             let want = var.size();
             if shape.iter().map(|&s| s as i64).collect::<Vec<_>>() != want {
-                return Err(PriorError::Shape { path: p.clone(), name: name.clone(), got: shape, expected: want, hidden });
+                return Err(PriorError::Shape { path: p.clone(), name: stored, got: shape, expected: want, hidden });
             }
             var.copy_(&Tensor::from_slice(&data).reshape(&want).to_device(device));
         }
         Ok(())
     })?;
     net.vs.set_kind(Kind::Float);
-    net.set_action_affine(optional(&all, &p, "action_affine")?);
-    let info = CheckpointInfo { domain, hidden, image_rows: rows, image_cols: cols, provenance: Provenance::read(&all, &p)? };
+    net.set_action_affine(optional(all, &p, "action_affine")?);
+    let info = CheckpointInfo { domain, hidden, image_rows: rows, image_cols: cols, provenance: Provenance::read(all, &p)? };
     Ok((net, info))
 }
 
@@ -425,9 +452,38 @@ mod tests {
         };
         assert_eq!(names(&with), names(&without));
         assert_ne!(logs.iter().map(|e| e.train_loss).collect::<Vec<_>>(), plain.iter().map(|e| e.train_loss).collect::<Vec<_>>());
-        assert!(plain.iter().all(|e| e.displacement_loss.is_nan()));
-        let (first, last) = (logs[0].displacement_loss, logs.last().unwrap().displacement_loss);
+        assert!(plain.iter().all(|e| e.auxiliary_loss.is_nan()));
+        let (first, last) = (logs[0].auxiliary_loss, logs.last().unwrap().auxiliary_loss);
         assert!(last < 0.5 * first, "displacement loss {first} -> {last}");
+        // The two auxiliary losses are exclusive, refused by the config before any training.
+        c.training.displacement_weight = 1.0;
+        c.training.optimum_weight = 1.0;
+        assert!(c.validate().unwrap_err().to_string().contains("choose one auxiliary loss"));
+        assert!(train(&ds, &c, &mut |_| {}).is_err());
+    }
+
+    /// The best-observed-action loss (`training.optimum_weight`): the same variables in the
+    /// checkpoint, a different training, and its own loss falls (the synthetic image's square
+    /// sets where the reward peaks, so the embedding can learn it).
+    #[test]
+    fn optimum_loss_trains_the_embedding_and_leaves_the_checkpoint_a_prior() {
+        let mut c = Config::default();
+        let t = &mut c.training;
+        (t.epochs, t.validation_fraction, t.threads, t.validate_every, t.device) = (40, 0.0, 1, 1, crate::config::ComputeDevice::Cpu);
+        let ds = synthetic(4, 16);
+        c.training.optimum_weight = 1.0;
+        let (with, logs) = train(&ds, &c, &mut |_| {}).unwrap();
+        c.training.optimum_weight = 0.0;
+        let (without, plain) = train(&ds, &c, &mut |_| {}).unwrap();
+        let names = |n: &PriorNet| {
+            let mut v: Vec<String> = n.vs.variables().into_keys().collect();
+            v.sort();
+            v
+        };
+        assert_eq!(names(&with), names(&without));
+        assert_ne!(logs.iter().map(|e| e.train_loss).collect::<Vec<_>>(), plain.iter().map(|e| e.train_loss).collect::<Vec<_>>());
+        let (first, last) = (logs[0].auxiliary_loss, logs.last().unwrap().auxiliary_loss);
+        assert!(last < 0.5 * first, "optimum loss {first} -> {last}");
     }
 
     #[test]

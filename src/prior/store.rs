@@ -96,6 +96,13 @@ impl Loaded {
         Ok((v.data().to_vec(), v.shape().to_vec()))
     }
 
+    /// The names of the file's tensors, sorted.
+    pub fn names(&self) -> Result<Vec<String>, StoreError> {
+        let mut v: Vec<String> = self.parsed()?.names().into_iter().map(String::from).collect();
+        v.sort();
+        Ok(v)
+    }
+
     /// Whether the file holds a tensor of this name (for optional arrays).
     pub fn has(&self, name: &str) -> Result<bool, StoreError> {
         Ok(self.parsed()?.names().contains(&name))

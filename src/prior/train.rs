@@ -28,8 +28,11 @@ pub struct EpochLog {
     pub validation_loss: f64,
     pub seconds: f64,
     pub samples: usize,
-    /// Mean batch MSE of the displacement loss (m²; NaN when `training.displacement_weight` is 0).
-    pub displacement_loss: f64,
+    /// Mean batch MSE of the auxiliary loss (displacement: m²; optimum: standardised units;
+    /// NaN when neither `training.displacement_weight` nor `training.optimum_weight` is set).
+    /// Named `displacement_loss` in the CSV of older runs.
+    #[serde(alias = "displacement_loss")]
+    pub auxiliary_loss: f64,
 }
 
 /// Everything training needs, as tensors.
@@ -74,9 +77,10 @@ fn batch_loss(net: &PriorNet, ds: &Dataset, t: &Tensors, policy: PolicyType, bat
     augmented_batch_loss(net, ds, t, policy, batch, grouped, device, None, None).0
 }
 
-/// The displacement loss's layer (`training.displacement_weight`) and its optimiser, in its
-/// own variable store so that the checkpoint holds only the prior.
-struct Displacement {
+/// An auxiliary loss's layer and its optimiser, in its own variable store so that the
+/// checkpoint holds only the prior (`training.displacement_weight`, `training.optimum_weight`).
+struct Auxiliary {
+    target: AuxTarget,
     layer: tch::nn::Linear,
     opt: tch::nn::Optimizer,
     weight: f64,
@@ -84,30 +88,119 @@ struct Displacement {
     _vs: tch::nn::VarStore,
 }
 
-impl Displacement {
-    fn new(net: &PriorNet, weight: f64, learning_rate: f64, device: Device) -> Result<Self, tch::TchError> {
+/// What an auxiliary loss asks for, and from which layer.
+enum AuxTarget {
+    /// Each interaction's handle displacement (m), from the head's last hidden layer.
+    Displacement,
+    /// Each mechanism's best observed action in the training data, from the image embedding
+    /// alone: seam-free features (`prior::features`), standardised over the mechanisms.
+    Optimum { best: Vec<Vec<f64>>, policy: PolicyType, mean: Vec<f64>, sd: Vec<f64> },
+}
+
+impl Auxiliary {
+    fn new(net: &PriorNet, target: AuxTarget, weight: f64, learning_rate: f64, device: Device) -> Result<Self, tch::TchError> {
         let vs = tch::nn::VarStore::new(device);
-        let layer = tch::nn::linear(vs.root() / "displacement", 2 * net.hidden, 3, Default::default());
+        let outputs = match &target {
+            AuxTarget::Displacement => 3,
+            AuxTarget::Optimum { mean, .. } => mean.len() as i64,
+        };
+        let layer = tch::nn::linear(vs.root() / "auxiliary", 2 * net.hidden, outputs, Default::default());
         let opt = tch::nn::Adam::default().build(&vs, learning_rate)?;
-        Ok(Displacement { layer, opt, weight, _vs: vs })
+        Ok(Auxiliary { target, layer, opt, weight, _vs: vs })
     }
 
-    /// The batch's targets (N × 3, m), transformed with each mechanism's symmetry.
-    fn targets(ds: &Dataset, batch: &[usize], symmetries: Option<&BatchSymmetries>, device: Device) -> Tensor {
+    /// The auxiliary loss of a batch, from the head's last hidden layer or the embedding `z`
+    /// (one row per interaction).
+    fn loss(
+        &self,
+        ds: &Dataset,
+        batch: &[usize],
+        symmetries: Option<&BatchSymmetries>,
+        hidden: &Tensor,
+        z: &Tensor,
+        device: Device,
+    ) -> Tensor {
+        let (input, target) = match &self.target {
+            AuxTarget::Displacement => (hidden, displacement_targets(ds, batch, symmetries, device)),
+            AuxTarget::Optimum { .. } => (z, self.optimum_targets(ds, batch, symmetries, device)),
+        };
+        (self.layer.forward(input) - target).square().mean(Kind::Float)
+    }
+
+    /// The batch's best-observed-action targets (N × features), each transformed with its
+    /// mechanism's symmetry as the image is.
+    fn optimum_targets(&self, ds: &Dataset, batch: &[usize], symmetries: Option<&BatchSymmetries>, device: Device) -> Tensor {
+        let AuxTarget::Optimum { best, policy, mean, sd } = &self.target else { unreachable!("optimum targets of another loss") };
+        let bounds = crate::config::ActionBounds::default();
+        let mut f = vec![0.0; mean.len()];
         let flat: Vec<f32> = batch
             .iter()
             .flat_map(|&i| {
-                let s = &ds.samples[i];
-                let d = s.displacement.unwrap_or_default();
-                let d = match symmetries.and_then(|g| g.get(&s.mechanism)) {
-                    Some(g) => g.apply_vector(d),
-                    None => d,
-                };
-                d.map(|v| v as f32)
+                let m = ds.samples[i].mechanism;
+                let mut a = best[m].clone();
+                if let Some(g) = symmetries.and_then(|g| g.get(&m)) {
+                    g.apply_action(*policy, &mut a);
+                }
+                super::features::apply(crate::config::ActionFeatures::SeamFree, *policy, &bounds, &a, &mut f, None);
+                f.iter().zip(mean).zip(sd).map(|((v, m), s)| ((v - m) / s) as f32).collect::<Vec<_>>()
             })
             .collect();
-        Tensor::from_slice(&flat).reshape([-1, 3]).to_device(device)
+        Tensor::from_slice(&flat).reshape([-1, mean.len() as i64]).to_device(device)
     }
+}
+
+/// The target of `training.optimum_weight`: each mechanism's highest-reward interaction of its
+/// own policy type, and the features' mean and sd over the mechanisms.
+fn optimum_target(ds: &Dataset) -> Result<AuxTarget, PriorError> {
+    let policy = PolicyType::matched(ds.domain);
+    let mut best: Vec<Option<(f64, Vec<f64>)>> = vec![None; ds.mechanisms.len()];
+    for s in ds.samples.iter().filter(|s| s.policy == policy) {
+        let slot = &mut best[s.mechanism];
+        if slot.as_ref().is_none_or(|(r, _)| s.net_motion > *r) {
+            *slot = Some((s.net_motion, s.params.clone()));
+        }
+    }
+    let best: Vec<Vec<f64>> = best
+        .into_iter()
+        .enumerate()
+        .map(|(m, b)| {
+            b.map(|(_, a)| a).ok_or_else(|| PriorError::Dataset {
+                path: "(training data)".into(),
+                detail: format!("training.optimum_weight: mechanism {m} has no interaction of its own type"),
+            })
+        })
+        .collect::<Result<_, _>>()?;
+    let (bounds, n) = (crate::config::ActionBounds::default(), super::features::dim(crate::config::ActionFeatures::SeamFree, policy));
+    let feats: Vec<Vec<f64>> = best
+        .iter()
+        .map(|a| {
+            let mut f = vec![0.0; n];
+            super::features::apply(crate::config::ActionFeatures::SeamFree, policy, &bounds, a, &mut f, None);
+            f
+        })
+        .collect();
+    let mean: Vec<f64> = (0..n).map(|j| feats.iter().map(|f| f[j]).sum::<f64>() / feats.len().max(1) as f64).collect();
+    let sd: Vec<f64> = (0..n)
+        .map(|j| (feats.iter().map(|f| (f[j] - mean[j]).powi(2)).sum::<f64>() / feats.len().max(1) as f64).sqrt().max(1e-6))
+        .collect();
+    Ok(AuxTarget::Optimum { best, policy, mean, sd })
+}
+
+/// The batch's displacement targets (N × 3, m), transformed with each mechanism's symmetry.
+fn displacement_targets(ds: &Dataset, batch: &[usize], symmetries: Option<&BatchSymmetries>, device: Device) -> Tensor {
+    let flat: Vec<f32> = batch
+        .iter()
+        .flat_map(|&i| {
+            let s = &ds.samples[i];
+            let d = s.displacement.unwrap_or_default();
+            let d = match symmetries.and_then(|g| g.get(&s.mechanism)) {
+                Some(g) => g.apply_vector(d),
+                None => d,
+            };
+            d.map(|v| v as f32)
+        })
+        .collect();
+    Tensor::from_slice(&flat).reshape([-1, 3]).to_device(device)
 }
 
 /// The batch's loss; with symmetries (and the config for the camera model), each mechanism's
@@ -122,7 +215,7 @@ fn augmented_batch_loss(
     grouped: bool,
     device: Device,
     augment: Option<(&BatchSymmetries, &Config)>,
-    displacement: Option<&Displacement>,
+    auxiliary: Option<&Auxiliary>,
 ) -> (Tensor, Option<Tensor>) {
     let dim = policy.dim() as i64;
     let flat: Vec<f32> = batch
@@ -163,11 +256,8 @@ fn augmented_batch_loss(
     let hidden = net.head_hidden(policy, &actions, &z);
     let pred = net.reward_layer(&hidden);
     let reward_loss = (pred - y).square().mean(Kind::Float);
-    let displacement_loss = displacement.map(|d| {
-        let target = Displacement::targets(ds, batch, augment.map(|(g, _)| g), device);
-        (d.layer.forward(&hidden) - target).square().mean(Kind::Float)
-    });
-    (reward_loss, displacement_loss)
+    let auxiliary_loss = auxiliary.map(|a| a.loss(ds, batch, augment.map(|(g, _)| g), &hidden, &z, device));
+    (reward_loss, auxiliary_loss)
 }
 
 /// A random symmetry for each mechanism of the batch, from the augmentation's own stream.
@@ -281,9 +371,9 @@ pub fn train(ds: &Dataset, config: &Config, on_epoch: &mut dyn FnMut(&EpochLog))
         best_vs.set_action_normalisation(&config.actions);
     }
     let mut opt = tch::nn::Adam::default().build(&net.vs, opts.learning_rate)?;
-    let mut displacement = match opts.displacement_weight {
-        0.0 => None,
-        _ if !ds.has_displacements() => {
+    let mut auxiliary = match (opts.displacement_weight, opts.optimum_weight) {
+        (0.0, 0.0) => None,
+        (_, 0.0) if !ds.has_displacements() => {
             return Err(PriorError::Dataset {
                 path: "(training data)".into(),
                 detail: "training.displacement_weight needs each interaction's handle displacement, which this dataset \
@@ -291,7 +381,14 @@ pub fn train(ds: &Dataset, config: &Config, on_epoch: &mut dyn FnMut(&EpochLog))
                     .into(),
             });
         }
-        w => Some(Displacement::new(&net, w, opts.learning_rate, device)?),
+        (w, 0.0) => Some(Auxiliary::new(&net, AuxTarget::Displacement, w, opts.learning_rate, device)?),
+        (0.0, w) => Some(Auxiliary::new(&net, optimum_target(ds)?, w, opts.learning_rate, device)?),
+        _ => {
+            return Err(PriorError::Dataset {
+                path: "(training config)".into(),
+                detail: "training.displacement_weight and training.optimum_weight are both set: choose one auxiliary loss".into(),
+            });
+        }
     };
     let l = ds.mechanisms.len();
     let n_val = ((l as f64) * opts.validation_fraction).round() as usize;
@@ -304,12 +401,12 @@ pub fn train(ds: &Dataset, config: &Config, on_epoch: &mut dyn FnMut(&EpochLog))
         if opts.schedule != Schedule::Constant {
             let rate = opts.schedule.rate(opts.learning_rate, epoch, opts.epochs);
             opt.set_lr(rate);
-            if let Some(d) = displacement.as_mut() {
+            if let Some(d) = auxiliary.as_mut() {
                 d.opt.set_lr(rate);
             }
         }
         let batches = epoch_batches(ds, &t, first_val, opts, &mut rng);
-        let (mut sum, mut displacement_sum, mut samples) = (0.0, 0.0, 0);
+        let (mut sum, mut auxiliary_sum, mut samples) = (0.0, 0.0, 0);
         for (policy, batch) in &batches {
             let grouped = opts.batching == Batching::Grouped;
             let symmetries = match opts.augment {
@@ -317,23 +414,23 @@ pub fn train(ds: &Dataset, config: &Config, on_epoch: &mut dyn FnMut(&EpochLog))
                 Augment::Symmetry => Some(draw_symmetries(ds, batch, config, &mut augment_rng)),
             };
             let augment = symmetries.as_ref().map(|g| (g, config));
-            let (loss, aux) = augmented_batch_loss(&net, ds, &t, *policy, batch, grouped, device, augment, displacement.as_ref());
-            match (aux, displacement.as_mut()) {
+            let (loss, aux) = augmented_batch_loss(&net, ds, &t, *policy, batch, grouped, device, augment, auxiliary.as_ref());
+            match (aux, auxiliary.as_mut()) {
                 (Some(aux), Some(d)) => {
                     opt.zero_grad();
                     d.opt.zero_grad();
                     (&loss + &aux * d.weight).backward();
                     opt.step();
                     d.opt.step();
-                    displacement_sum += aux.double_value(&[]);
+                    auxiliary_sum += aux.double_value(&[]);
                 }
                 _ => opt.backward_step(&loss),
             }
             sum += loss.double_value(&[]);
             samples += batch.len();
         }
-        let displacement_loss = match displacement {
-            Some(_) => displacement_sum / batches.len().max(1) as f64,
+        let auxiliary_loss = match auxiliary {
+            Some(_) => auxiliary_sum / batches.len().max(1) as f64,
             None => f64::NAN,
         };
         let train_loss = sum / batches.len().max(1) as f64;
@@ -350,7 +447,7 @@ pub fn train(ds: &Dataset, config: &Config, on_epoch: &mut dyn FnMut(&EpochLog))
             best_loss = validation_loss;
             best_vs.vs.copy(&net.vs)?;
         }
-        let log = EpochLog { epoch, train_loss, validation_loss, seconds: t0.elapsed().as_secs_f64(), samples, displacement_loss };
+        let log = EpochLog { epoch, train_loss, validation_loss, seconds: t0.elapsed().as_secs_f64(), samples, auxiliary_loss };
         on_epoch(&log);
         logs.push(log);
     }

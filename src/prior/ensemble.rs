@@ -1,0 +1,212 @@
+//! A prior file that holds one network or several (an ensemble, whose prior is the members'
+//! mean: [`crate::gp::EnsemblePrior`]), so that `--prior FILE` takes either.
+//!
+//! Layout: an ensemble file has the top-level metadata `format_version`, `domain` and
+//! `ensemble_members = K`; member k's tensors and metadata are those of its own checkpoint
+//! with the prefix `member{k}.`. A one-network checkpoint is unchanged.
+
+use super::network::PriorNet;
+use super::store::{self, Loaded, StoreError};
+use super::{CHECKPOINT_VERSION, CheckpointInfo, NetworkPrior, PriorError, load_network};
+use crate::action::PolicyType;
+use crate::config::Config;
+use crate::gp::{EnsemblePrior, PriorMean};
+use crate::mechanism::MechanismKind;
+use crate::raster::RgbImage;
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use tch::Device;
+
+const MEMBERS: &str = "ensemble_members";
+
+fn prefix(k: usize) -> String {
+    format!("member{k}.")
+}
+
+/// How many members the file's metadata says it holds (None: a one-network checkpoint).
+pub(super) fn member_count(all: &HashMap<String, String>, path: &str) -> Result<Option<usize>, PriorError> {
+    let Some(text) = all.get(MEMBERS) else { return Ok(None) };
+    match text.parse::<usize>() {
+        Ok(k) if k > 0 => Ok(Some(k)),
+        _ => Err(StoreError::Metadata { path: path.into(), key: MEMBERS.into() }.into()),
+    }
+}
+
+/// Member k's metadata: the keys with its prefix, the prefix removed.
+fn member_metadata(all: &HashMap<String, String>, k: usize) -> HashMap<String, String> {
+    let p = prefix(k);
+    all.iter().filter_map(|(key, v)| key.strip_prefix(&p).map(|rest| (rest.to_string(), v.clone()))).collect()
+}
+
+/// The networks of one prior file (one, or an ensemble's members).
+pub struct PriorModel {
+    members: Vec<(PriorNet, CheckpointInfo)>,
+}
+
+/// One mechanism's prior from a [`PriorModel`], and what the explorer draws of it.
+pub struct EncodedPrior {
+    pub mean: Arc<dyn PriorMean>,
+    /// The first member's spatial-softmax keypoints (x, y in [−1, 1]).
+    pub keypoints: Vec<[f64; 2]>,
+}
+
+impl PriorModel {
+    /// Loads a checkpoint or an ensemble file, checking every member as `load_checkpoint` does.
+    pub fn load(path: &Path, expect_domain: Option<MechanismKind>, config: &Config, device: Device) -> Result<Self, PriorError> {
+        let file = Loaded::open(path)?;
+        let all = file.metadata()?;
+        let members = match member_count(&all, file.path())? {
+            None => vec![load_network(&file, &all, "", expect_domain, config, device)?],
+            Some(k) => (0..k)
+                .map(|i| load_network(&file, &member_metadata(&all, i), &prefix(i), expect_domain, config, device))
+                .collect::<Result<_, _>>()?,
+        };
+        Ok(PriorModel { members })
+    }
+
+    pub fn members(&self) -> &[(PriorNet, CheckpointInfo)] {
+        &self.members
+    }
+
+    /// Consumes the model into its members (for callers that pool several files).
+    pub fn into_members(self) -> Vec<(PriorNet, CheckpointInfo)> {
+        self.members
+    }
+
+    /// One line for people: the member's provenance, or "ensemble of K · ..." (each distinct
+    /// member summary once).
+    pub fn summary(&self) -> String {
+        let mut parts: Vec<String> = vec![];
+        for (_, info) in &self.members {
+            let s = info.provenance.summary();
+            if !parts.contains(&s) {
+                parts.push(s);
+            }
+        }
+        let joined = parts.join("; ");
+        if self.members.len() == 1 { joined } else { format!("ensemble of {} · {joined}", self.members.len()) }
+    }
+
+    /// The prior of the mechanism whose context image is `image`: the mean over members.
+    pub fn encode(&self, policy: PolicyType, image: &RgbImage, config: &Config) -> Result<EncodedPrior, PriorError> {
+        encode_with(self.members.iter().map(|(n, _)| n), policy, image, config)
+    }
+}
+
+/// The mean prior of `nets` for one image (one net: its own prior, unwrapped).
+pub fn encode_with<'a>(
+    nets: impl IntoIterator<Item = &'a PriorNet>,
+    policy: PolicyType,
+    image: &RgbImage,
+    config: &Config,
+) -> Result<EncodedPrior, PriorError> {
+    let mut priors = nets.into_iter().map(|n| NetworkPrior::new(n, policy, image, config)).collect::<Result<Vec<_>, _>>()?;
+    let keypoints = priors.first().map(|p| p.keypoints.clone()).unwrap_or_default();
+    let mean: Arc<dyn PriorMean> = match priors.len() {
+        1 => Arc::new(priors.remove(0)),
+        _ => Arc::new(
+            EnsemblePrior::new(priors.into_iter().map(|p| Arc::new(p) as Arc<dyn PriorMean>).collect())
+                .ok_or_else(|| PriorError::EnsembleInput("no networks".into()))?,
+        ),
+    };
+    Ok(EncodedPrior { mean, keypoints })
+}
+
+/// Writes the members of `inputs` (checkpoints or ensembles, flattened) as one ensemble file,
+/// after loading each to check it. Returns the number of members.
+pub fn write_ensemble(inputs: &[PathBuf], out: &Path, config: &Config) -> Result<usize, PriorError> {
+    let first = inputs.first().ok_or_else(|| PriorError::EnsembleInput("give at least one prior".into()))?;
+    let domain = PriorModel::load(first, None, config, Device::Cpu)?.members[0].1.domain;
+    let mut arrays: Vec<(String, Vec<f32>, Vec<usize>)> = vec![];
+    let mut meta = HashMap::new();
+    let mut k = 0;
+    for path in inputs {
+        PriorModel::load(path, Some(domain), config, Device::Cpu)?;
+        let file = Loaded::open(path)?;
+        let all = file.metadata()?;
+        let sources: Vec<(HashMap<String, String>, String)> = match member_count(&all, file.path())? {
+            None => vec![(all.clone(), String::new())],
+            Some(n) => (0..n).map(|i| (member_metadata(&all, i), prefix(i))).collect(),
+        };
+        for (member_meta, from) in sources {
+            let to = prefix(k);
+            meta.extend(member_meta.into_iter().map(|(key, v)| (format!("{to}{key}"), v)));
+            for name in file.names()?.into_iter().filter(|n| n.starts_with(&from)) {
+                let (data, shape) = file.f32(&name)?;
+                arrays.push((format!("{to}{}", &name[from.len()..]), data, shape));
+            }
+            k += 1;
+        }
+    }
+    meta.insert("format_version".into(), CHECKPOINT_VERSION.into());
+    meta.insert("domain".into(), domain.name().into());
+    meta.insert(MEMBERS.into(), k.to_string());
+    let views = arrays.iter().map(|(n, v, s)| (n.clone(), store::Array::F32(v, s.clone()))).collect();
+    store::write(out, views, meta)?;
+    Ok(k)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::prior::{Provenance, load_checkpoint, save_checkpoint};
+
+    fn image() -> RgbImage {
+        let (rows, cols) = (super::super::network::IMAGE_ROWS as usize, super::super::network::IMAGE_COLS as usize);
+        let data = (0..rows * cols * 3).map(|i| (i * 37 % 251) as u8).collect();
+        RgbImage { width: cols as u32, height: rows as u32, data }
+    }
+
+    #[test]
+    fn an_ensemble_file_is_the_mean_of_its_members_and_refuses_what_it_should() {
+        let c = Config::default();
+        let dir = std::env::temp_dir().join(format!("articulate-ensemble-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let paths: Vec<PathBuf> = (0..3).map(|i| dir.join(format!("m{i}.safetensors"))).collect();
+        let nets: Vec<PriorNet> = (0..3).map(|i| PriorNet::new(Device::Cpu, 8 + 4 * i, c.network.kernel_size, 1.0)).collect();
+        let provenance = Provenance { mechanisms: Some(100), ..Default::default() };
+        for (n, p) in nets.iter().zip(&paths) {
+            save_checkpoint(n, p, MechanismKind::Door, &provenance).unwrap();
+        }
+        // Two files, then that ensemble with a third checkpoint: nested ensembles flatten.
+        let pair = dir.join("pair.safetensors");
+        assert_eq!(write_ensemble(&paths[..2], &pair, &c).unwrap(), 2);
+        let all = dir.join("all.safetensors");
+        assert_eq!(write_ensemble(&[pair.clone(), paths[2].clone()], &all, &c).unwrap(), 3);
+        let model = PriorModel::load(&all, Some(MechanismKind::Door), &c, Device::Cpu).unwrap();
+        assert_eq!(model.members().len(), 3);
+        assert_eq!(model.members().iter().map(|(_, i)| i.hidden).collect::<Vec<_>>(), vec![8, 12, 16]);
+        assert!(model.summary().starts_with("ensemble of 3 · L = 100"), "{}", model.summary());
+        let img = image();
+        let encoded = model.encode(PolicyType::Revolute, &img, &c).unwrap();
+        let singles: Vec<NetworkPrior> = nets.iter().map(|n| NetworkPrior::new(n, PolicyType::Revolute, &img, &c).unwrap()).collect();
+        for x in [[0.3, 0.07, -0.4], [4.0, 0.12, -1.2]] {
+            let want = singles.iter().map(|p| p.mean(&x)).sum::<f64>() / 3.0;
+            assert!((encoded.mean.mean(&x) - want).abs() < 1e-6, "{} vs {want}", encoded.mean.mean(&x));
+        }
+        assert_eq!(encoded.keypoints, singles[0].keypoints);
+        // A one-network file loads as a model of one, equal to that network.
+        let one = PriorModel::load(&paths[1], None, &c, Device::Cpu).unwrap().encode(PolicyType::Revolute, &img, &c).unwrap();
+        assert_eq!(one.mean.mean(&[1.0, 0.1, -0.5]), singles[1].mean(&[1.0, 0.1, -0.5]));
+        // Refused: one-network readers, the wrong domain, mixed domains, a missing member, no input.
+        assert!(matches!(load_checkpoint(&all, None, &c, Device::Cpu), Err(PriorError::Ensemble { members: 3, .. })));
+        assert!(matches!(PriorModel::load(&all, Some(MechanismKind::Slider), &c, Device::Cpu), Err(PriorError::Domain { .. })));
+        let slider = dir.join("slider.safetensors");
+        save_checkpoint(&nets[0], &slider, MechanismKind::Slider, &provenance).unwrap();
+        let mixed = write_ensemble(&[paths[0].clone(), slider], &dir.join("mixed.safetensors"), &c);
+        assert!(matches!(mixed, Err(PriorError::Domain { .. })));
+        assert!(!dir.join("mixed.safetensors").exists(), "a refused ensemble writes nothing");
+        let file = Loaded::open(&pair).unwrap();
+        let mut meta = file.metadata().unwrap();
+        meta.insert(MEMBERS.into(), "3".into());
+        let data: Vec<(String, Vec<f32>, Vec<usize>)> =
+            file.names().unwrap().into_iter().map(|n| (n.clone(), file.f32(&n).unwrap().0, file.f32(&n).unwrap().1)).collect();
+        let broken = dir.join("broken.safetensors");
+        store::write(&broken, data.iter().map(|(n, v, s)| (n.clone(), store::Array::F32(v, s.clone()))).collect(), meta).unwrap();
+        let e = PriorModel::load(&broken, None, &c, Device::Cpu).err().expect("a member the file lacks");
+        assert!(e.to_string().contains("member2."), "{e}");
+        assert!(matches!(write_ensemble(&[], &dir.join("none.safetensors"), &c), Err(PriorError::EnsembleInput(_))));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
