@@ -475,22 +475,47 @@ fn note_time(out: &Path, phase: &str, tag: &str, l: Option<usize>, seconds: f64)
     Ok(())
 }
 
-/// Seconds per phase summed over `timings.jsonl` (all sessions of a resumed run).
-fn timing_totals(out: &Path) -> serde_json::Map<String, serde_json::Value> {
+/// Seconds per phase summed over `timings.jsonl` (all sessions of a resumed run). Lines that
+/// do not parse (a run killed mid-write) are counted (the second value) and warned about.
+fn timing_totals(out: &Path) -> (serde_json::Map<String, serde_json::Value>, usize) {
+    let path = out.join("timings.jsonl");
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
+        Err(e) => {
+            tracing::warn!("cannot read {}: {e}; the summary's timing totals are left out", path.display());
+            String::new()
+        }
+    };
     let mut totals = serde_json::Map::new();
-    for line in std::fs::read_to_string(out.join("timings.jsonl")).unwrap_or_default().lines() {
-        if let Ok(v) = serde_json::from_str::<serde_json::Value>(line)
-            && let (Some(phase), Some(s)) = (v["phase"].as_str(), v["seconds"].as_f64())
-        {
-            let t = totals.entry(phase.to_string()).or_insert(serde_json::json!(0.0));
-            *t = serde_json::json!(t.as_f64().unwrap_or(0.0) + s);
+    let mut unreadable = 0;
+    for line in text.lines().filter(|l| !l.trim().is_empty()) {
+        let v = serde_json::from_str::<serde_json::Value>(line).unwrap_or_default();
+        match (v["phase"].as_str(), v["seconds"].as_f64()) {
+            (Some(phase), Some(s)) => {
+                let t = totals.entry(phase.to_string()).or_insert(serde_json::json!(0.0));
+                *t = serde_json::json!(t.as_f64().unwrap_or(0.0) + s);
+            }
+            _ => unreadable += 1,
         }
     }
-    totals
+    if unreadable > 0 {
+        tracing::warn!("{}: {unreadable} unreadable lines left out of the timing totals", path.display());
+    }
+    (totals, unreadable)
 }
 
+/// A cached unit, or None when there is none; a file that does not parse is warned about and
+/// computed again.
 fn read_unit(path: &Path) -> Option<Unit> {
-    serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
+    let text = std::fs::read_to_string(path).ok()?;
+    match serde_json::from_str(&text) {
+        Ok(u) => Some(u),
+        Err(e) => {
+            tracing::warn!("{} does not parse ({e}); computing it again", path.display());
+            None
+        }
+    }
 }
 
 /// Loads a unit from `path`, or computes and writes it.
@@ -576,8 +601,12 @@ pub fn write_results(exp: &ExperimentConfig, units: &[Unit], out: &Path) -> Resu
                 "summary": Summary::of(&u.outcomes, cap), "seconds": u.seconds})
         })
         .collect();
-    let results = serde_json::json!({"experiment": exp, "git_hash": crate::GIT_HASH, "counting": super::COUNTING,
-        "seconds_per_phase": timing_totals(out), "units": summary});
+    let (seconds_per_phase, unreadable) = timing_totals(out);
+    let mut results = serde_json::json!({"experiment": exp, "git_hash": crate::GIT_HASH, "counting": super::COUNTING,
+        "seconds_per_phase": seconds_per_phase, "units": summary});
+    if unreadable > 0 {
+        results["unreadable_timing_lines"] = serde_json::json!(unreadable);
+    }
     write_atomic(&out.join("results.json"), &serde_json::to_string_pretty(&results)?)?;
     write_atomic(&out.join("pooled.csv"), pooled_table(units))?;
     std::fs::create_dir_all(out.join("plots"))?;
@@ -712,6 +741,21 @@ fn training_data_figure(exp: &ExperimentConfig, domain: MechanismKind, layout: &
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Timing totals sum each phase over sessions and count, not drop, lines that do not parse.
+    #[test]
+    fn timing_totals_sum_phases_and_count_unreadable_lines() {
+        let dir = std::env::temp_dir().join(format!("articulate-timings-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        assert_eq!(timing_totals(&dir), (serde_json::Map::new(), 0), "no file yet: nothing, nothing unreadable");
+        let lines = "{\"phase\":\"train\",\"seconds\":1.5}\n{\"phase\":\"train\",\"seconds\":2}\n{\"phase\":\"collect\",\"seco\n\n";
+        std::fs::write(dir.join("timings.jsonl"), lines).unwrap();
+        let (totals, unreadable) = timing_totals(&dir);
+        assert_eq!(totals["train"].as_f64(), Some(3.5));
+        assert!(!totals.contains_key("collect"));
+        assert_eq!(unreadable, 1);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     /// Every experiment file in the repository loads and validates (a renamed or removed key
     /// fails here, not an hour into a run).
