@@ -476,6 +476,10 @@ fn bad_input_gives_clear_errors() {
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("not a number"));
     let o = run(&["evaluate", "--domain", "slider", "--agent", "cpp", "--prior", "/nonexistent.safetensors", "--count", "1"]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("/nonexistent.safetensors"));
+    // A command that reads one network's keypoints, given an ensemble file: refused by name.
+    let o = run(&["diagnose", "--domain", "door", "--prior", "assets/priors/mixed-L100-ensemble/door.safetensors", "--count", "1"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("ensemble of 5 networks") && !err.contains("panicked"), "{err}");
     // No GPU adapter, no display: clear errors naming the fix, not panics.
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_articulate"))
         .args(["render", "--domain", "slider", "--seed", "1", "--out", "/tmp/never-written.png"])
@@ -631,6 +635,18 @@ fn shipped_priors_load_and_record_their_recipe() {
             assert!(p.network.is_some() && p.best_validation_mse.is_some_and(|v| v > 0.0 && v < 1e-2), "{}: {p:?}", path.display());
         }
     }
+    // The door ensemble: one file, five members of L = 100 each, each with its recipe; readers
+    // of one network refuse it by name.
+    let path = root.join("mixed-L100-ensemble/door.safetensors");
+    let model = articulate::prior::PriorModel::load(&path, Some(MechanismKind::Door), &c, tch::Device::Cpu).unwrap();
+    assert_eq!(model.members().len(), 5);
+    for (_, info) in model.members() {
+        assert_eq!(info.provenance.mechanisms, Some(100));
+        assert_eq!(info.provenance.training.as_ref().map(|t| t.augment), Some(Augment::Symmetry));
+    }
+    assert!(model.summary().starts_with("ensemble of 5 · L = 100"), "{}", model.summary());
+    let e = load_checkpoint(&path, Some(MechanismKind::Door), &c, tch::Device::Cpu).unwrap_err();
+    assert!(e.to_string().contains("ensemble of 5 networks"), "{e}");
 }
 
 /// `prior-map` draws the explorer's disc: null outside it, and on a slider the shipped prior

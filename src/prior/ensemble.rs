@@ -74,18 +74,25 @@ impl PriorModel {
         self.members
     }
 
-    /// One line for people: the member's provenance, or "ensemble of K · ..." (each distinct
-    /// member summary once).
+    /// One line for people: the member's provenance, or "ensemble of K · <each distinct recipe
+    /// once> · val MSE lo–hi".
     pub fn summary(&self) -> String {
-        let mut parts: Vec<String> = vec![];
+        if let [(_, only)] = self.members.as_slice() {
+            return only.provenance.summary();
+        }
+        let mut recipes: Vec<String> = vec![];
         for (_, info) in &self.members {
-            let s = info.provenance.summary();
-            if !parts.contains(&s) {
-                parts.push(s);
+            let s = super::Provenance { best_validation_mse: None, ..info.provenance.clone() }.summary();
+            if !recipes.contains(&s) {
+                recipes.push(s);
             }
         }
-        let joined = parts.join("; ");
-        if self.members.len() == 1 { joined } else { format!("ensemble of {} · {joined}", self.members.len()) }
+        let mses: Vec<f64> = self.members.iter().filter_map(|(_, i)| i.provenance.best_validation_mse).collect();
+        let range = match mses.iter().copied().reduce(f64::min).zip(mses.iter().copied().reduce(f64::max)) {
+            Some((lo, hi)) => format!(" · val MSE {lo:.1e}–{hi:.1e}"),
+            None => String::new(),
+        };
+        format!("ensemble of {} · {}{range}", self.members.len(), recipes.join("; "))
     }
 
     /// The prior of the mechanism whose context image is `image`: the mean over members.
