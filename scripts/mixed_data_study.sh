@@ -6,38 +6,48 @@
 # doors.
 #
 #   scripts/mixed_data_study.sh L SEED_START [MODELS]
+#   RECIPE=optimum0.1 TRAIN_FLAGS="--optimum-weight 0.1" scripts/mixed_data_study.sh 100 900000
 #
-# Output under runs/mixed/door-L/; data and priors are reused when present. Trains two models at
-# a time with one libtorch thread each.
+# Output under runs/mixed/door-L/ (with RECIPE: the same data, models and evaluations under
+# runs/mixed/door-L/RECIPE/, trained with TRAIN_FLAGS added); data and priors are reused when
+# present. Trains two models at a time with one libtorch thread each.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 l=$1 seeds=$2 models=${3:-5}
 bin=${ARTICULATE_BIN:-${CARGO_TARGET_DIR:-target}/debug/articulate}
 root=runs/mixed/door-$l
-mkdir -p "$root"
+models_dir=$root${RECIPE:+/$RECIPE}
+mkdir -p "$models_dir"
 model() {
     local k=$1 start=$(($1 * 100000))
     for s in gp-ucb random; do
         [[ -f $root/data-$s-$k/dataset.json ]] || "$bin" collect --domain door --strategy "$s" --mechanisms "$l" \
             --interactions 100 --seed-start "$start" --out "$root/data-$s-$k"
     done
-    [[ -f $root/model$k.safetensors ]] || "$bin" train --data "$root/data-gp-ucb-$k" --data "$root/data-random-$k" \
-        --out "$root/model$k.safetensors" --epochs 100 --augment symmetry --schedule cosine --normalise-actions \
-        --seed "$k" --threads 1
+    # shellcheck disable=SC2086 # TRAIN_FLAGS is a list of flags
+    [[ -f $models_dir/model$k.safetensors ]] || "$bin" train --data "$root/data-gp-ucb-$k" --data "$root/data-random-$k" \
+        --out "$models_dir/model$k.safetensors" --epochs 100 --augment symmetry --schedule cosine --normalise-actions \
+        --seed "$k" --threads 1 ${TRAIN_FLAGS:-}
 }
 for ((k = 0; k < models; k += 2)); do
     model "$k" &
     ((k + 1 < models)) && model $((k + 1)) &
     wait
 done
-out=$root/eval-$seeds
+out=$models_dir/eval-$seeds
 mkdir -p "$out"
 for ((k = 0; k < models; k++)); do
-    p=$root/model$k.safetensors
+    p=$models_dir/model$k.safetensors
     for a in cpp cpp-t nn-only; do
         "$bin" evaluate --domain door --agent $a --t 10 --prior "$p" --seed-start "$seeds" --count 50 --json "$out/m$k-$a.json"
     done
     "$bin" evaluate --config experiments/recipes/tests-become-data.toml --domain door --agent cpp --prior "$p" \
         --seed-start "$seeds" --count 50 --json "$out/m$k-cpp-tests-as-data.json"
     "$bin" diagnose --domain door --prior "$p" --seed-start "$seeds" --count 50 --json "$out/m$k-diagnose.diag"
+done
+# The models as one ensemble file, evaluated like a single prior.
+ens=$models_dir/ensemble.safetensors
+[[ -f $ens ]] || "$bin" ensemble $(for ((k = 0; k < models; k++)); do echo --prior "$models_dir/model$k.safetensors"; done) --out "$ens"
+for a in cpp cpp-t nn-only; do
+    "$bin" evaluate --domain door --agent $a --t 10 --prior "$ens" --seed-start "$seeds" --count 50 --json "$out/ens-$a.json"
 done

@@ -150,7 +150,10 @@ impl Auxiliary {
 }
 
 /// The target of `training.optimum_weight`: each mechanism's highest-reward interaction of its
-/// own policy type, and the features' mean and sd over the mechanisms.
+/// own policy type, and the features' mean and sd over all the dataset's mechanisms (the
+/// validation split's included: two constants per feature; its targets never reach a gradient,
+/// as validation mechanisms are in no training batch). The bounds only scale the features,
+/// which the standardisation undoes.
 fn optimum_target(ds: &Dataset) -> Result<AuxTarget, PriorError> {
     let policy = PolicyType::matched(ds.domain);
     let mut best: Vec<Option<(f64, Vec<f64>)>> = vec![None; ds.mechanisms.len()];
