@@ -390,7 +390,7 @@ impl PriorNets {
         let policy = crate::action::PolicyType::matched(mechanism.kind());
         let model = self.load(path, mechanism.kind(), config).map_err(|e| fault(load, e))?;
         let prior = model.encode(policy, crop, config).map_err(|e| fault(encode, Arc::new(e)))?;
-        Ok(state::LoadedPrior::new(prior.mean, prior.keypoints, model.summary(), policy, config))
+        Ok(state::LoadedPrior::new(prior, model.summary(), model.members().len(), policy, config))
     }
 }
 

@@ -68,14 +68,17 @@ pub struct LoadedPrior {
     pub keypoints: Vec<[f64; 2]>,
     /// The prior's best few distinct actions on a dense grid, best first, with their values.
     pub top: Vec<(Action, f64)>,
-    /// How its checkpoint was made, one line (`Provenance::summary`).
+    /// How its checkpoint was made, one line (`PriorModel::summary`).
     pub provenance: String,
+    /// Networks in the prior file (an ensemble's keypoints are its first member's).
+    pub members: usize,
 }
 
 impl LoadedPrior {
-    pub fn new(mean: Arc<dyn PriorMean>, keypoints: Vec<[f64; 2]>, provenance: String, policy: PolicyType, config: &Config) -> Self {
+    pub fn new(encoded: crate::prior::EncodedPrior, provenance: String, members: usize, policy: PolicyType, config: &Config) -> Self {
+        let crate::prior::EncodedPrior { mean, keypoints } = encoded;
         let top = top_actions(mean.as_ref(), policy, config, 3);
-        LoadedPrior { mean, keypoints, top, provenance }
+        LoadedPrior { mean, keypoints, top, provenance, members }
     }
 }
 
@@ -623,7 +626,7 @@ mod tests {
         let mut s = ExplorerState::new(c.clone(), domain, seed, agent);
         s.view.animate_tests = animate_tests;
         if agent.uses_prior() {
-            s.set_prior(LoadedPrior { mean: Arc::new(Wavy), keypoints: vec![], top: vec![], provenance: String::new() });
+            s.set_prior(LoadedPrior { mean: Arc::new(Wavy), keypoints: vec![], top: vec![], provenance: String::new(), members: 1 });
         }
         for _ in 0..10 * c.protocol.max_interactions + 10 {
             s.apply(Request::Step);
@@ -661,10 +664,10 @@ mod tests {
     fn a_second_prior_is_encoded_again_for_each_mechanism_and_dropped_with_its_domain() {
         let c = Config::default();
         let mut s = ExplorerState::new(c, MechanismKind::Slider, 3, AgentKind::Cpp);
-        s.set_prior(LoadedPrior { mean: Arc::new(Wavy), keypoints: vec![], top: vec![], provenance: String::new() });
+        s.set_prior(LoadedPrior { mean: Arc::new(Wavy), keypoints: vec![], top: vec![], provenance: String::new(), members: 1 });
         s.apply(Request::SetPriorB(Some("b.safetensors".into())));
         assert!(s.prior.is_none() && s.prior_b.is_none(), "both are encoded again from one capture");
-        s.prior_b = Some(LoadedPrior { mean: Arc::new(Wavy), keypoints: vec![], top: vec![], provenance: String::new() });
+        s.prior_b = Some(LoadedPrior { mean: Arc::new(Wavy), keypoints: vec![], top: vec![], provenance: String::new(), members: 1 });
         s.apply(Request::Load(MechanismKind::Slider, 4));
         assert!(s.prior_b.is_none() && s.prior_b_path.is_some(), "a new mechanism needs a new encoding, same prior B");
         s.apply(Request::Load(MechanismKind::Door, 4));

@@ -282,7 +282,12 @@ fn what_the_network_sees(ui: &mut egui::Ui, state: &mut ExplorerState, context_t
         true_reward_map(ui, state, &mut maps.truth);
     }
     if let Some(p) = &state.prior {
-        ui.small(format!("{} spatial-softmax keypoints · orange: the prior's top {} actions", p.keypoints.len(), p.top.len()));
+        // An ensemble's keypoints are its first member's; the caption stays one line either way.
+        let what = match p.members {
+            1 => "spatial-softmax keypoints".to_string(),
+            m => format!("keypoints of member 1 of {m}"),
+        };
+        ui.small(format!("{} {what} · orange: the prior's top {} actions", p.keypoints.len(), p.top.len()));
     }
 }
 
