@@ -179,7 +179,7 @@ pub(crate) fn load_model(config: &Config, domain: MechanismKind, path: &Path) ->
 }
 
 /// The context images of mechanisms seed_start...
-fn context_images(config: &Config, domain: MechanismKind, seed_start: u64, count: usize) -> Result<Vec<RgbImage>> {
+pub(crate) fn context_images(config: &Config, domain: MechanismKind, seed_start: u64, count: usize) -> Result<Vec<RgbImage>> {
     let mechs: Vec<Mechanism> = (0..count as u64).map(|i| Mechanism::from_seed(domain, seed_start + i, config)).collect();
     Ok(ContextRenderer::new(config)?.render_context_batch(&mechs)?)
 }

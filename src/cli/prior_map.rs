@@ -4,7 +4,7 @@
 //! in the 3D view and the context image (sliders: the handle's motion; doors: towards the
 //! hinge), radius = |q| for sliders and the radius for doors (q at its full opening).
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use articulate::action::Action;
 use articulate::config::Config;
 use articulate::explorer::heatmap::Slice;
@@ -33,7 +33,9 @@ impl PriorMapArgs {
         anyhow::ensure!((8..=2048).contains(&self.size), "--size {} must be within 8..=2048", self.size);
         let path = super::prior_or_default(self.prior, self.domain);
         let model = super::load_model(config, self.domain, &path)?;
-        let prior = super::ensemble_priors(config, self.domain, std::slice::from_ref(&path), self.seed, 1)?.remove(0);
+        let image = super::context_images(config, self.domain, self.seed, 1)?.remove(0);
+        let policy = articulate::action::PolicyType::matched(self.domain);
+        let prior = model.encode(policy, &image, config).context("encoding the context image")?.mean;
         let m = Mechanism::from_seed(self.domain, self.seed, config);
         let slice = Slice::default_for(self.domain, config);
         let b = &config.actions;
