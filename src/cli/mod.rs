@@ -158,7 +158,6 @@ pub(crate) fn ensemble_priors(
     for p in paths {
         nets.extend(load_model(config, domain, p)?.into_members().into_iter().map(|(net, _)| net));
     }
-    anyhow::ensure!(!nets.is_empty(), "an ensemble prior needs at least one --prior");
     let policy = PolicyType::matched(domain);
     context_images(config, domain, seed_start, count)?
         .iter()

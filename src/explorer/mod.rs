@@ -152,7 +152,7 @@ struct PriorPlugin;
 impl Plugin for PriorPlugin {
     fn build(&self, app: &mut App) {
         app.init_resource::<PriorCapture>()
-            .insert_non_send(PriorNets::default())
+            .insert_non_send(PriorFiles::default())
             .add_systems(Update, (view::sync_context_view, prior_system).chain().in_set(ExplorerSet::Prior));
     }
 }
@@ -354,10 +354,10 @@ fn heatmap_system(world: &mut World) {
 /// Loaded prior files (one network or an ensemble) by path (libtorch tensors are not `Sync`: a
 /// non-send resource). Priors A and B load and encode through the same two methods.
 #[derive(Default)]
-struct PriorNets(HashMap<PathBuf, Result<PriorModel, Arc<crate::prior::PriorError>>>);
+struct PriorFiles(HashMap<PathBuf, Result<PriorModel, Arc<crate::prior::PriorError>>>);
 
-impl PriorNets {
-    /// The network at `path`, loaded on first use; a failed load stays until `forget`.
+impl PriorFiles {
+    /// The prior file at `path`, loaded on first use; a failed load stays until `forget`.
     fn load(
         &mut self,
         path: &std::path::Path,
@@ -390,7 +390,7 @@ impl PriorNets {
         let policy = crate::action::PolicyType::matched(mechanism.kind());
         let model = self.load(path, mechanism.kind(), config).map_err(|e| fault(load, e))?;
         let prior = model.encode(policy, crop, config).map_err(|e| fault(encode, Arc::new(e)))?;
-        Ok(state::LoadedPrior::new(prior, model.summary(), model.members().len(), policy, config))
+        Ok(state::LoadedPrior::new(prior, model.summary(), policy, config))
     }
 }
 
@@ -411,11 +411,11 @@ fn prior_system(world: &mut World) {
         return;
     }
     let domain = mechanism.kind();
-    let loaded = world.non_send_mut::<PriorNets>().load(&path, domain, &config).map(|_| ());
+    let loaded = world.non_send_mut::<PriorFiles>().load(&path, domain, &config).map(|_| ());
     if let Err(e) = loaded {
         // Shown until dismissed; not tried again until the user retries (or picks a path).
         let e = Fault::Prior { stage: PriorStage::Load, path: path.clone(), cause: e };
-        world.non_send_mut::<PriorNets>().forget(&path);
+        world.non_send_mut::<PriorFiles>().forget(&path);
         let mut s = world.resource_mut::<ExplorerState>();
         s.error = Some(e.clone());
         s.prior_error = Some(e);
@@ -451,7 +451,7 @@ fn prior_system(world: &mut World) {
     {
         bevy::log::warn!("ARTICULATE_DUMP_CONTEXT: {e}");
     }
-    let encoded = world.non_send_mut::<PriorNets>().encode(&path, &crop, mechanism, &config, false);
+    let encoded = world.non_send_mut::<PriorFiles>().encode(&path, &crop, mechanism, &config, false);
     let mut s = world.resource_mut::<ExplorerState>();
     let loaded = match encoded {
         Ok(p) => p,
@@ -471,14 +471,14 @@ fn prior_system(world: &mut World) {
 
 /// Loads the comparison prior B and encodes the same context image with it.
 fn encode_prior_b(world: &mut World, path: &std::path::Path, crop: &crate::raster::RgbImage, mechanism: Mechanism, config: &Config) {
-    let encoded = world.non_send_mut::<PriorNets>().encode(path, crop, mechanism, config, true);
+    let encoded = world.non_send_mut::<PriorFiles>().encode(path, crop, mechanism, config, true);
     let mut s = world.resource_mut::<ExplorerState>();
     match encoded {
         Ok(p) => s.prior_b = Some(p),
         Err(e) => {
             s.error = Some(e);
             s.prior_b_path = None;
-            world.non_send_mut::<PriorNets>().forget(path);
+            world.non_send_mut::<PriorFiles>().forget(path);
         }
     }
 }

@@ -75,8 +75,8 @@ pub struct LoadedPrior {
 }
 
 impl LoadedPrior {
-    pub fn new(encoded: crate::prior::EncodedPrior, provenance: String, members: usize, policy: PolicyType, config: &Config) -> Self {
-        let crate::prior::EncodedPrior { mean, keypoints } = encoded;
+    pub fn new(encoded: crate::prior::EncodedPrior, provenance: String, policy: PolicyType, config: &Config) -> Self {
+        let crate::prior::EncodedPrior { mean, keypoints, members } = encoded;
         let top = top_actions(mean.as_ref(), policy, config, 3);
         LoadedPrior { mean, keypoints, top, provenance, members }
     }

@@ -39,6 +39,28 @@ fn member_metadata(all: &HashMap<String, String>, k: usize) -> HashMap<String, S
     all.iter().filter_map(|(key, v)| key.strip_prefix(&p).map(|rest| (rest.to_string(), v.clone()))).collect()
 }
 
+/// One member of a prior file: its metadata (prefix removed) and its tensors' name prefix.
+type MemberSource = (HashMap<String, String>, String);
+
+/// Each member's metadata and tensor-name prefix: the file itself, or an ensemble's members.
+fn member_sources(all: &HashMap<String, String>, path: &str) -> Result<Vec<MemberSource>, PriorError> {
+    Ok(match member_count(all, path)? {
+        None => vec![(all.clone(), String::new())],
+        Some(n) => (0..n).map(|i| (member_metadata(all, i), prefix(i))).collect(),
+    })
+}
+
+/// Every member of an opened prior file, loaded and checked.
+fn load_members(
+    file: &Loaded,
+    sources: &[MemberSource],
+    expect_domain: Option<MechanismKind>,
+    config: &Config,
+    device: Device,
+) -> Result<Vec<(PriorNet, CheckpointInfo)>, PriorError> {
+    sources.iter().map(|(meta, p)| load_network(file, meta, p, expect_domain, config, device)).collect()
+}
+
 /// The networks of one prior file (one, or an ensemble's members).
 pub struct PriorModel {
     members: Vec<(PriorNet, CheckpointInfo)>,
@@ -49,20 +71,16 @@ pub struct EncodedPrior {
     pub mean: Arc<dyn PriorMean>,
     /// The first member's spatial-softmax keypoints (x, y in [−1, 1]).
     pub keypoints: Vec<[f64; 2]>,
+    /// How many networks the mean is over.
+    pub members: usize,
 }
 
 impl PriorModel {
     /// Loads a checkpoint or an ensemble file, checking every member as `load_checkpoint` does.
     pub fn load(path: &Path, expect_domain: Option<MechanismKind>, config: &Config, device: Device) -> Result<Self, PriorError> {
         let file = Loaded::open(path)?;
-        let all = file.metadata()?;
-        let members = match member_count(&all, file.path())? {
-            None => vec![load_network(&file, &all, "", expect_domain, config, device)?],
-            Some(k) => (0..k)
-                .map(|i| load_network(&file, &member_metadata(&all, i), &prefix(i), expect_domain, config, device))
-                .collect::<Result<_, _>>()?,
-        };
-        Ok(PriorModel { members })
+        let sources = member_sources(&file.metadata()?, file.path())?;
+        Ok(PriorModel { members: load_members(&file, &sources, expect_domain, config, device)? })
     }
 
     pub fn members(&self) -> &[(PriorNet, CheckpointInfo)] {
@@ -110,6 +128,7 @@ pub fn encode_with<'a>(
 ) -> Result<EncodedPrior, PriorError> {
     let mut priors = nets.into_iter().map(|n| NetworkPrior::new(n, policy, image, config)).collect::<Result<Vec<_>, _>>()?;
     let keypoints = priors.first().map(|p| p.keypoints.clone()).unwrap_or_default();
+    let members = priors.len();
     let mean: Arc<dyn PriorMean> = match priors.len() {
         1 => Arc::new(priors.remove(0)),
         _ => Arc::new(
@@ -117,25 +136,21 @@ pub fn encode_with<'a>(
                 .ok_or_else(|| PriorError::EnsembleInput("no networks".into()))?,
         ),
     };
-    Ok(EncodedPrior { mean, keypoints })
+    Ok(EncodedPrior { mean, keypoints, members })
 }
 
 /// Writes the members of `inputs` (checkpoints or ensembles, flattened) as one ensemble file,
-/// after loading each to check it. Returns the number of members.
+/// after loading each to check it (all in the first one's domain). Returns the number of members.
 pub fn write_ensemble(inputs: &[PathBuf], out: &Path, config: &Config) -> Result<usize, PriorError> {
-    let first = inputs.first().ok_or_else(|| PriorError::EnsembleInput("give at least one prior".into()))?;
-    let domain = PriorModel::load(first, None, config, Device::Cpu)?.members[0].1.domain;
+    let mut domain = None;
     let mut arrays: Vec<(String, Vec<f32>, Vec<usize>)> = vec![];
     let mut meta = HashMap::new();
     let mut k = 0;
     for path in inputs {
-        PriorModel::load(path, Some(domain), config, Device::Cpu)?;
         let file = Loaded::open(path)?;
-        let all = file.metadata()?;
-        let sources: Vec<(HashMap<String, String>, String)> = match member_count(&all, file.path())? {
-            None => vec![(all.clone(), String::new())],
-            Some(n) => (0..n).map(|i| (member_metadata(&all, i), prefix(i))).collect(),
-        };
+        let sources = member_sources(&file.metadata()?, file.path())?;
+        let members = load_members(&file, &sources, domain, config, Device::Cpu)?;
+        domain = domain.or(members.first().map(|(_, info)| info.domain));
         for (member_meta, from) in sources {
             let to = prefix(k);
             meta.extend(member_meta.into_iter().map(|(key, v)| (format!("{to}{key}"), v)));
@@ -146,6 +161,7 @@ pub fn write_ensemble(inputs: &[PathBuf], out: &Path, config: &Config) -> Result
             k += 1;
         }
     }
+    let domain = domain.ok_or_else(|| PriorError::EnsembleInput("give at least one prior".into()))?;
     meta.insert("format_version".into(), CHECKPOINT_VERSION.into());
     meta.insert("domain".into(), domain.name().into());
     meta.insert(MEMBERS.into(), k.to_string());
@@ -207,8 +223,15 @@ mod tests {
         let file = Loaded::open(&pair).unwrap();
         let mut meta = file.metadata().unwrap();
         meta.insert(MEMBERS.into(), "3".into());
-        let data: Vec<(String, Vec<f32>, Vec<usize>)> =
-            file.names().unwrap().into_iter().map(|n| (n.clone(), file.f32(&n).unwrap().0, file.f32(&n).unwrap().1)).collect();
+        let data: Vec<(String, Vec<f32>, Vec<usize>)> = file
+            .names()
+            .unwrap()
+            .into_iter()
+            .map(|n| {
+                let (v, s) = file.f32(&n).unwrap();
+                (n, v, s)
+            })
+            .collect();
         let broken = dir.join("broken.safetensors");
         store::write(&broken, data.iter().map(|(n, v, s)| (n.clone(), store::Array::F32(v, s.clone()))).collect(), meta).unwrap();
         let e = PriorModel::load(&broken, None, &c, Device::Cpu).err().expect("a member the file lacks");

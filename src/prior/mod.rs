@@ -418,6 +418,13 @@ mod tests {
         assert!(a.iter().all(|l| l.is_finite()));
     }
 
+    /// The network's variable names, sorted (what a checkpoint holds).
+    fn variable_names(n: &PriorNet) -> Vec<String> {
+        let mut v: Vec<String> = n.vs.variables().into_keys().collect();
+        v.sort();
+        v
+    }
+
     /// The displacement loss (`training.displacement_weight`): refused on data without
     /// displacements, trains the same variables as without (the checkpoint is the prior only),
     /// changes the training, and lowers its own loss; the dataset keeps the displacements.
@@ -445,12 +452,7 @@ mod tests {
         let (with, logs) = train(&ds, &c, &mut |_| {}).unwrap();
         c.training.displacement_weight = 0.0;
         let (without, plain) = train(&ds, &c, &mut |_| {}).unwrap();
-        let names = |n: &PriorNet| {
-            let mut v: Vec<String> = n.vs.variables().into_keys().collect();
-            v.sort();
-            v
-        };
-        assert_eq!(names(&with), names(&without));
+        assert_eq!(variable_names(&with), variable_names(&without));
         assert_ne!(logs.iter().map(|e| e.train_loss).collect::<Vec<_>>(), plain.iter().map(|e| e.train_loss).collect::<Vec<_>>());
         assert!(plain.iter().all(|e| e.auxiliary_loss.is_nan()));
         let (first, last) = (logs[0].auxiliary_loss, logs.last().unwrap().auxiliary_loss);
@@ -475,12 +477,7 @@ mod tests {
         let (with, logs) = train(&ds, &c, &mut |_| {}).unwrap();
         c.training.optimum_weight = 0.0;
         let (without, plain) = train(&ds, &c, &mut |_| {}).unwrap();
-        let names = |n: &PriorNet| {
-            let mut v: Vec<String> = n.vs.variables().into_keys().collect();
-            v.sort();
-            v
-        };
-        assert_eq!(names(&with), names(&without));
+        assert_eq!(variable_names(&with), variable_names(&without));
         assert_ne!(logs.iter().map(|e| e.train_loss).collect::<Vec<_>>(), plain.iter().map(|e| e.train_loss).collect::<Vec<_>>());
         let (first, last) = (logs[0].auxiliary_loss, logs.last().unwrap().auxiliary_loss);
         assert!(last < 0.5 * first, "optimum loss {first} -> {last}");

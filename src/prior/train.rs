@@ -94,7 +94,16 @@ enum AuxTarget {
     Displacement,
     /// Each mechanism's best observed action in the training data, from the image embedding
     /// alone: seam-free features (`prior::features`), standardised over the mechanisms.
-    Optimum { best: Vec<Vec<f64>>, policy: PolicyType, mean: Vec<f64>, sd: Vec<f64> },
+    Optimum(OptimumTarget),
+}
+
+/// Each mechanism's best observed action (raw parameters) and the standardisation of its
+/// seam-free features.
+struct OptimumTarget {
+    best: Vec<Vec<f64>>,
+    policy: PolicyType,
+    mean: Vec<f64>,
+    sd: Vec<f64>,
 }
 
 impl Auxiliary {
@@ -102,7 +111,7 @@ impl Auxiliary {
         let vs = tch::nn::VarStore::new(device);
         let outputs = match &target {
             AuxTarget::Displacement => 3,
-            AuxTarget::Optimum { mean, .. } => mean.len() as i64,
+            AuxTarget::Optimum(o) => o.mean.len() as i64,
         };
         let layer = tch::nn::linear(vs.root() / "auxiliary", 2 * net.hidden, outputs, Default::default());
         let opt = tch::nn::Adam::default().build(&vs, learning_rate)?;
@@ -122,15 +131,18 @@ impl Auxiliary {
     ) -> Tensor {
         let (input, target) = match &self.target {
             AuxTarget::Displacement => (hidden, displacement_targets(ds, batch, symmetries, device)),
-            AuxTarget::Optimum { .. } => (z, self.optimum_targets(ds, batch, symmetries, device)),
+            AuxTarget::Optimum(o) => (z, o.targets(ds, batch, symmetries, device)),
         };
         (self.layer.forward(input) - target).square().mean(Kind::Float)
     }
+}
 
+impl OptimumTarget {
     /// The batch's best-observed-action targets (N × features), each transformed with its
     /// mechanism's symmetry as the image is.
-    fn optimum_targets(&self, ds: &Dataset, batch: &[usize], symmetries: Option<&BatchSymmetries>, device: Device) -> Tensor {
-        let AuxTarget::Optimum { best, policy, mean, sd } = &self.target else { unreachable!("optimum targets of another loss") };
+    fn targets(&self, ds: &Dataset, batch: &[usize], symmetries: Option<&BatchSymmetries>, device: Device) -> Tensor {
+        let OptimumTarget { best, policy, mean, sd } = self;
+        let policy = *policy;
         let bounds = crate::config::ActionBounds::default();
         let mut f = vec![0.0; mean.len()];
         let flat: Vec<f32> = batch
@@ -139,9 +151,9 @@ impl Auxiliary {
                 let m = ds.samples[i].mechanism;
                 let mut a = best[m].clone();
                 if let Some(g) = symmetries.and_then(|g| g.get(&m)) {
-                    g.apply_action(*policy, &mut a);
+                    g.apply_action(policy, &mut a);
                 }
-                super::features::apply(crate::config::ActionFeatures::SeamFree, *policy, &bounds, &a, &mut f, None);
+                super::features::apply(crate::config::ActionFeatures::SeamFree, policy, &bounds, &a, &mut f, None);
                 f.iter().zip(mean).zip(sd).map(|((v, m), s)| ((v - m) / s) as f32).collect::<Vec<_>>()
             })
             .collect();
@@ -186,7 +198,7 @@ fn optimum_target(ds: &Dataset) -> Result<AuxTarget, PriorError> {
     let sd: Vec<f64> = (0..n)
         .map(|j| (feats.iter().map(|f| (f[j] - mean[j]).powi(2)).sum::<f64>() / feats.len().max(1) as f64).sqrt().max(1e-6))
         .collect();
-    Ok(AuxTarget::Optimum { best, policy, mean, sd })
+    Ok(AuxTarget::Optimum(OptimumTarget { best, policy, mean, sd }))
 }
 
 /// The batch's displacement targets (N × 3, m), transformed with each mechanism's symmetry.
