@@ -46,7 +46,30 @@ pub fn write(path: &Path, arrays: Vec<(String, Array<'_>)>, metadata: HashMap<St
         .map_err(|e| StoreError::Corrupt { path: path.display().to_string(), detail: e.to_string() })?;
     let bytes = safetensors::serialize(views, Some(metadata))
         .map_err(|e| StoreError::Corrupt { path: path.display().to_string(), detail: e.to_string() })?;
+    let bytes = sorted_metadata(bytes).map_err(|detail| StoreError::Corrupt { path: path.display().to_string(), detail })?;
     crate::fsutil::write_atomic(path, bytes).map_err(|cause| StoreError::Write { path: path.display().to_string(), cause })
+}
+
+/// safetensors writes the metadata map in `HashMap` order, which changes from run to run; the
+/// header rewritten with the metadata keys sorted makes the same arrays and metadata the same
+/// bytes. The header keeps its length (same compact JSON, padded to 8 bytes as before), so the
+/// data offsets stay valid.
+fn sorted_metadata(bytes: Vec<u8>) -> Result<Vec<u8>, String> {
+    let n = bytes.get(..8).map(|b| u64::from_le_bytes(b.try_into().unwrap_or([0; 8])) as usize).ok_or("no header length")?;
+    let head = bytes.get(8..8 + n).ok_or("header longer than the file")?;
+    let mut header: serde_json::Value = serde_json::from_slice(head).map_err(|e| e.to_string())?;
+    if let Some(meta) = header.get_mut("__metadata__") {
+        let sorted: std::collections::BTreeMap<String, serde_json::Value> =
+            serde_json::from_value(meta.take()).map_err(|e: serde_json::Error| e.to_string())?;
+        *meta = serde_json::to_value(sorted).map_err(|e| e.to_string())?;
+    }
+    let mut text = serde_json::to_vec(&header).map_err(|e| e.to_string())?;
+    text.resize(n.max(text.len().next_multiple_of(8)), b' ');
+    let mut out = Vec::with_capacity(8 + text.len() + bytes.len() - 8 - n);
+    out.extend_from_slice(&(text.len() as u64).to_le_bytes());
+    out.extend_from_slice(&text);
+    out.extend_from_slice(&bytes[8 + n..]);
+    Ok(out)
 }
 
 /// A loaded file: its bytes, parsed on access.
@@ -134,5 +157,33 @@ impl Loaded {
             });
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The same arrays and metadata give the same bytes (metadata keys sorted), and the file
+    /// reads back.
+    #[test]
+    fn writes_are_byte_identical_and_read_back() {
+        let dir = std::env::temp_dir().join(format!("articulate-store-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let values = [1.0f32, 2.0, 3.0, 4.0, 5.0, 6.0];
+        let meta: HashMap<String, String> = (0..40).map(|i| (format!("key{i}"), format!("value {i}"))).collect();
+        let write = |name: &str| {
+            let path = dir.join(name);
+            write(&path, vec![("w".into(), Array::F32(&values, vec![2, 3])), ("b".into(), Array::I64(&[7, 8], vec![2]))], meta.clone())
+                .unwrap();
+            std::fs::read(&path).unwrap()
+        };
+        let (a, b) = (write("a.safetensors"), write("b.safetensors"));
+        assert_eq!(a, b);
+        let file = Loaded::open(&dir.join("a.safetensors")).unwrap();
+        assert_eq!(file.metadata().unwrap(), meta);
+        assert_eq!(file.f32("w").unwrap(), (values.to_vec(), vec![2, 3]));
+        assert_eq!(file.i64("b").unwrap(), (vec![7, 8], vec![2]));
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
