@@ -476,10 +476,16 @@ fn bad_input_gives_clear_errors() {
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("not a number"));
     let o = run(&["evaluate", "--domain", "slider", "--agent", "cpp", "--prior", "/nonexistent.safetensors", "--count", "1"]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("/nonexistent.safetensors"));
-    // A command that reads one network's keypoints, given an ensemble file: refused by name.
-    let o = run(&["diagnose", "--domain", "door", "--prior", "assets/priors/mixed-L100-ensemble/door.safetensors", "--count", "1"]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("ensemble of 5 networks") && !err.contains("panicked"), "{err}");
+    // diagnose takes an ensemble file: judged by its mean, the keypoints its first member's (said so).
+    let diag = std::env::temp_dir().join(format!("articulate-diag-ensemble-{}.json", std::process::id()));
+    let ens = "assets/priors/mixed-L100-ensemble/door.safetensors";
+    let o = run(&["diagnose", "--domain", "door", "--prior", ens, "--count", "1", "--probe-count", "4", "--json", diag.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let d: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&diag).unwrap()).unwrap();
+    std::fs::remove_file(&diag).unwrap();
+    assert_eq!(d["config"]["keypoints_of"], "member 1 of 5");
+    assert!(d["config"]["prior_summary"].as_str().unwrap().starts_with("ensemble of 5"), "{}", d["config"]);
+    assert_eq!(d["per_mechanism"][0]["keypoints"].as_array().map(|k| k.len()), Some(16));
     // No GPU adapter, no display: clear errors naming the fix, not panics.
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_articulate"))
         .args(["render", "--domain", "slider", "--seed", "1", "--out", "/tmp/never-written.png"])

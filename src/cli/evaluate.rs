@@ -38,7 +38,8 @@ pub struct EvaluateArgs {
 pub struct DiagnoseArgs {
     #[arg(long, value_enum)]
     pub domain: MechanismKind,
-    /// Prior network checkpoint (default assets/priors/DOMAIN.safetensors).
+    /// Prior file: a checkpoint or an ensemble (judged by its mean; keypoints of its first
+    /// member). Default assets/priors/DOMAIN.safetensors.
     #[arg(long)]
     pub prior: Option<PathBuf>,
     #[arg(long, default_value_t = articulate::mechanism::EVAL_SEED_START)]
@@ -104,24 +105,43 @@ fn diagnose(
     json: Option<PathBuf>,
 ) -> Result<()> {
     use articulate::experiment::diagnose as d;
-    let (net, _) = super::load_prior(config, domain, path)?;
+    let model = super::load_model(config, domain, path)?;
+    let (encoder, _) = model.members().first().context("the prior file holds no network")?;
+    // An ensemble is judged by its mean; the keypoints and their statistics are its first member's.
+    let keypoints_of = match model.members().len() {
+        1 => "the network".to_string(),
+        k => format!("member 1 of {k}"),
+    };
     let mut renderer = ContextRenderer::new(config)?;
     let policy = PolicyType::matched(domain);
     let mut run = |(start, count): (u64, usize)| -> Result<(Vec<Mechanism>, Vec<d::MechanismDiagnosis>)> {
         let mechs: Vec<Mechanism> = (0..count as u64).map(|i| Mechanism::from_seed(domain, start + i, config)).collect();
         let images = renderer.render_context_batch(&mechs)?;
-        let priors = images.iter().map(|img| NetworkPrior::new(&net, policy, img, config).map(Arc::new)).collect::<Result<Vec<_>, _>>()?;
+        let priors = images
+            .iter()
+            .map(|img| {
+                let first = Arc::new(NetworkPrior::new(encoder, policy, img, config)?);
+                Ok(match model.members().len() {
+                    1 => d::DiagnosedPrior::single(first),
+                    _ => d::DiagnosedPrior { mean: model.encode(policy, img, config)?.mean, encoder: first },
+                })
+            })
+            .collect::<Result<Vec<_>, articulate::prior::PriorError>>()?;
         let diagnoses = d::diagnose(&mechs, &priors, config).context("executing the diagnosed actions")?;
         Ok((mechs, diagnoses))
     };
     let (mechs, diagnoses) = run(eval)?;
     let (fit_mechs, fit_diagnoses) = run(fit)?;
     let summary = d::summarise(&diagnoses, &fit_diagnoses, &mechs, &fit_mechs, config);
-    let temperature = net.temperature().context("reading the spatial softmax's temperature")?;
-    tracing::info!("{}\nlearned spatial-softmax temperature {temperature:.4}", serde_json::to_string_pretty(&summary)?);
+    let temperature = encoder.temperature().context("reading the spatial softmax's temperature")?;
+    tracing::info!(
+        "{}\nprior: {}; keypoints of {keypoints_of}, learned spatial-softmax temperature {temperature:.4}",
+        serde_json::to_string_pretty(&summary)?,
+        model.summary()
+    );
     let out = serde_json::json!({
         "temperature": temperature,
-        "config": {"prior": path.display().to_string(), "seed_start": eval.0, "count": eval.1, "probe_seed_start": fit.0, "probe_count": fit.1, "resolved": config, "git_hash": articulate::GIT_HASH},
+        "config": {"prior": path.display().to_string(), "prior_summary": model.summary(), "keypoints_of": keypoints_of, "seed_start": eval.0, "count": eval.1, "probe_seed_start": fit.0, "probe_count": fit.1, "resolved": config, "git_hash": articulate::GIT_HASH},
         "summary": summary,
         "per_mechanism": diagnoses,
     });

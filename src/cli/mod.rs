@@ -13,9 +13,8 @@ use articulate::action::PolicyType;
 use articulate::config::Config;
 use articulate::gp::PriorMean;
 use articulate::mechanism::{Mechanism, MechanismKind};
+use articulate::prior::PriorModel;
 use articulate::prior::ensemble::encode_with;
-use articulate::prior::network::PriorNet;
-use articulate::prior::{CheckpointInfo, PriorModel, load_checkpoint};
 use articulate::render::{ContextRenderer, RgbImage};
 use clap::{Args, Parser, Subcommand};
 use evaluate::{DiagnoseArgs, EvaluateArgs};
@@ -163,12 +162,6 @@ pub(crate) fn ensemble_priors(
         .iter()
         .map(|img| Ok(encode_with(&nets, policy, img, config).context("encoding a context image")?.mean))
         .collect()
-}
-
-/// A one-network prior checkpoint for `domain`, with what its metadata says.
-pub(crate) fn load_prior(config: &Config, domain: MechanismKind, path: &Path) -> Result<(PriorNet, CheckpointInfo)> {
-    load_checkpoint(path, Some(domain), config, tch::Device::Cpu)
-        .with_context(|| format!("loading the prior {} (train one with `articulate train`, or pass --prior)", path.display()))
 }
 
 /// A prior file for `domain`: one network or an ensemble.

@@ -86,16 +86,31 @@ pub struct Probe {
     pub fitted_on: usize,
 }
 
-/// Diagnoses `priors[i]` (with its image's keypoints) on `mechanisms[i]`.
-pub fn diagnose(mechanisms: &[Mechanism], priors: &[Arc<NetworkPrior>], config: &Config) -> Result<Vec<MechanismDiagnosis>, AgentError> {
+/// One mechanism's prior as diagnosed: the prior NN-only tests (one network's, or an
+/// ensemble's mean) and the network whose encoder is read (an ensemble's first member).
+#[derive(Clone)]
+pub struct DiagnosedPrior {
+    pub mean: Arc<dyn PriorMean>,
+    pub encoder: Arc<NetworkPrior>,
+}
+
+impl DiagnosedPrior {
+    /// One network: its prior is also the encoder read.
+    pub fn single(prior: Arc<NetworkPrior>) -> Self {
+        DiagnosedPrior { mean: prior.clone(), encoder: prior }
+    }
+}
+
+/// Diagnoses `priors[i]` (with its encoder's keypoints) on `mechanisms[i]`.
+pub fn diagnose(mechanisms: &[Mechanism], priors: &[DiagnosedPrior], config: &Config) -> Result<Vec<MechanismDiagnosis>, AgentError> {
     use rayon::prelude::*;
     mechanisms.par_iter().zip(priors).map(|(m, p)| diagnose_one(m, p, config)).collect()
 }
 
-fn diagnose_one(m: &Mechanism, prior: &Arc<NetworkPrior>, config: &Config) -> Result<MechanismDiagnosis, AgentError> {
+fn diagnose_one(m: &Mechanism, diagnosed: &DiagnosedPrior, config: &Config) -> Result<MechanismDiagnosis, AgentError> {
     let policy = PolicyType::matched(m.kind());
-    let mut session =
-        Session::new(AgentKind::NnOnly, *m, config, Some(prior.clone() as Arc<dyn PriorMean>), config.search.candidates_evaluate)?;
+    let prior = &diagnosed.mean;
+    let mut session = Session::new(AgentKind::NnOnly, *m, config, Some(prior.clone()), config.search.candidates_evaluate)?;
     let (search, _) = session.best_estimate();
     let grid = grid_argmax(prior.as_ref(), policy, config);
     let judge = |a: Action| -> Result<Judged, AgentError> {
@@ -108,8 +123,8 @@ fn diagnose_one(m: &Mechanism, prior: &Arc<NetworkPrior>, config: &Config) -> Re
         grid: judge(grid)?,
         truth_prior: prior.mean(&Action::ground_truth(m, config).params),
         r_star: m.max_net_motion(config),
-        keypoints: prior.keypoints.clone(),
-        keypoint_entropy: prior.keypoint_entropy.clone(),
+        keypoints: diagnosed.encoder.keypoints.clone(),
+        keypoint_entropy: diagnosed.encoder.keypoint_entropy.clone(),
         handle: handle_in_keypoint_units(m, config),
         hinge_sides: hinge_sides(prior.as_ref(), m, config),
         radius_profile: radius_profile(prior.as_ref(), m, config),
