@@ -7,6 +7,10 @@
 #
 #   scripts/mixed_data_study.sh L SEED_START [MODELS]
 #   RECIPE=optimum0.1 TRAIN_FLAGS="--optimum-weight 0.1" scripts/mixed_data_study.sh 100 900000
+#   EPOCHS=10 RECIPE=optimum0.1 TRAIN_FLAGS="--optimum-weight 0.1" scripts/mixed_data_study.sh 1000 900000 2
+#
+# EPOCHS (default 100) sets the training budget: at L = 1,000, 10 epochs take the optimiser
+# steps of 100 epochs at L = 100.
 #
 # Output under runs/mixed/door-L/ (with RECIPE: the same data, models and evaluations under
 # runs/mixed/door-L/RECIPE/, trained with TRAIN_FLAGS added); data and priors are reused when
@@ -26,7 +30,7 @@ model() {
     done
     # shellcheck disable=SC2086 # TRAIN_FLAGS is a list of flags
     [[ -f $models_dir/model$k.safetensors ]] || "$bin" train --data "$root/data-gp-ucb-$k" --data "$root/data-random-$k" \
-        --out "$models_dir/model$k.safetensors" --epochs 100 --augment symmetry --schedule cosine --normalise-actions \
+        --out "$models_dir/model$k.safetensors" --epochs "${EPOCHS:-100}" --augment symmetry --schedule cosine --normalise-actions \
         --seed "$k" --threads 1 ${TRAIN_FLAGS:-}
 }
 for ((k = 0; k < models; k += 2)); do

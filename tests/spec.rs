@@ -623,23 +623,31 @@ fn shipped_priors_load_and_record_their_recipe() {
     use articulate::prior::load_checkpoint;
     let c = Config::default();
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/priors");
-    // The best priors (the explorer's defaults): the slider one at L = 100, the door one at L = 1,000.
+    // The best priors (the explorer's defaults): the slider one at L = 100; the door one at
+    // L = 1,000 with the optimum loss, 10 epochs (the optimiser steps of 100 at L = 100).
+    use MechanismKind::{Door, Slider};
     use articulate::config::Augment;
-    let best_l = |kind| if kind == MechanismKind::Door { 1000 } else { 100 };
-    for (dir, augment, min_epochs) in [("", Augment::Symmetry, 100), ("L100", Augment::Symmetry, 100), ("faithful-L100", Augment::None, 10)]
-    {
-        for kind in [MechanismKind::Slider, MechanismKind::Door] {
-            let path = root.join(dir).join(format!("{kind}.safetensors"));
-            let (_, info) = load_checkpoint(&path, Some(kind), &c, tch::Device::Cpu).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            let p = &info.provenance;
-            let training = p.training.as_ref().unwrap_or_else(|| panic!("{}: no training recipe recorded", path.display()));
-            assert_eq!(training.augment, augment, "{}", path.display());
-            let epochs = training.epochs;
-            assert!(epochs >= min_epochs && (augment == Augment::Symmetry || epochs == 10), "{}: {epochs} epochs", path.display());
-            let l = if dir.is_empty() { best_l(kind) } else { 100 };
-            assert_eq!(p.mechanisms, Some(l), "{}: trained on L = {l}", path.display());
-            assert!(p.network.is_some() && p.best_validation_mse.is_some_and(|v| v > 0.0 && v < 1e-2), "{}: {p:?}", path.display());
-        }
+    // (file, domain, augment, L, epochs at least, optimum weight)
+    let shipped = [
+        ("slider.safetensors", Slider, Augment::Symmetry, 100, 100, 0.0),
+        ("door.safetensors", Door, Augment::Symmetry, 1000, 10, 0.1),
+        ("L100/slider.safetensors", Slider, Augment::Symmetry, 100, 100, 0.0),
+        ("L100/door.safetensors", Door, Augment::Symmetry, 100, 100, 0.0),
+        ("L1000/door.safetensors", Door, Augment::Symmetry, 1000, 100, 0.0),
+        ("faithful-L100/slider.safetensors", Slider, Augment::None, 100, 10, 0.0),
+        ("faithful-L100/door.safetensors", Door, Augment::None, 100, 10, 0.0),
+    ];
+    for (file, kind, augment, l, min_epochs, optimum_weight) in shipped {
+        let path = root.join(file);
+        let (_, info) = load_checkpoint(&path, Some(kind), &c, tch::Device::Cpu).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let p = &info.provenance;
+        let training = p.training.as_ref().unwrap_or_else(|| panic!("{}: no training recipe recorded", path.display()));
+        assert_eq!(training.augment, augment, "{file}");
+        let epochs = training.epochs;
+        assert!(epochs >= min_epochs && (augment == Augment::Symmetry || epochs == 10), "{file}: {epochs} epochs");
+        assert_eq!(training.optimum_weight, optimum_weight, "{file}");
+        assert_eq!(p.mechanisms, Some(l), "{file}: trained on L = {l}");
+        assert!(p.network.is_some() && p.best_validation_mse.is_some_and(|v| v > 0.0 && v < 1e-2), "{file}: {p:?}");
     }
     // The door ensemble: one file, five members of L = 100 each, each with its recipe; readers
     // of one network refuse it by name.
