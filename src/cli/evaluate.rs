@@ -6,11 +6,9 @@ use articulate::agent::AgentKind;
 use articulate::config::Config;
 use articulate::experiment::EvaluateSpec;
 use articulate::mechanism::{Mechanism, MechanismKind};
-use articulate::prior::NetworkPrior;
 use articulate::render::ContextRenderer;
 use clap::Args;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 #[derive(Args)]
 pub struct EvaluateArgs {
@@ -117,16 +115,7 @@ fn diagnose(
     let mut run = |(start, count): (u64, usize)| -> Result<(Vec<Mechanism>, Vec<d::MechanismDiagnosis>)> {
         let mechs: Vec<Mechanism> = (0..count as u64).map(|i| Mechanism::from_seed(domain, start + i, config)).collect();
         let images = renderer.render_context_batch(&mechs)?;
-        let priors = images
-            .iter()
-            .map(|img| {
-                let first = Arc::new(NetworkPrior::new(encoder, policy, img, config)?);
-                Ok(match model.members().len() {
-                    1 => d::DiagnosedPrior::single(first),
-                    _ => d::DiagnosedPrior { mean: model.encode(policy, img, config)?.mean, encoder: first },
-                })
-            })
-            .collect::<Result<Vec<_>, articulate::prior::PriorError>>()?;
+        let priors = images.iter().map(|img| d::DiagnosedPrior::encode(&model, policy, img, config)).collect::<Result<Vec<_>, _>>()?;
         let diagnoses = d::diagnose(&mechs, &priors, config).context("executing the diagnosed actions")?;
         Ok((mechs, diagnoses))
     };

@@ -6,9 +6,10 @@
 use crate::action::{Action, PolicyType};
 use crate::agent::{AgentError, AgentKind, Session};
 use crate::config::Config;
-use crate::gp::PriorMean;
+use crate::gp::{EnsemblePrior, PriorMean};
 use crate::mechanism::{Mechanism, MechanismParams, geometry};
-use crate::prior::NetworkPrior;
+use crate::prior::{NetworkPrior, PriorError, PriorModel};
+use crate::raster::RgbImage;
 use crate::stats::{correlation, std_dev};
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
@@ -95,9 +96,23 @@ pub struct DiagnosedPrior {
 }
 
 impl DiagnosedPrior {
-    /// One network: its prior is also the encoder read.
-    pub fn single(prior: Arc<NetworkPrior>) -> Self {
-        DiagnosedPrior { mean: prior.clone(), encoder: prior }
+    /// The prior of `model` (a checkpoint or an ensemble) for the context image `image`, each
+    /// member encoded once.
+    pub fn encode(model: &PriorModel, policy: PolicyType, image: &RgbImage, config: &Config) -> Result<Self, PriorError> {
+        let nets = model
+            .members()
+            .iter()
+            .map(|(net, _)| NetworkPrior::new(net, policy, image, config).map(Arc::new))
+            .collect::<Result<Vec<_>, _>>()?;
+        let encoder = nets.first().cloned().ok_or_else(|| PriorError::EnsembleInput("no networks".into()))?;
+        let mean: Arc<dyn PriorMean> = match nets.len() {
+            1 => encoder.clone(),
+            _ => Arc::new(
+                EnsemblePrior::new(nets.into_iter().map(|p| p as Arc<dyn PriorMean>).collect())
+                    .ok_or_else(|| PriorError::EnsembleInput("no networks".into()))?,
+            ),
+        };
+        Ok(DiagnosedPrior { mean, encoder })
     }
 }
 
