@@ -624,13 +624,13 @@ fn shipped_priors_load_and_record_their_recipe() {
     let c = Config::default();
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/priors");
     // The best priors (the explorer's defaults): the slider one at L = 100; the door one at
-    // L = 1,000 with the optimum loss, 10 epochs (the optimiser steps of 100 at L = 100).
+    // L = 1,000 with the optimum loss, 20 epochs (twice the optimiser steps of 100 at L = 100).
     use MechanismKind::{Door, Slider};
     use articulate::config::Augment;
     // (file, domain, augment, L, epochs at least, optimum weight)
     let shipped = [
         ("slider.safetensors", Slider, Augment::Symmetry, 100, 100, 0.0),
-        ("door.safetensors", Door, Augment::Symmetry, 1000, 10, 0.1),
+        ("door.safetensors", Door, Augment::Symmetry, 1000, 20, 0.1),
         ("L100/slider.safetensors", Slider, Augment::Symmetry, 100, 100, 0.0),
         ("L100/door.safetensors", Door, Augment::Symmetry, 100, 100, 0.0),
         ("L1000/door.safetensors", Door, Augment::Symmetry, 1000, 100, 0.0),
