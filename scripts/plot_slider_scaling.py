@@ -48,15 +48,19 @@ def main(folder, out, gp_ucb=None):
     ticks = sorted(all_ls)
     if gp_ucb is not None:
         a.axhline(float(gp_ucb), color="#555555", ls="--", lw=1, label=f"GP-UCB, no prior ({float(gp_ucb):g})")
-    a.set(xscale="log", xlabel="training sliders L", ylabel="interactions to success", ylim=(-0.5, 16), xticks=ticks)
-    a.set_yticks(range(0, 17, 2))
+    top = 20
+    a.set(xscale="log", xlabel="training sliders L", ylabel="interactions to success",
+          ylim=(-0.5, top), xticks=ticks)
+    a.set_yticks(range(0, top + 1, 2))
+    a.text(0.99, 0.98, f"median, q25–q75 band (clipped at {top})", transform=a.transAxes, ha="right", va="top", fontsize=7, color="#555555")
     b.set(xscale="log", xlabel="training sliders L", ylabel="NN-only zero-shot success (%)", ylim=(0, 100), xticks=ticks)
     for ax in (a, b):
         ax.set_xticklabels([f"{t:,}" for t in ticks])
         ax.minorticks_off()
-        ax.legend(frameon=False, fontsize=7.5)
+    handles, labels = a.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, frameon=False, fontsize=8)
     fig.suptitle("Sliders against L: one model per recipe and L, 50 novel sliders", fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
     out.mkdir(parents=True, exist_ok=True)
     for ext in ("png", "svg"):
         fig.savefig(out / f"slider-scaling.{ext}", dpi=150)
