@@ -432,6 +432,8 @@ pub struct TrainingConfig {
     /// the training data (its own data: no simulator ground truth), so that the embedding must
     /// carry where the reward peaks — a door's radius — in a form the head can read.
     /// Training-only: the checkpoint is unchanged. Exclusive with `displacement_weight`.
+    /// A door option: a slider opens either way along its track, so its best observed action's
+    /// sign is arbitrary and the loss only disturbs the embedding (docs/RESULTS.md).
     pub optimum_weight: f64,
 }
 
