@@ -4,8 +4,10 @@
 
     .venv/bin/python scripts/plot_slider_scaling.py runs/scaling/eval-1000000 docs/zero-shot [GP_UCB_MEDIAN]
 
-Reads scripts/slider_scaling.sh's files RECIPE-LL-{cpp,nn-only}.json; prints the table too.
+Reads scripts/slider_scaling.sh's files RECIPE-LL-{cpp,nn-only}.json (and the training logs
+RECIPE-LL.csv one folder up, for the epochs and best validation MSE); prints the table too.
 """
+import csv
 import json
 import pathlib
 import re
@@ -25,12 +27,21 @@ def outcomes(path):
     return json.loads(path.read_text())["per_mechanism"]
 
 
+def training(path):
+    """(epochs, best validation MSE) of a training log, or ("?", nan) when it is missing."""
+    if not path.exists():
+        return "?", float("nan")
+    rows = list(csv.DictReader(path.open()))
+    vals = [float(r["validation_loss"]) for r in rows if r["validation_loss"] != "NaN"]
+    return len(rows), min(vals, default=float("nan"))
+
+
 def main(folder, out, gp_ucb=None):
     folder, out = pathlib.Path(folder), pathlib.Path(out)
     fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.4))
     all_ls = set()
-    print("| recipe | L | CPP median (q25–q75) | NN-only |")
-    print("|---|---|---|---|")
+    print("| recipe | L | epochs | best val. MSE | CPP median (q25–q75) | NN-only |")
+    print("|---|---|---|---|---|---|")
     for recipe, (colour, marker, label) in RECIPES.items():
         ls = sorted(int(m.group(1)) for f in folder.glob(f"{recipe}-L*-cpp.json")
                     if (m := re.fullmatch(rf"{recipe}-L(\d+)-cpp\.json", f.name)))
@@ -41,7 +52,8 @@ def main(folder, out, gp_ucb=None):
         nn = [100 * np.mean([o["success"] for o in outcomes(folder / f"{recipe}-L{l}-nn-only.json")]) for l in ls]
         q = np.array([np.percentile(v, [25, 50, 75]) for v in cpp])
         for l, row, r in zip(ls, q, nn):
-            print(f"| {recipe} | {l} | {row[1]:g} ({row[0]:g}–{row[2]:g}) | {r:.0f} % |")
+            epochs, mse = training(folder.parent / f"{recipe}-L{l}.csv")
+            print(f"| {recipe} | {l:,} | {epochs} | {mse:.1e} | {row[1]:g} ({row[0]:g}–{row[2]:g}) | {r:.0f} % |")
         a.fill_between(ls, q[:, 0], q[:, 2], color=colour, alpha=0.2, lw=0)
         a.plot(ls, q[:, 1], marker=marker, ls="-", color=colour, label=label)
         b.plot(ls, nn, marker=marker, ls="-", color=colour, label=label)
