@@ -13,26 +13,18 @@ population-wide radius on every door has slope ≈ 0. Files with `radius_profile
 session 9) add the same for the peak of the prior along the radius at the true pitch and angle
 ("profile"), which separates the radius decision from the choice of pitch and angle.
 """
-import json, statistics, subprocess, sys
+import json, statistics, sys
+
+from ground_truth import binary, ground_truth
 
 args = sys.argv[1:]
-exe = "articulate"
-if "--bin" in args:
-    i = args.index("--bin")
-    exe = args[i + 1]
-    del args[i:i + 2]
+exe = binary(args, default="articulate")
 if not args:
     sys.exit(__doc__)
 
-truth = {}
-
 
 def true_radius(seed):
-    if seed not in truth:
-        out = subprocess.run([exe, "act", "--domain", "door", "--seed", str(seed), "--ground-truth", "--json"],
-                             check=True, capture_output=True, text=True).stdout
-        truth[seed] = json.loads(out)["results"][0]["action"][1]
-    return truth[seed]
+    return ground_truth(exe, "door", seed)["results"][0]["action"][1]
 
 
 def slope_corr(x, y):

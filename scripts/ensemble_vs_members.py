@@ -12,16 +12,10 @@ of their radii, and the ensemble's success against the number of members that op
 import json
 import math
 import pathlib
-import subprocess
 import sys
 
+from ground_truth import binary, ground_truth
 from quantiles import quantile
-
-
-def truth(exe: str, seed: int) -> list:
-    out = subprocess.run([exe, "act", "--domain", "door", "--seed", str(seed), "--ground-truth", "--json"],
-                         capture_output=True, text=True, check=True).stdout
-    return json.loads(out)["results"][0]["action"]
 
 
 def row(name: str, per: list, gt: list) -> str:
@@ -33,16 +27,12 @@ def row(name: str, per: list, gt: list) -> str:
 
 def main() -> None:
     args = sys.argv[1:]
-    exe = "target/debug/articulate"
-    if "--bin" in args:
-        i = args.index("--bin")
-        exe = args[i + 1]
-        del args[i:i + 2]
+    exe = binary(args)
     folder = pathlib.Path(args[0])
     members = [json.loads(f.read_text())["per_mechanism"] for f in sorted(folder.glob("m[0-9]*-nn-only.json"))]
     ens = json.loads((folder / "ens-nn-only.json").read_text())["per_mechanism"]
     assert all([p["seed"] for p in m] == [p["seed"] for p in ens] for m in members), "files differ in doors"
-    gt = [truth(exe, p["seed"]) for p in ens]
+    gt = [ground_truth(exe, "door", p["seed"])["results"][0]["action"] for p in ens]
     print(f"{folder}: {len(ens)} doors, {len(members)} members")
     print("| prior | NN-only successes | side right | radius error, cm: median (q25 to q75) | within 1 cm |")
     print("|---|---|---|---|---|")

@@ -12,17 +12,10 @@ Per file (an `evaluate --agent nn-only --json`), for the successes and the misse
 """
 import json
 import math
-import subprocess
 import sys
 
+from ground_truth import binary, ground_truth
 from quantiles import quantile
-
-
-def truth(exe: str, domain: str, seed: int) -> tuple:
-    out = subprocess.run([exe, "act", "--domain", domain, "--seed", str(seed), "--ground-truth", "--json"],
-                         capture_output=True, text=True, check=True).stdout
-    j = json.loads(out)
-    return j["results"][0]["action"], j["mechanism"]["params"]
 
 
 def door_row(a: list, gt: list, params: dict) -> dict:
@@ -44,17 +37,14 @@ def slider_row(a: list, gt: list, params: dict) -> dict:
 
 def main() -> None:
     args = sys.argv[1:]
-    exe = "target/debug/articulate"
-    if "--bin" in args:
-        i = args.index("--bin")
-        exe = args[i + 1]
-        del args[i:i + 2]
+    exe = binary(args)
     for path in args:
         doc = json.load(open(path))
         domain = doc["config"]["evaluate"]["domain"]
         rows = []
         for p in doc["per_mechanism"]:
-            gt, params = truth(exe, domain, p["seed"])
+            truth = ground_truth(exe, domain, p["seed"])
+            gt, params = truth["results"][0]["action"], truth["mechanism"]["params"]
             row = (door_row if domain == "door" else slider_row)(p["final_action"], gt, params)
             rows.append((p["success"], row))
         print(f"{path} ({domain})")

@@ -6,14 +6,12 @@
 use crate::action::{Action, PolicyType};
 use crate::agent::{AgentError, AgentKind, Session};
 use crate::config::Config;
-use crate::gp::{EnsemblePrior, PriorMean};
+use crate::gp::PriorMean;
 use crate::mechanism::{Mechanism, MechanismParams, geometry};
-use crate::prior::{NetworkPrior, PriorError, PriorModel};
-use crate::raster::RgbImage;
+use crate::prior::EncodedPrior;
 use crate::stats::{correlation, std_dev};
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
-use std::sync::Arc;
 
 /// One action judged by the prior and by the simulator.
 #[derive(Debug, Clone, Serialize)]
@@ -87,42 +85,14 @@ pub struct Probe {
     pub fitted_on: usize,
 }
 
-/// One mechanism's prior as diagnosed: the prior NN-only tests (one network's, or an
-/// ensemble's mean) and the network whose encoder is read (an ensemble's first member).
-#[derive(Clone)]
-pub struct DiagnosedPrior {
-    pub mean: Arc<dyn PriorMean>,
-    pub encoder: Arc<NetworkPrior>,
-}
-
-impl DiagnosedPrior {
-    /// The prior of `model` (a checkpoint or an ensemble) for the context image `image`, each
-    /// member encoded once.
-    pub fn encode(model: &PriorModel, policy: PolicyType, image: &RgbImage, config: &Config) -> Result<Self, PriorError> {
-        let nets = model
-            .members()
-            .iter()
-            .map(|(net, _)| NetworkPrior::new(net, policy, image, config).map(Arc::new))
-            .collect::<Result<Vec<_>, _>>()?;
-        let encoder = nets.first().cloned().ok_or_else(|| PriorError::EnsembleInput("no networks".into()))?;
-        let mean: Arc<dyn PriorMean> = match nets.len() {
-            1 => encoder.clone(),
-            _ => Arc::new(
-                EnsemblePrior::new(nets.into_iter().map(|p| p as Arc<dyn PriorMean>).collect())
-                    .ok_or_else(|| PriorError::EnsembleInput("no networks".into()))?,
-            ),
-        };
-        Ok(DiagnosedPrior { mean, encoder })
-    }
-}
-
-/// Diagnoses `priors[i]` (with its encoder's keypoints) on `mechanisms[i]`.
-pub fn diagnose(mechanisms: &[Mechanism], priors: &[DiagnosedPrior], config: &Config) -> Result<Vec<MechanismDiagnosis>, AgentError> {
+/// Diagnoses `priors[i]` on `mechanisms[i]`: the argmax, grid and slices of its mean (one
+/// network's prior, or an ensemble's), the keypoints of its first member's encoder.
+pub fn diagnose(mechanisms: &[Mechanism], priors: &[EncodedPrior], config: &Config) -> Result<Vec<MechanismDiagnosis>, AgentError> {
     use rayon::prelude::*;
     mechanisms.par_iter().zip(priors).map(|(m, p)| diagnose_one(m, p, config)).collect()
 }
 
-fn diagnose_one(m: &Mechanism, diagnosed: &DiagnosedPrior, config: &Config) -> Result<MechanismDiagnosis, AgentError> {
+fn diagnose_one(m: &Mechanism, diagnosed: &EncodedPrior, config: &Config) -> Result<MechanismDiagnosis, AgentError> {
     let policy = PolicyType::matched(m.kind());
     let prior = &diagnosed.mean;
     let mut session = Session::new(AgentKind::NnOnly, *m, config, Some(prior.clone()), config.search.candidates_evaluate)?;
@@ -138,8 +108,8 @@ fn diagnose_one(m: &Mechanism, diagnosed: &DiagnosedPrior, config: &Config) -> R
         grid: judge(grid)?,
         truth_prior: prior.mean(&Action::ground_truth(m, config).params),
         r_star: m.max_net_motion(config),
-        keypoints: diagnosed.encoder.keypoints.clone(),
-        keypoint_entropy: diagnosed.encoder.keypoint_entropy.clone(),
+        keypoints: diagnosed.first.keypoints.clone(),
+        keypoint_entropy: diagnosed.first.keypoint_entropy.clone(),
         handle: handle_in_keypoint_units(m, config),
         hinge_sides: hinge_sides(prior.as_ref(), m, config),
         radius_profile: radius_profile(prior.as_ref(), m, config),

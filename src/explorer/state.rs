@@ -76,9 +76,9 @@ pub struct LoadedPrior {
 
 impl LoadedPrior {
     pub fn new(encoded: crate::prior::EncodedPrior, provenance: String, policy: PolicyType, config: &Config) -> Self {
-        let crate::prior::EncodedPrior { mean, keypoints, members } = encoded;
+        let crate::prior::EncodedPrior { mean, first, members } = encoded;
         let top = top_actions(mean.as_ref(), policy, config, 3);
-        LoadedPrior { mean, keypoints, top, provenance, members }
+        LoadedPrior { mean, keypoints: first.keypoints.clone(), top, provenance, members }
     }
 }
 

@@ -69,8 +69,9 @@ pub struct PriorModel {
 /// One mechanism's prior from a [`PriorModel`], and what the explorer draws of it.
 pub struct EncodedPrior {
     pub mean: Arc<dyn PriorMean>,
-    /// The first member's spatial-softmax keypoints (x, y in [−1, 1]).
-    pub keypoints: Vec<[f64; 2]>,
+    /// The first member's own prior, whose encoder is the one read (keypoints and their
+    /// attention entropy); for one network it is `mean` itself.
+    pub first: Arc<NetworkPrior>,
     /// How many networks the mean is over.
     pub members: usize,
 }
@@ -126,17 +127,17 @@ pub fn encode_with<'a>(
     image: &RgbImage,
     config: &Config,
 ) -> Result<EncodedPrior, PriorError> {
-    let mut priors = nets.into_iter().map(|n| NetworkPrior::new(n, policy, image, config)).collect::<Result<Vec<_>, _>>()?;
-    let keypoints = priors.first().map(|p| p.keypoints.clone()).unwrap_or_default();
+    let priors = nets.into_iter().map(|n| NetworkPrior::new(n, policy, image, config).map(Arc::new)).collect::<Result<Vec<_>, _>>()?;
+    let first = priors.first().cloned().ok_or_else(|| PriorError::EnsembleInput("no networks".into()))?;
     let members = priors.len();
-    let mean: Arc<dyn PriorMean> = match priors.len() {
-        1 => Arc::new(priors.remove(0)),
+    let mean: Arc<dyn PriorMean> = match members {
+        1 => first.clone(),
         _ => Arc::new(
-            EnsemblePrior::new(priors.into_iter().map(|p| Arc::new(p) as Arc<dyn PriorMean>).collect())
+            EnsemblePrior::new(priors.into_iter().map(|p| p as Arc<dyn PriorMean>).collect())
                 .ok_or_else(|| PriorError::EnsembleInput("no networks".into()))?,
         ),
     };
-    Ok(EncodedPrior { mean, keypoints, members })
+    Ok(EncodedPrior { mean, first, members })
 }
 
 /// Writes the members of `inputs` (checkpoints or ensembles, flattened) as one ensemble file,
@@ -208,7 +209,7 @@ mod tests {
             let want = singles.iter().map(|p| p.mean(&x)).sum::<f64>() / 3.0;
             assert!((encoded.mean.mean(&x) - want).abs() < 1e-6, "{} vs {want}", encoded.mean.mean(&x));
         }
-        assert_eq!(encoded.keypoints, singles[0].keypoints);
+        assert_eq!(encoded.first.keypoints, singles[0].keypoints);
         // A one-network file loads as a model of one, equal to that network.
         let one = PriorModel::load(&paths[1], None, &c, Device::Cpu).unwrap().encode(PolicyType::Revolute, &img, &c).unwrap();
         assert_eq!(one.mean.mean(&[1.0, 0.1, -0.5]), singles[1].mean(&[1.0, 0.1, -0.5]));
