@@ -377,6 +377,11 @@ pub struct NetworkConfig {
     pub action_features: ActionFeatures,
     /// Named improvement: how image and action embeddings combine (concat: the reference).
     pub conditioning: Conditioning,
+    /// Named improvement (1 = the reference): average-pool the image by this factor before the
+    /// first convolution. The two 7 × 7 convolutions are nearly all of a training step's cost,
+    /// so 2 makes training about 3× cheaper; the spatial softmax still reads keypoints to a
+    /// fraction of a (now coarser) pixel.
+    pub image_pool: i64,
 }
 
 impl Default for NetworkConfig {
@@ -388,6 +393,7 @@ impl Default for NetworkConfig {
             normalise_actions: false,
             action_features: ActionFeatures::Raw,
             conditioning: Conditioning::Concat,
+            image_pool: 1,
         }
     }
 }
@@ -630,6 +636,9 @@ impl Config {
         check_interval("actions.revolute_pitch", self.actions.revolute_pitch)?;
         check_interval("actions.revolute_radius", self.actions.revolute_radius)?;
         check_interval("actions.revolute_q", self.actions.revolute_q)?;
+        if !(1..=8).contains(&self.network.image_pool) {
+            return Err(invalid("network.image_pool", self.network.image_pool, "must be 1 (none) … 8"));
+        }
         check_positive("gp.signal_variance", self.gp.signal_variance)?;
         if !(self.gp.noise_variance.is_finite() && self.gp.noise_variance >= 0.0) {
             return Err(invalid("gp.noise_variance", self.gp.noise_variance, "must be ≥ 0"));

@@ -573,6 +573,42 @@ fn tiny_experiment_runs_and_resumes_to_the_same_results() {
     let _ = std::fs::remove_dir_all(&sharded);
 }
 
+/// A warm-start chain with a per-domain recipe (paper-plus.toml's machinery, tiny): each L's
+/// checkpoint records the previous L's as its start (the smallest none), the door models train
+/// on both passes of their data with their own training keys, the slider models without them.
+#[test]
+fn warm_start_chain_and_domain_recipes_reach_the_checkpoints() {
+    let dir = std::env::temp_dir().join(format!("articulate-chain-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let config = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/ci-chain.toml");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_articulate"))
+        .args(["experiment", "--config"])
+        .arg(&config)
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "experiment failed: {}", String::from_utf8_lossy(&o.stderr));
+    let c = articulate::config::Config::default();
+    let info = |tag: &str, l: usize| {
+        let path = dir.join("models").join(format!("{tag}-L{l}.safetensors"));
+        let (net, info) = articulate::prior::load_checkpoint(&path, None, &c, tch::Device::Cpu).unwrap();
+        assert_eq!(net.image_pool, 2, "{tag} L{l}");
+        info.provenance
+    };
+    for (tag, weight, per_mechanism) in [("slider-gp-ucb-model0", 0.0, 6), ("door-gp-ucb-random-model0", 0.1, 12)] {
+        let (first, second) = (info(tag, 2), info(tag, 3));
+        assert_eq!(first.initialised_from, None, "{tag}: the smallest L starts from scratch");
+        let from = second.initialised_from.expect("L = 3 starts from L = 2");
+        assert!(from.ends_with(&format!("{tag}-L2.safetensors")), "{from}");
+        assert_eq!(second.training.expect("recorded").optimum_weight, weight, "{tag}");
+        assert_eq!(second.interactions, Some(3 * per_mechanism), "{tag}");
+    }
+    let results = std::fs::read_to_string(dir.join("results.csv")).unwrap();
+    assert!(results.contains("door") && results.contains("gp-ucb-random"), "{results}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 // ---------------------------------------------------------------------------------------------
 // Agents on a fixed set of novel sliders: the ordering the method rests on, and determinism
 

@@ -85,6 +85,13 @@ pub struct TrainArgs {
     /// `training.optimum_weight`, 0: off).
     #[arg(long)]
     pub optimum_weight: Option<f64>,
+    /// Average-pool the image by this factor before the encoder (default `network.image_pool`, 1: none).
+    #[arg(long)]
+    pub image_pool: Option<i64>,
+    /// Start from this checkpoint's weights (a warm start) instead of a fresh initialisation; it
+    /// must have the network this command trains.
+    #[arg(long)]
+    pub init: Option<std::path::PathBuf>,
     /// Use only the first L mechanisms and M interactions of each.
     #[arg(long)]
     pub l: Option<usize>,
@@ -123,6 +130,7 @@ impl TrainArgs {
         n.action_features = self.action_features.unwrap_or(n.action_features);
         n.conditioning = self.conditioning.unwrap_or(n.conditioning);
         n.initial_temperature = self.temperature.unwrap_or(n.initial_temperature);
+        n.image_pool = self.image_pool.unwrap_or(n.image_pool);
         let t = &mut config.training;
         t.epochs = self.epochs.unwrap_or(t.epochs);
         t.batch_size = self.batch_size.unwrap_or(t.batch_size);
@@ -154,7 +162,17 @@ impl TrainArgs {
         let config = self.apply(config)?;
         let bar = super::progress_bar(config.training.epochs as u64, &format!("train on {} interactions", ds.samples.len()));
         let dataset = self.data.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(" + ");
-        let logs = articulate::experiment::train_to_checkpoint(&ds, &config, &self.out, &dataset, &mut |e| {
+        let device = articulate::prior::train::tch_device(config.training.device)?;
+        let init = match &self.init {
+            Some(p) => Some(
+                articulate::prior::load_checkpoint(p, Some(ds.domain), &config, device)
+                    .with_context(|| format!("loading the initial network {}", p.display()))?
+                    .0,
+            ),
+            None => None,
+        };
+        let from = self.init.as_ref().map(|p| p.display().to_string());
+        let logs = articulate::experiment::train_to_checkpoint_from(&ds, &config, init.as_ref(), from, &self.out, &dataset, &mut |e| {
             bar.inc(1);
             let mut line =
                 format!("epoch {:>3}: train {:.3e}  validation {:.3e}  {:.1} s", e.epoch, e.train_loss, e.validation_loss, e.seconds);

@@ -39,6 +39,8 @@ pub enum ExperimentError {
     Toml { path: String, cause: toml::de::Error },
     #[error("{path}: {why}")]
     Invalid { path: String, why: &'static str },
+    #[error("{path}: {why}")]
+    Recipe { path: String, why: String },
     #[error("merge: {0} is missing (run every shard first)")]
     MissingUnit(String),
     #[error("a training worker stopped without reporting")]
@@ -223,7 +225,21 @@ pub fn train_to_checkpoint(
     dataset: &str,
     on_epoch: &mut dyn FnMut(&crate::prior::train::EpochLog),
 ) -> Result<Vec<crate::prior::train::EpochLog>, ExperimentError> {
-    let (net, logs) = crate::prior::train::train(ds, config, on_epoch)?;
+    train_to_checkpoint_from(ds, config, None, None, path, dataset, on_epoch)
+}
+
+/// [`train_to_checkpoint`] from `init`'s weights (a warm start; `from` names its file in the
+/// checkpoint's provenance).
+pub fn train_to_checkpoint_from(
+    ds: &crate::prior::dataset::Dataset,
+    config: &Config,
+    init: Option<&crate::prior::network::PriorNet>,
+    from: Option<String>,
+    path: &Path,
+    dataset: &str,
+    on_epoch: &mut dyn FnMut(&crate::prior::train::EpochLog),
+) -> Result<Vec<crate::prior::train::EpochLog>, ExperimentError> {
+    let (net, logs) = crate::prior::train::train_from(ds, config, init, on_epoch)?;
     // The recipe as it ran: the training section and the network's (hidden size, inputs).
     let best = logs.iter().map(|e| e.validation_loss).filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
     let provenance = crate::prior::Provenance {
@@ -234,6 +250,7 @@ pub fn train_to_checkpoint(
         interactions: Some(ds.samples.len()),
         best_validation_mse: best.is_finite().then_some(best),
         git_hash: None,
+        initialised_from: from,
     };
     crate::prior::save_checkpoint(&net, path, ds.domain, &provenance)?;
     let csv: String = std::iter::once("epoch,train_loss,validation_loss,seconds,samples,auxiliary_loss\n".to_string())
@@ -288,6 +305,7 @@ pub fn collect(
 }
 
 pub mod diagnose;
+pub mod domain_recipe;
 pub mod plots;
 pub mod protocol;
 

@@ -23,6 +23,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use super::ExperimentError;
+use super::domain_recipe::DomainRecipe;
 
 fn d_agents() -> Vec<AgentKind> {
     vec![AgentKind::Cpp, AgentKind::NnOnly, AgentKind::CppT]
@@ -63,12 +64,25 @@ pub struct ExperimentConfig {
     /// vs 29.3 s each at L = 100), so the default is 1; machines with many cores gain.
     #[serde(default = "d_workers")]
     pub training_workers: usize,
+    /// Named improvement (the paper trains every L from scratch): each L's model starts from the
+    /// model of the next smaller L of the same data, trained in order of L. The data never
+    /// leaks — the smaller L's data are a prefix of this L's, and its validation mechanisms (the
+    /// prefix's last ones) are new to the chain — so a model of L has still seen only L
+    /// mechanisms, but the chain pays for one long training instead of one per L.
+    #[serde(default)]
+    pub warm_start: bool,
     /// Output folder (default runs/experiments/NAME).
     #[serde(default)]
     pub out: Option<PathBuf>,
     /// Overrides of the reference defaults, as in `--config`.
     #[serde(default)]
     pub config: Config,
+    /// `[slider]`: the sliders' own strategies and training keys (see `DomainRecipe`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slider: Option<DomainRecipe>,
+    /// `[door]`: the doors' own strategies and training keys.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub door: Option<DomainRecipe>,
 }
 
 impl ExperimentConfig {
@@ -80,7 +94,33 @@ impl ExperimentConfig {
         if c.ls.is_empty() || c.models == 0 || c.n == 0 || c.m == 0 {
             return Err(ExperimentError::Invalid { path: shown, why: "ls, models, n and m must be non-empty / positive" });
         }
+        for &domain in &c.domains {
+            c.config_for(domain).map_err(|e| ExperimentError::Recipe { path: shown.clone(), why: e.to_string() })?;
+            if c.strategies_for(domain).is_empty() {
+                return Err(ExperimentError::Invalid { path: shown, why: "every domain needs at least one data strategy" });
+            }
+        }
         Ok(c)
+    }
+
+    fn recipe(&self, domain: MechanismKind) -> Option<&DomainRecipe> {
+        match domain {
+            MechanismKind::Slider => self.slider.as_ref(),
+            MechanismKind::Door => self.door.as_ref(),
+        }
+    }
+
+    /// The data strategies of `domain`: its `[domain]` list, else the experiment's.
+    pub fn strategies_for(&self, domain: MechanismKind) -> &[Strategy] {
+        self.recipe(domain).and_then(|r| r.strategies.as_deref()).unwrap_or(&self.strategies)
+    }
+
+    /// The config `domain`'s models train with: the experiment's, with `[domain.training]` on top.
+    pub fn config_for(&self, domain: MechanismKind) -> Result<Config, ExperimentError> {
+        match self.recipe(domain) {
+            None => Ok(self.config.clone()),
+            Some(r) => r.config(&self.config, domain).map_err(|why| ExperimentError::Recipe { path: self.name.clone(), why }),
+        }
     }
 
     pub fn out_dir(&self) -> PathBuf {
@@ -165,7 +205,7 @@ fn jobs(exp: &ExperimentConfig) -> Vec<Job> {
     let mut jobs = vec![];
     for &domain in &exp.domains {
         jobs.extend(exp.baselines.iter().map(|&agent| Job::Baseline { domain, agent }));
-        for &strategy in &exp.strategies {
+        for &strategy in exp.strategies_for(domain) {
             jobs.extend((0..exp.models).map(|model| Job::Model { domain, strategy, model }));
         }
     }
@@ -287,10 +327,15 @@ impl Runner<'_> {
         let all_done = exp.ls.iter().all(|&l| unit_paths(l).iter().all(|(_, p)| read_unit(p).is_some()));
         if !all_done && !self.read_only {
             let dataset = self.dataset(domain, strategy, model, &tag, log)?;
-            let mut missing: Vec<usize> = exp.ls.iter().copied().filter(|&l| !ckpt_of(l).exists()).collect();
-            missing.sort_unstable_by(|a, b| b.cmp(a));
             let ds = TrainingData { dataset: &dataset, per_mechanism: exp.m * strategy.passes().len() };
-            train_all(exp, ds, &tag, model, &missing, &ckpt_of, log)?;
+            let config = exp.config_for(domain)?;
+            if exp.warm_start {
+                train_chain(exp, &config, ds, &tag, model, &ckpt_of, log)?;
+            } else {
+                let mut missing: Vec<usize> = exp.ls.iter().copied().filter(|&l| !ckpt_of(l).exists()).collect();
+                missing.sort_unstable_by(|a, b| b.cmp(a));
+                train_all(exp, &config, ds, &tag, model, &missing, &ckpt_of, log)?;
+            }
         }
         let mut units = vec![];
         for &l in &exp.ls {
@@ -418,9 +463,47 @@ struct TrainingData<'a> {
     per_mechanism: usize,
 }
 
+/// The warm-start chain (`warm_start`): the model of each L in increasing order, each starting
+/// from the previous L's checkpoint (the smallest from scratch). Checkpoints already written are
+/// kept and start the next, so a killed chain resumes at its first missing L.
+fn train_chain(
+    exp: &ExperimentConfig,
+    config: &Config,
+    data: TrainingData<'_>,
+    tag: &str,
+    model: usize,
+    ckpt_of: &dyn Fn(usize) -> PathBuf,
+    log: &mut dyn FnMut(&str),
+) -> Result<(), ExperimentError> {
+    let mut ls = exp.ls.clone();
+    ls.sort_unstable();
+    ls.dedup();
+    let mut config = config.clone();
+    config.training.seed = model as u64;
+    let device = crate::prior::train::tch_device(config.training.device)?;
+    let mut previous: Option<PathBuf> = None;
+    for l in ls {
+        let path = ckpt_of(l);
+        if !path.exists() {
+            let t0 = std::time::Instant::now();
+            let init = previous.as_ref().map(|p| load_checkpoint(p, None, &config, device)).transpose()?;
+            let from = previous.as_ref().map(|p| p.display().to_string());
+            let ds = data.dataset.prefix(l, data.per_mechanism);
+            super::train_to_checkpoint_from(&ds, &config, init.as_ref().map(|(net, _)| net), from, &path, tag, &mut |_| {})?;
+            let seconds = t0.elapsed().as_secs_f64();
+            note_time(&exp.out_dir(), "train", tag, Some(l), seconds)?;
+            log(&format!("{tag} L={l}: trained in {seconds:.1} s (warm start)"));
+        }
+        previous = Some(path);
+    }
+    Ok(())
+}
+
 /// Trains a model for each L in `ls` (largest first), `exp.training_workers` at a time.
+#[allow(clippy::too_many_arguments)]
 fn train_all(
     exp: &ExperimentConfig,
+    config: &Config,
     data: TrainingData<'_>,
     tag: &str,
     model: usize,
@@ -428,7 +511,6 @@ fn train_all(
     ckpt_of: &(dyn Fn(usize) -> PathBuf + Sync),
     log: &mut dyn FnMut(&str),
 ) -> Result<(), ExperimentError> {
-    let config = &exp.config;
     let workers = exp.training_workers.clamp(1, ls.len().max(1));
     let threads = if workers > 1 { 1 } else { config.training.threads };
     let queue = std::sync::Mutex::new(ls.to_vec());
@@ -653,7 +735,7 @@ fn regret_figure(exp: &ExperimentConfig, units: &[Unit], domain: MechanismKind, 
     let cap = exp.config.protocol.max_interactions;
     // Fig. "regret": interactions-to-success vs L for CPP, per data strategy, with baselines.
     let mut series = vec![];
-    for &s in &exp.strategies {
+    for &s in exp.strategies_for(domain) {
         let points = band_vs_l(exp, units, domain, AgentKind::Cpp, s, |o| o.interactions as f64);
         if !points.is_empty() {
             series.push(super::plots::Series {
@@ -693,7 +775,7 @@ fn nn_vs_cpp_figure(exp: &ExperimentConfig, units: &[Unit], domain: MechanismKin
         (AgentKind::NnOnly, "NN only (T = 0)".to_string(), RGBColor(148, 103, 189)),
         (AgentKind::CppT, format!("CPP, T = {}", exp.config.protocol.cpp_t_steps), RGBColor(214, 39, 40)),
     ] {
-        for &s in &exp.strategies {
+        for &s in exp.strategies_for(domain) {
             let points = band_vs_l(exp, units, domain, agent, s, |o| o.final_regret.max(0.0));
             if !points.is_empty() {
                 let c = if s == Strategy::Random { RGBColor(colour.0 / 2 + 60, colour.1 / 2 + 60, colour.2 / 2 + 60) } else { colour };
@@ -720,7 +802,7 @@ fn training_data_figure(exp: &ExperimentConfig, domain: MechanismKind, layout: &
     // Fig. "door-hists": motion/max of the training data per strategy — the first model's
     // data at L_max, as the paper's figure shows one collection.
     let mut panels = vec![];
-    for &s in &exp.strategies {
+    for &s in exp.strategies_for(domain) {
         let dir = layout.data(&Layout::tag(domain, s, 0));
         // A shard or a merge may not hold model 0's data: that panel is left out, and said so.
         match Dataset::load(&dir) {

@@ -50,6 +50,8 @@ pub enum PriorError {
     Ensemble { path: String, members: usize },
     #[error("cannot make an ensemble: {0}")]
     EnsembleInput(String),
+    #[error("cannot warm-start the training: {0}")]
+    WarmStart(String),
     #[error("libtorch: {0}")]
     Torch(#[from] tch::TchError),
 }
@@ -78,6 +80,8 @@ pub struct Provenance {
     pub interactions: Option<usize>,
     pub best_validation_mse: Option<f64>,
     pub git_hash: Option<String>,
+    /// The checkpoint whose weights the training started from (a warm start); none: from scratch.
+    pub initialised_from: Option<String>,
 }
 
 impl Provenance {
@@ -88,6 +92,7 @@ impl Provenance {
     const INTERACTIONS: &str = "interactions";
     const BEST_MSE: &str = "best_validation_mse";
     const GIT_HASH: &str = "git_hash";
+    const INITIALISED_FROM: &str = "initialised_from";
 
     fn write(&self, meta: &mut HashMap<String, String>, path: &Path) -> Result<(), PriorError> {
         let mut put = |k: &str, v: Option<String>| {
@@ -100,6 +105,7 @@ impl Provenance {
         put(Self::INTERACTIONS, self.interactions.map(|v| v.to_string()));
         put(Self::BEST_MSE, self.best_validation_mse.map(|v| format!("{v:.4e}")));
         put(Self::GIT_HASH, self.git_hash.clone());
+        put(Self::INITIALISED_FROM, self.initialised_from.clone());
         put(Self::TRAINING, self.training.as_ref().map(|t| meta_json(t, path)).transpose()?);
         put(Self::NETWORK, self.network.as_ref().map(|n| meta_json(n, path)).transpose()?);
         Ok(())
@@ -121,6 +127,7 @@ impl Provenance {
             interactions: number(Self::INTERACTIONS)?,
             best_validation_mse: all.get(Self::BEST_MSE).map(|t| t.parse::<f64>().map_err(|_| bad(Self::BEST_MSE))).transpose()?,
             git_hash: all.get(Self::GIT_HASH).cloned(),
+            initialised_from: all.get(Self::INITIALISED_FROM).cloned(),
         })
     }
 
@@ -211,6 +218,9 @@ pub fn save_checkpoint(net: &PriorNet, path: &Path, domain: MechanismKind, prove
     if net.conditioning() != Conditioning::Concat {
         meta.insert("conditioning".into(), meta_json(&net.conditioning(), path)?);
     }
+    if net.image_pool != 1 {
+        meta.insert("image_pool".into(), net.image_pool.to_string());
+    }
     store::write(path, arrays, meta)?;
     Ok(())
 }
@@ -271,12 +281,17 @@ fn load_network(
     let features: ActionFeatures = optional(all, &p, "action_features")?.unwrap_or_default();
     let conditioning: Conditioning = optional(all, &p, "conditioning")?.unwrap_or_default();
     let bounds: ActionBounds = optional(all, &p, "feature_bounds")?.unwrap_or_else(|| config.actions.clone());
+    let image_pool: i64 = optional(all, &p, "image_pool")?.unwrap_or(1);
+    if !(1..=8).contains(&image_pool) {
+        return Err(StoreError::Metadata { path: p, key: format!("{prefix}image_pool") }.into());
+    }
     let arch = network::Architecture {
         hidden,
         kernel: config.network.kernel_size,
         initial_temperature: config.network.initial_temperature,
         features,
         conditioning,
+        image_pool,
     };
     let mut net = PriorNet::build(device, &arch, &bounds);
     let mut vars = net.vs.variables();
@@ -418,6 +433,29 @@ mod tests {
         assert!(a.iter().all(|l| l.is_finite()));
     }
 
+    /// A warm start begins where `init` ended: its first epoch's loss is the trained network's,
+    /// not a fresh one's; a network of another architecture is refused by name.
+    #[test]
+    fn warm_start_continues_from_the_initial_network_and_refuses_a_mismatch() {
+        let mut c = Config::default();
+        let t = &mut c.training;
+        (t.epochs, t.validation_fraction, t.threads, t.validate_every, t.device) = (30, 0.0, 1, 1, crate::config::ComputeDevice::Cpu);
+        let ds = synthetic(3, 16);
+        let (trained, logs) = train(&ds, &c, &mut |_| {}).unwrap();
+        c.training.epochs = 1;
+        let (_, fresh) = train(&ds, &c, &mut |_| {}).unwrap();
+        let (_, warm) = train::train_from(&ds, &c, Some(&trained), &mut |_| {}).unwrap();
+        let ended = logs.last().unwrap().train_loss;
+        assert!(warm[0].train_loss < 0.5 * fresh[0].train_loss, "warm {} vs fresh {}", warm[0].train_loss, fresh[0].train_loss);
+        assert!(warm[0].train_loss < 3.0 * ended, "warm {} vs where it ended {ended}", warm[0].train_loss);
+        let other = PriorNet::new(Device::Cpu, 8, c.network.kernel_size, 1.0);
+        let e = train::train_from(&ds, &c, Some(&other), &mut |_| {}).unwrap_err();
+        assert!(e.to_string().contains("warm-start"), "{e}");
+        c.network.normalise_actions = true;
+        let e = train::train_from(&ds, &c, Some(&trained), &mut |_| {}).unwrap_err();
+        assert!(e.to_string().contains("action inputs"), "{e}");
+    }
+
     /// The network's variable names, sorted (what a checkpoint holds).
     fn variable_names(n: &PriorNet) -> Vec<String> {
         let mut v: Vec<String> = n.vs.variables().into_keys().collect();
@@ -513,6 +551,7 @@ mod tests {
             interactions: Some(10_000),
             best_validation_mse: Some(1.234e-4),
             git_hash: None,
+            initialised_from: Some("runs/models/L90.safetensors".into()),
         };
         save_checkpoint(&net, &path, MechanismKind::Slider, &provenance).unwrap();
         let (loaded, info) = load_checkpoint(&path, Some(MechanismKind::Slider), &c, Device::Cpu).unwrap();

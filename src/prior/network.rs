@@ -32,6 +32,8 @@ pub struct PriorNet {
     pub features: ActionFeatures,
     /// The bounds the seam-free features scale by.
     pub feature_bounds: ActionBounds,
+    /// Average-pooling factor of the image before conv1 (1: none, the reference).
+    pub image_pool: i64,
 }
 
 /// The network's shape: the reference's, or with the named improvements.
@@ -42,6 +44,8 @@ pub struct Architecture {
     pub initial_temperature: f64,
     pub features: ActionFeatures,
     pub conditioning: Conditioning,
+    /// `network.image_pool` (1: the reference).
+    pub image_pool: i64,
 }
 
 impl Architecture {
@@ -52,6 +56,7 @@ impl Architecture {
             initial_temperature: n.initial_temperature,
             features: n.action_features,
             conditioning: n.conditioning,
+            image_pool: n.image_pool,
         }
     }
 }
@@ -69,7 +74,14 @@ impl std::fmt::Debug for PriorNet {
 impl PriorNet {
     /// The reference network (§9).
     pub fn new(device: Device, hidden: i64, kernel: i64, initial_temperature: f64) -> Self {
-        let arch = Architecture { hidden, kernel, initial_temperature, features: ActionFeatures::Raw, conditioning: Conditioning::Concat };
+        let arch = Architecture {
+            hidden,
+            kernel,
+            initial_temperature,
+            features: ActionFeatures::Raw,
+            conditioning: Conditioning::Concat,
+            image_pool: 1,
+        };
         Self::build(device, &arch, &ActionBounds::default())
     }
 
@@ -115,6 +127,7 @@ impl PriorNet {
             film,
             features: arch.features,
             feature_bounds: bounds.clone(),
+            image_pool: arch.image_pool.max(1),
         }
     }
 
@@ -187,6 +200,10 @@ impl PriorNet {
     /// normalised by log(H·W): 1 is a uniform attention map, 0 a single pixel.
     pub fn encode_images_with_entropy(&self, images: &Tensor) -> (Tensor, Tensor, Tensor) {
         let x = images.narrow(2, 1, IMAGE_ROWS - 1).narrow(3, 1, IMAGE_COLS - 1);
+        let x = match self.image_pool {
+            1 => x,
+            k => x.avg_pool2d([k, k], [k, k], [0, 0], true, true, None::<i64>),
+        };
         let pad = (self.conv1.ws.size()[2] - 1) / 2;
         let x = self.conv1.forward(&x.replication_pad2d([pad, pad, pad, pad])).relu();
         let x = self.conv2.forward(&x.replication_pad2d([pad, pad, pad, pad]));

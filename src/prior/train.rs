@@ -361,6 +361,19 @@ pub fn tch_device(d: ComputeDevice) -> Result<Device, PriorError> {
 /// Trains from scratch with `config.training` and `config.network`; returns the best-validation network (the last one without a
 /// validation split) and the per-epoch log. `on_epoch` sees each epoch's log as it ends.
 pub fn train(ds: &Dataset, config: &Config, on_epoch: &mut dyn FnMut(&EpochLog)) -> Result<(PriorNet, Vec<EpochLog>), PriorError> {
+    train_from(ds, config, None, on_epoch)
+}
+
+/// [`train`], starting from `init`'s weights instead of a fresh initialisation when given (a
+/// warm start: the protocol's `warm_start` trains each L from the previous L's model). `init`
+/// must have this config's architecture and action normalisation; the optimiser, the schedule
+/// and any auxiliary layer start afresh.
+pub fn train_from(
+    ds: &Dataset,
+    config: &Config,
+    init: Option<&PriorNet>,
+    on_epoch: &mut dyn FnMut(&EpochLog),
+) -> Result<(PriorNet, Vec<EpochLog>), PriorError> {
     if ds.samples.is_empty() {
         return Err(PriorError::Dataset { path: "(in memory)".into(), detail: "no interactions to train on".into() });
     }
@@ -384,6 +397,18 @@ pub fn train(ds: &Dataset, config: &Config, on_epoch: &mut dyn FnMut(&EpochLog))
     if config.network.normalise_actions {
         net.set_action_normalisation(&config.actions);
         best_vs.set_action_normalisation(&config.actions);
+    }
+    if let Some(init) = init {
+        if init.action_affine() != net.action_affine()
+            || init.features != net.features
+            || init.conditioning() != net.conditioning()
+            || init.image_pool != net.image_pool
+        {
+            return Err(PriorError::WarmStart(
+                "the initial network's action inputs or image pooling differ from this config's network section".into(),
+            ));
+        }
+        net.vs.copy(&init.vs).map_err(|e| PriorError::WarmStart(format!("the initial network's architecture differs: {e}")))?;
     }
     let mut opt = tch::nn::Adam::default().build(&net.vs, opts.learning_rate)?;
     let mut auxiliary = match (opts.displacement_weight, opts.optimum_weight) {

@@ -1,0 +1,76 @@
+//! A domain's departures from an experiment's shared recipe (`[slider]` / `[door]` in an
+//! experiment file): its own training-data strategies and training keys. One file can then run a
+//! recipe whose halves differ — doors learning from GP-UCB + Random data with the optimum loss,
+//! which hurts sliders (docs/RESULTS.md) — under one protocol, one evaluation and one table.
+
+use super::Strategy;
+use crate::config::{Config, TrainingConfig};
+use crate::mechanism::MechanismKind;
+use serde::{Deserialize, Serialize};
+
+/// `[door]`: what this domain does differently; every key left out is the experiment's.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DomainRecipe {
+    /// Replaces the experiment's `strategies` for this domain.
+    #[serde(default)]
+    pub strategies: Option<Vec<Strategy>>,
+    /// Keys of `[config.training]` set for this domain only (`[door.training]`).
+    #[serde(default)]
+    pub training: toml::Table,
+}
+
+impl DomainRecipe {
+    /// The experiment's training section with this domain's keys on top. An unknown key or a
+    /// value of the wrong type is an error naming the domain, never ignored.
+    pub fn training(&self, base: &TrainingConfig, domain: MechanismKind) -> Result<TrainingConfig, String> {
+        if self.training.is_empty() {
+            return Ok(base.clone());
+        }
+        let mut merged = toml::Table::try_from(base).map_err(|e| format!("[{domain}.training]: {e}"))?;
+        merged.extend(self.training.clone());
+        merged.try_into().map_err(|e: toml::de::Error| format!("[{domain}.training]: {}", e.message()))
+    }
+
+    /// `config` with this domain's training section, validated as a whole.
+    pub fn config(&self, config: &Config, domain: MechanismKind) -> Result<Config, String> {
+        let mut c = config.clone();
+        c.training = self.training(&config.training, domain)?;
+        c.validate().map_err(|e| format!("[{domain}.training]: {e}"))?;
+        Ok(c)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn recipe(text: &str) -> DomainRecipe {
+        toml::from_str(text).unwrap()
+    }
+
+    /// A domain's keys replace the experiment's; the rest stay the experiment's, not the defaults.
+    #[test]
+    fn domain_keys_override_only_what_they_name() {
+        let mut base = TrainingConfig { epochs: 40, ..Default::default() };
+        base.interactions_per_mechanism = 100;
+        let door = recipe("strategies = [\"gp-ucb-random\"]\n[training]\noptimum_weight = 0.1\ninteractions_per_mechanism = 200\n");
+        let t = door.training(&base, MechanismKind::Door).unwrap();
+        assert_eq!((t.epochs, t.optimum_weight, t.interactions_per_mechanism), (40, 0.1, 200));
+        assert_eq!(door.strategies, Some(vec![Strategy::GpUcbRandom]));
+        assert_eq!(DomainRecipe::default().training(&base, MechanismKind::Slider).unwrap(), base);
+    }
+
+    /// A misspelt key, a wrong type or an invalid combination is refused with the domain named.
+    #[test]
+    fn bad_domain_keys_are_refused_by_name() {
+        let base = Config::default();
+        let e = recipe("[training]\noptimum_wieght = 0.1\n").config(&base, MechanismKind::Door).unwrap_err();
+        assert!(e.contains("[door.training]") && e.contains("optimum_wieght"), "{e}");
+        let e = recipe("[training]\nepochs = \"many\"\n").config(&base, MechanismKind::Slider).unwrap_err();
+        assert!(e.contains("[slider.training]"), "{e}");
+        let both = "[training]\noptimum_weight = 0.1\ndisplacement_weight = 0.1\n";
+        assert!(recipe(both).config(&base, MechanismKind::Door).unwrap_err().contains("auxiliary"));
+        assert!(toml::from_str::<DomainRecipe>("strategy = [\"random\"]\n").is_err(), "unknown recipe key");
+    }
+}
