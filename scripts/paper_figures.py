@@ -2,7 +2,7 @@
 """The paper's figures for both recipes, as PNG and SVG (docs/RESULTS.md, "Paper figures").
 
     python3 scripts/paper_figures.py --out docs/figures \
-        --faithful docs/paper/pooled.csv --plus docs/paper-plus-lite/pooled.csv \
+        --faithful docs/paper/pooled.csv --plus docs/paper-plus/pooled.csv \
         --door-data runs/augment/data-door-100 runs/paper-figures/data-door-random-100 \
         --maps runs/paper-figures/maps
 
@@ -79,14 +79,31 @@ def baseline(ax, rows, domain, agent, colour, label):
         ax.axhline(v, color=colour, lw=0.8, ls=":")
 
 
+STRATEGY_LABEL = {"gp-ucb": "GP-UCB data", "random": "random data", "gp-ucb-random": "GP-UCB + random data"}
+
+
+def plus_strategy(plus, domain):
+    """The data strategy of the paper-plus run in `domain` (its doors may learn from both passes)."""
+    found = sorted(s for (d, a, s) in plus if d == domain and a == "cpp")
+    return found[0] if found else "gp-ucb"
+
+
+def models_of(rows, domain, strategy, n=50):
+    """How many models a pooled row holds (its count over the N novel mechanisms)."""
+    counts = [v["count"] for k, by_l in rows.items() if k[0] == domain and k[1] == "cpp" and k[2] == strategy
+              for l, v in by_l.items() if l != "-"]
+    return int(round(max(counts) / n)) if counts else 0
+
+
 def regret_vs_l(faithful, plus, out):
     """Interactions to success against L, per domain: the paper's main figure."""
     for domain, ymax in (("slider", 35), ("door", 105)):
         fig, ax = plt.subplots(figsize=(5.2, 3.2))
+        ps = plus_strategy(plus, domain)
         methods = [
             (faithful, ("cpp", "gp-ucb"), OKABE["blue"], "CPP, faithful recipe, GP-UCB data", -1.6),
             (faithful, ("cpp", "random"), OKABE["sky"], "CPP, faithful recipe, random data", 0.0),
-            (plus, ("cpp", "gp-ucb"), OKABE["vermillion"], "CPP, paper-plus recipe, GP-UCB data", 1.6),
+            (plus, ("cpp", ps), OKABE["vermillion"], f"CPP, paper-plus recipe, {STRATEGY_LABEL[ps]}", 1.6),
         ]
         for rows, (agent, strat), colour, label, off in methods:
             ls, m, lo, hi = series(rows, (domain, agent, strat), "interactions")
@@ -100,7 +117,9 @@ def regret_vs_l(faithful, plus, out):
             ax.text(104, 101, "cap = Random's median", va="bottom", ha="right", fontsize=7, color="0.3")
         ax.set_xlabel("L, training mechanisms (M = 100 interactions each)")
         ax.set_ylabel("interactions to success")
-        ax.set_title(f"{domain}s: 5 models × 50 novel mechanisms (paper-plus: 3 × 50)", fontsize=9)
+        k_f, k_p = models_of(faithful, domain, "gp-ucb"), models_of(plus, domain, ps)
+        pooled = f"{k_f} models × 50 novel mechanisms" + ("" if k_p == k_f else f" (paper-plus: {k_p} × 50)")
+        ax.set_title(f"{domain}s: {pooled}", fontsize=9)
         ax.set_ylim(0, ymax)
         ax.set_xlim(5, 105)
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
@@ -113,11 +132,12 @@ def nn_vs_cpp_t(faithful, plus, out):
     """Zero-shot (NN only) and CPP-T (T = 10) success rates and regret against L."""
     for domain in ("slider", "door"):
         fig, (a, b) = plt.subplots(1, 2, figsize=(7.4, 3.0))
+        ps = plus_strategy(plus, domain)
         methods = [
             (faithful, "nn-only", "gp-ucb", OKABE["blue"], "NN only, faithful", "o", -1.8),
             (faithful, "cpp-t", "gp-ucb", OKABE["sky"], "CPP-T (T = 10), faithful", "s", -0.6),
-            (plus, "nn-only", "gp-ucb", OKABE["vermillion"], "NN only, paper-plus", "o", 0.6),
-            (plus, "cpp-t", "gp-ucb", OKABE["orange"], "CPP-T (T = 10), paper-plus", "s", 1.8),
+            (plus, "nn-only", ps, OKABE["vermillion"], "NN only, paper-plus", "o", 0.6),
+            (plus, "cpp-t", ps, OKABE["orange"], "CPP-T (T = 10), paper-plus", "s", 1.8),
         ]
         for rows, agent, strat, colour, label, marker, off in methods:
             pts = sorted((int(l), v) for l, v in rows.get((domain, agent, strat), {}).items() if l != "-")
@@ -139,7 +159,8 @@ def nn_vs_cpp_t(faithful, plus, out):
             ax.xaxis.set_major_locator(MaxNLocator(integer=True))
         a.yaxis.set_major_locator(MaxNLocator(integer=True))
         fig.legend(*a.get_legend_handles_labels(), fontsize=7, loc="upper center", bbox_to_anchor=(0.5, 0.02), ncol=4)
-        fig.suptitle(f"{domain}s: the network alone against CPP with T = 10 GP-UCB steps (GP-UCB data)", fontsize=9)
+        data = "GP-UCB data" if ps == "gp-ucb" else f"faithful: GP-UCB data; paper-plus: {STRATEGY_LABEL[ps]}"
+        fig.suptitle(f"{domain}s: the network alone against CPP with T = 10 GP-UCB steps ({data})", fontsize=9)
         fig.tight_layout()
         save(fig, out, f"nn-vs-cpp-t-{domain}")
 

@@ -68,7 +68,8 @@ pub struct ExperimentConfig {
     /// model of the next smaller L of the same data, trained in order of L. The data never
     /// leaks — the smaller L's data are a prefix of this L's, and its validation mechanisms (the
     /// prefix's last ones) are new to the chain — so a model of L has still seen only L
-    /// mechanisms, but the chain pays for one long training instead of one per L.
+    /// mechanisms, but the chain pays for one long training instead of one per L. A chain is
+    /// sequential: `training_workers` does not apply to it.
     #[serde(default)]
     pub warm_start: bool,
     /// Output folder (default runs/experiments/NAME).
@@ -846,7 +847,9 @@ mod tests {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments");
         let mut files: Vec<PathBuf> =
             std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|x| x == "toml")).collect();
-        files.extend(std::fs::read_dir(dir.join("recipes")).into_iter().flatten().map(|e| e.unwrap().path()));
+        for sub in ["recipes", "validation"] {
+            files.extend(std::fs::read_dir(dir.join(sub)).into_iter().flatten().map(|e| e.unwrap().path()));
+        }
         let files: Vec<PathBuf> = files.into_iter().filter(|p| p.extension().is_some_and(|x| x == "toml")).collect();
         assert!(files.len() >= 5, "{files:?}");
         for f in files {
