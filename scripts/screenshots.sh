@@ -27,6 +27,6 @@ shot explorer-two-priors --steps 3 --compare --domain slider --seed 1000002 --ag
 shot explorer-door-side --steps 1 --domain door --seed 1000003 --agent cpp \
     --prior assets/priors/mixed-L100/door.safetensors --prior-b assets/priors/L1000/door.safetensors
 "$bin" explore --headless --steps 100 --every 0 --domain door --seed 1000003 --agent cpp \
-    --prior assets/priors/L100/door.safetensors --screenshots "$tmp/gif" --gif screenshots/cpp-door-session.gif \
+    --prior assets/priors/from-scratch-L100/door.safetensors --screenshots "$tmp/gif" --gif screenshots/cpp-door-session.gif \
     > "$tmp/gif.log" 2>&1 || { cat "$tmp/gif.log"; exit 1; }
 echo screenshots/cpp-door-session.gif

@@ -661,14 +661,16 @@ fn shipped_priors_load_and_record_their_recipe() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/priors");
     // The best priors (the explorer's defaults): the slider one at L = 100; the door one at
     // L = 1,000 with the optimum loss, 20 epochs (twice the optimiser steps of 100 at L = 100).
+    // L100/: model 0 of experiments/paper-plus.toml at L = 100 (40 epochs on top of its chain).
     use MechanismKind::{Door, Slider};
     use articulate::config::Augment;
     // (file, domain, augment, L, epochs at least, optimum weight)
     let shipped = [
         ("slider.safetensors", Slider, Augment::Symmetry, 100, 100, 0.0),
         ("door.safetensors", Door, Augment::Symmetry, 1000, 20, 0.1),
-        ("L100/slider.safetensors", Slider, Augment::Symmetry, 100, 100, 0.0),
-        ("L100/door.safetensors", Door, Augment::Symmetry, 100, 100, 0.0),
+        ("L100/slider.safetensors", Slider, Augment::Symmetry, 100, 40, 0.0),
+        ("L100/door.safetensors", Door, Augment::Symmetry, 100, 40, 0.0),
+        ("from-scratch-L100/door.safetensors", Door, Augment::Symmetry, 100, 100, 0.0),
         ("L1000/door.safetensors", Door, Augment::Symmetry, 1000, 100, 0.0),
         ("faithful-L100/slider.safetensors", Slider, Augment::None, 100, 10, 0.0),
         ("faithful-L100/door.safetensors", Door, Augment::None, 100, 10, 0.0),
@@ -684,6 +686,10 @@ fn shipped_priors_load_and_record_their_recipe() {
         assert_eq!(training.optimum_weight, optimum_weight, "{file}");
         assert_eq!(p.mechanisms, Some(l), "{file}: trained on L = {l}");
         assert!(p.network.is_some() && p.best_validation_mse.is_some_and(|v| v > 0.0 && v < 1e-2), "{file}: {p:?}");
+        // The paper-plus priors (L100/) are the last link of a warm-start chain, with pooled images.
+        let chained = file.starts_with("L100/");
+        assert_eq!(p.initialised_from.as_ref().is_some_and(|f| f.ends_with("-L90.safetensors")), chained, "{file}: {p:?}");
+        assert_eq!(p.network.as_ref().map(|n| n.image_pool), Some(if chained { 2 } else { 1 }), "{file}");
     }
     // The door ensemble: one file, five members of L = 100 each, each with its recipe; readers
     // of one network refuse it by name.
