@@ -659,14 +659,15 @@ fn shipped_priors_load_and_record_their_recipe() {
     use articulate::prior::load_checkpoint;
     let c = Config::default();
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/priors");
-    // The best priors (the explorer's defaults): the slider one at L = 100; the door one at
-    // L = 1,000 with the optimum loss, 20 epochs (twice the optimiser steps of 100 at L = 100).
+    // The best priors (the explorer's defaults): the slider one at L = 500 (the paper-plus chain
+    // carried on); the door one at L = 1,000 with the optimum loss, 20 epochs.
     // L100/: model 0 of experiments/paper-plus.toml at L = 100 (40 epochs on top of its chain).
     use MechanismKind::{Door, Slider};
     use articulate::config::Augment;
     // (file, domain, augment, L, epochs at least, optimum weight)
     let shipped = [
-        ("slider.safetensors", Slider, Augment::Symmetry, 100, 100, 0.0),
+        ("slider.safetensors", Slider, Augment::Symmetry, 500, 40, 0.0),
+        ("from-scratch-L100/slider.safetensors", Slider, Augment::Symmetry, 100, 200, 0.0),
         ("door.safetensors", Door, Augment::Symmetry, 1000, 20, 0.1),
         ("L100/slider.safetensors", Slider, Augment::Symmetry, 100, 40, 0.0),
         ("L100/door.safetensors", Door, Augment::Symmetry, 100, 40, 0.0),
@@ -686,9 +687,16 @@ fn shipped_priors_load_and_record_their_recipe() {
         assert_eq!(training.optimum_weight, optimum_weight, "{file}");
         assert_eq!(p.mechanisms, Some(l), "{file}: trained on L = {l}");
         assert!(p.network.is_some() && p.best_validation_mse.is_some_and(|v| v > 0.0 && v < 1e-2), "{file}: {p:?}");
-        // The paper-plus priors (L100/) are the last link of a warm-start chain, with pooled images.
-        let chained = file.starts_with("L100/");
-        assert_eq!(p.initialised_from.as_ref().is_some_and(|f| f.ends_with("-L90.safetensors")), chained, "{file}: {p:?}");
+        // The paper-plus priors (L100/) and the best slider prior (its chain carried on to
+        // L = 500) are links of a warm-start chain, with pooled images.
+        let previous = match file {
+            "slider.safetensors" => Some("-L300.safetensors"),
+            f if f.starts_with("L100/") => Some("-L90.safetensors"),
+            _ => None,
+        };
+        let chained = previous.is_some();
+        let from = p.initialised_from.as_deref();
+        assert!(from.is_some_and(|f| previous.is_some_and(|e| f.ends_with(e))) || (from.is_none() && !chained), "{file}: {p:?}");
         assert_eq!(p.network.as_ref().map(|n| n.image_pool), Some(if chained { 2 } else { 1 }), "{file}");
     }
     // The door ensemble: one file, five members of L = 100 each, each with its recipe; readers
@@ -707,8 +715,9 @@ fn shipped_priors_load_and_record_their_recipe() {
 
 /// `prior-map` draws the explorer's disc: null outside it, and on a slider the shipped prior
 /// opens zero-shot (1,000,002, the README's help screenshot) its peak lies along the ground
-/// truth's direction (angle = motion direction), at |q| of at least the truth's (a longer push
-/// along the track moves the handle its whole range too).
+/// truth's axis (angle = motion direction; either way along it, as the prior's two lobes do: the
+/// slider opens both ways from its rest), at |q| of at least the truth's (a longer push along the
+/// track moves the handle its whole range too).
 #[test]
 fn prior_map_is_the_explorers_disc_and_peaks_along_the_truth() {
     let path = std::env::temp_dir().join(format!("articulate-prior-map-{}.json", std::process::id()));
@@ -738,11 +747,12 @@ fn prior_map_is_the_explorers_disc_and_peaks_along_the_truth() {
     let (tu, tv) = (truth[0].as_f64().unwrap(), truth[1].as_f64().unwrap());
     let polar = |u: f64, w: f64| ((1.0 - 2.0 * w).atan2(2.0 * u - 1.0), (2.0 * u - 1.0).hypot(1.0 - 2.0 * w));
     let ((peak_angle, peak_r), (truth_angle, truth_r)) = (polar(best.1, best.2), polar(tu, tv));
-    let gap = (peak_angle - truth_angle + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    use std::f64::consts::{FRAC_PI_2, PI};
+    let gap = (peak_angle - truth_angle + FRAC_PI_2).rem_euclid(PI) - FRAC_PI_2;
     assert!(
         gap.abs() < 0.15 && peak_r > truth_r - 0.05,
         "peak at angle {peak_angle:.3} r {peak_r:.2}, truth {truth_angle:.3} r {truth_r:.2}"
     );
-    assert!(v["provenance"].as_str().unwrap().starts_with("L = 100"));
+    assert!(v["provenance"].as_str().unwrap().starts_with("L = 500"), "{}", v["provenance"]);
     let _ = std::fs::remove_file(&path);
 }
