@@ -96,7 +96,9 @@ impl ExperimentConfig {
             return Err(ExperimentError::Invalid { path: shown, why: "ls, models, n and m must be non-empty / positive" });
         }
         for &domain in &c.domains {
-            c.config_for(domain).map_err(|e| ExperimentError::Recipe { path: shown.clone(), why: e.to_string() })?;
+            if let Some(r) = c.recipe(domain) {
+                r.config(&c.config, domain).map_err(|why| ExperimentError::Recipe { path: shown.clone(), why })?;
+            }
             if c.strategies_for(domain).is_empty() {
                 return Err(ExperimentError::Invalid { path: shown, why: "every domain needs at least one data strategy" });
             }
@@ -328,14 +330,14 @@ impl Runner<'_> {
         let all_done = exp.ls.iter().all(|&l| unit_paths(l).iter().all(|(_, p)| read_unit(p).is_some()));
         if !all_done && !self.read_only {
             let dataset = self.dataset(domain, strategy, model, &tag, log)?;
-            let ds = TrainingData { dataset: &dataset, per_mechanism: exp.m * strategy.passes().len() };
             let config = exp.config_for(domain)?;
+            let ds = TrainingData { dataset: &dataset, per_mechanism: exp.m * strategy.passes().len(), config: &config };
             if exp.warm_start {
-                train_chain(exp, &config, ds, &tag, model, &ckpt_of, log)?;
+                train_chain(exp, ds, &tag, model, &ckpt_of, log)?;
             } else {
                 let mut missing: Vec<usize> = exp.ls.iter().copied().filter(|&l| !ckpt_of(l).exists()).collect();
                 missing.sort_unstable_by(|a, b| b.cmp(a));
-                train_all(exp, &config, ds, &tag, model, &missing, &ckpt_of, log)?;
+                train_all(exp, ds, &tag, model, &missing, &ckpt_of, log)?;
             }
         }
         let mut units = vec![];
@@ -456,12 +458,13 @@ fn renderer_in<'a>(slot: &'a mut Option<ContextRenderer>, config: &Config) -> Re
     Ok(slot.as_mut().expect("just set"))
 }
 
-/// A model's collected data and how many of its interactions per mechanism a training uses
-/// (M per collecting pass of the strategy).
+/// A model's collected data, how many of its interactions per mechanism a training uses
+/// (M per collecting pass of the strategy), and the config its domain trains with.
 #[derive(Clone, Copy)]
 struct TrainingData<'a> {
     dataset: &'a Dataset,
     per_mechanism: usize,
+    config: &'a Config,
 }
 
 /// The warm-start chain (`warm_start`): the model of each L in increasing order, each starting
@@ -469,7 +472,6 @@ struct TrainingData<'a> {
 /// kept and start the next, so a killed chain resumes at its first missing L.
 fn train_chain(
     exp: &ExperimentConfig,
-    config: &Config,
     data: TrainingData<'_>,
     tag: &str,
     model: usize,
@@ -479,7 +481,7 @@ fn train_chain(
     let mut ls = exp.ls.clone();
     ls.sort_unstable();
     ls.dedup();
-    let mut config = config.clone();
+    let mut config = data.config.clone();
     config.training.seed = model as u64;
     let device = crate::prior::train::tch_device(config.training.device)?;
     let mut previous: Option<PathBuf> = None;
@@ -501,10 +503,8 @@ fn train_chain(
 }
 
 /// Trains a model for each L in `ls` (largest first), `exp.training_workers` at a time.
-#[allow(clippy::too_many_arguments)]
 fn train_all(
     exp: &ExperimentConfig,
-    config: &Config,
     data: TrainingData<'_>,
     tag: &str,
     model: usize,
@@ -513,7 +513,7 @@ fn train_all(
     log: &mut dyn FnMut(&str),
 ) -> Result<(), ExperimentError> {
     let workers = exp.training_workers.clamp(1, ls.len().max(1));
-    let threads = if workers > 1 { 1 } else { config.training.threads };
+    let threads = if workers > 1 { 1 } else { data.config.training.threads };
     let queue = std::sync::Mutex::new(ls.to_vec());
     let (tx, rx) = std::sync::mpsc::channel::<Result<String, ExperimentError>>();
     std::thread::scope(|scope| {
@@ -524,7 +524,7 @@ fn train_all(
                     let t0 = std::time::Instant::now();
                     let ds = data.dataset.prefix(l, data.per_mechanism);
                     // Model k trains with seed k (resolved.json says so; each checkpoint records it).
-                    let mut config = config.clone();
+                    let mut config = data.config.clone();
                     config.training.seed = model as u64;
                     config.training.threads = threads;
                     let done = super::train_to_checkpoint(&ds, &config, &ckpt_of(l), tag, &mut |_| {}).and_then(|_| {
