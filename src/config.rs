@@ -384,6 +384,9 @@ pub struct NetworkConfig {
     pub image_pool: i64,
 }
 
+/// The `network.image_pool` factors this build accepts, in a config and in a checkpoint alike.
+pub const IMAGE_POOL_RANGE: std::ops::RangeInclusive<i64> = 1..=8;
+
 impl Default for NetworkConfig {
     fn default() -> Self {
         Self {
@@ -636,7 +639,7 @@ impl Config {
         check_interval("actions.revolute_pitch", self.actions.revolute_pitch)?;
         check_interval("actions.revolute_radius", self.actions.revolute_radius)?;
         check_interval("actions.revolute_q", self.actions.revolute_q)?;
-        if !(1..=8).contains(&self.network.image_pool) {
+        if !IMAGE_POOL_RANGE.contains(&self.network.image_pool) {
             return Err(invalid("network.image_pool", self.network.image_pool, "must be 1 (none) … 8"));
         }
         check_positive("gp.signal_variance", self.gp.signal_variance)?;

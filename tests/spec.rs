@@ -516,20 +516,20 @@ fn bad_input_gives_clear_errors() {
 // ---------------------------------------------------------------------------------------------
 // The protocol end to end (tiny), resumed after an interruption
 
+/// `articulate experiment --config CONFIG --out OUT`, to run or spawn (more flags appended).
+fn experiment_command(config: &std::path::Path, out: &std::path::Path) -> std::process::Command {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_articulate"));
+    c.arg("experiment").arg("--config").arg(config).arg("--out").arg(out);
+    c
+}
+
 #[test]
 fn tiny_experiment_runs_and_resumes_to_the_same_results() {
     let dir = std::env::temp_dir().join(format!("articulate-experiment-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let config = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/ci.toml");
     let run = || {
-        let o = std::process::Command::new(env!("CARGO_BIN_EXE_articulate"))
-            .arg("experiment")
-            .arg("--config")
-            .arg(&config)
-            .arg("--out")
-            .arg(&dir)
-            .output()
-            .unwrap();
+        let o = experiment_command(&config, &dir).output().unwrap();
         assert!(o.status.success(), "experiment failed: {}", String::from_utf8_lossy(&o.stderr));
         std::fs::read_to_string(dir.join("results.csv")).unwrap()
     };
@@ -551,8 +551,8 @@ fn tiny_experiment_runs_and_resumes_to_the_same_results() {
     let sharded = dir.with_extension("sharded");
     let _ = std::fs::remove_dir_all(&sharded);
     let experiment = |extra: &[&str]| {
-        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_articulate"));
-        c.arg("experiment").arg("--config").arg(&config).arg("--out").arg(&sharded).args(extra);
+        let mut c = experiment_command(&config, &sharded);
+        c.args(extra);
         c
     };
     let shards: Vec<_> = (0..3).map(|i| experiment(&["--shard", &format!("{i}/3")]).spawn().expect("start a shard")).collect();
@@ -581,13 +581,7 @@ fn warm_start_chain_and_domain_recipes_reach_the_checkpoints() {
     let dir = std::env::temp_dir().join(format!("articulate-chain-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let config = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/ci-chain.toml");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_articulate"))
-        .args(["experiment", "--config"])
-        .arg(&config)
-        .arg("--out")
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let o = experiment_command(&config, &dir).output().unwrap();
     assert!(o.status.success(), "experiment failed: {}", String::from_utf8_lossy(&o.stderr));
     let c = articulate::config::Config::default();
     let info = |tag: &str, l: usize| {

@@ -489,7 +489,7 @@ fn train_chain(
         let path = ckpt_of(l);
         if !path.exists() {
             let t0 = std::time::Instant::now();
-            let init = previous.as_ref().map(|p| load_checkpoint(p, None, &config, device)).transpose()?;
+            let init = previous.as_ref().map(|p| load_checkpoint(p, Some(data.dataset.domain), &config, device)).transpose()?;
             let from = previous.as_ref().map(|p| p.display().to_string());
             let ds = data.dataset.prefix(l, data.per_mechanism);
             super::train_to_checkpoint_from(&ds, &config, init.as_ref().map(|(net, _)| net), from, &path, tag, &mut |_| {})?;

@@ -282,7 +282,7 @@ fn load_network(
     let conditioning: Conditioning = optional(all, &p, "conditioning")?.unwrap_or_default();
     let bounds: ActionBounds = optional(all, &p, "feature_bounds")?.unwrap_or_else(|| config.actions.clone());
     let image_pool: i64 = optional(all, &p, "image_pool")?.unwrap_or(1);
-    if !(1..=8).contains(&image_pool) {
+    if !crate::config::IMAGE_POOL_RANGE.contains(&image_pool) {
         return Err(StoreError::Metadata { path: p, key: format!("{prefix}image_pool") }.into());
     }
     let arch = network::Architecture {
@@ -437,9 +437,7 @@ mod tests {
     /// not a fresh one's; a network of another architecture is refused by name.
     #[test]
     fn warm_start_continues_from_the_initial_network_and_refuses_a_mismatch() {
-        let mut c = Config::default();
-        let t = &mut c.training;
-        (t.epochs, t.validation_fraction, t.threads, t.validate_every, t.device) = (30, 0.0, 1, 1, crate::config::ComputeDevice::Cpu);
+        let mut c = cpu_config(30);
         let ds = synthetic(3, 16);
         let (trained, logs) = train(&ds, &c, &mut |_| {}).unwrap();
         c.training.epochs = 1;
@@ -456,6 +454,15 @@ mod tests {
         assert!(e.to_string().contains("action inputs"), "{e}");
     }
 
+    /// The default config training on the CPU with one thread, validating every epoch on the
+    /// training data (no split): what the loss-behaviour tests below compare.
+    fn cpu_config(epochs: usize) -> Config {
+        let mut c = Config::default();
+        let t = &mut c.training;
+        (t.epochs, t.validation_fraction, t.threads, t.validate_every, t.device) = (epochs, 0.0, 1, 1, crate::config::ComputeDevice::Cpu);
+        c
+    }
+
     /// The network's variable names, sorted (what a checkpoint holds).
     fn variable_names(n: &PriorNet) -> Vec<String> {
         let mut v: Vec<String> = n.vs.variables().into_keys().collect();
@@ -468,9 +475,7 @@ mod tests {
     /// changes the training, and lowers its own loss; the dataset keeps the displacements.
     #[test]
     fn displacement_loss_needs_its_data_and_leaves_the_checkpoint_a_prior() {
-        let mut c = Config::default();
-        let t = &mut c.training;
-        (t.epochs, t.validation_fraction, t.threads, t.validate_every, t.device) = (40, 0.0, 1, 1, crate::config::ComputeDevice::Cpu);
+        let mut c = cpu_config(40);
         let mut ds = synthetic(3, 16);
         c.training.displacement_weight = 1.0;
         let e = train(&ds, &c, &mut |_| {}).unwrap_err();
@@ -507,9 +512,7 @@ mod tests {
     /// sets where the reward peaks, so the embedding can learn it).
     #[test]
     fn optimum_loss_trains_the_embedding_and_leaves_the_checkpoint_a_prior() {
-        let mut c = Config::default();
-        let t = &mut c.training;
-        (t.epochs, t.validation_fraction, t.threads, t.validate_every, t.device) = (40, 0.0, 1, 1, crate::config::ComputeDevice::Cpu);
+        let mut c = cpu_config(40);
         let ds = synthetic(4, 16);
         c.training.optimum_weight = 1.0;
         let (with, logs) = train(&ds, &c, &mut |_| {}).unwrap();
