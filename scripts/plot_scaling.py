@@ -77,7 +77,8 @@ def main(domain, out, faithful, paper_plus):
         ax.set_xticklabels([f"{t:,}" for t in xt])
         ax.minorticks_off()
         ax.grid(alpha=0.25, lw=0.5)
-        ax.legend(fontsize=7, frameon=False, loc="best")
+    a.legend(fontsize=7, frameon=False, loc="upper center")
+    b.legend(fontsize=7, frameon=False, loc="center left", bbox_to_anchor=(0.0, 0.45))
     fig.suptitle(f"{NOUN[domain].capitalize()} against L: one model per recipe and L, 50 novel {NOUN[domain]} "
                  "(test seeds 1,000,000+)", fontsize=10)
     fig.tight_layout()
