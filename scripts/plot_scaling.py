@@ -9,6 +9,7 @@ experiment folders (their pooled.csv), with GP-UCB's median as the no-prior line
 Writes OUT/scaling-DOMAIN.{png,svg} and prints the table docs/RESULTS.md shows.
 """
 import csv
+import json
 import math
 import pathlib
 import sys
@@ -39,12 +40,14 @@ def main(domain, out, faithful, paper_plus):
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8))
     print("| recipe | L | CPP median (q25–q75) | CPP successes | NN-only | CPP-T (T = 10) |")
     print("|---|---|---|---|---|---|")
-    top, ticks, gp_median = 0.0, set(), None
+    top, ticks, gp_median, evaluated = 0.0, set(), None, None
     for (name, colour, marker), folder in zip(RECIPES, (faithful, paper_plus)):
         if not (pathlib.Path(folder) / "pooled.csv").exists():
             print(f"({name}: no pooled.csv in {folder}; left out)", file=sys.stderr)
             continue
         per_l, gp = rows(folder)
+        exp = json.loads((pathlib.Path(folder) / "results.json").read_text())["experiment"]
+        evaluated = (exp["n"], exp["eval_seed_start"])
         gp_median = gp_median if gp is None else float(gp["median"])
         ls = sorted(l for agent, l in per_l if agent == "cpp")
         ticks.update(ls)
@@ -79,8 +82,9 @@ def main(domain, out, faithful, paper_plus):
         ax.grid(alpha=0.25, lw=0.5)
     a.legend(fontsize=7, frameon=False, loc="upper center")
     b.legend(fontsize=7, frameon=False, loc="center left", bbox_to_anchor=(0.0, 0.45))
-    fig.suptitle(f"{NOUN[domain].capitalize()} against L: one model per recipe and L, 50 novel {NOUN[domain]} "
-                 "(test seeds 1,000,000+)", fontsize=10)
+    n, seeds = evaluated or (0, 0)
+    fig.suptitle(f"{NOUN[domain].capitalize()} against L: one model per recipe and L, {n} novel {NOUN[domain]} "
+                 f"(seeds {seeds:,}+)", fontsize=10)
     fig.tight_layout()
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
