@@ -3,7 +3,7 @@
 CARGO ?= cargo
 export XDG_RUNTIME_DIR ?= /tmp/articulate-xdg
 
-.PHONY: setup run test bench
+.PHONY: setup run test bench figures
 setup:
 	@scripts/setup.sh
 	@mkdir -p $(XDG_RUNTIME_DIR) && chmod 700 $(XDG_RUNTIME_DIR)
@@ -16,3 +16,9 @@ test: setup
 
 bench: setup
 	$(CARGO) run -- bench --json
+
+# The figures of docs/results/ from the committed results (installs matplotlib into .venv once).
+figures: setup
+	@.venv/bin/python -c 'import matplotlib' 2>/dev/null || .venv/bin/python -m pip install -q matplotlib
+	.venv/bin/python scripts/figures.py paper --out docs/results/figures
+	.venv/bin/python scripts/figures.py scaling door docs/results/runs/door-scaling-faithful docs/results/runs/door-scaling-paper-plus

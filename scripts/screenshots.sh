@@ -25,8 +25,8 @@ shot explorer-help --steps 1 --help-overlay --domain slider --seed 1000002 --age
 shot explorer-two-priors --steps 3 --compare --domain slider --seed 1000002 --agent cpp \
     --prior assets/priors/faithful-L100/slider.safetensors --prior-b assets/priors/slider.safetensors
 shot explorer-door-side --steps 1 --domain door --seed 1000003 --agent cpp \
-    --prior assets/priors/mixed-L100/door.safetensors --prior-b assets/priors/L1000/door.safetensors
+    --prior assets/priors/faithful-L100/door.safetensors --prior-b assets/priors/door.safetensors
 "$bin" explore --headless --steps 100 --every 0 --domain door --seed 1000003 --agent cpp \
-    --prior assets/priors/from-scratch-L100/door.safetensors --screenshots "$tmp/gif" --gif screenshots/cpp-door-session.gif \
+    --prior assets/priors/paper-plus-L100/door.safetensors --screenshots "$tmp/gif" --gif screenshots/cpp-door-session.gif \
     > "$tmp/gif.log" 2>&1 || { cat "$tmp/gif.log"; exit 1; }
 echo screenshots/cpp-door-session.gif

@@ -442,7 +442,7 @@ pub struct TrainingConfig {
     /// carry where the reward peaks — a door's radius — in a form the head can read.
     /// Training-only: the checkpoint is unchanged. Exclusive with `displacement_weight`.
     /// A door option: a slider opens either way along its track, so its best observed action's
-    /// sign is arbitrary and the loss only disturbs the embedding (docs/RESULTS.md).
+    /// sign is arbitrary and the loss only disturbs the embedding (docs/results/studies/slider-scaling.md).
     pub optimum_weight: f64,
 }
 

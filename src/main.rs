@@ -21,8 +21,11 @@ fn main() {
 
 /// Log lines through `tracing` on stderr: plain (no colour, no time) when stderr is not a
 /// terminal; `ARTICULATE_LOG` sets the filter (default: `info` for ours, `warn` for bevy's
-/// renderer, whose adapter and feature lines are noise on every command that renders).
-const DEFAULT_LOG: &str = "info,bevy_render=warn,bevy_pbr=warn";
+/// renderer, whose adapter and feature lines are noise on every command that renders, and
+/// `error` for its adapter module: lavapipe is a software rasteriser by design here, and its
+/// "only supports software rendering" warning would otherwise open every rendering command;
+/// `ARTICULATE_LOG=info` shows the adapter).
+const DEFAULT_LOG: &str = "info,bevy_render=warn,bevy_render::renderer=error,bevy_pbr=warn";
 
 fn init_logging() {
     use std::io::IsTerminal;

@@ -476,15 +476,36 @@ fn bad_input_gives_clear_errors() {
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("not a number"));
     let o = run(&["evaluate", "--domain", "slider", "--agent", "cpp", "--prior", "/nonexistent.safetensors", "--count", "1"]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("/nonexistent.safetensors"));
+    let o = run(&["evaluate", "--domain", "slider", "--agent", "gp-ucb", "--count", "0"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("--count 0"), "{err}");
     // diagnose takes an ensemble file: judged by its mean, the keypoints its first member's (said so).
-    let diag = std::env::temp_dir().join(format!("articulate-diag-ensemble-{}.json", std::process::id()));
-    let ens = "assets/priors/mixed-L100-ensemble/door.safetensors";
-    let o = run(&["diagnose", "--domain", "door", "--prior", ens, "--count", "1", "--probe-count", "4", "--json", diag.to_str().unwrap()]);
+    let tmp = std::env::temp_dir().join(format!("articulate-diag-ensemble-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    let ens = tmp.join("door-ensemble.safetensors");
+    let (a, b) = ("assets/priors/faithful-L100/door.safetensors", "assets/priors/door.safetensors");
+    let o = run(&["ensemble", "--prior", a, "--prior", b, "--out", ens.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let diag = tmp.join("diag.json");
+    let o = run(&[
+        "diagnose",
+        "--domain",
+        "door",
+        "--prior",
+        ens.to_str().unwrap(),
+        "--count",
+        "1",
+        "--probe-count",
+        "4",
+        "--json",
+        diag.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("software rendering"), "the adapter warning is not shown by default");
     let d: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&diag).unwrap()).unwrap();
-    std::fs::remove_file(&diag).unwrap();
-    assert_eq!(d["config"]["keypoints_of"], "member 1 of 5");
-    assert!(d["config"]["prior_summary"].as_str().unwrap().starts_with("ensemble of 5"), "{}", d["config"]);
+    std::fs::remove_dir_all(&tmp).unwrap();
+    assert_eq!(d["config"]["keypoints_of"], "member 1 of 2");
+    assert!(d["config"]["prior_summary"].as_str().unwrap().starts_with("ensemble of 2"), "{}", d["config"]);
     assert_eq!(d["per_mechanism"][0]["keypoints"].as_array().map(|k| k.len()), Some(16));
     // No GPU adapter, no display: clear errors naming the fix, not panics.
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_articulate"))
@@ -647,64 +668,39 @@ fn cpp_beats_gp_ucb_beats_random_on_sliders_and_repeats_exactly() {
 // ---------------------------------------------------------------------------------------------
 // Shipped priors
 
-/// The priors in assets/ load for their domain and say how they were made (README, RESULTS).
+/// The shipped priors agree with their manifest (what `articulate priors` checks): each file
+/// loads for its domain and records the L, epochs, augmentation, optimum weight, image pooling
+/// and validation MSE the manifest says; no file is unlisted. The chained tiers record the link
+/// they started from. A doctored manifest is caught, field by field.
 #[test]
-fn shipped_priors_load_and_record_their_recipe() {
-    use articulate::prior::load_checkpoint;
+fn shipped_priors_agree_with_their_manifest() {
+    use articulate::prior::manifest::Manifest;
     let c = Config::default();
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/priors");
-    // The best priors (the explorer's defaults): the slider one at L = 500 (the paper-plus chain
-    // carried on); the door one at L = 1,000 with the optimum loss, 20 epochs.
-    // L100/: model 0 of experiments/paper-plus.toml at L = 100 (40 epochs on top of its chain).
-    use MechanismKind::{Door, Slider};
-    use articulate::config::Augment;
-    // (file, domain, augment, L, epochs at least, optimum weight)
-    let shipped = [
-        ("slider.safetensors", Slider, Augment::Symmetry, 500, 40, 0.0),
-        ("from-scratch-L100/slider.safetensors", Slider, Augment::Symmetry, 100, 200, 0.0),
-        ("door.safetensors", Door, Augment::Symmetry, 1000, 20, 0.1),
-        ("L100/slider.safetensors", Slider, Augment::Symmetry, 100, 40, 0.0),
-        ("L100/door.safetensors", Door, Augment::Symmetry, 100, 40, 0.0),
-        ("from-scratch-L100/door.safetensors", Door, Augment::Symmetry, 100, 100, 0.0),
-        ("L1000/door.safetensors", Door, Augment::Symmetry, 1000, 100, 0.0),
-        ("faithful-L100/slider.safetensors", Slider, Augment::None, 100, 10, 0.0),
-        ("faithful-L100/door.safetensors", Door, Augment::None, 100, 10, 0.0),
-    ];
-    for (file, kind, augment, l, min_epochs, optimum_weight) in shipped {
-        let path = root.join(file);
-        let (_, info) = load_checkpoint(&path, Some(kind), &c, tch::Device::Cpu).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-        let p = &info.provenance;
-        let training = p.training.as_ref().unwrap_or_else(|| panic!("{}: no training recipe recorded", path.display()));
-        assert_eq!(training.augment, augment, "{file}");
-        let epochs = training.epochs;
-        assert!(epochs >= min_epochs && (augment == Augment::Symmetry || epochs == 10), "{file}: {epochs} epochs");
-        assert_eq!(training.optimum_weight, optimum_weight, "{file}");
-        assert_eq!(p.mechanisms, Some(l), "{file}: trained on L = {l}");
-        assert!(p.network.is_some() && p.best_validation_mse.is_some_and(|v| v > 0.0 && v < 1e-2), "{file}: {p:?}");
-        // The paper-plus priors (L100/) and the best slider prior (its chain carried on to
-        // L = 500) are links of a warm-start chain, with pooled images.
-        let previous = match file {
-            "slider.safetensors" => Some("-L300.safetensors"),
-            f if f.starts_with("L100/") => Some("-L90.safetensors"),
-            _ => None,
-        };
-        let chained = previous.is_some();
-        let from = p.initialised_from.as_deref();
-        assert!(from.is_some_and(|f| previous.is_some_and(|e| f.ends_with(e))) || (from.is_none() && !chained), "{file}: {p:?}");
-        assert_eq!(p.network.as_ref().map(|n| n.image_pool), Some(if chained { 2 } else { 1 }), "{file}");
+    let manifest = Manifest::load(&root).unwrap();
+    let tiers: std::collections::BTreeSet<&str> = manifest.priors.iter().map(|e| e.tier.as_str()).collect();
+    assert_eq!(tiers.into_iter().collect::<Vec<_>>(), ["best", "faithful-L100", "paper-plus-L100"]);
+    let found = manifest.check(&root, &c);
+    assert!(found.is_empty(), "{found:?}");
+    for e in &manifest.priors {
+        let (_, info) = articulate::prior::load_checkpoint(&root.join(&e.file), Some(e.domain), &c, tch::Device::Cpu).unwrap();
+        let from = info.provenance.initialised_from.unwrap_or_default();
+        let chained = e.image_pool == 2;
+        assert_eq!(!from.is_empty(), chained, "{}: initialised from {from:?}", e.file.display());
     }
-    // The door ensemble: one file, five members of L = 100 each, each with its recipe; readers
-    // of one network refuse it by name.
-    let path = root.join("mixed-L100-ensemble/door.safetensors");
-    let model = articulate::prior::PriorModel::load(&path, Some(MechanismKind::Door), &c, tch::Device::Cpu).unwrap();
-    assert_eq!(model.members().len(), 5);
-    for (_, info) in model.members() {
-        assert_eq!(info.provenance.mechanisms, Some(100));
-        assert_eq!(info.provenance.training.as_ref().map(|t| t.augment), Some(Augment::Symmetry));
-    }
-    assert!(model.summary().starts_with("ensemble of 5 · L = 100"), "{}", model.summary());
-    let e = load_checkpoint(&path, Some(MechanismKind::Door), &c, tch::Device::Cpu).unwrap_err();
-    assert!(e.to_string().contains("ensemble of 5 networks"), "{e}");
+    let mut doctored = manifest.clone();
+    doctored.priors[0].epochs += 1;
+    doctored.priors[1].best_validation_mse *= 2.0;
+    let found = doctored.check(&root, &c);
+    assert_eq!(found.len(), 2, "{found:?}");
+    assert!(found[0].what.starts_with("epochs: the checkpoint records 40"), "{}", found[0]);
+    assert!(found[1].what.starts_with("best_validation_mse"), "{}", found[1]);
+    // The CLI lists them and exits 0 while they agree.
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_articulate")).arg("priors").output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let listed = String::from_utf8_lossy(&o.stdout);
+    let rows = listed.lines().filter(|l| l.starts_with("| ") && l.contains(".safetensors"));
+    assert_eq!(rows.count(), manifest.priors.len(), "{listed}");
 }
 
 /// `prior-map` draws the explorer's disc: null outside it, and on a slider the shipped prior

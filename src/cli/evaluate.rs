@@ -57,6 +57,7 @@ pub struct DiagnoseArgs {
 impl EvaluateArgs {
     pub fn run(self, config: &Config) -> Result<()> {
         let EvaluateArgs { domain, agent, prior, t, seed_start, count, json } = self;
+        anyhow::ensure!(count > 0, "--count 0 evaluates no mechanism: give at least 1");
         let t0 = std::time::Instant::now();
         let paths = if prior.is_empty() { vec![super::prior_or_default(None, domain)] } else { prior };
         let priors = if agent.uses_prior() { Some(super::ensemble_priors(config, domain, &paths, seed_start, count)?) } else { None };
@@ -87,6 +88,7 @@ impl EvaluateArgs {
 
 impl DiagnoseArgs {
     pub fn run(self, config: &Config) -> Result<()> {
+        anyhow::ensure!(self.count > 0 && self.probe_count > 0, "--count and --probe-count must be at least 1");
         let path = super::prior_or_default(self.prior, self.domain);
         diagnose(config, self.domain, &path, (self.seed_start, self.count), (self.probe_seed_start, self.probe_count), self.json)
     }

@@ -5,6 +5,7 @@ mod act;
 mod evaluate;
 mod explore;
 mod prior_map;
+mod priors;
 mod train;
 
 use act::{ActArgs, RenderArgs};
@@ -49,10 +50,13 @@ enum Command {
     Ensemble(EnsembleArgs),
     /// Evaluate an agent on novel mechanisms with seeds S..S+N−1.
     Evaluate(EvaluateArgs),
+    /// The shipped priors: tier, provenance read from each checkpoint, test scores, the command
+    /// that reproduces each; checked against assets/priors/manifest.toml (`--evaluate` measures).
+    Priors(priors::PriorsArgs),
     /// A prior's polar map of one mechanism as JSON numbers (for figures).
     PriorMap(prior_map::PriorMapArgs),
     /// Diagnose a prior on novel mechanisms: search argmax against a dense grid, keypoint
-    /// entropy and spread, a linear probe from the keypoints (docs/RESULTS.md).
+    /// entropy and spread, a linear probe from the keypoints (docs/results/).
     Diagnose(DiagnoseArgs),
     /// Run (or resume) a whole protocol: `articulate experiment --config experiments/NAME.toml`.
     Experiment(ExperimentArgs),
@@ -100,6 +104,7 @@ impl Cli {
             Command::Act(a) => a.run(&config),
             Command::Render(a) => a.run(&config),
             Command::PriorMap(a) => a.run(&config),
+            Command::Priors(a) => a.run(&config),
             Command::Collect(a) => a.run(&config),
             Command::Train(a) => a.run(config),
             Command::Ensemble(a) => a.run(&config),

@@ -1,7 +1,7 @@
 //! A domain's departures from an experiment's shared recipe (`[slider]` / `[door]` in an
 //! experiment file): its own training-data strategies and training keys. One file can then run a
 //! recipe whose halves differ — doors learning from GP-UCB + Random data with the optimum loss,
-//! which hurts sliders (docs/RESULTS.md) — under one protocol, one evaluation and one table.
+//! which hurts sliders (docs/results/studies/paper-plus.md) — under one protocol, one evaluation and one table.
 
 use super::Strategy;
 use crate::config::{Config, TrainingConfig};

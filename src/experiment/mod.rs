@@ -146,7 +146,7 @@ pub enum Strategy {
     GpUcb,
     /// Named data recipe: M steps of GP-UCB, then M random actions, on each mechanism (2M
     /// interactions). GP-UCB's own data hardly ever pull on a door's wrong hinge side, which
-    /// leaves the prior side-blind there (docs/RESULTS.md); random actions do.
+    /// leaves the prior side-blind there (docs/results/studies/door-side-blindness.md); random actions do.
     GpUcbRandom,
 }
 

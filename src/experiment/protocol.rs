@@ -847,7 +847,7 @@ mod tests {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments");
         let mut files: Vec<PathBuf> =
             std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|x| x == "toml")).collect();
-        for sub in ["recipes", "validation"] {
+        for sub in ["recipes", "validation", "studies"] {
             files.extend(std::fs::read_dir(dir.join(sub)).into_iter().flatten().map(|e| e.unwrap().path()));
         }
         let files: Vec<PathBuf> = files.into_iter().filter(|p| p.extension().is_some_and(|x| x == "toml")).collect();

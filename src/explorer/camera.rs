@@ -1,8 +1,60 @@
-//! Orbit / pan / zoom camera for the 3D view (left drag orbits, right or middle drag pans,
-//! the wheel zooms), z-up like the simulation.
+//! The explorer's cameras: the 3D view's and egui's ([`spawn_camera`]), the orbit / pan / zoom
+//! control of the 3D view (left drag orbits, right or middle drag pans, the wheel zooms; z-up
+//! like the simulation) and its framing of each new mechanism.
 
+use bevy::camera::RenderTarget;
 use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll};
 use bevy::prelude::*;
+
+/// Image the headless explorer renders the whole UI into.
+#[derive(Resource, Clone)]
+pub struct HeadlessTarget(pub Handle<Image>);
+
+/// The 3D camera. Its viewport is the part of the window between the panels, so that the
+/// software rasteriser shades no pixels that the panels cover.
+#[derive(Component)]
+pub struct MainCamera;
+
+/// The camera that carries egui's primary context over the whole window. It shares the 3D
+/// camera's main texture (same target, format and MSAA), draws nothing of its own and clears
+/// nothing, so the frame costs one blit to the window, not two (the 3D camera skips its own).
+#[derive(Component)]
+pub struct UiCamera;
+
+pub fn spawn_camera(mut commands: Commands, target: Option<Res<HeadlessTarget>>) {
+    let orbit = OrbitCamera::default();
+    let mut scene = commands.spawn((
+        Camera3d::default(),
+        Camera { output_mode: bevy::camera::CameraOutputMode::Skip, ..default() },
+        orbit.transform(),
+        orbit,
+        bevy::render::view::Msaa::Off,
+        bevy::core_pipeline::tonemapping::Tonemapping::None,
+        bevy::render::view::NoIndirectDrawing,
+        MainCamera,
+    ));
+    if let Some(t) = &target {
+        scene.insert(RenderTarget::Image(t.0.clone().into()));
+    }
+    let mut ui = commands.spawn((
+        Camera2d,
+        Camera {
+            order: 1,
+            output_mode: bevy::camera::CameraOutputMode::Write { blend_state: None, clear_color: ClearColorConfig::None },
+            clear_color: ClearColorConfig::None,
+            ..default()
+        },
+        bevy::camera::visibility::RenderLayers::none(),
+        bevy::render::view::Msaa::Off,
+        bevy::core_pipeline::tonemapping::Tonemapping::None,
+        UiCamera,
+        bevy_egui::EguiContext::default(),
+        bevy_egui::PrimaryEguiContext,
+    ));
+    if let Some(t) = target {
+        ui.insert(RenderTarget::Image(t.0.clone().into()));
+    }
+}
 
 /// Spherical camera state around a focus point.
 #[derive(Component, Debug, Clone)]

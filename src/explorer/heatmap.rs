@@ -266,7 +266,7 @@ pub fn setup_heatmaps(world: &mut World) {
     }
     let camera = world
         .spawn((
-            super::RenderOnDemand(60),
+            super::on_demand::RenderOnDemand(60),
             Camera3d::default(),
             Camera { order: -2, clear_color: ClearColorConfig::Custom(Color::BLACK), ..default() },
             RenderTarget::Image(image.clone().into()),

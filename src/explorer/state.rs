@@ -1,11 +1,12 @@
 //! What the explorer shows and commands: the mechanism, the agent's [`Episode`], the move
 //! being animated, playback and what the user looks at. The GUI reads this and sends
-//! [`Request`]s, applied by one system; the simulation is [`crate::sim::Interaction`] and the
-//! episode is [`crate::episode::Episode`], the same code as `evaluate`, so the explorer counts
-//! interactions exactly as `evaluate` does (tested).
+//! [`Request`]s, applied by [`ExplorerState::apply`] in one system; the simulation is
+//! [`crate::sim::Interaction`] and the episode is [`crate::episode::Episode`], the same code
+//! as `evaluate`, so the explorer counts interactions exactly as `evaluate` does (tested).
 
 use super::fault::Fault;
 use super::heatmap::Slice;
+use super::requests::Request;
 use crate::action::{Action, PolicyType};
 use crate::agent::{AgentError, AgentKind, Session, StepRecord, TestRecord};
 use crate::config::Config;
@@ -32,32 +33,6 @@ pub enum Playback {
     Paused,
     /// Animate the current (or next) move to its end, then pause.
     Step,
-}
-
-/// What the GUI asks of the state; applied once per frame by [`ExplorerState::apply`].
-#[derive(Debug, Clone, PartialEq)]
-pub enum Request {
-    Load(MechanismKind, u64),
-    SetAgent(AgentKind),
-    SetPriorPath(PathBuf),
-    /// The prior failed to load or encode: retry.
-    RetryPrior,
-    TogglePlay,
-    Step,
-    Reset,
-    /// Replays the k-th exploration action (0-based) in the 3D view.
-    Replay(usize),
-    /// Shows the state after k exploration actions (None: live).
-    Scrub(Option<usize>),
-    ScrubBack,
-    Faster,
-    Slower,
-    SetBeta(f64),
-    SetCandidates(usize),
-    /// Executes an action the user picked on a map; it becomes GP data, marked as the user's.
-    Execute(Action),
-    /// A second prior to show beside the first (None: none).
-    SetPriorB(Option<PathBuf>),
 }
 
 /// The network prior of the current mechanism, once its context image is encoded.
@@ -157,9 +132,6 @@ pub struct ViewState {
     pub animate_tests: bool,
     pub scene_dirty: bool,
     pub heatmap_dirty: bool,
-    /// The prior-path fields while the user edits them.
-    pub prior_text: Option<String>,
-    pub prior_b_text: Option<String>,
     /// Show the mechanism's ground-truth action (off by default: the agent never sees it).
     pub show_truth: bool,
     /// Scrubbed to this physics step of the animated (or last) interaction (None: live).
@@ -188,8 +160,6 @@ pub struct ExplorerState {
     pub playback: Playback,
     pub view: ViewState,
     pub error: Option<Fault>,
-    /// Requests from the GUI, applied by [`ExplorerState::apply_requests`].
-    pub requests: Vec<Request>,
     step_budget: f32,
 }
 
@@ -206,8 +176,6 @@ impl ExplorerState {
             animate_tests: true,
             scene_dirty: true,
             heatmap_dirty: true,
-            prior_text: None,
-            prior_b_text: None,
             show_truth: false,
             physics_step: None,
             show_true_map: false,
@@ -228,7 +196,6 @@ impl ExplorerState {
             playback: Playback::Paused,
             view,
             error: None,
-            requests: vec![],
             step_budget: 0.0,
         }
     }
@@ -237,13 +204,7 @@ impl ExplorerState {
         SPEEDS[self.view.speed_index]
     }
 
-    /// Applies the queued GUI requests in order.
-    pub fn apply_requests(&mut self) {
-        for r in std::mem::take(&mut self.requests) {
-            self.apply(r);
-        }
-    }
-
+    /// Applies one of the GUI's requests (the simulate system applies the queue in order).
     pub fn apply(&mut self, request: Request) {
         match request {
             Request::Load(domain, seed) => self.load(domain, seed),
@@ -292,6 +253,21 @@ impl ExplorerState {
                 self.config.search.candidates_evaluate = n;
                 self.reset();
             }
+            Request::ScrubPhysics(k) => self.view.physics_step = k,
+            Request::SetSpeed(i) => self.view.speed_index = i.min(SPEEDS.len() - 1),
+            Request::SetSlice { slice, follows_best } => {
+                self.view.slice = slice;
+                self.view.slice_follows_best = follows_best;
+                self.view.heatmap_dirty = true;
+            }
+            Request::SetAnimateTests(on) => self.view.animate_tests = on,
+            Request::ShowTruth(on) => self.view.show_truth = on,
+            Request::ShowTrueMap(on) => self.view.show_true_map = on,
+            Request::TogglePanels => self.view.show_panels = !self.view.show_panels,
+            Request::ToggleHelp => self.view.show_help = !self.view.show_help,
+            Request::DismissError => self.error = None,
+            // Shown like the episode's own errors; playback goes on (a failed screenshot is no reason to stop).
+            Request::Report(fault) => self.error = Some(fault),
         }
     }
 
@@ -497,7 +473,6 @@ impl ExplorerState {
     /// Advances the animation by the physics steps that `dt` seconds of real time cover at
     /// the current speed, and starts the next move when playback asks for one.
     pub fn advance(&mut self, dt: f32) {
-        self.apply_requests();
         if self.playback == Playback::Paused {
             return;
         }
@@ -684,7 +659,7 @@ mod tests {
         assert_eq!(s.playback, Playback::Paused);
         s.advance(0.05);
         assert!(s.animation.is_none(), "paused: nothing starts");
-        s.requests.push(Request::Step);
+        s.apply(Request::Step);
         s.advance(0.05);
         assert!(s.is_animating(), "a step request starts the next move");
         s.complete_animation();
@@ -704,6 +679,42 @@ mod tests {
         s.apply(Request::Step);
         s.start_move();
         assert!(matches!(s.episode.as_ref().unwrap().pending(), Some(Move::Test(_))), "then the best estimate is tested");
+    }
+
+    /// What the panels and keys used to write directly now arrives as requests; the queue is
+    /// applied in order, and a reported fault is shown without stopping playback.
+    #[test]
+    fn view_requests_change_only_the_view() {
+        use super::super::requests::Requests;
+        let c = Config::default();
+        let mut s = ExplorerState::new(c.clone(), MechanismKind::Door, 3, AgentKind::GpUcb);
+        s.view.heatmap_dirty = false;
+        s.playback = Playback::Running;
+        let slice = Slice { fixed: 0.5, ..s.view.slice };
+        let mut queue = Requests::default();
+        for r in [
+            Request::SetSpeed(99),
+            Request::SetSlice { slice, follows_best: false },
+            Request::ToggleHelp,
+            Request::ShowTruth(true),
+            Request::SetAnimateTests(false),
+            Request::ScrubPhysics(Some(7)),
+            Request::Report(Fault::Screenshots(Arc::new(std::io::Error::other("disk full")))),
+        ] {
+            queue.push(r);
+        }
+        for r in queue.take() {
+            s.apply(r);
+        }
+        assert!(queue.take().is_empty(), "the queue is drained");
+        assert_eq!(s.view.speed_index, SPEEDS.len() - 1, "an out-of-range speed is clamped");
+        assert!(s.view.heatmap_dirty && s.view.slice.fixed == 0.5 && !s.view.slice_follows_best);
+        assert!(s.view.show_help && s.view.show_truth && !s.view.animate_tests);
+        assert_eq!(s.view.physics_step, Some(7));
+        assert!(s.error.is_some() && s.playback == Playback::Running, "shown, playback goes on");
+        assert!(s.episode.is_none() && s.steps().is_empty(), "no request here touches the episode");
+        s.apply(Request::DismissError);
+        assert!(s.error.is_none());
     }
 
     #[test]

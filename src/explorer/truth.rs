@@ -19,15 +19,14 @@ pub struct TruthMap {
 
 impl TruthMap {
     /// Starts the simulations when the mechanism or slice changed, picks up finished ones, and
-    /// returns the map's texture once it exists (errors go to `error`).
+    /// returns the map's texture once it exists (or why the simulations failed).
     pub fn update(
         &mut self,
         ctx: &egui::Context,
         m: Mechanism,
         slice: Slice,
         config: &Config,
-        error: &mut Option<super::fault::Fault>,
-    ) -> Option<egui::TextureId> {
+    ) -> Result<Option<egui::TextureId>, super::fault::Fault> {
         let key = (m, slice.fixed.to_bits(), slice.radial == super::heatmap::DoorRadial::Q);
         if self.key != Some(key) {
             self.key = Some(key);
@@ -43,10 +42,10 @@ impl TruthMap {
                     let image = super::heatmap::polar_disc(&slice, b, m.max_net_motion(config), |a| values[grid_index(a, &slice, b)]);
                     self.texture = Some(ctx.load_texture("true-reward", image, egui::TextureOptions::LINEAR));
                 }
-                Err(e) => *error = Some(super::fault::Fault::TrueMap(std::sync::Arc::new(e))),
+                Err(e) => return Err(super::fault::Fault::TrueMap(std::sync::Arc::new(e))),
             }
         }
-        self.texture.as_ref().map(|t| t.id())
+        Ok(self.texture.as_ref().map(|t| t.id()))
     }
 
     pub fn computing(&self) -> bool {

@@ -177,7 +177,7 @@ pub fn setup_context_view(world: &mut World) {
     if let Some(mut c) = world.get_mut::<Camera>(cam) {
         c.order = -1;
     }
-    world.entity_mut(cam).insert(super::RenderOnDemand(60));
+    world.entity_mut(cam).insert(super::on_demand::RenderOnDemand(60));
     world.insert_resource(ContextView { camera: cam, target, shown: None });
 }
 
@@ -194,5 +194,5 @@ pub fn sync_context_view(world: &mut World) {
     crate::render::spawn_flat_scene(world, &m, &config, 0);
     world.resource_mut::<ContextView>().shown = Some(m);
     let cam = world.resource::<ContextView>().camera;
-    super::request_render(world, cam);
+    super::on_demand::request_render(world, cam);
 }

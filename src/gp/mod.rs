@@ -577,7 +577,7 @@ mod tests {
     }
 
     /// The hand-written factor (kept because `articulate bench` measures it 2–5× faster than
-    /// nalgebra's for refits and appends, docs/RESULTS.md) against nalgebra's dense Cholesky:
+    /// nalgebra's for refits and appends, ARCHITECTURE.md) against nalgebra's dense Cholesky:
     /// the same L, α and posterior, for appended and refitted states.
     #[test]
     fn factor_and_posterior_equal_nalgebras_dense_cholesky() {

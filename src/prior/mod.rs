@@ -9,6 +9,7 @@ pub mod augment;
 pub mod dataset;
 pub mod ensemble;
 pub mod features;
+pub mod manifest;
 pub mod network;
 pub mod store;
 pub mod train;

@@ -374,122 +374,169 @@ pub fn train_from(
     init: Option<&PriorNet>,
     on_epoch: &mut dyn FnMut(&EpochLog),
 ) -> Result<(PriorNet, Vec<EpochLog>), PriorError> {
-    if ds.samples.is_empty() {
-        return Err(PriorError::Dataset { path: "(in memory)".into(), detail: "no interactions to train on".into() });
-    }
-    let opts = &config.training;
-    let device = tch_device(opts.device)?;
-    // libtorch's intra-op thread count is per calling thread (OpenMP), so set it here.
-    tch::set_num_threads(opts.threads.max(1) as i32);
-    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
-    // Its own stream, so that `augment = none` draws exactly the batches it always drew.
-    let mut augment_rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0xA06_0E47);
-    // Initialisation draws from libtorch's one global generator: hold a lock from seeding to
-    // the last draw so that trainings running side by side initialise exactly as alone.
-    static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    let (mut net, mut best_vs) = {
-        let _guard = INIT.lock().unwrap_or_else(|e| e.into_inner());
-        tch::manual_seed(opts.seed as i64);
-        let arch = super::network::Architecture::from_config(&config.network);
-        let new = || PriorNet::build(device, &arch, &config.actions);
-        (new(), new())
-    };
-    if config.network.normalise_actions {
-        net.set_action_normalisation(&config.actions);
-        best_vs.set_action_normalisation(&config.actions);
-    }
-    if let Some(init) = init {
-        if init.action_affine() != net.action_affine()
-            || init.features != net.features
-            || init.conditioning() != net.conditioning()
-            || init.image_pool != net.image_pool
-        {
-            return Err(PriorError::WarmStart(
-                "the initial network's action inputs or image pooling differ from this config's network section".into(),
-            ));
-        }
-        net.vs.copy(&init.vs).map_err(|e| PriorError::WarmStart(format!("the initial network's architecture differs: {e}")))?;
-    }
-    let mut opt = tch::nn::Adam::default().build(&net.vs, opts.learning_rate)?;
-    let mut auxiliary = match (opts.displacement_weight, opts.optimum_weight) {
-        (0.0, 0.0) => None,
-        (_, 0.0) if !ds.has_displacements() => {
-            return Err(PriorError::Dataset {
-                path: "(training data)".into(),
-                detail: "training.displacement_weight needs each interaction's handle displacement, which this dataset \
-                         (collected before they were recorded) lacks: collect it again"
-                    .into(),
-            });
-        }
-        (w, 0.0) => Some(Auxiliary::new(&net, AuxTarget::Displacement, w, opts.learning_rate, device)?),
-        (0.0, w) => Some(Auxiliary::new(&net, optimum_target(ds)?, w, opts.learning_rate, device)?),
-        _ => {
-            return Err(PriorError::Dataset {
-                path: "(training config)".into(),
-                detail: "training.displacement_weight and training.optimum_weight are both set: choose one auxiliary loss".into(),
-            });
-        }
-    };
-    let l = ds.mechanisms.len();
-    let n_val = ((l as f64) * opts.validation_fraction).round() as usize;
-    let first_val = l - n_val.min(l.saturating_sub(1));
-    let t = tensors(ds, config, device);
+    let mut run = Run::set_up(ds, config, init)?;
     let mut logs = vec![];
-    let mut best_loss = f64::INFINITY;
-    for epoch in 1..=opts.epochs {
+    for epoch in 1..=config.training.epochs {
+        let log = run.epoch(epoch)?;
+        run.keep_if_best(&log)?;
+        on_epoch(&log);
+        logs.push(log);
+    }
+    Ok((run.best, logs))
+}
+
+/// One training in progress: the network, the best one so far (by validation loss), the
+/// optimisers, the two random streams and the data split.
+struct Run<'a> {
+    ds: &'a Dataset,
+    config: &'a Config,
+    device: Device,
+    net: PriorNet,
+    best: PriorNet,
+    best_loss: f64,
+    opt: tch::nn::Optimizer,
+    auxiliary: Option<Auxiliary>,
+    rng: ChaCha8Rng,
+    augment_rng: ChaCha8Rng,
+    t: Tensors,
+    /// Mechanisms `first_val..` are the validation split (none when it would be all of them).
+    first_val: usize,
+}
+
+impl<'a> Run<'a> {
+    fn set_up(ds: &'a Dataset, config: &'a Config, init: Option<&PriorNet>) -> Result<Self, PriorError> {
+        if ds.samples.is_empty() {
+            return Err(PriorError::Dataset { path: "(in memory)".into(), detail: "no interactions to train on".into() });
+        }
+        let opts = &config.training;
+        let device = tch_device(opts.device)?;
+        // libtorch's intra-op thread count is per calling thread (OpenMP), so set it here.
+        tch::set_num_threads(opts.threads.max(1) as i32);
+        let rng = ChaCha8Rng::seed_from_u64(opts.seed);
+        // Its own stream, so that `augment = none` draws exactly the batches it always drew.
+        let augment_rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0xA06_0E47);
+        let (mut net, mut best) = initial_networks(config, device);
+        if config.network.normalise_actions {
+            net.set_action_normalisation(&config.actions);
+            best.set_action_normalisation(&config.actions);
+        }
+        if let Some(init) = init {
+            warm_start(&mut net, init)?;
+        }
+        let opt = tch::nn::Adam::default().build(&net.vs, opts.learning_rate)?;
+        let auxiliary = auxiliary_loss(ds, config, &net, device)?;
+        let l = ds.mechanisms.len();
+        let n_val = ((l as f64) * opts.validation_fraction).round() as usize;
+        let first_val = l - n_val.min(l.saturating_sub(1));
+        let t = tensors(ds, config, device);
+        Ok(Run { ds, config, device, net, best, best_loss: f64::INFINITY, opt, auxiliary, rng, augment_rng, t, first_val })
+    }
+
+    /// One pass over the training batches, then the validation loss when it is due.
+    fn epoch(&mut self, epoch: usize) -> Result<EpochLog, PriorError> {
+        let (opts, ds, config, device) = (&self.config.training, self.ds, self.config, self.device);
         let t0 = std::time::Instant::now();
         if opts.schedule != Schedule::Constant {
             let rate = opts.schedule.rate(opts.learning_rate, epoch, opts.epochs);
-            opt.set_lr(rate);
-            if let Some(d) = auxiliary.as_mut() {
+            self.opt.set_lr(rate);
+            if let Some(d) = self.auxiliary.as_mut() {
                 d.opt.set_lr(rate);
             }
         }
-        let batches = epoch_batches(ds, &t, first_val, opts, &mut rng);
+        let batches = epoch_batches(ds, &self.t, self.first_val, opts, &mut self.rng);
         let (mut sum, mut auxiliary_sum, mut samples) = (0.0, 0.0, 0);
         for (policy, batch) in &batches {
             let grouped = opts.batching == Batching::Grouped;
             let symmetries = match opts.augment {
                 Augment::None => None,
-                Augment::Symmetry => Some(draw_symmetries(ds, batch, config, &mut augment_rng)),
+                Augment::Symmetry => Some(draw_symmetries(ds, batch, config, &mut self.augment_rng)),
             };
             let augment = symmetries.as_ref().map(|g| (g, config));
-            let (loss, aux) = augmented_batch_loss(&net, ds, &t, *policy, batch, grouped, device, augment, auxiliary.as_ref());
-            match (aux, auxiliary.as_mut()) {
+            let (loss, aux) =
+                augmented_batch_loss(&self.net, ds, &self.t, *policy, batch, grouped, device, augment, self.auxiliary.as_ref());
+            match (aux, self.auxiliary.as_mut()) {
                 (Some(aux), Some(d)) => {
-                    opt.zero_grad();
+                    self.opt.zero_grad();
                     d.opt.zero_grad();
                     (&loss + &aux * d.weight).backward();
-                    opt.step();
+                    self.opt.step();
                     d.opt.step();
                     auxiliary_sum += aux.double_value(&[]);
                 }
-                _ => opt.backward_step(&loss),
+                _ => self.opt.backward_step(&loss),
             }
             sum += loss.double_value(&[]);
             samples += batch.len();
         }
-        let auxiliary_loss = match auxiliary {
+        let auxiliary_loss = match self.auxiliary {
             Some(_) => auxiliary_sum / batches.len().max(1) as f64,
             None => f64::NAN,
         };
         let train_loss = sum / batches.len().max(1) as f64;
-        let validate = epoch % opts.validate_every.max(1) == 0 || epoch == opts.epochs;
-        let validation_loss = match (validate, first_val < l) {
-            (false, _) => f64::NAN,
-            (true, true) => validation_loss_with(&net, ds, &t, first_val, opts.batch_size, device),
-            (true, false) => train_loss,
-        };
         if !train_loss.is_finite() {
             return Err(PriorError::Diverged { epoch });
         }
-        if validate && validation_loss < best_loss {
-            best_loss = validation_loss;
-            best_vs.vs.copy(&net.vs)?;
-        }
-        let log = EpochLog { epoch, train_loss, validation_loss, seconds: t0.elapsed().as_secs_f64(), samples, auxiliary_loss };
-        on_epoch(&log);
-        logs.push(log);
+        let validate = epoch.is_multiple_of(opts.validate_every.max(1)) || epoch == opts.epochs;
+        let validation_loss = match (validate, self.first_val < ds.mechanisms.len()) {
+            (false, _) => f64::NAN,
+            (true, true) => validation_loss_with(&self.net, ds, &self.t, self.first_val, opts.batch_size, device),
+            (true, false) => train_loss,
+        };
+        Ok(EpochLog { epoch, train_loss, validation_loss, seconds: t0.elapsed().as_secs_f64(), samples, auxiliary_loss })
     }
-    Ok((best_vs, logs))
+
+    /// Checkpoint selection: the weights of the epoch with the lowest validation loss so far.
+    fn keep_if_best(&mut self, log: &EpochLog) -> Result<(), PriorError> {
+        if log.validation_loss < self.best_loss {
+            self.best_loss = log.validation_loss;
+            self.best.vs.copy(&self.net.vs)?;
+        }
+        Ok(())
+    }
+}
+
+/// The trained network and the best-so-far copy, built from `training.seed`.
+fn initial_networks(config: &Config, device: Device) -> (PriorNet, PriorNet) {
+    // Initialisation draws from libtorch's one global generator: hold a lock from seeding to
+    // the last draw so that trainings running side by side initialise exactly as alone.
+    static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _guard = INIT.lock().unwrap_or_else(|e| e.into_inner());
+    tch::manual_seed(config.training.seed as i64);
+    let arch = super::network::Architecture::from_config(&config.network);
+    let new = || PriorNet::build(device, &arch, &config.actions);
+    (new(), new())
+}
+
+/// Starts `net` from `init`'s weights; the two must agree on everything but the weights.
+fn warm_start(net: &mut PriorNet, init: &PriorNet) -> Result<(), PriorError> {
+    if init.action_affine() != net.action_affine()
+        || init.features != net.features
+        || init.conditioning() != net.conditioning()
+        || init.image_pool != net.image_pool
+    {
+        return Err(PriorError::WarmStart(
+            "the initial network's action inputs or image pooling differ from this config's network section".into(),
+        ));
+    }
+    net.vs.copy(&init.vs).map_err(|e| PriorError::WarmStart(format!("the initial network's architecture differs: {e}")))
+}
+
+/// The auxiliary loss the training section names (at most one), checked against the data.
+fn auxiliary_loss(ds: &Dataset, config: &Config, net: &PriorNet, device: Device) -> Result<Option<Auxiliary>, PriorError> {
+    let opts = &config.training;
+    match (opts.displacement_weight, opts.optimum_weight) {
+        (0.0, 0.0) => Ok(None),
+        (_, 0.0) if !ds.has_displacements() => Err(PriorError::Dataset {
+            path: "(training data)".into(),
+            detail: "training.displacement_weight needs each interaction's handle displacement, which this dataset \
+                     (collected before they were recorded) lacks: collect it again"
+                .into(),
+        }),
+        (w, 0.0) => Ok(Some(Auxiliary::new(net, AuxTarget::Displacement, w, opts.learning_rate, device)?)),
+        (0.0, w) => Ok(Some(Auxiliary::new(net, optimum_target(ds)?, w, opts.learning_rate, device)?)),
+        _ => Err(PriorError::Dataset {
+            path: "(training config)".into(),
+            detail: "training.displacement_weight and training.optimum_weight are both set: choose one auxiliary loss".into(),
+        }),
+    }
 }

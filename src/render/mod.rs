@@ -95,6 +95,9 @@ pub fn headless_plugins() -> bevy::app::PluginGroupBuilder {
         .set(RenderPlugin { synchronous_pipeline_compilation: true, ..default() })
         .disable::<WinitPlugin>()
         .disable::<bevy::log::LogPlugin>()
+        // Batch work: Ctrl+C ends the process at once, and a second renderer in one process
+        // (`priors --evaluate`, the tests) would only warn that the handler is taken.
+        .disable::<bevy::app::TerminalCtrlCHandlerPlugin>()
 }
 
 thread_local! {

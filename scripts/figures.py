@@ -1,0 +1,378 @@
+#!/usr/bin/env python3
+"""Every figure and table of docs/results/ from what the Rust side writes (`make figures` runs
+the ones whose inputs are committed). One script, one subcommand per figure kind:
+
+    scripts/figures.py paper --faithful docs/results/runs/paper/pooled.csv \
+        --plus docs/results/runs/paper-plus/pooled.csv --out docs/results/figures \
+        [--door-data DIR ...] [--maps DIR]          # the paper's figures, both recipes
+    scripts/figures.py scaling door docs/results/runs/door-scaling-faithful \
+        docs/results/runs/door-scaling-paper-plus --out docs/results/figures   # against L
+    scripts/figures.py table runs/experiments/paper-plus   # pooled + per-model markdown table
+
+Inputs: `pooled.csv` and `results.json` of `articulate experiment`, its `units/*.json`,
+`collect-log.jsonl` of `articulate collect`, the JSON of `articulate prior-map`. Colours are the
+Okabe-Ito palette (colour-blind safe); medians with 25-75 % whiskers or bands.
+"""
+import argparse
+import csv
+import glob
+import json
+import math
+import os
+import pathlib
+import statistics
+import sys
+from collections import defaultdict
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
+
+
+def quantile(xs, q):
+    """Linear interpolation between order statistics (numpy's default), as the Rust side's
+    `stats::quantile`, so that tables agree with `pooled.csv`."""
+    xs = sorted(xs)
+    pos = q * (len(xs) - 1)
+    lo = int(pos)
+    hi = min(lo + 1, len(xs) - 1)
+    return xs[lo] + (xs[hi] - xs[lo]) * (pos - lo)
+
+
+OKABE = {
+    "black": "#000000", "orange": "#E69F00", "sky": "#56B4E9", "green": "#009E73",
+    "yellow": "#F0E442", "blue": "#0072B2", "vermillion": "#D55E00", "purple": "#CC79A7",
+}
+plt.rcParams.update({"font.size": 9, "axes.spines.top": False, "axes.spines.right": False,
+                     "savefig.dpi": 150, "figure.dpi": 100, "legend.frameon": False})
+
+
+def read_pooled(path):
+    rows = defaultdict(dict)
+    with open(path) as f:
+        for r in csv.DictReader(f):
+            key = (r["domain"], r["agent"], r["strategy"])
+            rows[key][r["L"]] = {k: float(r[k]) for k in
+                                 ["count", "successes", "median", "q25", "q75", "regret_median", "regret_q25", "regret_q75"]}
+    return rows
+
+
+def save(fig, out, name, dpi=150):
+    os.makedirs(out, exist_ok=True)
+    for ext in ("png", "svg"):
+        fig.savefig(os.path.join(out, f"{name}.{ext}"), bbox_inches="tight", dpi=dpi)
+    plt.close(fig)
+    print(f"wrote {out}/{name}.png/.svg")
+
+
+def series(rows, key, field):
+    pts = sorted((int(l), v) for l, v in rows.get(key, {}).items() if l != "-")
+    ls = np.array([p[0] for p in pts], dtype=float)
+    if field == "interactions":
+        m, lo, hi = ([p[1][k] for p in pts] for k in ("median", "q25", "q75"))
+    else:
+        m, lo, hi = ([p[1][k] for p in pts] for k in ("regret_median", "regret_q25", "regret_q75"))
+    return ls, np.array(m), np.array(lo), np.array(hi)
+
+
+def dodged(ax, ls, m, lo, hi, offset, **kw):
+    """Median markers with 25-75 % whiskers, shifted by `offset`; joined only where L is dense."""
+    x = ls + offset
+    fmt = "-o" if len(ls) > 2 else "o"
+    ax.errorbar(x, m, yerr=[m - lo, hi - m], fmt=fmt, ms=4, lw=1.4, capsize=2.5, elinewidth=1.0, **kw)
+
+
+def baseline(ax, rows, domain, agent, colour, label):
+    """A baseline's interactions to success: median dashed, quartiles dotted, across the axes."""
+    r = rows.get((domain, agent, "-"), {}).get("-")
+    if r is None:
+        return
+    m, lo, hi = r["median"], r["q25"], r["q75"]
+    ax.axhline(m, color=colour, lw=1.3, ls="--", label=f"{label} (median {m:g}, 25-75 % dotted)")
+    for v in (lo, hi):
+        ax.axhline(v, color=colour, lw=0.8, ls=":")
+
+
+STRATEGY_LABEL = {"gp-ucb": "GP-UCB data", "random": "random data", "gp-ucb-random": "GP-UCB + random data"}
+
+
+def plus_strategy(plus, domain):
+    """The data strategy of the paper-plus run in `domain` (its doors may learn from both passes)."""
+    found = sorted(s for (d, a, s) in plus if d == domain and a == "cpp")
+    return found[0] if found else "gp-ucb"
+
+
+def models_of(rows, domain, strategy, n=50):
+    """How many models a pooled row holds (its count over the N novel mechanisms)."""
+    counts = [v["count"] for k, by_l in rows.items() if k[0] == domain and k[1] == "cpp" and k[2] == strategy
+              for l, v in by_l.items() if l != "-"]
+    return int(round(max(counts) / n)) if counts else 0
+
+
+def regret_vs_l(faithful, plus, out):
+    """Interactions to success against L, per domain: the paper's main figure."""
+    for domain, ymax in (("slider", 35), ("door", 105)):
+        fig, ax = plt.subplots(figsize=(5.2, 3.2))
+        ps = plus_strategy(plus, domain)
+        methods = [
+            (faithful, ("cpp", "gp-ucb"), OKABE["blue"], "CPP, faithful recipe, GP-UCB data", -1.6),
+            (faithful, ("cpp", "random"), OKABE["sky"], "CPP, faithful recipe, random data", 0.0),
+            (plus, ("cpp", ps), OKABE["vermillion"], f"CPP, paper-plus recipe, {STRATEGY_LABEL[ps]}", 1.6),
+        ]
+        for rows, (agent, strat), colour, label, off in methods:
+            ls, m, lo, hi = series(rows, (domain, agent, strat), "interactions")
+            if len(ls):
+                dodged(ax, ls, m, lo, hi, off, color=colour, label=label)
+        baseline(ax, faithful, domain, "gp-ucb", OKABE["green"], "GP-UCB")
+        if domain == "slider":
+            baseline(ax, faithful, domain, "random", OKABE["black"], "Random")
+        else:
+            ax.axhline(100, color=OKABE["black"], lw=0.8, ls="-", alpha=0.4)
+            ax.text(104, 101, "cap = Random's median", va="bottom", ha="right", fontsize=7, color="0.3")
+        ax.set_xlabel("L, training mechanisms (M = 100 interactions each)")
+        ax.set_ylabel("interactions to success")
+        k_f, k_p = models_of(faithful, domain, "gp-ucb"), models_of(plus, domain, ps)
+        pooled = f"{k_f} models × 50 novel mechanisms" + ("" if k_p == k_f else f" (paper-plus: {k_p} × 50)")
+        ax.set_title(f"{domain}s: {pooled}", fontsize=9)
+        ax.set_ylim(0, ymax)
+        ax.set_xlim(5, 105)
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2)
+        save(fig, out, f"regret-vs-L-{domain}")
+
+
+def nn_vs_cpp_t(faithful, plus, out):
+    """Zero-shot (NN only) and CPP-T (T = 10) success rates and regret against L."""
+    for domain in ("slider", "door"):
+        fig, (a, b) = plt.subplots(1, 2, figsize=(7.4, 3.0))
+        ps = plus_strategy(plus, domain)
+        methods = [
+            (faithful, "nn-only", "gp-ucb", OKABE["blue"], "NN only, faithful", "o", -1.8),
+            (faithful, "cpp-t", "gp-ucb", OKABE["sky"], "CPP-T (T = 10), faithful", "s", -0.6),
+            (plus, "nn-only", ps, OKABE["vermillion"], "NN only, paper-plus", "o", 0.6),
+            (plus, "cpp-t", ps, OKABE["orange"], "CPP-T (T = 10), paper-plus", "s", 1.8),
+        ]
+        for rows, agent, strat, colour, label, marker, off in methods:
+            pts = sorted((int(l), v) for l, v in rows.get((domain, agent, strat), {}).items() if l != "-")
+            if not pts:
+                continue
+            ls = np.array([p[0] for p in pts], dtype=float)
+            rate = np.array([100 * p[1]["successes"] / p[1]["count"] for p in pts])
+            joined = "-" if len(ls) > 2 else "none"
+            a.plot(ls + off, rate, marker=marker, ms=4, lw=1.4, ls=joined, color=colour, label=label)
+            _, m, lo, hi = series(rows, (domain, agent, strat), "regret")
+            b.errorbar(ls + off, m, yerr=[m - lo, hi - m], fmt=marker, ls=joined, ms=4, lw=1.4, capsize=2.5, color=colour, label=label)
+        a.set_ylabel("success on the novel mechanism (%)")
+        a.set_ylim(0, 100)
+        b.set_ylabel("regret of the final best estimate")
+        b.set_ylim(0, 1.05)
+        for ax in (a, b):
+            ax.set_xlabel("L, training mechanisms")
+            ax.set_xlim(5, 105)
+            ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        a.yaxis.set_major_locator(MaxNLocator(integer=True))
+        fig.legend(*a.get_legend_handles_labels(), fontsize=7, loc="upper center", bbox_to_anchor=(0.5, 0.02), ncol=4)
+        data = "GP-UCB data" if ps == "gp-ucb" else f"faithful: GP-UCB data; paper-plus: {STRATEGY_LABEL[ps]}"
+        fig.suptitle(f"{domain}s: the network alone against CPP with T = 10 GP-UCB steps ({data})", fontsize=9)
+        fig.tight_layout()
+        save(fig, out, f"nn-vs-cpp-t-{domain}")
+
+
+def door_histograms(dirs, out):
+    """Net motion / best possible of the door training interactions, per collection strategy."""
+    fig, axes = plt.subplots(1, len(dirs), figsize=(3.3 * len(dirs), 2.6), sharey=True, squeeze=False)
+    colours = [OKABE["blue"], OKABE["orange"]]
+    for ax, d, colour in zip(axes[0], dirs, colours):
+        v, strategy = [], os.path.basename(d.rstrip("/"))
+        with open(os.path.join(d, "collect-log.jsonl")) as f:
+            for line in f:
+                rec = json.loads(line)
+                v.extend(1.0 - r["regret"] for r in rec["results"])
+        v = np.clip(np.array(v), 0, 1)
+        label = "random" if "random" in strategy else "GP-UCB"
+        ax.hist(v, bins=np.linspace(0, 1, 21), color=colour, edgecolor="white", linewidth=0.5)
+        ax.set_title(f"{label} data: {len(v):,} interactions, {np.mean(v > 0.95):.0%} open it", fontsize=8)
+        ax.set_xlabel("net motion / best possible")
+    axes[0][0].set_ylabel("interactions")
+    fig.suptitle("doors: what the training data shows the network (L = 100, M = 100)", fontsize=9)
+    fig.tight_layout()
+    save(fig, out, "door-training-data")
+
+
+def prior_maps(maps_dir, out):
+    """The prior's polar map on novel sliders as L grows, for each recipe (rows: recipe × slider)."""
+    files = sorted(glob.glob(os.path.join(maps_dir, "*.json")))
+    if not files:
+        return
+    maps = [json.load(open(f)) | {"file": os.path.basename(f)} for f in files]
+    # file names: RECIPE-L-SEED.json
+    keys = sorted({(m["file"].split("-")[0], int(m["file"].split("-")[2].split(".")[0])) for m in maps})
+    ls = sorted({int(m["file"].split("-")[1]) for m in maps})
+    fig, axes = plt.subplots(len(keys), len(ls), figsize=(1.7 * len(ls) + 0.8, 1.75 * len(keys)), squeeze=False)
+    for r, (recipe, seed) in enumerate(keys):
+        for c, l in enumerate(ls):
+            ax = axes[r][c]
+            ax.set_xticks([])
+            ax.set_yticks([])
+            for s in ax.spines.values():
+                s.set_visible(False)
+            m = next((m for m in maps if m["file"] == f"{recipe}-{l}-{seed}.json"), None)
+            if m is None:
+                continue
+            n = m["size"]
+            img = np.array([np.nan if v is None else v for v in m["values"]]).reshape(n, n)
+            im = ax.imshow(img / m["r_star"], cmap="viridis", vmin=0, vmax=1, extent=(0, 1, 1, 0), interpolation="bilinear")
+            t = m.get("ground_truth_uv")
+            if t:
+                ax.plot(t[0], t[1], marker="o", ms=7, mfc="none", mec="white", mew=1.5)
+            ax.plot([0, 1], [0.5, 0.5], color="white", lw=0.5, alpha=0.6)
+            if r == 0:
+                ax.set_title(f"L = {l}", fontsize=9)
+            if c == 0:
+                name = {"faithful": "faithful recipe", "plus": "paper-plus recipe"}.get(recipe, recipe)
+                ax.set_ylabel(f"{name}\nslider {seed:,}", fontsize=8)
+    cb = fig.colorbar(im, ax=axes, shrink=0.7, pad=0.02)
+    cb.set_label("prior / r* (clipped at 1)")
+    fig.suptitle("The prior on novel sliders: angle = motion direction seen in the view, radius = |q|; "
+                 "ring: the ground-truth action; line: the pitch seam", fontsize=8)
+    save(fig, out, "prior-maps-slider", dpi=110)
+
+
+
+# Okabe-Ito: one distinct, colour-blind-safe colour per recipe.
+RECIPES = [("faithful", "#E69F00", "o"), ("paper-plus", "#0072B2", "s")]  # paper-plus: the warm-start chain
+NOUN = {"door": "doors", "slider": "sliders"}
+
+
+def scaling_rows(folder):
+    """pooled.csv of an experiment: {(agent, L): row} and the GP-UCB baseline row."""
+    table = list(csv.DictReader((pathlib.Path(folder) / "pooled.csv").open()))
+    per_l = {(r["agent"], int(r["L"])): r for r in table if r["L"] != "-"}
+    gp = next((r for r in table if r["agent"] == "gp-ucb" and r["L"] == "-"), None)
+    return per_l, gp
+
+
+def rate(row):
+    return 100 * int(row["successes"]) / int(row["count"])
+
+
+def scaling(domain, out, faithful, paper_plus):
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8))
+    print("| recipe | L | CPP median (q25–q75) | CPP successes | NN-only | CPP-T (T = 10) |")
+    print("|---|---|---|---|---|---|")
+    top, ticks, gp_median, evaluated = 0.0, set(), None, None
+    for (name, colour, marker), folder in zip(RECIPES, (faithful, paper_plus)):
+        if not (pathlib.Path(folder) / "pooled.csv").exists():
+            print(f"({name}: no pooled.csv in {folder}; left out)", file=sys.stderr)
+            continue
+        per_l, gp = scaling_rows(folder)
+        exp = json.loads((pathlib.Path(folder) / "results.json").read_text())["experiment"]
+        evaluated = (exp["n"], exp["eval_seed_start"])
+        gp_median = gp_median if gp is None else float(gp["median"])
+        ls = sorted(l for agent, l in per_l if agent == "cpp")
+        ticks.update(ls)
+        cpp = [per_l[("cpp", l)] for l in ls]
+        med, q25, q75 = ([float(r[k]) for r in cpp] for k in ("median", "q25", "q75"))
+        nn = [rate(per_l[("nn-only", l)]) for l in ls]
+        cppt = [rate(per_l[("cpp-t", l)]) for l in ls]
+        for l, r, n, t in zip(ls, cpp, nn, cppt):
+            print(f"| {name} | {l:,} | {float(r['median']):g} ({float(r['q25']):g}–{float(r['q75']):g}) "
+                  f"| {r['successes']}/{r['count']} | {n:.0f} % | {t:.0f} % |")
+        top = max(top, *q75)
+        a.fill_between(ls, q25, q75, color=colour, alpha=0.18, lw=0)
+        a.plot(ls, q25, color=colour, lw=0.6, alpha=0.6)
+        a.plot(ls, q75, color=colour, lw=0.6, alpha=0.6)
+        a.plot(ls, med, marker=marker, ms=4, color=colour, label=f"{name}: CPP median")
+        b.plot(ls, nn, marker=marker, ms=4, color=colour, label=f"{name}: NN-only (zero-shot)")
+        b.plot(ls, cppt, marker=marker, ms=4, mfc="white", ls="--", color=colour, label=f"{name}: CPP-T (T = 10)")
+    if gp_median is not None:
+        a.axhline(gp_median, color="#555555", ls=":", lw=1.2, label=f"GP-UCB, no prior ({gp_median:g})")
+        top = max(top, gp_median)
+    top = min(100, int(math.ceil(top / 5.0) * 5) + 2)
+    xt = [t for t in sorted(ticks) if t in (10, 30, 100, 300, 1000, 2000)] or sorted(ticks)
+    step = 2 if top <= 20 else 5 if top <= 50 else 10
+    a.set(xscale="log", ylim=(-0.5, top), xlabel=f"training {NOUN[domain]} L", ylabel="interactions to success")
+    a.set_yticks(range(0, top + 1, step))
+    a.text(0.99, 0.98, "median; band q25–q75", transform=a.transAxes, ha="right", va="top", fontsize=7, color="#555555")
+    b.set(xscale="log", ylim=(0, 102), xlabel=f"training {NOUN[domain]} L", ylabel="success within the budget (%)")
+    for ax in (a, b):
+        ax.set_xticks(xt)
+        ax.set_xticklabels([f"{t:,}" for t in xt])
+        ax.minorticks_off()
+        ax.grid(alpha=0.25, lw=0.5)
+    a.legend(fontsize=7, frameon=False, loc="upper center")
+    b.legend(fontsize=7, frameon=False, loc="center left", bbox_to_anchor=(0.0, 0.45))
+    n, seeds = evaluated or (0, 0)
+    fig.suptitle(f"{NOUN[domain].capitalize()} against L: one model per recipe and L, {n} novel {NOUN[domain]} "
+                 f"(seeds {seeds:,}+)", fontsize=10)
+    fig.tight_layout()
+    out = pathlib.Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    for ext in ("png", "svg"):
+        fig.savefig(out / f"{domain}-scaling.{ext}", dpi=150)
+    print(f"wrote {out}/{domain}-scaling.png/.svg")
+
+
+
+def quartiles(v):
+    return quantile(v, 0.5), quantile(v, 0.25), quantile(v, 0.75)
+
+
+def table(folder):
+    """Pooled and per-model numbers of an experiment's unit files, as a markdown table."""
+    units = [json.loads(p.read_text()) for p in sorted((pathlib.Path(folder) / "units").glob("*.json"))]
+    keys = sorted({(u["domain"], u["l"] or 0) for u in units if u["model"] is not None})
+    print("| domain | L | CPP median (q25–q75), pooled | per model | NN-only successes | CPP-T successes |")
+    print("|---|---|---|---|---|---|")
+    for domain, l in keys:
+        get = lambda agent: [u for u in units if u["domain"] == domain and u["l"] == l and u["agent"] == agent]
+        cpp, nn, cppt = get("cpp"), get("nn-only"), get("cpp-t")
+        pooled = [o["interactions"] for u in cpp for o in u["outcomes"]]
+        m, a, b = quartiles(pooled)
+        per = ", ".join(f"{statistics.median(o['interactions'] for o in u['outcomes']):g}" for u in sorted(cpp, key=lambda u: u["model"]))
+        count = lambda us: f"{sum(o['success'] for u in us for o in u['outcomes'])}/{sum(len(u['outcomes']) for u in us)}"
+        print(f"| {domain} | {l} | {m:g} ({a:g}–{b:g}) | {per} | {count(nn)} | {count(cppt)} |")
+    for u in units:
+        if u["model"] is None:
+            m, a, b = quartiles([o["interactions"] for o in u["outcomes"]])
+            print(f"baseline {u['domain']} {u['agent']}: {m:g} ({a:g}–{b:g}), {sum(o['success'] for o in u['outcomes'])}/{len(u['outcomes'])} succeed")
+
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="what", required=True)
+    a = sub.add_parser("paper", help="regret vs L, NN-only vs CPP-T (and the door-data and prior-map figures)")
+    a.add_argument("--out", default="docs/results/figures")
+    a.add_argument("--faithful", default="docs/results/runs/paper/pooled.csv")
+    a.add_argument("--plus", default="docs/results/runs/paper-plus/pooled.csv")
+    a.add_argument("--door-data", nargs="*", default=[])
+    a.add_argument("--maps", default=None)
+    s = sub.add_parser("scaling", help="CPP, NN-only and CPP-T against L, two recipes")
+    s.add_argument("domain", choices=sorted(NOUN))
+    s.add_argument("faithful")
+    s.add_argument("paper_plus")
+    s.add_argument("--out", default="docs/results/figures")
+    t = sub.add_parser("table", help="pooled and per-model markdown table of an experiment folder")
+    t.add_argument("folder")
+    args = p.parse_args()
+    if args.what == "paper":
+        faithful, plus = read_pooled(args.faithful), read_pooled(args.plus)
+        regret_vs_l(faithful, plus, args.out)
+        nn_vs_cpp_t(faithful, plus, args.out)
+        if args.door_data:
+            door_histograms(args.door_data, args.out)
+        if args.maps:
+            prior_maps(args.maps, args.out)
+    elif args.what == "scaling":
+        scaling(args.domain, args.out, args.faithful, args.paper_plus)
+    else:
+        table(args.folder)
+
+
+if __name__ == "__main__":
+    main()

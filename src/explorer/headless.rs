@@ -1,0 +1,153 @@
+//! The same app offscreen: drives the episode step by step, captures the whole UI as PNGs (and
+//! a GIF), and writes the session as `session.json` — what CI and the README's figures use.
+
+use super::camera::HeadlessTarget;
+use super::convergence::Comparison;
+use super::heatmap::{self, HeatmapTask};
+use super::launch::{ExplorerError, ExplorerOptions};
+use super::plugin::ExplorerPlugin;
+use super::state::ExplorerState;
+use super::ui::PanelMaps;
+use super::{record, session};
+use bevy::prelude::*;
+use bevy_egui::EguiPlugin;
+use std::path::PathBuf;
+
+/// Measured while running headless.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct HeadlessReport {
+    pub screenshots: Vec<PathBuf>,
+    pub frames: usize,
+    pub mean_frame_ms: f64,
+    /// From the step's end to the four maps' new values being uploaded (compute + pickup).
+    pub heatmap_update_ms: Vec<f64>,
+    /// The episode as data (also written as `session.json`).
+    pub session: session::SessionRecord,
+}
+
+/// Runs the same app offscreen: drives the agent's episode for up to `steps` exploration
+/// actions (each move run to its end) or until it stops, writes a PNG of the whole UI after
+/// every `every`-th step and at the end (`every` = 0: only at the end), and the session as
+/// `session.json` beside them.
+pub fn run_headless(options: ExplorerOptions, steps: usize, every: usize, dir: &std::path::Path) -> Result<HeadlessReport, ExplorerError> {
+    std::fs::create_dir_all(dir).map_err(|cause| ExplorerError::Screenshots { path: dir.display().to_string(), cause })?;
+    let (w, h) = (options.width, options.height);
+    let mut app = crate::render::guard_adapter(|| {
+        let mut app = App::new();
+        app.add_plugins(crate::render::headless_plugins());
+        app
+    })?;
+    let target = crate::render::new_target_image(&mut app.world_mut().resource_mut::<Assets<Image>>(), w, h);
+    app.insert_resource(HeadlessTarget(target.clone()));
+    app.add_plugins(EguiPlugin::default()).add_plugins(ExplorerPlugin { options: options.clone() });
+    crate::render::finish_app(&mut app)?;
+    let mut frames = 0usize;
+    let t_all = std::time::Instant::now();
+    let mut update = |app: &mut App, frames: &mut usize| {
+        app.update();
+        crate::render::wait_for_gpu(app.world());
+        *frames += 1;
+    };
+    let settle = |app: &mut App, frames: &mut usize, update: &mut dyn FnMut(&mut App, &mut usize)| {
+        // Until the prior is encoded (if needed) and the heatmaps are up to date.
+        for _ in 0..200 {
+            update(app, frames);
+            let s = app.world().resource::<ExplorerState>();
+            let waiting_prior = s.waiting_for_prior() && s.error.is_none();
+            let comparing = app.world().resource::<Comparison>().task.is_some() || app.world().resource::<PanelMaps>().truth.computing();
+            let busy = s.view.heatmap_dirty || app.world().resource::<HeatmapTask>().0.is_some() || waiting_prior || comparing;
+            if !busy {
+                break;
+            }
+        }
+    };
+    for _ in 0..5 {
+        update(&mut app, &mut frames);
+    }
+    settle(&mut app, &mut frames, &mut update);
+    if let Some(e) = &app.world().resource::<ExplorerState>().error {
+        return Err(ExplorerError::Session(e.clone()));
+    }
+    if options.compare {
+        // After the priors are encoded, so that prior B's CPP run can join.
+        let (m, config, b) = {
+            let s = app.world().resource::<ExplorerState>();
+            (s.mechanism, s.config.clone(), s.prior_b.as_ref().map(|b| b.mean.clone()))
+        };
+        app.world_mut().resource_mut::<Comparison>().start(m, &config, b);
+        settle(&mut app, &mut frames, &mut update);
+    }
+    if let Some(path) = options.gif.clone() {
+        record_session(&mut app, &target, steps, &path, &mut |app| update(app, &mut frames))?;
+    }
+    let mut shots = vec![];
+    for step in 1..=steps {
+        let more = app.world_mut().resource_mut::<ExplorerState>().run_exploration_step();
+        if let Some(e) = &app.world().resource::<ExplorerState>().error {
+            return Err(ExplorerError::Session(e.clone()));
+        }
+        let last = !more || step == steps;
+        if last || (every > 0 && step % every == 0) {
+            settle(&mut app, &mut frames, &mut update);
+            // Two more frames so egui shows the new state, then capture.
+            update(&mut app, &mut frames);
+            update(&mut app, &mut frames);
+            let slot = crate::render::request_capture(app.world_mut(), target.clone());
+            let img = crate::render::wait_for_capture(&mut app, &slot, 16)?;
+            let (domain, seed, agent) = (options.domain, options.seed, options.agent);
+            let done = app.world().resource::<ExplorerState>().steps().len();
+            let path = dir.join(format!("explorer-{domain}-{seed}-{}-step{done:03}.png", agent.name()));
+            img.save_png(&path)?;
+            shots.push(path);
+        }
+        if !more {
+            break;
+        }
+    }
+    let session = session::SessionRecord::of(app.world().resource::<ExplorerState>());
+    let path = dir.join("session.json");
+    let text = serde_json::to_string_pretty(&session).map_err(ExplorerError::SessionJson)?;
+    crate::fsutil::write_atomic(&path, text.as_bytes())
+        .map_err(|cause| ExplorerError::Screenshots { path: path.display().to_string(), cause })?;
+    let mean_frame_ms = t_all.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;
+    let latency = app.world().resource::<heatmap::HeatmapLatency>().0.clone();
+    Ok(HeadlessReport { screenshots: shots, frames, mean_frame_ms, heatmap_update_ms: latency, session })
+}
+
+/// Plays the episode (up to `steps` exploration actions) physics chunk by chunk, capturing
+/// the whole UI after each chunk into a GIF at `path` (3× real time, half size).
+fn record_session(
+    app: &mut App,
+    target: &Handle<Image>,
+    steps: usize,
+    path: &std::path::Path,
+    update: &mut dyn FnMut(&mut App),
+) -> Result<(), ExplorerError> {
+    const CHUNK: usize = 72; // physics steps per frame: 0.3 s of simulated time at 240 Hz
+    const MAX_FRAMES: usize = 600;
+    let mut rec = record::Recording::default();
+    while rec.len() < MAX_FRAMES {
+        let more = {
+            let mut s = app.world_mut().resource_mut::<ExplorerState>();
+            if s.steps().len() >= steps && !s.is_animating() { false } else { s.play_physics(CHUNK) }
+        };
+        if let Some(e) = &app.world().resource::<ExplorerState>().error {
+            return Err(ExplorerError::Session(e.clone()));
+        }
+        // Let a finished move's maps arrive before the frame is taken.
+        for _ in 0..4 {
+            update(app);
+            if app.world().resource::<HeatmapTask>().0.is_none() && !app.world().resource::<ExplorerState>().view.heatmap_dirty {
+                break;
+            }
+        }
+        let slot = crate::render::request_capture(app.world_mut(), target.clone());
+        rec.push(&crate::render::wait_for_capture(app, &slot, 16)?);
+        if !more {
+            break;
+        }
+    }
+    rec.save_gif(path, 10)?;
+    bevy::log::info!("wrote {} ({} frames)", path.display(), rec.len());
+    Ok(())
+}

@@ -1,0 +1,64 @@
+//! Keeps the four polar maps current: a grid job on the async pool whenever the state changed,
+//! its values uploaded to the shader's texture when done.
+
+use super::fault::Fault;
+use super::heatmap::{self, HeatmapTask, HeatmapValues};
+use super::on_demand::request_render;
+use super::state::ExplorerState;
+use crate::mechanism::MechanismKind;
+use bevy::prelude::*;
+use std::sync::Arc;
+
+/// Heatmap values currently uploaded (for the colour bars).
+#[derive(Resource, Default)]
+pub struct ShownHeatmaps(pub Option<HeatmapValues>);
+
+/// Starts a grid computation when the state changed, uploads finished ones.
+pub fn heatmap_system(world: &mut World) {
+    let done = world.resource_mut::<HeatmapTask>().0.as_mut().and_then(bevy::tasks::futures::check_ready);
+    if let Some(values) = done {
+        world.resource_mut::<HeatmapTask>().0 = None;
+        if let Some(t0) = world.resource_mut::<HeatmapTask>().1.take() {
+            world.resource_mut::<heatmap::HeatmapLatency>().0.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+        let door = world.resource::<ExplorerState>().domain == MechanismKind::Door;
+        heatmap::upload(world, &values, door);
+        let cam = world.resource::<heatmap::HeatmapView>().camera;
+        request_render(world, cam);
+        world.resource_mut::<ShownHeatmaps>().0 = Some(values);
+    }
+    if world.resource::<HeatmapTask>().0.is_some() || !world.resource::<ExplorerState>().view.heatmap_dirty {
+        return;
+    }
+    let job = {
+        let mut s = world.resource_mut::<ExplorerState>();
+        s.view.heatmap_dirty = false;
+        if s.view.slice_follows_best && s.domain == MechanismKind::Door {
+            let best = s.shown_test().map(|t| t.result.action.params.clone());
+            if let Some(p) = best {
+                s.view.slice.fixed = match s.view.slice.radial {
+                    heatmap::DoorRadial::Radius => p[2],
+                    heatmap::DoorRadial::Q => p[1],
+                };
+            }
+        }
+        let gp = match s.shown_gp() {
+            Ok(gp) => gp.into_owned(),
+            Err(e) => {
+                s.error = Some(Fault::Maps(Arc::new(e)));
+                return;
+            }
+        };
+        heatmap::HeatmapJob {
+            gp,
+            prior: s.prior_mean(),
+            slice: s.view.slice,
+            bounds: s.config.actions.clone(),
+            acq: crate::gp::Acquisition::ucb(&s.config),
+            r_star: s.mechanism.max_net_motion(&s.config),
+        }
+    };
+    let t0 = std::time::Instant::now();
+    let task = heatmap::spawn_job(job);
+    *world.resource_mut::<HeatmapTask>() = HeatmapTask(Some(task), Some(t0));
+}
