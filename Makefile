@@ -13,6 +13,7 @@ run: setup
 
 test: setup
 	$(CARGO) test --no-fail-fast
+	.venv/bin/python -m pytest -q python/tests
 
 bench: setup
 	$(CARGO) run -- bench --json

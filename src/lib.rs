@@ -9,6 +9,7 @@
 //! - [`mechanism`]: busyboxes with one slider or door, drawn from a seed;
 //! - [`action`]: parameterised prismatic / revolute actions and their trajectories;
 //! - [`sim`]: the one simulation core (rapier), steppable one physics step at a time;
+//! - [`urdf`]: a busybox as URDF, for PyBullet and MuJoCo;
 //! - [`render`]: offscreen context images through the reference camera (bevy / wgpu);
 //! - [`gp`]: exact GP regression with a prior mean, and GP-UCB acquisition search;
 //! - [`prior`]: the CPP network (tch) that predicts reward from image and action;
@@ -32,6 +33,7 @@ pub mod raster;
 pub mod render;
 pub mod sim;
 pub mod stats;
+pub mod urdf;
 
 /// Git hash of the build, recorded in results and checkpoints.
 pub const GIT_HASH: &str = env!("ARTICULATE_GIT_HASH");

@@ -1,4 +1,4 @@
-//! `articulate act` and `articulate render`: one mechanism, by hand.
+//! `articulate act`, `render` and `export-urdf`: one mechanism, by hand.
 
 use anyhow::{Context, Result, bail};
 use articulate::action::{Action, PolicyType, parse_action_list};
@@ -42,6 +42,26 @@ pub struct RenderArgs {
     pub full: bool,
 }
 
+#[derive(Args)]
+pub struct ExportUrdfArgs {
+    #[arg(long, value_enum)]
+    pub domain: MechanismKind,
+    #[arg(long)]
+    pub seed: u64,
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+impl ExportUrdfArgs {
+    pub fn run(self, config: &Config) -> Result<()> {
+        let m = Mechanism::from_seed(self.domain, self.seed, config);
+        let robot = articulate::urdf::Robot::busybox(&m, config);
+        articulate::fsutil::write_atomic(&self.out, robot.to_xml()).with_context(|| format!("writing {}", self.out.display()))?;
+        tracing::info!("wrote {} ({} {}: links {})", self.out.display(), self.domain, self.seed, robot.links.len());
+        Ok(())
+    }
+}
+
 impl RenderArgs {
     pub fn run(self, config: &Config) -> Result<()> {
         let m = Mechanism::from_seed(self.domain, self.seed, config);
@@ -68,7 +88,7 @@ impl ActArgs {
                 "mechanism": {"kind": m.kind(), "seed": seed, "params": m.params_json()},
                 "results": results.iter().map(|r| serde_json::json!({
                     "action": r.action.params, "net_motion": r.net_motion, "regret": r.regret, "steps": r.steps,
-                    "end": r.end,
+                    "end": r.end, "final_joint_position": r.final_joint_position,
                 })).collect::<Vec<_>>(),
             });
             println!("{}", serde_json::to_string_pretty(&out)?);

@@ -8,7 +8,7 @@ mod prior_map;
 mod priors;
 mod train;
 
-use act::{ActArgs, RenderArgs};
+use act::{ActArgs, ExportUrdfArgs, RenderArgs};
 use anyhow::{Context, Result};
 use articulate::action::PolicyType;
 use articulate::config::Config;
@@ -42,6 +42,8 @@ enum Command {
     Act(ActArgs),
     /// Render a mechanism's context image through the reference camera.
     Render(RenderArgs),
+    /// Write a mechanism's busybox as URDF (PyBullet, MuJoCo), in articulate's world frame.
+    ExportUrdf(ExportUrdfArgs),
     /// Collect training data: L mechanisms × M interactions with rendered context images.
     Collect(CollectArgs),
     /// Train the prior network on collected data.
@@ -103,6 +105,7 @@ impl Cli {
             Command::Explore(a) => a.run(config),
             Command::Act(a) => a.run(&config),
             Command::Render(a) => a.run(&config),
+            Command::ExportUrdf(a) => a.run(&config),
             Command::PriorMap(a) => a.run(&config),
             Command::Priors(a) => a.run(&config),
             Command::Collect(a) => a.run(&config),
