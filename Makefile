@@ -3,7 +3,7 @@
 CARGO ?= cargo
 export XDG_RUNTIME_DIR ?= /tmp/articulate-xdg
 
-.PHONY: setup run test bench figures
+.PHONY: setup run test bench figures python
 setup:
 	@scripts/setup.sh
 	@mkdir -p $(XDG_RUNTIME_DIR) && chmod 700 $(XDG_RUNTIME_DIR)
@@ -11,9 +11,13 @@ setup:
 run: setup
 	$(CARGO) run -- explore
 
-test: setup
+test: python
 	$(CARGO) test --no-fail-fast
 	.venv/bin/python -m pytest -q python/tests
+
+# The Python package (python/, PyO3 + maturin) built and installed into .venv, editable.
+python: setup
+	cd python && VIRTUAL_ENV=$(CURDIR)/.venv $(CURDIR)/.venv/bin/maturin develop --quiet
 
 bench: setup
 	$(CARGO) run -- bench --json

@@ -3,12 +3,14 @@
 #  - Debian packages for headless rendering and a virtual display (as root; otherwise names them)
 #  - a Python venv in .venv with torch==2.13.0, the libtorch that tch links against
 #  - the .libtorch link that .cargo/config.toml points LIBTORCH at
-#  - the Python test suite's packages in .venv (pytest; PyBullet and MuJoCo for the URDF round trip)
+#  - the Python package's build and test tools in .venv (maturin, Gymnasium, pytest, PyBullet, MuJoCo)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 TORCH_VERSION=2.13.0
-PYTHON_TEST_PACKAGES=(pytest==9.2.0 pybullet==3.2.7 mujoco==4.2.0)
+# The Python package is built by maturin and used with Gymnasium; its tests use pytest, and the
+# URDF round trip PyBullet and MuJoCo.
+PYTHON_PACKAGES=(maturin==1.9.6 gymnasium==1.4.0 pytest==9.2.0 pybullet==3.2.7 mujoco==4.2.0)
 PACKAGES=(mesa-vulkan-drivers libvulkan1 xvfb xauth)
 
 missing=()
@@ -43,9 +45,9 @@ if [[ "$(readlink .libtorch 2>/dev/null)" != "$torch_dir" ]]; then
     ln -sfn "$torch_dir" .libtorch
 fi
 
-test_marker=".venv/.python-tests-$(printf '%s\n' "${PYTHON_TEST_PACKAGES[@]}" | md5sum | cut -c1-8)"
+test_marker=".venv/.python-tests-$(printf '%s\n' "${PYTHON_PACKAGES[@]}" | md5sum | cut -c1-8)"
 if [[ ! -f $test_marker ]]; then
-    echo "setup: installing ${PYTHON_TEST_PACKAGES[*]} into .venv (the Python tests, once)"
-    .venv/bin/python -m pip install -q --only-binary=:all: "${PYTHON_TEST_PACKAGES[@]}"
+    echo "setup: installing ${PYTHON_PACKAGES[*]} into .venv (the Python package and its tests, once)"
+    .venv/bin/python -m pip install -q --only-binary=:all: "${PYTHON_PACKAGES[@]}"
     touch "$test_marker"
 fi

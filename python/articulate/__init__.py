@@ -1,0 +1,40 @@
+"""articulate from Python: the busybox environment (Gymnasium), the agents and the prior of
+the Rust library — the same simulator, renderer, GP-UCB and network, no second implementation.
+
+    import articulate, gymnasium
+    env = gymnasium.make("articulate/Busybox-v0", domain="door")
+    obs, info = env.reset(seed=1_000_003)          # the CLI's mechanism 1,000,003
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+
+Errors of the library (a bad action, a missing prior file, a corrupt checkpoint) raise
+``ValueError`` with articulate's message.
+"""
+
+import json as _json
+
+from . import _articulate
+from ._articulate import Busybox, Renderer, GIT_HASH, __version__
+from .env import BusyboxEnv
+from .prior import Agent, Prior
+
+__all__ = ["Agent", "Busybox", "BusyboxEnv", "GIT_HASH", "Prior", "Renderer", "evaluate", "__version__"]
+
+
+def evaluate(domain, agent, seed_start=1_000_000, count=20, prior=None, t=None):
+    """Evaluates `agent` on `count` novel mechanisms from `seed_start`: exactly the object of
+    ``articulate evaluate --json`` (config, per mechanism, summary). `prior`: a path (the
+    prior agents; default ``assets/priors/DOMAIN.safetensors``)."""
+    path = getattr(prior, "path", prior)
+    return _json.loads(_articulate.evaluate_json(domain, agent, seed_start, count, path, t))
+
+
+def _register():
+    try:
+        import gymnasium
+    except ImportError:  # the package works without Gymnasium's registry
+        return
+    if "articulate/Busybox-v0" not in gymnasium.registry:
+        gymnasium.register(id="articulate/Busybox-v0", entry_point="articulate.env:BusyboxEnv")
+
+
+_register()

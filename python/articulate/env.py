@@ -1,0 +1,106 @@
+"""``BusyboxEnv``: one episode is one novel mechanism (Gymnasium's API)."""
+
+import json
+import os
+import tempfile
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from . import _articulate
+
+SUCCESS_REGRET = 0.05
+_RENDERER = None
+
+
+def _renderer():
+    """One offscreen renderer per process (a bevy app: costly to start, cheap to reuse)."""
+    global _RENDERER
+    if _RENDERER is None:
+        _private_runtime_dir()
+        _RENDERER = _articulate.Renderer()
+    return _RENDERER
+
+
+def _private_runtime_dir():
+    """winit and wgpu complain on every render when XDG_RUNTIME_DIR is unset (as the CLI does)."""
+    if not os.environ.get("XDG_RUNTIME_DIR"):
+        path = os.path.join(tempfile.gettempdir(), "articulate-xdg")
+        os.makedirs(path, mode=0o700, exist_ok=True)
+        os.environ["XDG_RUNTIME_DIR"] = path
+
+
+class BusyboxEnv(gym.Env):
+    """A busybox holding one slider or door. Observation: ``{"image": uint8 H × W × 3 context
+    image (the network's input), "policy": 0 prismatic / 1 revolute}``; action: the domain's
+    parameters (prismatic: pitch, q; revolute: pitch, radius, q) in a ``Box``; reward: the
+    handle's net motion (m); terminated when the regret is below 0.05; truncated after
+    `max_steps` interactions. ``reset(seed=S)`` draws mechanism S exactly as the CLI does;
+    without a seed, a novel mechanism from seed 1,000,000 + a draw of the env's generator."""
+
+    metadata = {"render_modes": ["rgb_array"]}
+
+    def __init__(self, domain="slider", seed=None, max_steps=100, ground_truth_info=False, render_mode="rgb_array"):
+        if domain not in ("slider", "door"):
+            raise ValueError(f"`{domain}` is not slider or door")
+        self.domain, self.max_steps, self.ground_truth_info = domain, int(max_steps), ground_truth_info
+        self.render_mode = render_mode
+        probe = _articulate.Busybox(domain, 0)
+        low, high = (np.asarray(b, dtype=np.float64) for b in probe.action_bounds())
+        self.action_space = spaces.Box(low=low, high=high, dtype=np.float64)
+        h, w = 118, 116
+        self.observation_space = spaces.Dict({
+            "image": spaces.Box(0, 255, shape=(h, w, 3), dtype=np.uint8),
+            "policy": spaces.Discrete(2),
+        })
+        self._first_seed, self.busybox, self._image, self._steps = seed, None, None, 0
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        if seed is None:
+            seed = self._first_seed if self._first_seed is not None else 1_000_000 + int(self.np_random.integers(0, 1_000_000))
+            self._first_seed = None
+        self.busybox = _articulate.Busybox(self.domain, int(seed))
+        self._image = _renderer().context_image(self.busybox)
+        self._steps = 0
+        return self._obs(), self._info_at_reset()
+
+    def step(self, action):
+        if self.busybox is None:
+            raise ValueError("call reset() before step()")
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != self.action_space.shape:
+            raise ValueError(f"a {self.domain} action has shape {self.action_space.shape}, not {action.shape}")
+        result = self.busybox.execute([float(a) for a in action])
+        self._steps += 1
+        terminated = bool(result["regret"] < SUCCESS_REGRET)
+        truncated = bool(not terminated and self._steps >= self.max_steps)
+        info = {"regret": result["regret"], "motion": result["net_motion"], "end": result["end"],
+                "final_joint_position": result["final_joint_position"]}
+        if self.ground_truth_info:
+            info["ground_truth"] = np.asarray(self.busybox.ground_truth())
+        # The scene is at rest again before every interaction: the same image, as a copy
+        # (Gymnasium's users keep what they are handed).
+        return self._obs(copy=True), float(result["net_motion"]), terminated, truncated, info
+
+    def render(self):
+        return None if self._image is None else self._image.copy()
+
+    def export_urdf(self, path):
+        """Writes the current busybox as URDF (PyBullet, MuJoCo; a link named ``handle``)."""
+        if self.busybox is None:
+            raise ValueError("call reset() before export_urdf()")
+        with open(path, "w") as f:
+            f.write(self.busybox.urdf())
+
+    def _obs(self, copy=False):
+        image = self._image.copy() if copy else self._image
+        return {"image": image, "policy": int(self.busybox.policy)}
+
+    def _info_at_reset(self):
+        info = {"seed": int(self.busybox.seed), "max_net_motion": self.busybox.max_net_motion,
+                "mechanism": json.loads(self.busybox.params_json)}
+        if self.ground_truth_info:
+            info["ground_truth"] = np.asarray(self.busybox.ground_truth())
+        return info
