@@ -55,14 +55,21 @@ class BusyboxEnv(gym.Env):
             "policy": spaces.Discrete(2),
         })
         self._first_seed, self.busybox, self._image, self._steps = seed, None, None, 0
+        self._ahead = []  # (seed, busybox, image) of the next seedless resets, rendered in one batch
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
+        if seed is not None:
+            self._ahead = []  # a new generator: the seeds drawn ahead are no longer its next ones
+        if seed is None and self._first_seed is not None:
+            seed, self._first_seed = self._first_seed, None
         if seed is None:
-            seed = self._first_seed if self._first_seed is not None else 1_000_000 + int(self.np_random.integers(0, 1_000_000))
-            self._first_seed = None
-        self.busybox = _articulate.Busybox(self.domain, int(seed))
-        self._image = _renderer().context_image(self.busybox)
+            if not self._ahead:
+                self._draw_ahead()
+            _, self.busybox, self._image = self._ahead.pop(0)
+        else:
+            self.busybox = _articulate.Busybox(self.domain, int(seed))
+            self._image = _renderer().context_image(self.busybox)
         self._steps = 0
         return self._obs(), self._info_at_reset()
 
@@ -83,6 +90,15 @@ class BusyboxEnv(gym.Env):
         # The scene is at rest again before every interaction: the same image, as a copy
         # (Gymnasium's users keep what they are handed).
         return self._obs(copy=True), float(result["net_motion"]), terminated, truncated, info
+
+    #: Seedless resets draw this many mechanisms ahead from the env's generator and render them
+    #: in one pipelined batch; the seeds, and so the episodes, are those drawn one at a time.
+    AHEAD = 16
+
+    def _draw_ahead(self):
+        seeds = [1_000_000 + int(self.np_random.integers(0, 1_000_000)) for _ in range(self.AHEAD)]
+        boxes = [_articulate.Busybox(self.domain, s) for s in seeds]
+        self._ahead = list(zip(seeds, boxes, _renderer().context_images(boxes)))
 
     def render(self):
         return None if self._image is None else self._image.copy()

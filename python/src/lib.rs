@@ -138,16 +138,33 @@ impl Renderer {
     /// The network's context image, uint8 H × W × 3 (the bytes handed over, not copied).
     fn context_image<'py>(&mut self, py: Python<'py>, busybox: &Busybox) -> PyResult<Bound<'py, PyArray3<u8>>> {
         let img = self.inner.render_context(&busybox.mechanism).map_err(value_error)?;
-        let (h, w) = (img.height as usize, img.width as usize);
-        PyArray1::from_vec(py, img.data).reshape([h, w, 3])
+        to_numpy(py, img)
+    }
+
+    /// Several context images in one pipelined pass (a few ms each instead of tens).
+    fn context_images<'py>(&mut self, py: Python<'py>, busyboxes: Vec<PyRef<'py, Busybox>>) -> PyResult<Vec<Bound<'py, PyArray3<u8>>>> {
+        let mechs: Vec<Mechanism> = busyboxes.iter().map(|b| b.mechanism).collect();
+        let images = self.inner.render_context_batch(&mechs).map_err(value_error)?;
+        images.into_iter().map(|img| to_numpy(py, img)).collect()
     }
 }
+
+/// An image as a numpy array that owns the renderer's bytes (no copy).
+fn to_numpy(py: Python<'_>, img: articulate::raster::RgbImage) -> PyResult<Bound<'_, PyArray3<u8>>> {
+    let (h, w) = (img.height as usize, img.width as usize);
+    PyArray1::from_vec(py, img.data).reshape([h, w, 3])
+}
+
+/// An encoded image: its bytes, (height, width), and the prior it gives.
+type Encoded = (Vec<u8>, [usize; 2], Arc<dyn PriorMean>);
 
 /// A prior file (one network or an ensemble), as `--prior` reads it.
 #[pyclass(module = "articulate._articulate", unsendable)]
 struct Prior {
     model: PriorModel,
     config: Config,
+    /// The last image encoded and its prior: a batch of queries on one mechanism encodes once.
+    last: std::cell::RefCell<Option<Encoded>>,
 }
 
 impl Prior {
@@ -156,10 +173,19 @@ impl Prior {
         if shape[2] != 3 {
             return Err(value_error(format!("the image must be H × W × 3 uint8, not {shape:?}")));
         }
-        let data = image.as_slice().map_err(value_error)?.to_vec();
-        let img = articulate::raster::RgbImage { width: shape[1] as u32, height: shape[0] as u32, data };
+        let bytes = image.as_slice().map_err(value_error)?;
+        let size = [shape[0], shape[1]];
+        if let Some((b, s, mean)) = self.last.borrow().as_ref()
+            && *s == size
+            && b.as_slice() == bytes
+        {
+            return Ok(mean.clone());
+        }
+        let img = articulate::raster::RgbImage { width: shape[1] as u32, height: shape[0] as u32, data: bytes.to_vec() };
         let policy = PolicyType::matched(self.domain_kind());
-        Ok(self.model.encode(policy, &img, &self.config).map_err(value_error)?.mean)
+        let mean = self.model.encode(policy, &img, &self.config).map_err(value_error)?.mean;
+        *self.last.borrow_mut() = Some((img.data, size, mean.clone()));
+        Ok(mean)
     }
 
     fn domain_kind(&self) -> MechanismKind {
@@ -174,7 +200,7 @@ impl Prior {
     fn new(path: &str, config: Option<&str>) -> PyResult<Self> {
         let config = config_from(config)?;
         let model = PriorModel::load(std::path::Path::new(path), None, &config, tch::Device::Cpu).map_err(value_error)?;
-        Ok(Prior { model, config })
+        Ok(Prior { model, config, last: std::cell::RefCell::new(None) })
     }
 
     #[getter]

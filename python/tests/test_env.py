@@ -111,3 +111,24 @@ def test_the_prior_predicts_a_batch_and_peaks_near_the_truth_on_doors():
     assert values.shape == (1000,) and np.all(np.isfinite(values))
     truth = prior.predict(obs["image"], info["ground_truth"][None, :])[0]
     assert truth > np.quantile(values, 0.9), "the best door prior rates the true action above 90 % of random ones"
+
+
+def test_seedless_resets_render_ahead_in_a_batch_and_draw_the_same_mechanisms():
+    """Rendering 16 mechanisms ahead changes neither the seeds nor the images."""
+    batched, single = articulate.BusyboxEnv("slider"), articulate.BusyboxEnv("slider")
+    single.AHEAD = 1
+    for env in (batched, single):
+        env.reset(seed=7)
+    for _ in range(3):
+        (a, ia), (b, ib) = batched.reset(), single.reset()
+        assert ia["seed"] == ib["seed"] and np.array_equal(a["image"], b["image"])
+        alone, _ = articulate.BusyboxEnv("slider").reset(seed=ia["seed"])
+        assert np.array_equal(alone["image"], a["image"]), "a batch renders the bytes a single render does"
+
+
+def test_the_env_exports_the_clis_urdf(tmp_path):
+    env = gymnasium.make("articulate/Busybox-v0", domain="door")
+    env.reset(seed=1_000_003)
+    env.unwrapped.export_urdf(tmp_path / "env.urdf")
+    subprocess.run([BIN, "export-urdf", "--domain", "door", "--seed", "1000003", "--out", str(tmp_path / "cli.urdf")], check=True)
+    assert (tmp_path / "env.urdf").read_bytes() == (tmp_path / "cli.urdf").read_bytes()
