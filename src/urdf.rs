@@ -96,6 +96,22 @@ pub struct Joint {
     pub damping: f64,
 }
 
+impl Joint {
+    /// A weld: `child` fixed to `parent` at `origin`.
+    fn fixed(name: &str, parent: &str, child: &str, origin: Pose) -> Self {
+        Joint {
+            name: name.into(),
+            kind: JointKind::Fixed,
+            parent: parent.into(),
+            child: child.into(),
+            origin,
+            axis: DVec3::X,
+            limits: [0.0, 0.0],
+            damping: 0.0,
+        }
+    }
+}
+
 impl Robot {
     /// The busybox of mechanism `m`, in articulate's world frame.
     pub fn busybox(m: &Mechanism, config: &Config) -> Self {
@@ -113,16 +129,7 @@ impl Robot {
             shapes: vec![shape(Geometry::Box(size(board_box.half_extents)), Pose::at(DVec3::ZERO), b.colour)],
             inertial: None,
         };
-        let weld = Joint {
-            name: "back_joint".into(),
-            kind: JointKind::Fixed,
-            parent: "base_link".into(),
-            child: "back_link".into(),
-            origin: Pose::at(board_box.centre),
-            axis: DVec3::X,
-            limits: [0.0, 0.0],
-            damping: 0.0,
-        };
+        let weld = Joint::fixed("back_joint", "base_link", "back_link", Pose::at(board_box.centre));
         let (links, joints) = match &m.params {
             MechanismParams::Slider(s) => slider(config, s),
             MechanismParams::Door(d) => door(config, d),
@@ -188,16 +195,7 @@ fn slider(config: &Config, s: &SliderParams) -> (Vec<Link>, Vec<Joint>) {
     let handle = handle_link(r, l, sc.handle_mass, sc.colour, Pose::at(DVec3::new(0.0, 0.0, -l / 2.0)));
     let base = geometry::slider_handle_centre(config, s) - DVec3::new(0.0, l / 2.0, 0.0);
     let joints = vec![
-        Joint {
-            name: "track_joint".into(),
-            kind: JointKind::Fixed,
-            parent: "back_link".into(),
-            child: "track".into(),
-            origin: Pose { xyz: track_box.centre - board, rpy: [0.0, -s.angle, 0.0] },
-            axis: DVec3::X,
-            limits: [0.0, 0.0],
-            damping: 0.0,
-        },
+        Joint::fixed("track_joint", "back_link", "track", Pose { xyz: track_box.centre - board, rpy: [0.0, -s.angle, 0.0] }),
         Joint {
             name: "handle_joint".into(),
             kind: JointKind::Prismatic,
@@ -243,16 +241,7 @@ fn door(config: &Config, d: &DoorParams) -> (Vec<Link>, Vec<Joint>) {
             limits: d.limits(config),
             damping: 0.0,
         },
-        Joint {
-            name: "handle_joint".into(),
-            kind: JointKind::Fixed,
-            parent: "door".into(),
-            child: "handle".into(),
-            origin: Pose { xyz: base_in_door, rpy: [-std::f64::consts::FRAC_PI_2, 0.0, 0.0] },
-            axis: DVec3::X,
-            limits: [0.0, 0.0],
-            damping: 0.0,
-        },
+        Joint::fixed("handle_joint", "door", "handle", Pose { xyz: base_in_door, rpy: [-std::f64::consts::FRAC_PI_2, 0.0, 0.0] }),
     ];
     (vec![plate, handle], joints)
 }

@@ -29,14 +29,21 @@ pub struct ActArgs {
     pub json: bool,
 }
 
+/// One mechanism and the file to write about it.
 #[derive(Args)]
-pub struct RenderArgs {
+pub struct MechanismFile {
     #[arg(long, value_enum)]
     pub domain: MechanismKind,
     #[arg(long)]
     pub seed: u64,
     #[arg(long)]
     pub out: PathBuf,
+}
+
+#[derive(Args)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    pub target: MechanismFile,
     /// The full 205 × 154 frame instead of the 116 × 118 network input.
     #[arg(long)]
     pub full: bool,
@@ -44,31 +51,29 @@ pub struct RenderArgs {
 
 #[derive(Args)]
 pub struct ExportUrdfArgs {
-    #[arg(long, value_enum)]
-    pub domain: MechanismKind,
-    #[arg(long)]
-    pub seed: u64,
-    #[arg(long)]
-    pub out: PathBuf,
+    #[command(flatten)]
+    pub target: MechanismFile,
 }
 
 impl ExportUrdfArgs {
     pub fn run(self, config: &Config) -> Result<()> {
-        let m = Mechanism::from_seed(self.domain, self.seed, config);
+        let MechanismFile { domain, seed, out } = self.target;
+        let m = Mechanism::from_seed(domain, seed, config);
         let robot = articulate::urdf::Robot::busybox(&m, config);
-        articulate::fsutil::write_atomic(&self.out, robot.to_xml()).with_context(|| format!("writing {}", self.out.display()))?;
-        tracing::info!("wrote {} ({} {}: links {})", self.out.display(), self.domain, self.seed, robot.links.len());
+        articulate::fsutil::write_atomic(&out, robot.to_xml()).with_context(|| format!("writing {}", out.display()))?;
+        tracing::info!("wrote {} ({domain} {seed}: links {})", out.display(), robot.links.len());
         Ok(())
     }
 }
 
 impl RenderArgs {
     pub fn run(self, config: &Config) -> Result<()> {
-        let m = Mechanism::from_seed(self.domain, self.seed, config);
+        let MechanismFile { domain, seed, out } = self.target;
+        let m = Mechanism::from_seed(domain, seed, config);
         let mut renderer = ContextRenderer::new(config)?;
         let img = if self.full { renderer.render_full(&m)? } else { renderer.render_context(&m)? };
-        img.save_png(&self.out)?;
-        tracing::info!("wrote {} ({}×{})", self.out.display(), img.width, img.height);
+        img.save_png(&out)?;
+        tracing::info!("wrote {} ({}×{})", out.display(), img.width, img.height);
         Ok(())
     }
 }
