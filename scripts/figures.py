@@ -24,12 +24,21 @@ import statistics
 import sys
 from collections import defaultdict
 
-import matplotlib
+# matplotlib and numpy only for the figures (`table` needs the standard library alone).
+plt = np = MaxNLocator = None
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.ticker import MaxNLocator  # noqa: E402
+
+def _plotting():
+    global plt, np, MaxNLocator
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from matplotlib.ticker import MaxNLocator
+
+    plt.rcParams.update({"font.size": 9, "axes.spines.top": False, "axes.spines.right": False,
+                         "savefig.dpi": 150, "figure.dpi": 100, "legend.frameon": False})
 
 
 def quantile(xs, q):
@@ -46,8 +55,6 @@ OKABE = {
     "black": "#000000", "orange": "#E69F00", "sky": "#56B4E9", "green": "#009E73",
     "yellow": "#F0E442", "blue": "#0072B2", "vermillion": "#D55E00", "purple": "#CC79A7",
 }
-plt.rcParams.update({"font.size": 9, "axes.spines.top": False, "axes.spines.right": False,
-                     "savefig.dpi": 150, "figure.dpi": 100, "legend.frameon": False})
 
 
 def read_pooled(path):
@@ -322,9 +329,23 @@ def quartiles(v):
     return quantile(v, 0.5), quantile(v, 0.25), quantile(v, 0.75)
 
 
+def pooled_table(folder):
+    """The pooled rows of an experiment's pooled.csv as markdown (CPP median and quartiles,
+    successes of every agent)."""
+    print("| domain | agent | data | L | median (q25–q75) | successes |")
+    print("|---|---|---|---|---|---|")
+    with open(pathlib.Path(folder) / "pooled.csv") as f:
+        for r in csv.DictReader(f):
+            print(f"| {r['domain']} | {r['agent']} | {r['strategy']} | {r['L']} | {float(r['median']):g} "
+                  f"({float(r['q25']):g}–{float(r['q75']):g}) | {r['successes']}/{r['count']} |")
+
+
 def table(folder):
-    """Pooled and per-model numbers of an experiment's unit files, as a markdown table."""
+    """Pooled and per-model numbers of an experiment's unit files, as a markdown table; from
+    its pooled.csv alone (no per-model column) where the units were not kept (docs/results/runs/)."""
     units = [json.loads(p.read_text()) for p in sorted((pathlib.Path(folder) / "units").glob("*.json"))]
+    if not units:
+        return pooled_table(folder)
     keys = sorted({(u["domain"], u["l"] or 0) for u in units if u["model"] is not None})
     print("| domain | L | CPP median (q25–q75), pooled | per model | NN-only successes | CPP-T successes |")
     print("|---|---|---|---|---|---|")
@@ -360,6 +381,8 @@ def main():
     t = sub.add_parser("table", help="pooled and per-model markdown table of an experiment folder")
     t.add_argument("folder")
     args = p.parse_args()
+    if args.what != "table":
+        _plotting()
     if args.what == "paper":
         faithful, plus = read_pooled(args.faithful), read_pooled(args.plus)
         regret_vs_l(faithful, plus, args.out)
