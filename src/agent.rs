@@ -42,6 +42,19 @@ impl AgentKind {
     }
 }
 
+impl std::str::FromStr for AgentKind {
+    type Err = String;
+
+    /// The kebab-case name the CLI and results files use.
+    fn from_str(s: &str) -> Result<Self, String> {
+        <AgentKind as clap::ValueEnum>::value_variants()
+            .iter()
+            .copied()
+            .find(|a| a.name() == s)
+            .ok_or_else(|| format!("`{s}` is not an agent: random, gp-ucb, cpp, nn-only or cpp-t"))
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum AgentError {
     #[error(transparent)]

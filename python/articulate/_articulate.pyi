@@ -39,13 +39,19 @@ class Prior:
 
 class Agent:
     def __init__(
-        self, kind: str, busybox: Busybox, renderer: Renderer | None = None, prior: Prior | None = None, beta: float = 2.0
+        self,
+        kind: str,
+        busybox: Busybox,
+        image: npt.NDArray[np.uint8] | None = None,
+        prior: Prior | None = None,
+        beta: float = 2.0,
     ) -> None: ...
     def propose(self) -> list[float]: ...
     def observe(self, action: list[float], reward: float) -> None: ...
     def best_estimate(self) -> list[float]: ...
     def __len__(self) -> int: ...
 
+def context_shape(config: str | None = None) -> tuple[int, int]: ...
 def evaluate_json(
     domain: str,
     agent: str,

@@ -49,7 +49,7 @@ class BusyboxEnv(gym.Env):
         probe = _articulate.Busybox(domain, 0)
         low, high = (np.asarray(b, dtype=np.float64) for b in probe.action_bounds())
         self.action_space = spaces.Box(low=low, high=high, dtype=np.float64)
-        h, w = 118, 116
+        h, w = _articulate.context_shape()
         self.observation_space = spaces.Dict({
             "image": spaces.Box(0, 255, shape=(h, w, 3), dtype=np.uint8),
             "policy": spaces.Discrete(2),

@@ -37,22 +37,25 @@ class Agent:
     `kind`: random, gp-ucb, cpp, nn-only or cpp-t; the prior agents need `prior`. `busybox`:
     an ``articulate.Busybox`` or a ``BusyboxEnv`` after ``reset``."""
 
-    def __init__(self, kind, busybox=None, prior=None, beta=2.0, renderer=None):
+    def __init__(self, kind, busybox=None, prior=None, beta=2.0):
         self.kind, self.prior, self.beta = kind, prior, beta
-        self._renderer = renderer
         self._native = None
         if busybox is not None:
             self.reset(busybox)
 
     def reset(self, busybox):
         """Starts over on `busybox` (a new mechanism: a new session)."""
-        busybox = getattr(getattr(busybox, "unwrapped", busybox), "busybox", busybox)
-        if self.prior is not None and self._renderer is None:
+        env = getattr(busybox, "unwrapped", busybox)
+        image = getattr(env, "_image", None)  # an env after reset has rendered it already
+        busybox = getattr(env, "busybox", busybox)
+        if busybox is None:
+            raise ValueError("the env has no busybox yet: call env.reset() first")
+        if self.prior is not None and image is None:
             from .env import _renderer
 
-            self._renderer = _renderer()
+            image = _renderer().context_image(busybox)
         native_prior = None if self.prior is None else self.prior._native
-        self._native = _articulate.Agent(self.kind, busybox, self._renderer, native_prior, self.beta)
+        self._native = _articulate.Agent(self.kind, busybox, image, native_prior, self.beta)
         return self
 
     def propose(self):

@@ -34,10 +34,7 @@ fn domain_from(name: &str) -> PyResult<MechanismKind> {
 }
 
 fn agent_from(name: &str) -> PyResult<AgentKind> {
-    const ALL: [AgentKind; 5] = [AgentKind::Random, AgentKind::GpUcb, AgentKind::Cpp, AgentKind::NnOnly, AgentKind::CppT];
-    ALL.into_iter()
-        .find(|a| a.name() == name)
-        .ok_or_else(|| value_error(format!("`{name}` is not an agent: random, gp-ucb, cpp, nn-only or cpp-t")))
+    name.parse::<AgentKind>().map_err(value_error)
 }
 
 /// One busybox with one mechanism, drawn from its seed exactly as the CLI draws it.
@@ -246,21 +243,20 @@ struct Agent {
 #[pymethods]
 impl Agent {
     #[new]
-    #[pyo3(signature = (kind, busybox, renderer=None, prior=None, beta=2.0))]
-    fn new(kind: &str, busybox: &Busybox, renderer: Option<&Bound<'_, Renderer>>, prior: Option<&Prior>, beta: f64) -> PyResult<Self> {
+    /// `image`: the busybox's context image (`Renderer.context_image`), which the prior encodes.
+    #[pyo3(signature = (kind, busybox, image=None, prior=None, beta=2.0))]
+    fn new(kind: &str, busybox: &Busybox, image: Option<PyReadonlyArray3<'_, u8>>, prior: Option<&Prior>, beta: f64) -> PyResult<Self> {
         let kind = agent_from(kind)?;
         let mut config = busybox.config.clone();
         config.gp.beta = beta;
-        let mean = match (kind.uses_prior(), prior, renderer) {
-            (true, Some(p), Some(r)) => {
+        let mean = match (kind.uses_prior(), prior, image) {
+            (true, Some(p), Some(image)) => {
                 if p.domain_kind() != busybox.mechanism.kind() {
                     return Err(value_error(format!("a {} prior cannot guide a {} agent", p.domain(), busybox.domain())));
                 }
-                let img = r.borrow_mut().inner.render_context(&busybox.mechanism).map_err(value_error)?;
-                let policy = PolicyType::matched(busybox.mechanism.kind());
-                Some(p.model.encode(policy, &img, &p.config).map_err(value_error)?.mean)
+                Some(p.encode(&image)?)
             }
-            (true, _, _) => return Err(value_error(format!("the {} agent needs a prior and a renderer", kind.name()))),
+            (true, _, _) => return Err(value_error(format!("the {} agent needs a prior and the context image", kind.name()))),
             (false, _, _) => None,
         };
         let session = Session::new(kind, busybox.mechanism, &config, mean, config.search.candidates_evaluate).map_err(value_error)?;
@@ -326,20 +322,26 @@ fn evaluate_json(
     if count == 0 {
         return Err(value_error("count = 0 evaluates no mechanism: give at least 1"));
     }
-    let path = prior.map(str::to_string).unwrap_or_else(|| format!("assets/priors/{domain}.safetensors"));
-    let priors = if agent.uses_prior() { Some(encoded_priors(&path, domain, seed_start, count, &config)?) } else { None };
+    let path = prior.map(str::to_string).unwrap_or_else(|| articulate::prior::manifest::default_prior_path(domain).display().to_string());
+    let priors = match agent.uses_prior() {
+        true => {
+            let model = PriorModel::load(std::path::Path::new(&path), Some(domain), &config, tch::Device::Cpu).map_err(value_error)?;
+            let nets: Vec<_> = model.members().iter().map(|(net, _)| net).collect();
+            Some(articulate::experiment::mechanism_priors(&nets, domain, seed_start, count, &config).map_err(value_error)?)
+        }
+        false => None,
+    };
     let spec = articulate::experiment::EvaluateSpec { domain, agent, seed_start, count, t, prior: agent.uses_prior().then_some(path) };
     let outcomes = py.detach(|| articulate::experiment::evaluate(&spec, &config, priors.as_deref(), &|_| {})).map_err(value_error)?;
     serde_json::to_string_pretty(&articulate::experiment::evaluation_json(&spec, &config, &outcomes)).map_err(value_error)
 }
 
-/// Each evaluated mechanism's prior: the context images rendered once, encoded by the file.
-fn encoded_priors(path: &str, domain: MechanismKind, seed_start: u64, count: usize, config: &Config) -> PyResult<Vec<Arc<dyn PriorMean>>> {
-    let model = PriorModel::load(std::path::Path::new(path), Some(domain), config, tch::Device::Cpu).map_err(value_error)?;
-    let mechs: Vec<Mechanism> = (0..count as u64).map(|i| Mechanism::from_seed(domain, seed_start + i, config)).collect();
-    let images = ContextRenderer::new(config).and_then(|mut r| r.render_context_batch(&mechs)).map_err(value_error)?;
-    let policy = PolicyType::matched(domain);
-    images.iter().map(|img| model.encode(policy, img, config).map(|e| e.mean).map_err(value_error)).collect()
+/// (height, width) of the context image the network reads (the camera's crop).
+#[pyfunction]
+#[pyo3(signature = (config=None))]
+fn context_shape(config: Option<&str>) -> PyResult<(u32, u32)> {
+    let cam = config_from(config)?.camera;
+    Ok((cam.crop_rows[1] - cam.crop_rows[0], cam.crop_cols[1] - cam.crop_cols[0]))
 }
 
 #[pymodule]
@@ -351,5 +353,6 @@ fn _articulate(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Prior>()?;
     m.add_class::<Agent>()?;
     m.add_function(wrap_pyfunction!(evaluate_json, m)?)?;
+    m.add_function(wrap_pyfunction!(context_shape, m)?)?;
     Ok(())
 }

@@ -10,12 +10,10 @@ mod train;
 
 use act::{ActArgs, ExportUrdfArgs, RenderArgs};
 use anyhow::{Context, Result};
-use articulate::action::PolicyType;
 use articulate::config::Config;
 use articulate::gp::PriorMean;
 use articulate::mechanism::{Mechanism, MechanismKind};
 use articulate::prior::PriorModel;
-use articulate::prior::ensemble::encode_with;
 use articulate::render::{ContextRenderer, RgbImage};
 use clap::{Args, Parser, Subcommand};
 use evaluate::{DiagnoseArgs, EvaluateArgs};
@@ -147,7 +145,7 @@ fn load_config(path: &Option<PathBuf>) -> Result<Config> {
 
 /// `--prior`, or the shipped prior of the domain.
 fn prior_or_default(prior: Option<PathBuf>, domain: MechanismKind) -> PathBuf {
-    prior.unwrap_or_else(|| PathBuf::from(format!("assets/priors/{domain}.safetensors")))
+    prior.unwrap_or_else(|| articulate::prior::manifest::default_prior_path(domain))
 }
 
 /// Each evaluated mechanism's prior from one prior file, or the mean of all the networks in
@@ -165,11 +163,8 @@ pub(crate) fn ensemble_priors(
     for p in paths {
         nets.extend(load_model(config, domain, p)?.into_members().into_iter().map(|(net, _)| net));
     }
-    let policy = PolicyType::matched(domain);
-    context_images(config, domain, seed_start, count)?
-        .iter()
-        .map(|img| Ok(encode_with(&nets, policy, img, config).context("encoding a context image")?.mean))
-        .collect()
+    let nets: Vec<&articulate::prior::network::PriorNet> = nets.iter().collect();
+    articulate::experiment::mechanism_priors(&nets, domain, seed_start, count, config).context("encoding the context images")
 }
 
 /// A prior file for `domain`: one network or an ensemble.

@@ -4,6 +4,7 @@
 use anyhow::{Context, Result, bail};
 use articulate::config::Config;
 use articulate::experiment::Summary;
+use articulate::prior::PriorModel;
 use articulate::prior::manifest::{Entry, Manifest, TestScores};
 use clap::Args;
 use std::path::PathBuf;
@@ -34,8 +35,9 @@ pub struct PriorsArgs {
 impl PriorsArgs {
     pub fn run(self, config: &Config) -> Result<()> {
         let manifest = Manifest::load(&self.dir).context("reading the priors' manifest")?;
-        let mut problems: Vec<String> = manifest.check(&self.dir, config).iter().map(ToString::to_string).collect();
-        let entries: Vec<&Entry> = manifest.priors.iter().filter(|e| self.tier.as_ref().is_none_or(|t| &e.tier == t)).collect();
+        let mut problems: Vec<String> = manifest.unlisted(&self.dir).iter().map(ToString::to_string).collect();
+        let shown = |e: &Entry| self.tier.as_ref().is_none_or(|t| &e.tier == t);
+        let entries: Vec<&Entry> = manifest.priors.iter().filter(|e| shown(e)).collect();
         if entries.is_empty() {
             bail!("no prior of tier {:?} in the manifest (tiers: best, paper-plus-L100, faithful-L100)", self.tier);
         }
@@ -48,10 +50,21 @@ impl PriorsArgs {
         println!("| file | tier | domain | provenance (from the checkpoint) | seeds | CPP | NN-only | CPP-T |");
         println!("|---|---|---|---|---|---|---|---|");
         let mut rows = vec![];
-        for e in &entries {
-            let model = super::load_model(config, e.domain, &self.dir.join(&e.file))?;
+        // Every entry is checked, each file loaded once; the tier filter only chooses the rows.
+        for e in &manifest.priors {
+            let model = match e.load(&self.dir, config) {
+                Ok(model) => model,
+                Err(d) => {
+                    problems.push(d.to_string());
+                    continue;
+                }
+            };
+            problems.extend(e.agrees_with(&model).iter().map(ToString::to_string));
+            if !shown(e) {
+                continue;
+            }
             let seeds = (self.seed_start.unwrap_or(e.test.seed_start), self.count.unwrap_or(e.test.count));
-            let measured = if self.evaluate { Some(measure(config, &self.dir, e, seeds)?) } else { None };
+            let measured = if self.evaluate { Some(measure(config, e, &model, seeds)?) } else { None };
             let comparable = seeds == (e.test.seed_start, e.test.count);
             if let Some(m) = measured.filter(|m| comparable && *m != e.test) {
                 problems.push(format!("{}: measured {} but the manifest says {}", e.file.display(), scores(&m), scores(&e.test)));
@@ -76,10 +89,11 @@ impl PriorsArgs {
 }
 
 /// The entry's scores measured on `count` mechanisms from `seed_start`: one CPP session per mechanism gives all three.
-fn measure(config: &Config, dir: &std::path::Path, e: &Entry, (seed_start, count): (u64, usize)) -> Result<TestScores> {
+fn measure(config: &Config, e: &Entry, model: &PriorModel, (seed_start, count): (u64, usize)) -> Result<TestScores> {
     anyhow::ensure!(count > 0, "--count 0 evaluates no mechanism: give at least 1");
     let path = e.file.display().to_string();
-    let priors = super::ensemble_priors(config, e.domain, &[dir.join(&e.file)], seed_start, count)
+    let nets: Vec<_> = model.members().iter().map(|(net, _)| net).collect();
+    let priors = articulate::experiment::mechanism_priors(&nets, e.domain, seed_start, count, config)
         .with_context(|| format!("encoding {path}'s test mechanisms"))?;
     let t = config.protocol.cpp_t_steps;
     tracing::info!("evaluating {path} on {count} {} from {seed_start}", e.domain);

@@ -106,6 +106,23 @@ pub fn evaluate(
         .collect()
 }
 
+/// The prior of each of `count` mechanisms from `seed_start`, as [`evaluate`] takes them: the
+/// context images rendered in one batch, each encoded by every network in `nets` (their mean
+/// when there are several: an ensemble).
+pub fn mechanism_priors(
+    nets: &[&crate::prior::network::PriorNet],
+    domain: MechanismKind,
+    seed_start: u64,
+    count: usize,
+    config: &Config,
+) -> Result<Vec<Arc<dyn PriorMean>>, ExperimentError> {
+    let mechs: Vec<Mechanism> = (0..count as u64).map(|i| Mechanism::from_seed(domain, seed_start + i, config)).collect();
+    let images = crate::render::ContextRenderer::new(config)?.render_context_batch(&mechs)?;
+    let policy = crate::action::PolicyType::matched(domain);
+    let encode = |img| crate::prior::ensemble::encode_with(nets.iter().copied(), policy, img, config).map(|e| e.mean);
+    Ok(images.iter().map(encode).collect::<Result<_, _>>()?)
+}
+
 /// CPP, NN-only and CPP-T on the same mechanisms from one CPP session each
 /// ([`crate::episode::evaluate_cpp_family`]); `priors[i]` as in [`evaluate`].
 pub fn evaluate_cpp_family(

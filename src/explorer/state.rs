@@ -13,6 +13,7 @@ use crate::config::Config;
 use crate::episode::{Episode, EvalOutcome, Move, Plan};
 use crate::gp::{Gp, Kernel, PriorMean, ZeroPrior};
 use crate::mechanism::{Mechanism, MechanismKind};
+use crate::prior::manifest::default_prior_path;
 use crate::sim::{Interaction, InteractionResult};
 use bevy::prelude::*;
 use std::path::PathBuf;
@@ -584,10 +585,6 @@ impl ExplorerState {
             None => Ok(Cow::Owned(Gp::new(Kernel::for_policy(PolicyType::matched(self.domain), &self.config.gp)))),
         }
     }
-}
-
-pub fn default_prior_path(domain: MechanismKind) -> PathBuf {
-    PathBuf::from(format!("assets/priors/{domain}.safetensors"))
 }
 
 #[cfg(test)]

@@ -12,6 +12,19 @@ use std::path::{Path, PathBuf};
 /// The manifest's file name inside the priors folder.
 pub const MANIFEST: &str = "manifest.toml";
 
+/// Where the shipped priors live, relative to the repository root.
+pub const PRIORS_DIR: &str = "assets/priors";
+
+/// The explorer's and every `--prior`'s default for `domain`, relative to [`PRIORS_DIR`].
+pub fn default_file(domain: MechanismKind) -> PathBuf {
+    PathBuf::from(format!("{domain}.safetensors"))
+}
+
+/// [`default_file`] under [`PRIORS_DIR`].
+pub fn default_prior_path(domain: MechanismKind) -> PathBuf {
+    Path::new(PRIORS_DIR).join(default_file(domain))
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum ManifestError {
     #[error("reading {path}: {cause}")]
@@ -92,7 +105,7 @@ impl Manifest {
         let text = std::fs::read_to_string(&path).map_err(|cause| ManifestError::Read { path: shown.clone(), cause })?;
         let m: Manifest = toml::from_str(&text).map_err(|cause| ManifestError::Toml { path: shown.clone(), cause })?;
         for domain in [MechanismKind::Slider, MechanismKind::Door] {
-            let default = PathBuf::from(format!("{domain}.safetensors"));
+            let default = default_file(domain);
             if !m.priors.iter().any(|e| e.file == default && e.domain == domain) {
                 return Err(ManifestError::Invalid {
                     path: shown,
@@ -106,25 +119,38 @@ impl Manifest {
     /// Loads every listed file and compares what its checkpoint records with its entry; also
     /// reports `.safetensors` files in `dir` that the manifest does not list.
     pub fn check(&self, dir: &Path, config: &Config) -> Vec<Disagreement> {
-        let mut found: Vec<Disagreement> = self.priors.iter().flat_map(|e| e.check(dir, config)).collect();
-        match safetensors_under(dir) {
-            Ok(files) => {
-                let unlisted = files.into_iter().filter(|f| !self.priors.iter().any(|e| &e.file == f));
-                found.extend(unlisted.map(|file| Disagreement { file, what: "not in the manifest".into() }));
+        let mut found = self.unlisted(dir);
+        for e in &self.priors {
+            match e.load(dir, config) {
+                Ok(model) => found.extend(e.agrees_with(&model)),
+                Err(d) => found.push(d),
             }
-            Err(e) => found.push(Disagreement { file: dir.to_path_buf(), what: format!("cannot be listed: {e}") }),
         }
         found
+    }
+
+    /// `.safetensors` files in `dir` that no entry lists.
+    pub fn unlisted(&self, dir: &Path) -> Vec<Disagreement> {
+        match safetensors_under(dir) {
+            Ok(files) => files
+                .into_iter()
+                .filter(|f| !self.priors.iter().any(|e| &e.file == f))
+                .map(|file| Disagreement { file, what: "not in the manifest".into() })
+                .collect(),
+            Err(e) => vec![Disagreement { file: dir.to_path_buf(), what: format!("cannot be listed: {e}") }],
+        }
     }
 }
 
 impl Entry {
-    /// What the checkpoint records against what the entry says (empty: they agree).
-    pub fn check(&self, dir: &Path, config: &Config) -> Vec<Disagreement> {
-        let model = match PriorModel::load(&dir.join(&self.file), Some(self.domain), config, tch::Device::Cpu) {
-            Ok(m) => m,
-            Err(e) => return vec![self.disagree(format!("does not load: {e}"))],
-        };
+    /// The listed file, loaded for its domain (a failure is a disagreement like any other).
+    pub fn load(&self, dir: &Path, config: &Config) -> Result<PriorModel, Disagreement> {
+        PriorModel::load(&dir.join(&self.file), Some(self.domain), config, tch::Device::Cpu)
+            .map_err(|e| self.disagree(format!("does not load: {e}")))
+    }
+
+    /// What the loaded checkpoint records against what the entry says (empty: they agree).
+    pub fn agrees_with(&self, model: &PriorModel) -> Vec<Disagreement> {
         let [(_, info)] = model.members() else {
             return vec![self.disagree(format!("holds {} networks; the manifest lists single networks", model.members().len()))];
         };
