@@ -4,7 +4,9 @@
 
 use crate::action::{Action, PolicyType};
 use crate::config::Config;
-use crate::gp::{Acquisition, CandidateSet, Decision, Gp, GpError, Kernel, PriorMean, SearchOptions, ZeroPrior, decide};
+use crate::gp::{
+    Acquisition, CandidateSet, Decision, Gp, GpError, Kernel, PriorMean, ScaledPrior, SearchOptions, ZeroPrior, decide, fit_prior_weight,
+};
 use crate::mechanism::{Mechanism, rng_for, streams};
 use crate::sim::{self, InteractionResult, SimError};
 use rand_chacha::ChaCha8Rng;
@@ -97,8 +99,10 @@ pub struct Session {
     pub mechanism: Mechanism,
     config: Config,
     policy: PolicyType,
+    /// The prior as given, and the one the GP uses (the given one times `belief.weight`).
+    base_prior: Arc<dyn PriorMean>,
     prior: Arc<dyn PriorMean>,
-    gp: Gp,
+    belief: Belief,
     candidates: CandidateSet,
     rng: ChaCha8Rng,
     pub steps: Vec<StepRecord>,
@@ -131,13 +135,14 @@ impl Session {
             kind,
             mechanism,
             policy,
-            gp: Gp::new(Kernel::for_policy(policy, &config.gp)),
+            belief: Belief::new(policy, config),
             candidates,
             rng: rng_for(mechanism.seed, streams::AGENT),
             steps: vec![],
             tests: vec![],
             opts: SearchOptions::from_config(config),
             config: config.clone(),
+            base_prior: prior.clone(),
             prior,
             candidate_count,
         })
@@ -145,11 +150,16 @@ impl Session {
 
     /// The same agent on the same mechanism from the start (same prior, candidates, streams).
     pub fn restarted(&self) -> Result<Session, AgentError> {
-        Session::new(self.kind, self.mechanism, &self.config, Some(self.prior.clone()), self.candidate_count)
+        Session::new(self.kind, self.mechanism, &self.config, Some(self.base_prior.clone()), self.candidate_count)
     }
 
     pub fn gp(&self) -> &Gp {
-        &self.gp
+        &self.belief.gp
+    }
+
+    /// The weight the GP gives the prior: 1 unless `gp.prior_weight_sd` fits it.
+    pub fn prior_weight(&self) -> f64 {
+        self.belief.weight
     }
 
     pub fn prior(&self) -> &dyn PriorMean {
@@ -177,7 +187,7 @@ impl Session {
             };
             return (Action::random(policy, &mut self.rng, &self.config.actions), None);
         }
-        let d = decide(&self.gp, self.prior.as_ref(), &mut self.candidates, Acquisition::ucb(&self.config), &self.opts);
+        let d = decide(&self.belief.gp, self.prior.as_ref(), &mut self.candidates, Acquisition::ucb(&self.config), &self.opts);
         (Action::clamped(self.policy, d.x.clone(), &self.config.actions), Some(d))
     }
 
@@ -190,14 +200,14 @@ impl Session {
                 None => (Action::random(self.policy, &mut self.rng.clone(), &self.config.actions), None),
             };
         }
-        let d = decide(&self.gp, self.prior.as_ref(), &mut self.candidates, Acquisition::best_estimate(&self.config), &self.opts);
+        let d = decide(&self.belief.gp, self.prior.as_ref(), &mut self.candidates, Acquisition::best_estimate(&self.config), &self.opts);
         (Action::clamped(self.policy, d.x.clone(), &self.config.actions), Some(d))
     }
 
     /// Records an executed exploration action and updates the GP on y − prior(x).
     pub fn observe(&mut self, result: InteractionResult, decision: Option<&Decision>) -> Result<(), AgentError> {
         if self.learns() {
-            absorb(&mut self.gp, self.prior.as_ref(), &result, self.policy, &self.config)?;
+            self.absorb(&result)?;
         }
         self.steps.push(StepRecord {
             prior: decision.map(|d| d.prior),
@@ -220,7 +230,7 @@ impl Session {
     /// Records an executed best-estimate test: GP data only with `protocol.tests_become_data`.
     pub fn record_test(&mut self, result: InteractionResult) -> Result<&TestRecord, AgentError> {
         if self.tests_learn() {
-            absorb(&mut self.gp, self.prior.as_ref(), &result, self.policy, &self.config)?;
+            self.absorb(&result)?;
         }
         self.tests.push(TestRecord { after: self.steps.len(), result });
         Ok(self.tests.last().expect("just pushed"))
@@ -234,21 +244,32 @@ impl Session {
     /// The GP as it was after the first `k` exploration actions, rebuilt by the same updates
     /// (noise fits included) that built the live one: equal to it at k = steps.
     pub fn gp_after(&self, k: usize) -> Result<Gp, AgentError> {
-        let mut gp = Gp::new(Kernel::for_policy(self.policy, &self.config.gp));
+        let mut belief = Belief::new(self.policy, &self.config);
         if !self.learns() {
-            return Ok(gp);
+            return Ok(belief.gp);
         }
+        let base = self.base_prior.as_ref();
         // In the order they happened: the tests after i steps come before step i + 1.
         let tests_after = |i: usize| self.tests.iter().filter(move |t| self.tests_learn() && t.after == i);
         for i in 0..=k.min(self.steps.len()) {
             for t in tests_after(i) {
-                absorb(&mut gp, self.prior.as_ref(), &t.result, self.policy, &self.config)?;
+                belief.absorb(base, &t.result, self.policy, &self.config)?;
             }
             if let Some(s) = self.steps.get(i).filter(|_| i < k) {
-                absorb(&mut gp, self.prior.as_ref(), &s.result, self.policy, &self.config)?;
+                belief.absorb(base, &s.result, self.policy, &self.config)?;
             }
         }
-        Ok(gp)
+        Ok(belief.gp)
+    }
+
+    /// One GP update; when the prior's weight moved, the candidates and the GP's prior follow.
+    fn absorb(&mut self, result: &InteractionResult) -> Result<(), AgentError> {
+        if self.belief.absorb(self.base_prior.as_ref(), result, self.policy, &self.config)? {
+            let weight = self.belief.weight;
+            self.candidates.set_prior_weight(weight);
+            self.prior = Arc::new(ScaledPrior { inner: self.base_prior.clone(), weight });
+        }
+        Ok(())
     }
 
     fn learns(&self) -> bool {
@@ -256,15 +277,51 @@ impl Session {
     }
 }
 
-/// One GP update: the residual y − prior(x) of a matched action, then the noise fit if asked.
-fn absorb(gp: &mut Gp, prior: &dyn PriorMean, result: &InteractionResult, policy: PolicyType, config: &Config) -> Result<(), AgentError> {
-    if result.action.policy != policy {
-        return Ok(());
+/// The GP over residuals y − w·prior(x), and what refitting the prior's weight w needs.
+#[derive(Clone)]
+struct Belief {
+    gp: Gp,
+    /// (y, prior(x)) at each of the GP's points, in order (kept when the weight is fitted).
+    observed: Vec<(f64, f64)>,
+    weight: f64,
+}
+
+impl Belief {
+    fn new(policy: PolicyType, config: &Config) -> Self {
+        Belief { gp: Gp::new(Kernel::for_policy(policy, &config.gp)), observed: vec![], weight: 1.0 }
     }
-    let p = prior.mean(&result.action.params);
-    gp.add(&result.action.params, result.net_motion - p)?;
-    if config.gp.fit_noise {
-        gp.fit_noise(config.gp.noise_bounds)?;
+
+    /// One GP update: the residual of a matched action, then the noise fit and the prior's
+    /// weight if asked. Returns whether the weight changed.
+    fn absorb(
+        &mut self,
+        base: &dyn PriorMean,
+        result: &InteractionResult,
+        policy: PolicyType,
+        config: &Config,
+    ) -> Result<bool, AgentError> {
+        if result.action.policy != policy {
+            return Ok(false);
+        }
+        let (x, y) = (&result.action.params, result.net_motion);
+        let p = base.mean(x);
+        let sd = config.gp.prior_weight_sd;
+        // The reference's residual, untouched (bit for bit) when the weight is not fitted.
+        self.gp.add(x, if sd > 0.0 { y - self.weight * p } else { y - p })?;
+        if config.gp.fit_noise {
+            self.gp.fit_noise(config.gp.noise_bounds)?;
+        }
+        if sd <= 0.0 {
+            return Ok(false);
+        }
+        self.observed.push((y, p));
+        let (ys, ps): (Vec<f64>, Vec<f64>) = self.observed.iter().copied().unzip();
+        let weight = fit_prior_weight(&self.gp, &ys, &ps, sd);
+        if weight == self.weight {
+            return Ok(false);
+        }
+        self.weight = weight;
+        self.gp.set_residuals(self.observed.iter().map(|(y, p)| y - weight * p).collect())?;
+        Ok(true)
     }
-    Ok(())
 }

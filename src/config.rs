@@ -318,6 +318,12 @@ pub struct GpConfig {
     /// parameterisation: a prismatic (p, q) is the motion (p ± π, −q), a revolute pitch is an
     /// angle (p ≡ p ± 2π) (see `gp::Seam`).
     pub seam_symmetric: bool,
+    /// Named improvement (off, 0: the reference trusts the prior as it is): the GP's prior
+    /// mean is w·prior(x), with the weight w ∈ [0, 1] fitted after every observation on the
+    /// mechanism's own data — the generalised-least-squares estimate under a Gaussian prior
+    /// w ~ N(1, prior_weight_sd²). A prior contradicted by its first tries is turned down
+    /// towards GP-UCB's zero prior; one that agrees keeps w ≈ 1 (see `gp::PriorWeight`).
+    pub prior_weight_sd: f64,
 }
 
 impl Default for GpConfig {
@@ -333,6 +339,7 @@ impl Default for GpConfig {
             std_includes_noise: true,
             beta: 2.0,
             seam_symmetric: false,
+            prior_weight_sd: 0.0,
         }
     }
 }
@@ -662,6 +669,9 @@ impl Config {
                 format!("{:?}", self.gp.revolute_length_scales),
                 "needs 3 values (pitch, radius, q)",
             ));
+        }
+        if !(self.gp.prior_weight_sd >= 0.0 && self.gp.prior_weight_sd.is_finite()) {
+            return Err(invalid("gp.prior_weight_sd", self.gp.prior_weight_sd, "must be 0 (off) or a positive number"));
         }
         if self.gp.seam_symmetric {
             let span = |b: [f64; 2]| b[1] - b[0];

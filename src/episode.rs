@@ -90,6 +90,11 @@ impl Episode {
         &self.session
     }
 
+    /// The session, to go on with it after the episode (the closed loop's extra actions).
+    pub fn into_session(self) -> Session {
+        self.session
+    }
+
     pub fn plan(&self) -> Plan {
         self.plan
     }

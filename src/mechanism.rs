@@ -113,6 +113,8 @@ pub mod streams {
     pub const CANDIDATES: u64 = 2;
     pub const RANDOM_ACTIONS: u64 = 3;
     pub const AGENT: u64 = 4;
+    /// The closed loop's random actions on a stream mechanism (`random_per_mechanism`).
+    pub const CONTINUAL_RANDOM: u64 = 5;
 }
 
 /// The four walls of §2.4, in board coordinates.

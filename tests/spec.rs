@@ -624,6 +624,76 @@ fn warm_start_chain_and_domain_recipes_reach_the_checkpoints() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The closed loop (experiments/ci-continual.toml): GP-UCB on the first block, CPP with the
+/// first retrain's prior after it, every executed interaction in the data, the curve in
+/// results.json's schema; a kill (the last stream line torn, the last retrain and evaluation
+/// gone) resumes to the same bytes; two shards and a merge equal one process.
+#[test]
+fn the_closed_loop_runs_resumes_to_the_same_bytes_and_shards() {
+    let dir = std::env::temp_dir().join(format!("articulate-continual-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let config = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/ci-continual.toml");
+    let continual = |out: &std::path::Path, extra: &[&str]| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_articulate"))
+            .arg("continual")
+            .arg("--config")
+            .arg(&config)
+            .arg("--out")
+            .arg(out)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "continual failed: {}", String::from_utf8_lossy(&o.stderr));
+    };
+    let files = |out: &std::path::Path| {
+        ["curve.csv", "stream.csv", "stream/slider.jsonl", "models/slider-after4.safetensors"].map(|f| std::fs::read(out.join(f)).unwrap())
+    };
+    continual(&dir, &[]);
+    let first = files(&dir);
+    let results: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("results.json")).unwrap()).unwrap();
+    let curve = results["domains"]["slider"]["curve"].as_array().unwrap();
+    assert_eq!(curve.len(), 2, "a retrain after 2 and after 4 mechanisms");
+    for key in ["mechanisms", "interactions_spent", "cpp_median", "cpp_q75", "nn_only_success_rate", "cpp_t_success_rate"] {
+        assert!(curve.iter().all(|p| p[key].is_number()), "{key}");
+    }
+    assert!(results["git_hash"].is_string() && results["seeds"]["evaluation"] == 1_000_000);
+    let stream: Vec<articulate::experiment::continual::StreamMechanism> =
+        std::fs::read_to_string(dir.join("stream/slider.jsonl")).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let agents: Vec<_> = stream.iter().map(|s| (s.agent.name(), s.prior_from)).collect();
+    assert_eq!(agents, [("gp-ucb", 0), ("gp-ucb", 0), ("cpp", 2), ("cpp", 2)]);
+    let spent: usize = stream.iter().map(|s| s.results.len()).sum();
+    assert_eq!(curve[1]["interactions_spent"], spent);
+    for s in &stream {
+        // Tests (one per exploration action, one more) + exploration actions + 2 random actions.
+        let explored = s.outcome.interactions;
+        assert_eq!(s.results.len(), s.outcome.tests + explored + 2, "mechanism {}", s.index);
+    }
+    let (_, info) =
+        articulate::prior::load_checkpoint(&dir.join("models/slider-after4.safetensors"), None, &Default::default(), tch::Device::Cpu)
+            .unwrap();
+    assert!(info.provenance.initialised_from.unwrap().ends_with("slider-after2.safetensors"), "a warm start");
+    let stream_matched =
+        stream.iter().flat_map(|s| &s.results).filter(|r| r.action.policy == articulate::action::PolicyType::Prismatic).count();
+    assert_eq!(info.provenance.interactions, Some(stream_matched), "every matched interaction is training data");
+    // A kill: the last stream mechanism's line torn, the last retrain and its evaluation gone.
+    let jsonl = dir.join("stream/slider.jsonl");
+    let text = std::fs::read_to_string(&jsonl).unwrap();
+    std::fs::write(&jsonl, &text[..text.len() - 40]).unwrap();
+    for f in ["models/slider-after4.safetensors", "units/slider-after4-eval1000000.json", "curve.csv"] {
+        std::fs::remove_file(dir.join(f)).unwrap();
+    }
+    continual(&dir, &[]);
+    assert!(files(&dir) == first, "the resumed loop differs from the uninterrupted one");
+    let sharded = dir.with_extension("sharded");
+    let _ = std::fs::remove_dir_all(&sharded);
+    continual(&sharded, &["--shard", "0/2"]);
+    continual(&sharded, &["--shard", "1/2"]);
+    continual(&sharded, &["--merge"]);
+    assert!(files(&sharded) == first, "sharded + merged differs from one process");
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&sharded);
+}
+
 // ---------------------------------------------------------------------------------------------
 // Agents on a fixed set of novel sliders: the ordering the method rests on, and determinism
 

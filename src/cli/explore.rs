@@ -1,6 +1,6 @@
 //! `articulate explore`: the explorer, in a window or headless.
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use articulate::agent::AgentKind;
 use articulate::config::Config;
 use articulate::explorer::{self, ExplorerOptions};
@@ -54,6 +54,15 @@ pub struct ExploreArgs {
     /// Window: record it from the start until the episode ends, as a GIF here (R toggles too).
     #[arg(long)]
     pub record: Option<PathBuf>,
+    /// Run this closed loop live (a continual file, e.g. experiments/continual.toml) on --domain;
+    /// it resumes from, and writes to, the file's output folder (--continual-out overrides).
+    #[arg(long)]
+    pub continual: Option<PathBuf>,
+    #[arg(long, requires = "continual")]
+    pub continual_out: Option<PathBuf>,
+    /// With --continual: start in fast-forward (each stream episode at once).
+    #[arg(long, requires = "continual")]
+    pub fast: bool,
     #[arg(long, default_value_t = 1280)]
     pub width: u32,
     #[arg(long, default_value_t = 720)]
@@ -88,9 +97,25 @@ impl ExploreArgs {
             steps,
             every,
             screenshots,
+            continual,
+            continual_out,
+            fast,
             width,
             height,
         } = self;
+        let continual = match continual {
+            None => None,
+            Some(path) => {
+                let mut exp = articulate::experiment::continual::ContinualConfig::load(&path).context("loading the continual file")?;
+                if !exp.domains.contains(&domain) {
+                    anyhow::bail!("{} has no {domain} stream: pick one of its domains with --domain", path.display());
+                }
+                if continual_out.is_some() {
+                    exp.out = continual_out;
+                }
+                Some(exp)
+            }
+        };
         if gif.is_some() && !headless {
             anyhow::bail!("--gif records a headless session: add --headless (in a window: --record FILE, or R)");
         }
@@ -112,6 +137,8 @@ impl ExploreArgs {
             prior_b,
             true_map,
             record,
+            continual,
+            fast,
         };
         if !headless {
             explorer::run_windowed(options)?;

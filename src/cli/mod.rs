@@ -2,6 +2,7 @@
 //! `main.rs` only sets up the process and dispatches here.
 
 mod act;
+mod continual;
 mod evaluate;
 mod explore;
 mod prior_map;
@@ -60,6 +61,9 @@ enum Command {
     Diagnose(DiagnoseArgs),
     /// Run (or resume) a whole protocol: `articulate experiment --config experiments/NAME.toml`.
     Experiment(ExperimentArgs),
+    /// The closed loop: a robot that retrains its prior on its own interactions every K
+    /// mechanisms (`articulate continual --config experiments/continual.toml`).
+    Continual(continual::ContinualArgs),
     /// Benchmarks; `--json` prints one object of timings.
     Bench(BenchArgs),
 }
@@ -98,6 +102,9 @@ impl Cli {
             // Here --config names the experiment file (which carries its own [config] overrides).
             return run_experiment(self.config, args);
         }
+        if let Command::Continual(args) = command {
+            return args.run(self.config);
+        }
         let config = load_config(&self.config)?;
         match command {
             Command::Explore(a) => a.run(config),
@@ -112,7 +119,7 @@ impl Cli {
             Command::Evaluate(a) => a.run(&config),
             Command::Diagnose(a) => a.run(&config),
             Command::Bench(a) => crate::bench::run(&config, a.json, a.out, &a.skip),
-            Command::Experiment(_) => unreachable!("handled above"),
+            Command::Experiment(_) | Command::Continual(_) => unreachable!("handled above"),
         }
     }
 }

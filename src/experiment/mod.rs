@@ -321,6 +321,7 @@ pub fn collect(
     Ok(done)
 }
 
+pub mod continual;
 pub mod diagnose;
 pub mod domain_recipe;
 pub mod plots;

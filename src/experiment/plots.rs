@@ -40,6 +40,11 @@ fn save(path: &Path, buf: &[u8], w: u32, h: u32) -> Result<(), PlotError> {
 
 /// Median lines with 25–75 % bands against L.
 pub fn bands(path: &Path, title: &str, y_label: &str, y_max: f64, series: &[Series]) -> Result<(), PlotError> {
+    bands_x(path, title, "L (training mechanisms)", y_label, y_max, series)
+}
+
+/// [`bands`] against any x.
+pub fn bands_x(path: &Path, title: &str, x_label: &str, y_label: &str, y_max: f64, series: &[Series]) -> Result<(), PlotError> {
     ensure_font();
     let (w, h) = (900u32, 560u32);
     let mut buf = vec![0u8; (w * h * 3) as usize];
@@ -54,13 +59,7 @@ pub fn bands(path: &Path, title: &str, y_label: &str, y_max: f64, series: &[Seri
             .y_label_area_size(56)
             .build_cartesian_2d(0.0..x_max, 0.0..y_max)
             .map_err(|e| err(path, e))?;
-        chart
-            .configure_mesh()
-            .x_desc("L (training mechanisms)")
-            .y_desc(y_label)
-            .label_style(("sans-serif", 14))
-            .draw()
-            .map_err(|e| err(path, e))?;
+        chart.configure_mesh().x_desc(x_label).y_desc(y_label).label_style(("sans-serif", 14)).draw().map_err(|e| err(path, e))?;
         for s in series {
             let pts: Vec<(f64, f64, f64, f64)> = if s.constant {
                 s.points.first().map(|p| vec![(0.0, p.1, p.2, p.3), (x_max, p.1, p.2, p.3)]).unwrap_or_default()

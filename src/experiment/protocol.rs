@@ -847,13 +847,17 @@ mod tests {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments");
         let mut files: Vec<PathBuf> =
             std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|x| x == "toml")).collect();
-        for sub in ["recipes", "validation", "studies"] {
+        for sub in ["recipes", "validation", "studies", "continual"] {
             files.extend(std::fs::read_dir(dir.join(sub)).into_iter().flatten().map(|e| e.unwrap().path()));
         }
         let files: Vec<PathBuf> = files.into_iter().filter(|p| p.extension().is_some_and(|x| x == "toml")).collect();
         assert!(files.len() >= 5, "{files:?}");
         for f in files {
-            if f.parent().is_some_and(|p| p.ends_with("recipes")) {
+            let continual = f.parent().is_some_and(|p| p.ends_with("continual"))
+                || f.file_name().is_some_and(|n| n.to_string_lossy().contains("continual"));
+            if continual {
+                super::super::continual::ContinualConfig::load(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+            } else if f.parent().is_some_and(|p| p.ends_with("recipes")) {
                 // Recipes are config overrides (`--config`), not experiments.
                 let text = std::fs::read_to_string(&f).unwrap();
                 Config::from_toml_str(&text, &f.display().to_string()).unwrap_or_else(|e| panic!("{}: {e}", f.display()));

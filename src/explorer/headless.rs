@@ -68,6 +68,9 @@ pub fn run_headless(options: ExplorerOptions, steps: usize, every: usize, dir: &
     if let Some(e) = &app.world().resource::<ExplorerState>().error {
         return Err(ExplorerError::Session(e.clone()));
     }
+    if options.continual.is_some() {
+        return run_continual(&mut app, &target, &options, steps, dir, &mut |app| update(app, &mut frames), t_all);
+    }
     if options.compare {
         // After the priors are encoded, so that prior B's CPP run can join.
         let (m, config, b) = {
@@ -150,4 +153,59 @@ fn record_session(
     rec.save_gif(path, 10)?;
     bevy::log::info!("wrote {} ({} frames)", path.display(), rec.len());
     Ok(())
+}
+
+/// `--continual` headless: frames until `steps` more stream mechanisms are done (or the loop
+/// ends), a GIF frame every few frames when asked, and a screenshot of the end.
+fn run_continual(
+    app: &mut App,
+    target: &Handle<Image>,
+    options: &ExplorerOptions,
+    steps: usize,
+    dir: &std::path::Path,
+    update: &mut dyn FnMut(&mut App),
+    t_all: std::time::Instant,
+) -> Result<HeadlessReport, ExplorerError> {
+    use super::continual::{ContinualDriver, ContinualView};
+    let done = |app: &App| app.world().get_non_send::<ContinualDriver>().map(|d| (d.mechanisms_done(), d.is_done()));
+    let Some((start, _)) = done(app) else {
+        let why = app.world().get_resource::<ContinualView>().and_then(|v| v.error.clone()).unwrap_or_default();
+        return Err(ExplorerError::Session(super::fault::Fault::Continual(why)));
+    };
+    let mut rec = record::Recording::default();
+    let mut frames = 0usize;
+    loop {
+        update(app);
+        frames += 1;
+        // Headless frames have no real-time clock worth animating by: each frame runs a move.
+        if !app.world().resource::<ExplorerState>().view.fast_forward {
+            app.world_mut().resource_mut::<ExplorerState>().complete_animation();
+        }
+        if let Some(e) = app.world().get_resource::<ContinualView>().and_then(|v| v.error.clone()) {
+            return Err(ExplorerError::Session(super::fault::Fault::Continual(e)));
+        }
+        let (now, finished) = done(app).unwrap_or((start, true));
+        if options.gif.is_some() && frames % 3 == 0 && rec.len() < 600 {
+            let slot = crate::render::request_capture(app.world_mut(), target.clone());
+            rec.push(&crate::render::wait_for_capture(app, &slot, 16)?);
+        }
+        if finished || now >= start + steps {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    for _ in 0..3 {
+        update(app);
+    }
+    let slot = crate::render::request_capture(app.world_mut(), target.clone());
+    let img = crate::render::wait_for_capture(app, &slot, 16)?;
+    let path = dir.join(format!("explorer-continual-{}.png", options.domain));
+    img.save_png(&path)?;
+    if let Some(gif) = &options.gif {
+        rec.save_gif(gif, 10)?;
+        bevy::log::info!("wrote {} ({} frames)", gif.display(), rec.len());
+    }
+    let session = session::SessionRecord::of(app.world().resource::<ExplorerState>());
+    let mean_frame_ms = t_all.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;
+    Ok(HeadlessReport { screenshots: vec![path], frames, mean_frame_ms, heatmap_update_ms: vec![], session })
 }

@@ -54,6 +54,10 @@ pub struct ExplorerOptions {
     pub true_map: bool,
     /// Window: record from the start until the episode ends, as a GIF here.
     pub record: Option<PathBuf>,
+    /// Run this closed loop live (`--continual FILE`) on `domain`.
+    pub continual: Option<crate::experiment::continual::ContinualConfig>,
+    /// Start the closed loop in fast-forward.
+    pub fast: bool,
 }
 
 /// Whether a window can be opened at all.

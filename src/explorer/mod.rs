@@ -14,6 +14,7 @@
 //! | `requests` | [`requests::Request`] and the queue the GUI and keys push to |
 //! | `state` | [`state::ExplorerState`]: the episode, animation, playback and view; applies requests |
 //! | `session` | the session as data (`session.json`) |
+//! | `continual` | `--continual`: the closed loop's stream shown live, retrains on threads |
 //! | `convergence` | the comparison runs (GP-UCB, Random, prior B) and the convergence plot |
 //! | `camera`, `view` | cameras (3D, egui, on demand, orbit); the 3D scene and the context view |
 //! | `frame_time`, `maps`, `prior_cache` | systems: frame time; keeping the maps current; loading and encoding priors |
@@ -32,6 +33,8 @@ pub mod requests;
 pub mod state;
 
 pub mod session;
+
+pub mod continual;
 
 pub mod convergence;
 

@@ -6,7 +6,7 @@ use super::heatmap::{self, HeatmapMaterial, HeatmapTask};
 use super::launch::ExplorerOptions;
 use super::requests::Requests;
 use super::state::{self, ExplorerState};
-use super::{convergence, frame_time, keys, maps, on_demand, prior_cache, record, ui, view};
+use super::{continual, convergence, frame_time, keys, maps, on_demand, prior_cache, record, ui, view};
 use bevy::prelude::*;
 use bevy_egui::EguiPrimaryContextPass;
 
@@ -40,6 +40,7 @@ impl Plugin for ExplorerPlugin {
         state.view.show_help = o.help;
         state.prior_b_path = o.prior_b.clone();
         state.view.show_true_map = o.true_map;
+        state.view.fast_forward = o.fast;
         // The primary egui context goes on the main camera explicitly: the explorer has
         // several cameras (context image, heatmaps) and egui's auto-attach picks any of them.
         app.insert_resource(bevy_egui::EguiGlobalSettings { auto_create_primary_context: false, ..default() });
@@ -50,7 +51,55 @@ impl Plugin for ExplorerPlugin {
             .add_systems(Startup, (view::setup_view, camera::spawn_camera, view::setup_context_view, heatmap::setup_heatmaps).chain())
             .add_systems(Update, advance_simulation.in_set(Simulate))
             .add_plugins((ScenePlugin, PriorPlugin, MapsPlugin, InputPlugin, PanelsPlugin));
+        if let Some(exp) = &o.continual {
+            app.add_plugins(ContinualPlugin { exp: exp.clone(), domain: o.domain });
+        }
     }
+}
+
+/// `--continual`: the closed loop's driver after the simulation, and its panel.
+struct ContinualPlugin {
+    exp: crate::experiment::continual::ContinualConfig,
+    domain: crate::mechanism::MechanismKind,
+}
+
+impl Plugin for ContinualPlugin {
+    fn build(&self, app: &mut App) {
+        use continual::{ContinualDriver, ContinualView};
+        let opened = crate::experiment::continual::Loop::open(&self.exp, self.domain).and_then(ContinualDriver::new);
+        match opened {
+            Ok((driver, mut view)) => {
+                let baseline = driver_baseline(&self.exp, self.domain);
+                view.gp_ucb_median = baseline;
+                app.insert_non_send(driver).insert_resource(view);
+            }
+            Err(e) => {
+                app.insert_resource(ContinualView { error: Some(format!("cannot open the closed loop: {e}")), ..default() });
+            }
+        }
+        let has_driver = |d: Option<NonSend<ContinualDriver>>| d.is_some();
+        app.add_systems(Update, continual::continual_system.after(advance_simulation).in_set(ExplorerSet::Simulate).run_if(has_driver))
+            .add_systems(EguiPrimaryContextPass, continual_panel_system.after(ui::panel_system));
+    }
+}
+
+/// GP-UCB's median on the loop's evaluation mechanisms, when a batch run has measured it.
+fn driver_baseline(exp: &crate::experiment::continual::ContinualConfig, domain: crate::mechanism::MechanismKind) -> Option<f64> {
+    let layout = crate::experiment::continual::Layout { out: exp.out_dir() };
+    let text = std::fs::read_to_string(layout.baseline(domain, exp.eval_seed_start)).ok()?;
+    let outcomes: Vec<crate::episode::EvalOutcome> = serde_json::from_str(&text).ok()?;
+    Some(crate::experiment::Summary::of(&outcomes, exp.config.protocol.max_interactions).median)
+}
+
+fn continual_panel_system(
+    mut contexts: bevy_egui::EguiContexts,
+    view: Res<continual::ContinualView>,
+    state: Res<ExplorerState>,
+    mut requests: ResMut<Requests>,
+) -> Result {
+    let ctx = contexts.ctx_mut()?.clone();
+    continual::continual_panel(&ctx, &view, state.view.fast_forward, &mut requests);
+    Ok(())
 }
 
 /// The 3D view and the context view: scene, moving part, paths and arrows, camera framing.

@@ -14,6 +14,8 @@ use std::path::PathBuf;
 /// One thing the user asked for.
 #[derive(Debug, Clone)]
 pub enum Request {
+    /// Closed loop: run each stream mechanism's episode at once (true) or animated.
+    SetFastForward(bool),
     Load(MechanismKind, u64),
     SetAgent(AgentKind),
     SetPriorPath(PathBuf),

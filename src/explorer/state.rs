@@ -139,6 +139,8 @@ pub struct ViewState {
     pub physics_step: Option<usize>,
     /// Also simulate the true reward on the maps' slice (40 × 20 interactions, background).
     pub show_true_map: bool,
+    /// Closed loop (`--continual`): stream episodes run at once instead of animated.
+    pub fast_forward: bool,
 }
 
 #[derive(Resource)]
@@ -180,6 +182,7 @@ impl ExplorerState {
             show_truth: false,
             physics_step: None,
             show_true_map: false,
+            fast_forward: false,
         };
         ExplorerState {
             prior_path: default_prior_path(domain),
@@ -262,6 +265,7 @@ impl ExplorerState {
                 self.view.heatmap_dirty = true;
             }
             Request::SetAnimateTests(on) => self.view.animate_tests = on,
+            Request::SetFastForward(on) => self.view.fast_forward = on,
             Request::ShowTruth(on) => self.view.show_truth = on,
             Request::ShowTrueMap(on) => self.view.show_true_map = on,
             Request::TogglePanels => self.view.show_panels = !self.view.show_panels,
@@ -327,6 +331,17 @@ impl ExplorerState {
         self.view.scene_dirty = true;
         self.view.heatmap_dirty = true;
         self.error = None;
+    }
+
+    /// Shows an episode someone else built (the closed loop's stream mechanism): its mechanism,
+    /// agent and prior, playing.
+    pub fn install_episode(&mut self, seed: u64, episode: Episode, prior: Option<LoadedPrior>) {
+        let (domain, agent) = (episode.session().mechanism.kind(), episode.session().kind);
+        self.load(domain, seed);
+        self.agent = agent;
+        self.prior = prior;
+        self.episode = Some(episode);
+        self.playback = Playback::Running;
     }
 
     /// Installs the encoded prior of the current mechanism (the episode restarts with it).

@@ -5,9 +5,11 @@
 //! scale-relative jitter retries) happens only when the append fails or the noise is re-fitted.
 
 mod lbfgs;
+mod prior_weight;
 mod search;
 
 pub use lbfgs::{Bounds, LbfgsOptions, LbfgsResult, minimize_box};
+pub use prior_weight::{ScaledPrior, fit_prior_weight};
 pub use search::{Acquisition, CandidateSet, Decision, GridValues, SearchOptions, acquisition_with_gradient, decide};
 
 use crate::action::PolicyType;
@@ -326,6 +328,29 @@ impl Gp {
             }
             result
         }
+    }
+
+    /// K⁻¹ b with the current factor (K the kernel matrix of the points, noise included).
+    pub fn solve(&self, b: &[f64]) -> Vec<f64> {
+        let mut v = b.to_vec();
+        self.solve_lower(&mut v);
+        self.solve_upper(&mut v);
+        v
+    }
+
+    /// Replaces every residual target, e.g. after the prior's weight changed; the points, and
+    /// so the factor, stay.
+    pub fn set_residuals(&mut self, residuals: Vec<f64>) -> Result<(), GpError> {
+        if residuals.len() != self.len() {
+            return Err(GpError::Dimension { expected: self.len(), got: residuals.len() });
+        }
+        if let Some(&y) = residuals.iter().find(|r| !r.is_finite()) {
+            return Err(GpError::NonFinite { x: vec![], y });
+        }
+        self.r = residuals;
+        let chol = std::mem::take(&mut self.chol);
+        self.install(chol, self.jitter);
+        Ok(())
     }
 
     /// Rebuilds the factorisation from scratch, retrying with scale-relative jitter.

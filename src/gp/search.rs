@@ -74,6 +74,8 @@ pub struct CandidateSet {
     dim: usize,
     bounds: [Vec<f64>; 2],
     xs: Vec<f64>,
+    /// The prior at each candidate as drawn, and times the prior's weight (`prior`).
+    raw_prior: Vec<f64>,
     prior: Vec<f64>,
     /// Rows of V = L⁻¹ K(X, C): row i holds v_i(c) for every candidate c.
     v_rows: Vec<Vec<f64>>,
@@ -107,6 +109,7 @@ impl CandidateSet {
             dim,
             bounds: [b.iter().map(|v| v[0]).collect(), b.iter().map(|v| v[1]).collect()],
             xs,
+            raw_prior: p.clone(),
             prior: p,
             v_rows: vec![],
             sum_v2: vec![0.0; n],
@@ -133,6 +136,11 @@ impl CandidateSet {
 
     pub fn prior_values(&self) -> &[f64] {
         &self.prior
+    }
+
+    /// Scales the candidates' prior values as drawn by `weight` (`gp.prior_weight_sd`).
+    pub fn set_prior_weight(&mut self, weight: f64) {
+        self.prior.iter_mut().zip(&self.raw_prior).for_each(|(p, raw)| *p = raw * weight);
     }
 
     pub fn bounds(&self) -> &[Vec<f64>; 2] {

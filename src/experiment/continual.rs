@@ -1,0 +1,840 @@
+//! The closed loop the paper describes (§I–III) and never ran: a robot meets a stream of
+//! training mechanisms, opens each with its **current** agent (GP-UCB until it has a prior,
+//! then CPP), adds every executed interaction to its dataset, and every K mechanisms retrains
+//! its prior, warm-started from the current weights; after each retrain it is evaluated on N
+//! novel mechanisms exactly as in the protocol.
+//!
+//! The loop is a sequence of blocks of K stream mechanisms; a block's mechanisms share one prior
+//! (the last retrain's), so they run side by side and the result does not depend on the order.
+//! Every finished piece is on disk as soon as it is done (a stream mechanism as a line of
+//! `stream/DOMAIN.jsonl`, a retrain as a checkpoint, an evaluation as a unit), and a killed
+//! run resumes at the first missing piece with the same bytes. The explorer's `--continual`
+//! drives the same [`Loop`] one stream mechanism at a time.
+
+use super::domain_recipe::DomainRecipe;
+use super::protocol::Shard;
+use super::{ExperimentError, Summary};
+use crate::action::{Action, PolicyType};
+use crate::agent::{AgentKind, Session};
+use crate::config::Config;
+use crate::episode::{CppFamilyOutcome, EvalOutcome, Plan};
+use crate::fsutil::write_atomic;
+use crate::gp::PriorMean;
+use crate::mechanism::{Mechanism, MechanismKind, rng_for, streams};
+use crate::prior::dataset::{Dataset, Sample};
+use crate::prior::network::PriorNet;
+use crate::prior::train::EpochLog;
+use crate::prior::{NetworkPrior, load_checkpoint};
+use crate::render::{ContextRenderer, RgbImage};
+use crate::sim::InteractionResult;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+fn d_agent() -> AgentKind {
+    AgentKind::Cpp
+}
+fn d_eval_seed() -> u64 {
+    crate::mechanism::EVAL_SEED_START
+}
+
+/// A continual-learning file (`experiments/continual.toml`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContinualConfig {
+    pub name: String,
+    pub domains: Vec<MechanismKind>,
+    /// Stream mechanisms met, seeds `seed_start`, `seed_start + 1`, … (training seeds).
+    pub mechanisms: usize,
+    #[serde(default)]
+    pub seed_start: u64,
+    /// Exploration budget on each stream mechanism: its episode's cap.
+    pub m: usize,
+    /// The agent once a prior exists (GP-UCB before the first retrain).
+    #[serde(default = "d_agent")]
+    pub agent: AgentKind,
+    /// K: the prior is retrained after every K stream mechanisms, then evaluated.
+    pub retrain_every: usize,
+    /// Evaluation mechanisms (the same after every retrain).
+    pub n: usize,
+    #[serde(default = "d_eval_seed")]
+    pub eval_seed_start: u64,
+    /// Named option (0: stop at success): k more exploration actions of the same session once
+    /// the mechanism opened.
+    #[serde(default)]
+    pub extra_after_success: usize,
+    /// Named remedy (0: none): r uniformly random matched actions on every stream mechanism
+    /// after its episode, for coverage of the action space.
+    #[serde(default)]
+    pub random_per_mechanism: usize,
+    /// Output folder (default runs/continual/NAME).
+    #[serde(default)]
+    pub out: Option<PathBuf>,
+    /// Overrides of the reference defaults: the training recipe, the GP, the protocol.
+    #[serde(default)]
+    pub config: Config,
+    /// `[slider.training]` / `[door.training]`: a domain's own training keys.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slider: Option<DomainRecipe>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub door: Option<DomainRecipe>,
+}
+
+impl ContinualConfig {
+    pub fn load(path: &Path) -> Result<Self, ExperimentError> {
+        let shown = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|cause| ExperimentError::Read { path: shown.clone(), cause })?;
+        let c: ContinualConfig = toml::from_str(&text).map_err(|cause| ExperimentError::Toml { path: shown.clone(), cause })?;
+        c.config.validate()?;
+        if c.mechanisms == 0 || c.m == 0 || c.n == 0 || c.retrain_every == 0 || c.domains.is_empty() {
+            return Err(ExperimentError::Invalid {
+                path: shown,
+                why: "domains, mechanisms, m, n and retrain_every must be non-empty / positive",
+            });
+        }
+        if c.eval_seed_start < c.seed_start + c.mechanisms as u64 && c.seed_start < c.eval_seed_start + c.n as u64 {
+            return Err(ExperimentError::Invalid { path: shown, why: "the stream's seeds overlap the evaluation seeds" });
+        }
+        for &domain in &c.domains {
+            if c.recipe(domain).is_some_and(|r| r.strategies.is_some()) {
+                return Err(ExperimentError::Invalid { path: shown, why: "a continual run collects with its own agent: no `strategies`" });
+            }
+            c.config_for(domain)?;
+        }
+        Ok(c)
+    }
+
+    fn recipe(&self, domain: MechanismKind) -> Option<&DomainRecipe> {
+        match domain {
+            MechanismKind::Slider => self.slider.as_ref(),
+            MechanismKind::Door => self.door.as_ref(),
+        }
+    }
+
+    /// The config `domain` runs and trains with: the file's, with `[domain.training]` on top.
+    pub fn config_for(&self, domain: MechanismKind) -> Result<Config, ExperimentError> {
+        match self.recipe(domain) {
+            None => Ok(self.config.clone()),
+            Some(r) => r.config(&self.config, domain).map_err(|why| ExperimentError::Recipe { path: self.name.clone(), why }),
+        }
+    }
+
+    pub fn out_dir(&self) -> PathBuf {
+        self.out.clone().unwrap_or_else(|| PathBuf::from("runs/continual").join(&self.name))
+    }
+
+    /// The mechanism counts after which the prior is retrained and evaluated: K, 2K, … and the
+    /// stream's end.
+    pub fn retrain_points(&self) -> Vec<usize> {
+        let mut points: Vec<usize> = (1..).map(|b| b * self.retrain_every).take_while(|&e| e < self.mechanisms).collect();
+        points.push(self.mechanisms);
+        points
+    }
+}
+
+/// One stream mechanism: what the robot did on it and with which prior.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct StreamMechanism {
+    pub index: usize,
+    pub mechanism: Mechanism,
+    pub agent: AgentKind,
+    /// Stream mechanisms the prior had been trained on (0: no prior yet).
+    pub prior_from: usize,
+    /// The episode's outcome (interactions-to-success, as `evaluate` counts).
+    pub outcome: EvalOutcome,
+    /// Every executed interaction in the order it happened: tests, explorations, the extras.
+    pub results: Vec<InteractionResult>,
+}
+
+/// One retrain and the evaluation after it.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Evaluation {
+    pub domain: MechanismKind,
+    /// Stream mechanisms the prior was trained on.
+    pub mechanisms: usize,
+    /// Executed interactions on those mechanisms.
+    pub interactions_spent: usize,
+    pub outcomes: Vec<CppFamilyOutcome>,
+    pub train_seconds: f64,
+    pub evaluate_seconds: f64,
+    pub best_validation_mse: Option<f64>,
+}
+
+/// One point of the learning curve (`results.json`'s `curve`).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct CurvePoint {
+    pub mechanisms: usize,
+    pub interactions_spent: usize,
+    pub cpp_median: f64,
+    pub cpp_q25: f64,
+    pub cpp_q75: f64,
+    pub nn_only_success_rate: f64,
+    pub cpp_t_success_rate: f64,
+    /// Median interactions-to-success on the stream mechanisms of the block before this retrain.
+    pub stream_median: f64,
+    pub train_seconds: f64,
+}
+
+impl Evaluation {
+    /// The curve's point; `k` is the retrain interval (the block before this retrain).
+    pub fn point(&self, stream: &[StreamMechanism], k: usize, cap: usize) -> CurvePoint {
+        let cpp: Vec<EvalOutcome> = self.outcomes.iter().map(|f| f.cpp.clone()).collect();
+        let s = Summary::of(&cpp, cap);
+        let rate = |pick: fn(&CppFamilyOutcome) -> bool| {
+            self.outcomes.iter().filter(|f| pick(f)).count() as f64 / self.outcomes.len().max(1) as f64
+        };
+        let first = (self.mechanisms.saturating_sub(1) / k.max(1)) * k.max(1);
+        let block: Vec<EvalOutcome> =
+            stream.iter().filter(|s| (first..self.mechanisms).contains(&s.index)).map(|s| s.outcome.clone()).collect();
+        CurvePoint {
+            mechanisms: self.mechanisms,
+            interactions_spent: self.interactions_spent,
+            cpp_median: s.median,
+            cpp_q25: s.q25,
+            cpp_q75: s.q75,
+            nn_only_success_rate: rate(|f| f.nn_only.success),
+            cpp_t_success_rate: rate(|f| f.cpp_t.success),
+            stream_median: Summary::of(&block, cap).median,
+            train_seconds: self.train_seconds,
+        }
+    }
+}
+
+/// Every file name of a continual run's output folder.
+#[derive(Debug, Clone)]
+pub struct Layout {
+    pub out: PathBuf,
+}
+
+impl Layout {
+    pub fn stream(&self, domain: MechanismKind) -> PathBuf {
+        self.out.join("stream").join(format!("{domain}.jsonl"))
+    }
+    pub fn checkpoint(&self, domain: MechanismKind, mechanisms: usize) -> PathBuf {
+        self.out.join("models").join(format!("{domain}-after{mechanisms}.safetensors"))
+    }
+    /// Keyed by the evaluation seeds too: one run's stream and priors can be judged on validation
+    /// seeds, then on test seeds, without mixing the two.
+    pub fn evaluation(&self, domain: MechanismKind, mechanisms: usize, eval_seed_start: u64) -> PathBuf {
+        self.out.join("units").join(format!("{domain}-after{mechanisms}-eval{eval_seed_start}.json"))
+    }
+    pub fn baseline(&self, domain: MechanismKind, eval_seed_start: u64) -> PathBuf {
+        self.out.join("units").join(format!("{domain}-baseline-gp-ucb-eval{eval_seed_start}.json"))
+    }
+}
+
+/// What the loop reports while it runs.
+#[derive(Debug, Clone)]
+pub enum Progress {
+    Stream { done: usize, of: usize },
+    Epoch { mechanisms: usize, epoch: usize, of: usize },
+    Evaluated(CurvePoint),
+}
+
+/// One domain's loop: its config, files, the renderer and what is already done.
+pub struct Loop {
+    pub exp: ContinualConfig,
+    pub domain: MechanismKind,
+    pub config: Config,
+    pub layout: Layout,
+    renderer: Option<ContextRenderer>,
+    pub stream: Vec<StreamMechanism>,
+    eval_images: Option<Vec<RgbImage>>,
+}
+
+impl Loop {
+    /// The loop of `domain`, with the stream mechanisms already on disk loaded.
+    pub fn open(exp: &ContinualConfig, domain: MechanismKind) -> Result<Self, ExperimentError> {
+        let layout = Layout { out: exp.out_dir() };
+        let config = exp.config_for(domain)?;
+        let path = layout.stream(domain);
+        let stream = read_stream(&path, exp.mechanisms)?;
+        let clean: String = stream.iter().map(|r| serde_json::to_string(r).map(|l| l + "\n")).collect::<Result<_, _>>()?;
+        if std::fs::read_to_string(&path).is_ok_and(|text| text != clean) {
+            // A torn or stray line (a kill mid-write): the file is rewritten to what was read.
+            write_atomic(&path, &clean)?;
+        }
+        Ok(Loop { exp: exp.clone(), domain, config, layout, renderer: None, stream, eval_images: None })
+    }
+
+    /// Stream mechanisms done in order from the first (a resumed run continues after them).
+    pub fn done(&self) -> usize {
+        self.stream.iter().enumerate().take_while(|(i, s)| s.index == *i).count()
+    }
+
+    /// The retrain whose prior stream mechanism `index` meets (0: none).
+    pub fn prior_from(&self, index: usize) -> usize {
+        (index / self.exp.retrain_every) * self.exp.retrain_every
+    }
+
+    pub fn mechanism(&self, index: usize) -> Mechanism {
+        Mechanism::from_seed(self.domain, self.exp.seed_start + index as u64, &self.config)
+    }
+
+    fn renderer(&mut self) -> Result<&mut ContextRenderer, ExperimentError> {
+        if self.renderer.is_none() {
+            self.renderer = Some(ContextRenderer::new(&self.config)?);
+        }
+        Ok(self.renderer.as_mut().expect("just set"))
+    }
+
+    /// Stream mechanism `index`'s context image (the bytes its prior and its training see).
+    pub fn context_image(&mut self, index: usize) -> Result<RgbImage, ExperimentError> {
+        let m = self.mechanism(index);
+        Ok(self.renderer()?.render_context_batch(&[m])?.remove(0))
+    }
+
+    /// The network trained on the first `mechanisms` stream mechanisms (None for 0).
+    pub fn network(&self, mechanisms: usize) -> Result<Option<PriorNet>, ExperimentError> {
+        if mechanisms == 0 {
+            return Ok(None);
+        }
+        let (net, _) =
+            load_checkpoint(&self.layout.checkpoint(self.domain, mechanisms), Some(self.domain), &self.config, tch::Device::Cpu)?;
+        Ok(Some(net))
+    }
+
+    /// What a stream mechanism's episode is (shared with the explorer, which animates it).
+    pub fn rules(&self) -> Rules<'_> {
+        Rules { exp: &self.exp, domain: self.domain, config: &self.config }
+    }
+
+    /// The prior stream mechanism `index` meets, from the network of its block (None: no prior yet).
+    pub fn prior(&self, net: Option<&PriorNet>, image: &RgbImage) -> Result<Option<Arc<dyn PriorMean>>, ExperimentError> {
+        let Some(net) = net else { return Ok(None) };
+        let p = NetworkPrior::new(net, PolicyType::matched(self.domain), image, &self.config)?;
+        Ok(Some(Arc::new(p) as Arc<dyn PriorMean>))
+    }
+
+    /// Runs the stream mechanisms of the block that starts at `start` that are not done yet,
+    /// side by side, and appends each to the stream file.
+    pub fn run_block(&mut self, start: usize, progress: &(dyn Fn(Progress) + Sync)) -> Result<(), ExperimentError> {
+        let end = (start + self.exp.retrain_every).min(self.exp.mechanisms);
+        let todo: Vec<usize> = (start..end).filter(|&i| i >= self.done()).collect();
+        if todo.is_empty() {
+            return Ok(());
+        }
+        let net = self.network(start)?;
+        let mechs: Vec<Mechanism> = todo.iter().map(|&i| self.mechanism(i)).collect();
+        let images = self.renderer()?.render_context_batch(&mechs)?;
+        let priors: Vec<_> = images.iter().map(|img| self.prior(net.as_ref(), img)).collect::<Result<_, _>>()?;
+        let rules = self.rules();
+        let records: Vec<StreamMechanism> = todo
+            .par_iter()
+            .zip(priors)
+            .map(|(&i, prior)| {
+                let mut episode = rules.episode(i, prior)?;
+                episode.run()?;
+                rules.finish(i, episode)
+            })
+            .collect::<Result<_, ExperimentError>>()?;
+        for r in records {
+            self.record(r)?;
+            progress(Progress::Stream { done: self.done(), of: self.exp.mechanisms });
+        }
+        Ok(())
+    }
+
+    /// Appends a finished stream mechanism (the next one in order) to the stream and its file.
+    pub fn record(&mut self, r: StreamMechanism) -> Result<(), ExperimentError> {
+        use std::io::Write;
+        if r.index != self.done() {
+            return Err(ExperimentError::Invalid { path: self.exp.name.clone(), why: "stream mechanisms must be recorded in order" });
+        }
+        let path = self.layout.stream(self.domain);
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir)?;
+        }
+        let mut f = std::fs::OpenOptions::new().create(true).append(true).open(&path)?;
+        writeln!(f, "{}", serde_json::to_string(&r)?)?;
+        f.sync_data()?;
+        self.stream.truncate(r.index);
+        self.stream.push(r);
+        Ok(())
+    }
+
+    /// The dataset of the first `mechanisms` stream mechanisms: every executed interaction
+    /// (tests included: they are real motions of the handle) with each mechanism's image.
+    pub fn dataset(&mut self, mechanisms: usize) -> Result<Dataset, ExperimentError> {
+        let recs: Vec<StreamMechanism> = self.stream[..mechanisms].to_vec();
+        let mechs: Vec<Mechanism> = recs.iter().map(|r| r.mechanism).collect();
+        let images = self.renderer()?.render_context_batch(&mechs)?;
+        let info = serde_json::json!({"continual": self.exp.name, "mechanisms": mechanisms, "git_hash": crate::GIT_HASH});
+        let mut ds = Dataset::new(self.domain, info);
+        for (r, img) in recs.iter().zip(images) {
+            ds.mechanisms.push(r.mechanism);
+            ds.images.push(img);
+            let matched = r.results.iter().filter(|x| x.action.policy == PolicyType::matched(self.domain));
+            ds.samples.extend(matched.map(|x| Sample {
+                mechanism: r.index,
+                policy: x.action.policy,
+                params: x.action.params.clone(),
+                net_motion: x.net_motion,
+                steps: x.steps,
+                displacement: Some(x.displacement),
+            }));
+        }
+        Ok(ds)
+    }
+
+    /// Retrains after `mechanisms` stream mechanisms (warm-started from the previous retrain's
+    /// checkpoint) unless its checkpoint exists; returns the seconds it took (0 when loaded).
+    pub fn retrain(&mut self, mechanisms: usize, on_epoch: &mut dyn FnMut(&EpochLog)) -> Result<f64, ExperimentError> {
+        match self.retrain_job(mechanisms)? {
+            None => Ok(0.0),
+            Some(job) => job.run(on_epoch),
+        }
+    }
+
+    /// The retrain after `mechanisms` as a job that needs no renderer (the explorer runs it on a
+    /// thread of its own); None when its checkpoint exists.
+    pub fn retrain_job(&mut self, mechanisms: usize) -> Result<Option<RetrainJob>, ExperimentError> {
+        let path = self.layout.checkpoint(self.domain, mechanisms);
+        if path.exists() {
+            return Ok(None);
+        }
+        let t0 = std::time::Instant::now();
+        let ds = self.dataset(mechanisms)?;
+        let previous = self.exp.retrain_points().into_iter().filter(|&p| p < mechanisms).max();
+        let init = previous.map(|p| self.layout.checkpoint(self.domain, p));
+        let tag = format!("{}-{}", self.exp.name, self.domain);
+        Ok(Some(RetrainJob { ds, config: self.config.clone(), init, path, tag, started: t0 }))
+    }
+
+    /// Evaluates the prior of `mechanisms` on the N evaluation mechanisms (CPP, NN-only, CPP-T
+    /// from one CPP session each), unless its unit exists.
+    pub fn evaluate(&mut self, mechanisms: usize, train_seconds: f64) -> Result<Evaluation, ExperimentError> {
+        match self.evaluation_job(mechanisms, train_seconds)? {
+            Ok(e) => Ok(e),
+            Err(job) => job.run(),
+        }
+    }
+
+    /// The evaluation after `mechanisms`: read from its unit (`Ok`), or a job that needs no
+    /// renderer (`Err`: the evaluation images are encoded here).
+    pub fn evaluation_job(&mut self, mechanisms: usize, train_seconds: f64) -> Result<Result<Evaluation, EvaluationJob>, ExperimentError> {
+        let path = self.layout.evaluation(self.domain, mechanisms, self.exp.eval_seed_start);
+        if let Some(e) = read_json::<Evaluation>(&path) {
+            return Ok(Ok(e));
+        }
+        let t0 = std::time::Instant::now();
+        let ckpt = self.layout.checkpoint(self.domain, mechanisms);
+        let (net, info) = load_checkpoint(&ckpt, Some(self.domain), &self.config, tch::Device::Cpu)?;
+        let images = self.eval_images()?;
+        let policy = PolicyType::matched(self.domain);
+        let priors: Vec<Arc<dyn PriorMean>> = images
+            .iter()
+            .map(|img| Ok(Arc::new(NetworkPrior::new(&net, policy, img, &self.config)?) as Arc<dyn PriorMean>))
+            .collect::<Result<_, crate::prior::PriorError>>()?;
+        let spent = self.stream[..mechanisms].iter().map(|s| s.results.len()).sum();
+        Ok(Err(EvaluationJob {
+            priors,
+            config: self.config.clone(),
+            domain: self.domain,
+            seed_start: self.exp.eval_seed_start,
+            n: self.exp.n,
+            mechanisms,
+            interactions_spent: spent,
+            train_seconds,
+            best_validation_mse: info.provenance.best_validation_mse,
+            path,
+            started: t0,
+        }))
+    }
+
+    /// GP-UCB on the evaluation mechanisms: the curve's "no prior" line.
+    pub fn baseline(&self) -> Result<Vec<EvalOutcome>, ExperimentError> {
+        let path = self.layout.baseline(self.domain, self.exp.eval_seed_start);
+        if let Some(o) = read_json::<Vec<EvalOutcome>>(&path) {
+            return Ok(o);
+        }
+        let spec = super::EvaluateSpec {
+            domain: self.domain,
+            agent: AgentKind::GpUcb,
+            seed_start: self.exp.eval_seed_start,
+            count: self.exp.n,
+            t: None,
+            prior: None,
+        };
+        let o = super::evaluate(&spec, &self.config, None, &|_| {})?;
+        write_atomic(&path, &serde_json::to_string(&o)?)?;
+        Ok(o)
+    }
+
+    fn eval_images(&mut self) -> Result<Vec<RgbImage>, ExperimentError> {
+        if self.eval_images.is_none() {
+            let (d, s, c) = (self.domain, self.exp.eval_seed_start, self.config.clone());
+            let mechs: Vec<Mechanism> = (0..self.exp.n as u64).map(|i| Mechanism::from_seed(d, s + i, &c)).collect();
+            self.eval_images = Some(self.renderer()?.render_context_batch(&mechs)?);
+        }
+        Ok(self.eval_images.clone().expect("just set"))
+    }
+
+    /// The whole loop, resuming from what is on disk: every block, its retrain, its evaluation.
+    pub fn run(&mut self, progress: &(dyn Fn(Progress) + Sync)) -> Result<Vec<Evaluation>, ExperimentError> {
+        let mut evaluations = vec![];
+        let mut start = 0;
+        for end in self.exp.retrain_points() {
+            self.run_block(start, progress)?;
+            let epochs = self.config.training.epochs;
+            let seconds = self.retrain(end, &mut |e| progress(Progress::Epoch { mechanisms: end, epoch: e.epoch, of: epochs }))?;
+            let e = self.evaluate(end, seconds)?;
+            progress(Progress::Evaluated(e.point(&self.stream, self.exp.retrain_every, self.config.protocol.max_interactions)));
+            evaluations.push(e);
+            start = end;
+        }
+        Ok(evaluations)
+    }
+}
+
+/// One retrain, ready to run on any thread.
+pub struct RetrainJob {
+    ds: Dataset,
+    config: Config,
+    /// The previous retrain's checkpoint (None: the first retrain starts from scratch).
+    init: Option<PathBuf>,
+    path: PathBuf,
+    tag: String,
+    started: std::time::Instant,
+}
+
+impl RetrainJob {
+    pub fn epochs(&self) -> usize {
+        self.config.training.epochs
+    }
+
+    /// Trains and writes the checkpoint; returns the seconds since the job was prepared.
+    pub fn run(self, on_epoch: &mut dyn FnMut(&EpochLog)) -> Result<f64, ExperimentError> {
+        let device = crate::prior::train::tch_device(self.config.training.device)?;
+        let init = self.init.as_ref().map(|p| load_checkpoint(p, Some(self.ds.domain), &self.config, device)).transpose()?;
+        // The file's name, not its path: a run folder moved elsewhere keeps its checkpoints' bytes.
+        let from = self.init.as_ref().map(|p| p.file_name().unwrap_or(p.as_os_str()).to_string_lossy().into_owned());
+        super::train_to_checkpoint_from(&self.ds, &self.config, init.as_ref().map(|(n, _)| n), from, &self.path, &self.tag, on_epoch)?;
+        Ok(self.started.elapsed().as_secs_f64())
+    }
+}
+
+/// One evaluation, ready to run on any thread: the evaluation mechanisms' priors, encoded.
+pub struct EvaluationJob {
+    priors: Vec<Arc<dyn PriorMean>>,
+    config: Config,
+    domain: MechanismKind,
+    seed_start: u64,
+    n: usize,
+    mechanisms: usize,
+    interactions_spent: usize,
+    train_seconds: f64,
+    best_validation_mse: Option<f64>,
+    path: PathBuf,
+    started: std::time::Instant,
+}
+
+impl EvaluationJob {
+    /// Runs the evaluation and writes its unit.
+    pub fn run(self) -> Result<Evaluation, ExperimentError> {
+        let c = &self.config;
+        let outcomes = super::evaluate_cpp_family(self.domain, self.seed_start, self.n, c.protocol.cpp_t_steps, c, &self.priors)?;
+        let e = Evaluation {
+            domain: self.domain,
+            mechanisms: self.mechanisms,
+            interactions_spent: self.interactions_spent,
+            outcomes,
+            train_seconds: self.train_seconds,
+            evaluate_seconds: self.started.elapsed().as_secs_f64(),
+            best_validation_mse: self.best_validation_mse,
+        };
+        write_atomic(&self.path, &serde_json::to_string(&e)?)?;
+        Ok(e)
+    }
+}
+
+/// How the robot treats a stream mechanism: which agent, which plan, which extras.
+#[derive(Clone, Copy)]
+pub struct Rules<'a> {
+    pub exp: &'a ContinualConfig,
+    pub domain: MechanismKind,
+    pub config: &'a Config,
+}
+
+impl Rules<'_> {
+    /// Stream mechanism `index`'s episode: GP-UCB before the first retrain (no prior), the
+    /// configured agent with `prior` after it, on the agent's own plan capped at M.
+    pub fn episode(&self, index: usize, prior: Option<Arc<dyn PriorMean>>) -> Result<crate::episode::Episode, ExperimentError> {
+        let m = Mechanism::from_seed(self.domain, self.exp.seed_start + index as u64, self.config);
+        let kind = if prior.is_some() { self.exp.agent } else { AgentKind::GpUcb };
+        let session = Session::new(kind, m, self.config, prior, self.config.search.candidates_evaluate)?;
+        let plan = Plan::for_agent(kind, self.exp.m, self.config.protocol.cpp_t_steps);
+        Ok(crate::episode::Episode::new(session, plan))
+    }
+
+    /// A finished episode of stream mechanism `index` with its extras run: k more exploration
+    /// actions after a success, r random actions; every executed interaction in order.
+    pub fn finish(&self, index: usize, episode: crate::episode::Episode) -> Result<StreamMechanism, ExperimentError> {
+        let why = "a stream episode was finished before it stopped";
+        let outcome = episode.outcome().cloned().ok_or(ExperimentError::Invalid { path: self.exp.name.clone(), why })?;
+        let mut session = episode.into_session();
+        let mut results = executed_in_order(&session);
+        if outcome.success {
+            for _ in 0..self.exp.extra_after_success {
+                results.push(session.explore_step()?.result.clone());
+            }
+        }
+        let mut rng = rng_for(session.mechanism.seed, streams::CONTINUAL_RANDOM);
+        let policy = PolicyType::matched(self.domain);
+        for _ in 0..self.exp.random_per_mechanism {
+            let action = Action::random(policy, &mut rng, &self.config.actions);
+            results.push(crate::sim::execute(&session.mechanism, &action, self.config).map_err(crate::agent::AgentError::from)?);
+        }
+        let k = self.exp.retrain_every;
+        Ok(StreamMechanism { index, mechanism: session.mechanism, agent: session.kind, prior_from: (index / k) * k, outcome, results })
+    }
+}
+
+/// Tests and exploration actions of a session in the order they were executed.
+fn executed_in_order(s: &Session) -> Vec<InteractionResult> {
+    let mut out = vec![];
+    for i in 0..=s.steps.len() {
+        out.extend(s.tests.iter().filter(|t| t.after == i).map(|t| t.result.clone()));
+        if let Some(step) = s.steps.get(i) {
+            out.push(step.result.clone());
+        }
+    }
+    out
+}
+
+/// The stream file's mechanisms in order; a torn last line (a kill mid-write) is dropped and
+/// warned about, anything else unreadable is an error.
+fn read_stream(path: &Path, max: usize) -> Result<Vec<StreamMechanism>, ExperimentError> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(vec![]),
+        Err(cause) => return Err(ExperimentError::Read { path: path.display().to_string(), cause }),
+    };
+    let lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
+    let mut out: Vec<StreamMechanism> = vec![];
+    for (k, line) in lines.iter().enumerate() {
+        match serde_json::from_str::<StreamMechanism>(line) {
+            Ok(r) if r.index == out.len() && r.index < max => out.push(r),
+            Ok(_) => {}
+            Err(e) if k + 1 == lines.len() => tracing::warn!("{}: the last line is torn ({e}); that mechanism runs again", path.display()),
+            Err(e) => return Err(ExperimentError::Json(e)),
+        }
+    }
+    Ok(out)
+}
+
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Option<T> {
+    let text = std::fs::read_to_string(path).ok()?;
+    match serde_json::from_str(&text) {
+        Ok(v) => Some(v),
+        Err(e) => {
+            tracing::warn!("{} does not parse ({e}); computing it again", path.display());
+            None
+        }
+    }
+}
+
+/// Runs (or resumes) the loop of every domain of `exp` (this shard's only, with `shard`), then
+/// writes the results unless sharded; returns each domain's curve.
+pub fn run(
+    exp: &ContinualConfig,
+    shard: Option<Shard>,
+    merge: bool,
+    progress: &(dyn Fn(MechanismKind, Progress) + Sync),
+) -> Result<Vec<(MechanismKind, Vec<CurvePoint>)>, ExperimentError> {
+    let out = exp.out_dir();
+    std::fs::create_dir_all(&out)?;
+    if !merge {
+        let resolved = serde_json::json!({"continual": exp, "git_hash": crate::GIT_HASH, "counting": super::COUNTING});
+        write_atomic(&out.join("resolved.json"), &serde_json::to_string_pretty(&resolved)?)?;
+    }
+    let mut report = vec![];
+    for (k, &domain) in exp.domains.iter().enumerate() {
+        if shard.is_some_and(|s| k % s.count != s.index) {
+            continue;
+        }
+        let mut lp = Loop::open(exp, domain)?;
+        let baseline = if merge {
+            {
+                let path = lp.layout.baseline(domain, exp.eval_seed_start);
+                read_json(&path).ok_or_else(|| missing(&path))?
+            }
+        } else {
+            lp.baseline()?
+        };
+        let evaluations = if merge { merged(&lp)? } else { lp.run(&|p| progress(domain, p))? };
+        report.push(DomainReport { domain, baseline, evaluations, stream: lp.stream.clone() });
+    }
+    if shard.is_none() {
+        write_results(exp, &report, &out)?;
+    }
+    let cap = exp.config.protocol.max_interactions;
+    Ok(report.iter().map(|r| (r.domain, r.evaluations.iter().map(|e| e.point(&r.stream, exp.retrain_every, cap)).collect())).collect())
+}
+
+fn missing(path: &Path) -> ExperimentError {
+    ExperimentError::MissingUnit(path.display().to_string())
+}
+
+/// A merge: every evaluation of the domain from the output folder, none computed.
+fn merged(lp: &Loop) -> Result<Vec<Evaluation>, ExperimentError> {
+    if lp.done() < lp.exp.mechanisms {
+        return Err(missing(&lp.layout.stream(lp.domain)));
+    }
+    let seeds = lp.exp.eval_seed_start;
+    lp.exp
+        .retrain_points()
+        .iter()
+        .map(|&e| {
+            let path = lp.layout.evaluation(lp.domain, e, seeds);
+            read_json(&path).ok_or_else(|| missing(&path))
+        })
+        .collect()
+}
+
+struct DomainReport {
+    domain: MechanismKind,
+    baseline: Vec<EvalOutcome>,
+    evaluations: Vec<Evaluation>,
+    stream: Vec<StreamMechanism>,
+}
+
+/// results.json (per domain: the curve, the GP-UCB line, the stream's summary), curve.csv,
+/// stream.csv and the figures.
+fn write_results(exp: &ContinualConfig, report: &[DomainReport], out: &Path) -> Result<(), ExperimentError> {
+    let cap = exp.config.protocol.max_interactions;
+    let mut domains = serde_json::Map::new();
+    let mut curve_csv = String::from(
+        "domain,mechanisms,interactions_spent,cpp_median,cpp_q25,cpp_q75,nn_only_success_rate,cpp_t_success_rate,stream_median\n",
+    );
+    let mut stream_csv = String::from("domain,index,seed,agent,prior_from,interactions,success,executed\n");
+    for r in report {
+        let curve: Vec<CurvePoint> = r.evaluations.iter().map(|e| e.point(&r.stream, exp.retrain_every, cap)).collect();
+        for p in &curve {
+            curve_csv.push_str(&format!(
+                "{},{},{},{},{},{},{},{},{}\n",
+                r.domain,
+                p.mechanisms,
+                p.interactions_spent,
+                p.cpp_median,
+                p.cpp_q25,
+                p.cpp_q75,
+                p.nn_only_success_rate,
+                p.cpp_t_success_rate,
+                p.stream_median
+            ));
+        }
+        for s in &r.stream {
+            stream_csv.push_str(&format!(
+                "{},{},{},{},{},{},{},{}\n",
+                r.domain,
+                s.index,
+                s.mechanism.seed,
+                s.agent.name(),
+                s.prior_from,
+                s.outcome.interactions,
+                s.outcome.success,
+                s.results.len()
+            ));
+        }
+        let stream_outcomes: Vec<EvalOutcome> = r.stream.iter().map(|s| s.outcome.clone()).collect();
+        domains.insert(
+            r.domain.to_string(),
+            serde_json::json!({"curve": curve, "gp_ucb": Summary::of(&r.baseline, cap), "stream": Summary::of(&stream_outcomes, cap),
+                "interactions_spent": r.stream.iter().map(|s| s.results.len()).sum::<usize>()}),
+        );
+        figures(exp, r, &curve, out)?;
+    }
+    let seeds = serde_json::json!({"stream": exp.seed_start, "evaluation": exp.eval_seed_start, "training": "training.seed of the config, every retrain"});
+    let results =
+        serde_json::json!({"continual": exp, "git_hash": crate::GIT_HASH, "counting": super::COUNTING, "seeds": seeds, "domains": domains});
+    write_atomic(&out.join("results.json"), &serde_json::to_string_pretty(&results)?)?;
+    write_atomic(&out.join("curve.csv"), &curve_csv)?;
+    write_atomic(&out.join("stream.csv"), &stream_csv)?;
+    Ok(())
+}
+
+/// The learning curve against mechanisms met and against interactions spent.
+fn figures(exp: &ContinualConfig, r: &DomainReport, curve: &[CurvePoint], out: &Path) -> Result<(), ExperimentError> {
+    use super::plots::Series;
+    use plotters::style::RGBColor;
+    let cap = exp.config.protocol.max_interactions;
+    let gp = Summary::of(&r.baseline, cap);
+    std::fs::create_dir_all(out.join("plots"))?;
+    for (axis, x_label, x_of) in [
+        ("mechanisms", "stream mechanisms met", (|p: &CurvePoint| p.mechanisms as f64) as fn(&CurvePoint) -> f64),
+        ("interactions", "interactions spent on the stream", |p: &CurvePoint| p.interactions_spent as f64),
+    ] {
+        let series = vec![
+            Series {
+                label: "CPP (closed loop)".into(),
+                colour: RGBColor(214, 39, 40),
+                points: curve.iter().map(|p| (x_of(p), p.cpp_median, p.cpp_q25, p.cpp_q75)).collect(),
+                constant: false,
+            },
+            Series {
+                label: "GP-UCB (no prior)".into(),
+                colour: RGBColor(44, 160, 44),
+                points: vec![(0.0, gp.median, gp.q25, gp.q75)],
+                constant: true,
+            },
+        ];
+        let title = format!("{}s, closed loop: interactions to success on novel mechanisms", r.domain);
+        super::plots::bands_x(
+            &out.join("plots").join(format!("continual-{}-{axis}.png", r.domain)),
+            &title,
+            x_label,
+            "interactions (median, 25-75 %)",
+            (cap + 10) as f64,
+            &series,
+        )?;
+        let rates = vec![
+            Series {
+                label: "NN-only success".into(),
+                colour: RGBColor(148, 103, 189),
+                points: curve.iter().map(|p| (x_of(p), p.nn_only_success_rate, p.nn_only_success_rate, p.nn_only_success_rate)).collect(),
+                constant: false,
+            },
+            Series {
+                label: format!("CPP-T success (T = {})", exp.config.protocol.cpp_t_steps),
+                colour: RGBColor(31, 119, 180),
+                points: curve.iter().map(|p| (x_of(p), p.cpp_t_success_rate, p.cpp_t_success_rate, p.cpp_t_success_rate)).collect(),
+                constant: false,
+            },
+        ];
+        let title = format!("{}s, closed loop: success rate on novel mechanisms", r.domain);
+        super::plots::bands_x(
+            &out.join("plots").join(format!("continual-{}-success-{axis}.png", r.domain)),
+            &title,
+            x_label,
+            "success rate",
+            1.05,
+            &rates,
+        )?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Retrains fall every K mechanisms and at the stream's end; a block's prior is the last one.
+    #[test]
+    fn retrain_points_and_priors_follow_k() {
+        let text = "name = \"t\"\ndomains = [\"slider\"]\nmechanisms = 25\nm = 5\nretrain_every = 10\nn = 2\n";
+        let exp: ContinualConfig = toml::from_str(text).unwrap();
+        assert_eq!(exp.retrain_points(), vec![10, 20, 25]);
+        let lp = Loop {
+            exp: exp.clone(),
+            domain: MechanismKind::Slider,
+            config: Config::default(),
+            layout: Layout { out: "x".into() },
+            renderer: None,
+            stream: vec![],
+            eval_images: None,
+        };
+        assert_eq!((lp.prior_from(0), lp.prior_from(9), lp.prior_from(10), lp.prior_from(24)), (0, 0, 10, 20));
+    }
+}

@@ -1,0 +1,268 @@
+//! `explore --continual`: the closed loop of [`crate::experiment::continual`] live. The same
+//! [`Loop`] as `articulate continual` chooses each stream mechanism's agent and prior, finishes
+//! its episode and records it; the explorer only animates the episode (or runs it at once in
+//! fast-forward), runs each retrain and evaluation on a thread of its own, and swaps the new
+//! prior in between mechanisms, never during one. Its output folder is the batch run's: the
+//! same files, byte for byte, and either can resume the other.
+
+use super::requests::Requests;
+use super::state::{ExplorerState, LoadedPrior};
+use crate::experiment::continual::{CurvePoint, Evaluation, Loop};
+use crate::prior::NetworkPrior;
+use crate::prior::network::PriorNet;
+use bevy::prelude::*;
+use bevy_egui::egui;
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, channel};
+
+/// What the loop is doing.
+enum Phase {
+    /// Stream mechanism i's episode is shown (installed when `installed` is false).
+    Stream {
+        index: usize,
+        installed: bool,
+    },
+    Training {
+        mechanisms: usize,
+        rx: Receiver<Message>,
+    },
+    Evaluating {
+        mechanisms: usize,
+        rx: Receiver<Message>,
+    },
+    Done,
+}
+
+enum Message {
+    Epoch(usize),
+    Trained(Result<f64, String>),
+    Evaluated(Result<Evaluation, String>),
+}
+
+/// The loop and its current phase (not `Send`: the loop holds its own context renderer).
+pub struct ContinualDriver {
+    lp: Loop,
+    phase: Phase,
+    net: Option<PriorNet>,
+}
+
+/// What the panel shows (the driver writes it every frame).
+#[derive(Resource, Default, Clone)]
+pub struct ContinualView {
+    pub line: String,
+    /// Of the current retrain (0 … 1), when one runs.
+    pub progress: Option<f32>,
+    pub curve: Vec<CurvePoint>,
+    pub gp_ucb_median: Option<f64>,
+    pub error: Option<String>,
+}
+
+impl ContinualDriver {
+    /// The loop resumed from its output folder: the first missing stream mechanism is next.
+    pub fn new(mut lp: Loop) -> Result<(Self, ContinualView), crate::experiment::ExperimentError> {
+        let mut view = ContinualView::default();
+        let cap = lp.config.protocol.max_interactions;
+        let done = lp.done();
+        for m in lp.exp.retrain_points().into_iter().filter(|&m| m <= done) {
+            if let Ok(Ok(e)) = lp.evaluation_job(m, 0.0) {
+                view.curve.push(e.point(&lp.stream, lp.exp.retrain_every, cap));
+            }
+        }
+        let done = lp.done();
+        let phase = if done >= lp.exp.mechanisms { Phase::Done } else { Phase::Stream { index: done, installed: false } };
+        let net = lp.network(lp.prior_from(done.min(lp.exp.mechanisms.saturating_sub(1))))?;
+        Ok((ContinualDriver { lp, phase, net }, view))
+    }
+
+    fn install(&mut self, index: usize, state: &mut ExplorerState) -> Result<(), String> {
+        let image = self.lp.context_image(index).map_err(|e| e.to_string())?;
+        let policy = crate::action::PolicyType::matched(self.lp.domain);
+        let loaded = match &self.net {
+            None => None,
+            Some(net) => {
+                let p = Arc::new(NetworkPrior::new(net, policy, &image, &self.lp.config).map_err(|e| e.to_string())?);
+                let top = super::state::top_actions(p.as_ref(), policy, &self.lp.config, 3);
+                let provenance = format!("closed loop: trained on stream mechanisms 0-{}", self.lp.prior_from(index).saturating_sub(1));
+                Some(LoadedPrior { mean: p.clone(), keypoints: p.keypoints.clone(), top, provenance, members: 1 })
+            }
+        };
+        let episode = self.lp.rules().episode(index, loaded.as_ref().map(|l| l.mean.clone())).map_err(|e| e.to_string())?;
+        state.install_episode(self.lp.mechanism(index).seed, episode, loaded);
+        Ok(())
+    }
+
+    /// One frame of the loop.
+    fn tick(&mut self, state: &mut ExplorerState, view: &mut ContinualView) -> Result<(), String> {
+        let (k, n) = (self.lp.exp.retrain_every, self.lp.exp.mechanisms);
+        match &mut self.phase {
+            Phase::Stream { index, installed } => {
+                let i = *index;
+                if !*installed || state.episode.is_none() {
+                    self.install(i, state)?;
+                    self.phase = Phase::Stream { index: i, installed: true };
+                }
+                if state.view.fast_forward {
+                    while state.error.is_none() && state.outcome().is_none() {
+                        state.start_move();
+                        state.complete_animation();
+                    }
+                }
+                view.line = format!("mechanism {} of {n} · prior from {} · {}", i + 1, self.lp.prior_from(i), state.agent.name());
+                view.progress = None;
+                if state.outcome().is_none() || state.is_animating() {
+                    return Ok(());
+                }
+                let episode = state.episode.take().ok_or("the stream episode vanished")?;
+                let record = self.lp.rules().finish(i, episode).map_err(|e| e.to_string())?;
+                self.lp.record(record).map_err(|e| e.to_string())?;
+                let next = i + 1;
+                if next % k == 0 || next == n {
+                    self.start_training(next)?;
+                } else {
+                    self.phase = Phase::Stream { index: next, installed: false };
+                }
+            }
+            Phase::Training { mechanisms, rx } => {
+                let m = *mechanisms;
+                let epochs = self.lp.config.training.epochs;
+                for msg in rx.try_iter() {
+                    match msg {
+                        Message::Epoch(e) => {
+                            view.line =
+                                format!("mechanism {m} of {n} · prior from {} · retraining epoch {e}/{epochs}", self.lp.prior_from(m - 1));
+                            view.progress = Some(e as f32 / epochs.max(1) as f32);
+                        }
+                        Message::Trained(Ok(seconds)) => return self.start_evaluation(m, seconds),
+                        Message::Trained(Err(e)) | Message::Evaluated(Err(e)) => return Err(e),
+                        Message::Evaluated(Ok(_)) => {}
+                    }
+                }
+            }
+            Phase::Evaluating { mechanisms, rx } => {
+                let m = *mechanisms;
+                view.line = format!("prior of {m} mechanisms: evaluating on {} novel ones", self.lp.exp.n);
+                view.progress = None;
+                if let Some(msg) = rx.try_iter().next() {
+                    match msg {
+                        Message::Evaluated(Ok(e)) => {
+                            let cap = self.lp.config.protocol.max_interactions;
+                            view.curve.push(e.point(&self.lp.stream, k, cap));
+                            self.net = self.lp.network(m).map_err(|e| e.to_string())?;
+                            self.phase = if m >= n { Phase::Done } else { Phase::Stream { index: m, installed: false } };
+                        }
+                        Message::Evaluated(Err(e)) | Message::Trained(Err(e)) => return Err(e),
+                        _ => {}
+                    }
+                }
+            }
+            Phase::Done => view.line = format!("done: {n} mechanisms, results in {}", self.lp.layout.out.display()),
+        }
+        Ok(())
+    }
+
+    /// Prepares the retrain here (the dataset's images need the renderer) and runs it on a thread.
+    fn start_training(&mut self, mechanisms: usize) -> Result<(), String> {
+        let (tx, rx) = channel();
+        match self.lp.retrain_job(mechanisms).map_err(|e| e.to_string())? {
+            None => tx.send(Message::Trained(Ok(0.0))).map_err(|e| e.to_string())?,
+            Some(job) => {
+                std::thread::spawn(move || {
+                    let progress = tx.clone();
+                    let done = job.run(&mut |e| {
+                        let _ = progress.send(Message::Epoch(e.epoch));
+                    });
+                    let _ = tx.send(Message::Trained(done.map_err(|e| e.to_string())));
+                });
+            }
+        }
+        self.phase = Phase::Training { mechanisms, rx };
+        Ok(())
+    }
+
+    fn start_evaluation(&mut self, mechanisms: usize, train_seconds: f64) -> Result<(), String> {
+        let (tx, rx) = channel();
+        match self.lp.evaluation_job(mechanisms, train_seconds).map_err(|e| e.to_string())? {
+            Ok(e) => tx.send(Message::Evaluated(Ok(e))).map_err(|e| e.to_string())?,
+            Err(job) => {
+                std::thread::spawn(move || {
+                    let _ = tx.send(Message::Evaluated(job.run().map_err(|e| e.to_string())));
+                });
+            }
+        }
+        self.phase = Phase::Evaluating { mechanisms, rx };
+        Ok(())
+    }
+
+    pub fn is_done(&self) -> bool {
+        matches!(self.phase, Phase::Done)
+    }
+
+    pub fn mechanisms_done(&self) -> usize {
+        self.lp.done()
+    }
+}
+
+/// Advances the loop after the frame's simulation; a failure stops it and is shown.
+pub fn continual_system(mut driver: NonSendMut<ContinualDriver>, mut state: ResMut<ExplorerState>, mut view: ResMut<ContinualView>) {
+    if view.error.is_some() {
+        return;
+    }
+    if let Err(e) = driver.tick(&mut state, &mut view) {
+        tracing::error!("closed loop stopped: {e}");
+        view.error = Some(e);
+    }
+}
+
+/// The closed-loop panel: where the loop is, the retrain's progress, fast-forward, and the
+/// learning curve (CPP's median interactions on the novel mechanisms, zero-shot success).
+pub fn continual_panel(ctx: &egui::Context, view: &ContinualView, fast_forward: bool, requests: &mut Requests) {
+    egui::Window::new("Closed loop").default_pos([330.0, 470.0]).default_width(360.0).show(ctx, |ui| {
+        ui.label(&view.line);
+        if let Some(p) = view.progress {
+            ui.add(egui::ProgressBar::new(p).show_percentage());
+        }
+        let mut ff = fast_forward;
+        if ui.checkbox(&mut ff, "fast-forward (no animation)").changed() {
+            requests.push(super::requests::Request::SetFastForward(ff));
+        }
+        if let Some(e) = &view.error {
+            ui.colored_label(egui::Color32::from_rgb(230, 80, 80), e);
+        }
+        curve_plot(ui, view);
+    });
+}
+
+/// CPP's median interactions to success (red, left axis 0–100) and NN-only's success rate
+/// (purple, 0–100 %) after each retrain, against mechanisms met; GP-UCB's median dashed.
+fn curve_plot(ui: &mut egui::Ui, view: &ContinualView) {
+    let (rect, _) = ui.allocate_exact_size(egui::vec2(340.0, 150.0), egui::Sense::hover());
+    let painter = ui.painter_at(rect);
+    painter.rect_filled(rect, 2.0, egui::Color32::from_gray(30));
+    let x_max = view.curve.last().map(|p| p.mechanisms as f32).unwrap_or(10.0).max(10.0);
+    let at = |x: f32, y: f32| {
+        egui::pos2(rect.left() + 8.0 + (rect.width() - 16.0) * x / x_max, rect.bottom() - 8.0 - (rect.height() - 24.0) * y)
+    };
+    if let Some(g) = view.gp_ucb_median {
+        let y = (g / 100.0) as f32;
+        painter.line_segment([at(0.0, y), at(x_max, y)], egui::Stroke::new(1.0, egui::Color32::from_rgb(44, 160, 44)));
+    }
+    let line = |values: Vec<egui::Pos2>, colour| {
+        painter.add(egui::Shape::line(values.clone(), egui::Stroke::new(2.0, colour)));
+        for p in values {
+            painter.circle_filled(p, 3.0, colour);
+        }
+    };
+    line(view.curve.iter().map(|p| at(p.mechanisms as f32, (p.cpp_median / 100.0) as f32)).collect(), egui::Color32::from_rgb(214, 39, 40));
+    line(
+        view.curve.iter().map(|p| at(p.mechanisms as f32, p.nn_only_success_rate as f32)).collect(),
+        egui::Color32::from_rgb(160, 110, 220),
+    );
+    let legend = "red: CPP interactions (0-100) · purple: NN-only success · green: GP-UCB";
+    painter.text(
+        rect.left_top() + egui::vec2(6.0, 4.0),
+        egui::Align2::LEFT_TOP,
+        legend,
+        egui::FontId::proportional(10.0),
+        egui::Color32::LIGHT_GRAY,
+    );
+}
