@@ -203,10 +203,8 @@ impl ContinualDriver {
 }
 
 /// Advances the loop after the frame's simulation; a failure stops it and is shown.
-pub fn continual_system(mut driver: NonSendMut<ContinualDriver>, mut state: ResMut<ExplorerState>, mut view: ResMut<ContinualView>) {
-    if view.error.is_some() {
-        return;
-    }
+pub fn continual_system(driver: Option<NonSendMut<ContinualDriver>>, mut state: ResMut<ExplorerState>, mut view: ResMut<ContinualView>) {
+    let Some(mut driver) = driver.filter(|_| view.error.is_none()) else { return };
     if let Err(e) = driver.tick(&mut state, &mut view) {
         tracing::error!("closed loop stopped: {e}");
         view.error = Some(e);

@@ -77,8 +77,7 @@ impl Plugin for ContinualPlugin {
                 app.insert_resource(ContinualView { error: Some(format!("cannot open the closed loop: {e}")), ..default() });
             }
         }
-        let has_driver = |d: Option<NonSend<ContinualDriver>>| d.is_some();
-        app.add_systems(Update, continual::continual_system.after(advance_simulation).in_set(ExplorerSet::Simulate).run_if(has_driver))
+        app.add_systems(Update, continual::continual_system.after(advance_simulation).in_set(ExplorerSet::Simulate))
             .add_systems(EguiPrimaryContextPass, continual_panel_system.after(ui::panel_system));
     }
 }
