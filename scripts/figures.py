@@ -8,6 +8,8 @@ the ones whose inputs are committed). One script, one subcommand per figure kind
     scripts/figures.py scaling door docs/results/runs/door-scaling-faithful \
         docs/results/runs/door-scaling-paper-plus --out docs/results/figures   # against L
     scripts/figures.py table runs/experiments/paper-plus   # pooled + per-model markdown table
+    scripts/figures.py continual docs/results/runs/continual \
+        --open docs/results/runs/paper-plus/pooled.csv --out docs/results/figures   # closed vs open loop
 
 Inputs: `pooled.csv` and `results.json` of `articulate experiment`, its `units/*.json`,
 `collect-log.jsonl` of `articulate collect`, the JSON of `articulate prior-map`. Colours are the
@@ -364,6 +366,58 @@ def table(folder):
 
 
 
+def read_curve(folder):
+    """curve.csv of `articulate continual`: per domain, rows sorted by mechanisms."""
+    rows = defaultdict(list)
+    with open(os.path.join(folder, "curve.csv")) as f:
+        for r in csv.DictReader(f):
+            rows[r["domain"]].append({k: float(v) for k, v in r.items() if k != "domain"})
+    return {d: sorted(v, key=lambda r: r["mechanisms"]) for d, v in rows.items()}
+
+
+def continual(folders, labels, open_loop, out):
+    """Closed loop against open loop: CPP's interactions and NN-only's zero-shot success on the
+    novel mechanisms, against mechanisms met and against interactions spent on them."""
+    plus = read_pooled(open_loop)
+    per_mechanism = {"slider": 100, "door": 200}  # paper-plus: GP-UCB, doors + M random pulls
+    strategy = {"slider": "gp-ucb", "door": "gp-ucb-random"}
+    curves = [read_curve(f) for f in folders]
+    colours = [OKABE["vermillion"], OKABE["blue"], OKABE["purple"], OKABE["orange"]]
+    for domain in ["slider", "door"]:
+        if not any(domain in c for c in curves):
+            continue
+        fig, axes = plt.subplots(2, 2, figsize=(8.4, 6.0), sharey="row")
+        cpp = {int(l): v for l, v in plus.get((domain, "cpp", strategy[domain]), {}).items() if l != "-"}
+        nn = {int(l): v for l, v in plus.get((domain, "nn-only", strategy[domain]), {}).items() if l != "-"}
+        ls = sorted(cpp)
+        gp = plus.get((domain, "gp-ucb", "-"), {}).get("-")
+        for col, (xlabel, x_open) in enumerate([("mechanisms met", lambda l: l), ("interactions spent", lambda l: l * per_mechanism[domain])]):
+            ax, bx = axes[0][col], axes[1][col]
+            xo = [x_open(l) for l in ls]
+            ax.plot(xo, [cpp[l]["median"] for l in ls], "s--", color=OKABE["black"], ms=3.5, lw=1.2, label="open loop (paper-plus, 5 models)")
+            ax.fill_between(xo, [cpp[l]["q25"] for l in ls], [cpp[l]["q75"] for l in ls], color=OKABE["black"], alpha=0.08)
+            bx.plot(xo, [nn[l]["successes"] / nn[l]["count"] for l in ls], "s--", color=OKABE["black"], ms=3.5, lw=1.2)
+            for c, label, colour in zip(curves, labels, colours):
+                if domain not in c:
+                    continue
+                rows = c[domain]
+                x = [r["mechanisms"] if col == 0 else r["interactions_spent"] for r in rows]
+                ax.plot(x, [r["cpp_median"] for r in rows], "o-", color=colour, ms=3.5, lw=1.6, label=label)
+                ax.fill_between(x, [r["cpp_q25"] for r in rows], [r["cpp_q75"] for r in rows], color=colour, alpha=0.15)
+                bx.plot(x, [r["nn_only_success_rate"] for r in rows], "o-", color=colour, ms=3.5, lw=1.6)
+            if gp:
+                ax.axhline(gp["median"], color=OKABE["green"], lw=1, ls=":", label="GP-UCB (no prior)")
+            bx.set_xlabel(xlabel)
+            bx.set_ylim(0, 1.02)
+            ax.set_ylim(0, 101 if domain == "door" else 25)
+        axes[0][0].set_ylabel("CPP: interactions to success\n(median, 25-75 %)")
+        axes[1][0].set_ylabel("NN-only success\n(zero-shot)")
+        axes[0][0].legend(fontsize=7, frameon=False)
+        fig.suptitle(f"{NOUN[domain].capitalize()}: the closed loop against the open loop (test seeds)", fontsize=10)
+        fig.tight_layout()
+        save(fig, out, f"continual-{domain}")
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="what", required=True)
@@ -378,6 +432,11 @@ def main():
     s.add_argument("faithful")
     s.add_argument("paper_plus")
     s.add_argument("--out", default="docs/results/figures")
+    c = sub.add_parser("continual", help="closed loop (continual runs) against the open loop (paper-plus)")
+    c.add_argument("folders", nargs="+")
+    c.add_argument("--labels", nargs="*", default=None)
+    c.add_argument("--open", default="docs/results/runs/paper-plus/pooled.csv")
+    c.add_argument("--out", default="docs/results/figures")
     t = sub.add_parser("table", help="pooled and per-model markdown table of an experiment folder")
     t.add_argument("folder")
     args = p.parse_args()
@@ -391,6 +450,9 @@ def main():
             door_histograms(args.door_data, args.out)
         if args.maps:
             prior_maps(args.maps, args.out)
+    elif args.what == "continual":
+        labels = args.labels or [os.path.basename(f.rstrip("/")) for f in args.folders]
+        continual(args.folders, labels, args.open, args.out)
     elif args.what == "scaling":
         scaling(args.domain, args.out, args.faithful, args.paper_plus)
     else:

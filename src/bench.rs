@@ -322,11 +322,87 @@ fn prior(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
     Ok(())
 }
 
+/// Where a training step's time goes, with the network of the config (`--config` a recipe):
+/// one grouped batch of 4 images × 25 actions — the encoder's forward, the whole forward, the
+/// backward, the Adam step — and how close the encoder's convolutions come to this CPU's
+/// throughput (a 1024² f32 GEMM, libtorch's threads as trainings use them).
+fn training(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
+    use articulate::prior::network::{Architecture, IMAGE_COLS, IMAGE_ROWS, PriorNet};
+    use tch::nn::OptimizerConfig;
+    use tch::{Device, Kind, Tensor};
+    tch::manual_seed(0);
+    tch::set_num_threads(config.training.threads.max(1) as i32);
+    let arch = Architecture::from_config(&config.network);
+    let mut net = PriorNet::build(Device::Cpu, &arch, &config.actions);
+    if config.network.normalise_actions {
+        net.set_action_normalisation(&config.actions);
+    }
+    let (images, per) = (4i64, 25i64);
+    let x = Tensor::rand([images, 3, IMAGE_ROWS, IMAGE_COLS], (Kind::Float, Device::Cpu));
+    let actions = Tensor::rand([images * per, 2], (Kind::Float, Device::Cpu));
+    let owner = Tensor::arange(images, (Kind::Int64, Device::Cpu)).repeat_interleave_self_int(per, 0, None);
+    let target = Tensor::rand([images * per], (Kind::Float, Device::Cpu)) * 0.1;
+    let mut opt = tch::nn::Adam::default().build(&net.vs, 1e-3)?;
+    let time = |f: &mut dyn FnMut()| {
+        let mut t = vec![];
+        for _ in 0..25 {
+            let t0 = Instant::now();
+            f();
+            t.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+        median(&mut t[5..].to_vec())
+    };
+    let encode = time(&mut || {
+        let _ = tch::no_grad(|| std::hint::black_box(net.encode_images(&x)));
+    });
+    let forward = time(&mut || {
+        tch::no_grad(|| {
+            let (z, _) = net.encode_images(&x);
+            let _ = std::hint::black_box(net.head(PolicyType::Prismatic, &actions, &z.index_select(0, &owner)));
+        })
+    });
+    let loss_of = || {
+        let (z, _) = net.encode_images(&x);
+        (net.head(PolicyType::Prismatic, &actions, &z.index_select(0, &owner)) - &target).square().mean(Kind::Float)
+    };
+    let backward = time(&mut || {
+        opt.zero_grad();
+        loss_of().backward();
+    });
+    let step = time(&mut || opt.step());
+    // The encoder's multiply-adds: two k × k convolutions over the (pooled) crop, same-padded.
+    let pool = arch.image_pool.max(1);
+    let (h, w) = ((IMAGE_ROWS - 1 + pool - 1) / pool, (IMAGE_COLS - 1 + pool - 1) / pool);
+    let (c, k) = (arch.hidden, arch.kernel);
+    let conv_flop = 2.0 * (h * w * k * k * (3 * c + c * c)) as f64 * images as f64;
+    let a = Tensor::rand([1024, 1024], (Kind::Float, Device::Cpu));
+    let gemm = time(&mut || {
+        let _ = std::hint::black_box(a.matmul(&a));
+    });
+    let gemm_gflops = 2.0 * 1024f64.powi(3) / (gemm * 1e-3) / 1e9;
+    out.insert("train_batch_encode_ms".into(), json!(encode));
+    out.insert("train_batch_forward_ms".into(), json!(forward));
+    out.insert("train_batch_forward_backward_ms".into(), json!(backward));
+    out.insert("train_batch_adam_step_ms".into(), json!(step));
+    out.insert("encoder_conv_gflop_per_batch".into(), json!(conv_flop / 1e9));
+    out.insert("encoder_forward_gflops".into(), json!(conv_flop / (encode * 1e-3) / 1e9));
+    out.insert("gemm_1024_gflops".into(), json!(gemm_gflops));
+    out.insert("training_threads".into(), json!(config.training.threads));
+    Ok(())
+}
+
 pub fn run(config: &Config, json_out: bool, file: Option<PathBuf>, skip: &[String]) -> Result<()> {
     let mut out = Map::new();
     type Group = (&'static str, fn(&Config, &mut Map<String, Value>) -> Result<()>);
-    let groups: [Group; 6] =
-        [("physics", physics), ("physics_ecs", physics_ecs), ("gp", gp), ("gp_linalg", gp_linalg), ("render", render), ("prior", prior)];
+    let groups: [Group; 7] = [
+        ("physics", physics),
+        ("physics_ecs", physics_ecs),
+        ("gp", gp),
+        ("gp_linalg", gp_linalg),
+        ("render", render),
+        ("prior", prior),
+        ("training", training),
+    ];
     for (name, f) in groups {
         if skip.iter().any(|s| s == name) {
             continue;
