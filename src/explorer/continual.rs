@@ -214,7 +214,9 @@ pub fn continual_system(driver: Option<NonSendMut<ContinualDriver>>, mut state: 
 /// The closed-loop panel: where the loop is, the retrain's progress, fast-forward, and the
 /// learning curve (CPP's median interactions on the novel mechanisms, zero-shot success).
 pub fn continual_panel(ctx: &egui::Context, view: &ContinualView, fast_forward: bool, requests: &mut Requests) {
-    egui::Window::new("Closed loop").default_pos([330.0, 470.0]).default_width(360.0).show(ctx, |ui| {
+    // Bottom left of the 3D view, clear of the mechanism (which the camera centres).
+    let window = egui::Window::new("Closed loop").anchor(egui::Align2::LEFT_BOTTOM, [300.0, -8.0]).default_width(330.0);
+    window.show(ctx, |ui| {
         ui.label(&view.line);
         if let Some(p) = view.progress {
             ui.add(egui::ProgressBar::new(p).show_percentage());
@@ -233,7 +235,7 @@ pub fn continual_panel(ctx: &egui::Context, view: &ContinualView, fast_forward: 
 /// CPP's median interactions to success (red, left axis 0–100) and NN-only's success rate
 /// (purple, 0–100 %) after each retrain, against mechanisms met; GP-UCB's median dashed.
 fn curve_plot(ui: &mut egui::Ui, view: &ContinualView) {
-    let (rect, _) = ui.allocate_exact_size(egui::vec2(340.0, 150.0), egui::Sense::hover());
+    let (rect, _) = ui.allocate_exact_size(egui::vec2(320.0, 120.0), egui::Sense::hover());
     let painter = ui.painter_at(rect);
     painter.rect_filled(rect, 2.0, egui::Color32::from_gray(30));
     let x_max = view.curve.last().map(|p| p.mechanisms as f32).unwrap_or(10.0).max(10.0);

@@ -185,7 +185,7 @@ fn run_continual(
             return Err(ExplorerError::Session(super::fault::Fault::Continual(e)));
         }
         let (now, finished) = done(app).unwrap_or((start, true));
-        if options.gif.is_some() && frames.is_multiple_of(3) && rec.len() < 600 {
+        if options.gif.is_some() && frames.is_multiple_of(8) && rec.len() < 300 {
             let slot = crate::render::request_capture(app.world_mut(), target.clone());
             rec.push(&crate::render::wait_for_capture(app, &slot, 16)?);
         }
