@@ -362,6 +362,36 @@ mod tests {
         assert_eq!(e.session().gp().len(), e.session().steps.len());
     }
 
+    /// `gp.prior_weight_sd`: failures where the prior promised motion turn the prior down (the
+    /// weight falls below 1, and the GP's prior is the scaled one), the scrubbed GP equals the live
+    /// one, and off the session is the reference's exactly (weight 1, same decisions).
+    #[test]
+    fn the_fitted_prior_weight_falls_on_failures_and_is_off_by_default() {
+        let mut c = Config::default();
+        c.protocol.max_interactions = 8;
+        let m = Mechanism::from_seed(MechanismKind::Door, 13, &c);
+        let reference = Episode::new(session(AgentKind::Cpp, m, &c), Plan::UntilSuccess { cap: 8 });
+        let mut fitted = c.clone();
+        fitted.gp.prior_weight_sd = 0.5;
+        let mut e = Episode::new(session(AgentKind::Cpp, m, &fitted), Plan::UntilSuccess { cap: 8 });
+        e.run().unwrap();
+        let s = e.session();
+        assert!(s.prior_weight() < 1.0 && s.prior_weight() >= 0.0, "weight {}", s.prior_weight());
+        let x = [1.0, 0.1, -0.5];
+        assert!(
+            (s.prior().mean(&x) - s.prior_weight() * crate::gp::PriorMean::mean(&Wavy, &x)).abs() < 1e-12,
+            "the GP's prior is w times the given one"
+        );
+        let rebuilt = s.gp_after(s.steps.len()).unwrap();
+        let (a, b) = (rebuilt.predict(&x), s.gp().predict(&x));
+        assert_eq!((a.mean, a.var_latent), (b.mean, b.var_latent));
+        let mut reference = reference;
+        let out = reference.run().unwrap();
+        assert_eq!(reference.session().prior_weight(), 1.0);
+        let again = evaluate_mechanism(session(AgentKind::Cpp, m, &c), 0).unwrap();
+        assert_eq!(out, again, "off, the reference session");
+    }
+
     #[test]
     fn the_episode_tests_first_and_stops_on_success() {
         let c = Config::default();

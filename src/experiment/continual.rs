@@ -837,4 +837,26 @@ mod tests {
         };
         assert_eq!((lp.prior_from(0), lp.prior_from(9), lp.prior_from(10), lp.prior_from(24)), (0, 0, 10, 20));
     }
+
+    /// A bad file is refused with the reason, never half-run: zero sizes, stream seeds that
+    /// overlap the evaluation seeds, a data strategy (the loop collects with its own agent), a
+    /// misspelt key.
+    #[test]
+    fn bad_continual_files_are_refused() {
+        let dir = std::env::temp_dir().join(format!("articulate-continual-bad-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let base = "name = \"t\"\ndomains = [\"door\"]\nmechanisms = 5\nm = 5\nn = 2\n";
+        for (text, why) in [
+            (format!("{base}retrain_every = 0\n"), "positive"),
+            (format!("{base}retrain_every = 2\nseed_start = 999999\n"), "overlap"),
+            (format!("{base}retrain_every = 2\n[door]\nstrategies = [\"random\"]\n"), "strategies"),
+            (format!("{base}retrain_every = 2\nrandom_per_mechansim = 3\n"), "random_per_mechansim"),
+        ] {
+            let path = dir.join("bad.toml");
+            std::fs::write(&path, text).unwrap();
+            let e = ContinualConfig::load(&path).unwrap_err().to_string();
+            assert!(e.contains(why), "{e}");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
