@@ -84,8 +84,7 @@ pub struct ContinualConfig {
 impl ContinualConfig {
     pub fn load(path: &Path) -> Result<Self, ExperimentError> {
         let shown = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|cause| ExperimentError::Read { path: shown.clone(), cause })?;
-        let c: ContinualConfig = toml::from_str(&text).map_err(|cause| ExperimentError::Toml { path: shown.clone(), cause })?;
+        let c: ContinualConfig = super::read_toml(path)?;
         c.config.validate()?;
         if c.mechanisms == 0 || c.m == 0 || c.n == 0 || c.retrain_every == 0 || c.domains.is_empty() {
             return Err(ExperimentError::Invalid {
@@ -106,18 +105,12 @@ impl ContinualConfig {
     }
 
     fn recipe(&self, domain: MechanismKind) -> Option<&DomainRecipe> {
-        match domain {
-            MechanismKind::Slider => self.slider.as_ref(),
-            MechanismKind::Door => self.door.as_ref(),
-        }
+        super::domain_recipe::pick(&self.slider, &self.door, domain)
     }
 
     /// The config `domain` runs and trains with: the file's, with `[domain.training]` on top.
     pub fn config_for(&self, domain: MechanismKind) -> Result<Config, ExperimentError> {
-        match self.recipe(domain) {
-            None => Ok(self.config.clone()),
-            Some(r) => r.config(&self.config, domain).map_err(|why| ExperimentError::Recipe { path: self.name.clone(), why }),
-        }
+        super::domain_recipe::domain_config(&self.config, self.recipe(domain), domain, &self.name)
     }
 
     pub fn out_dir(&self) -> PathBuf {

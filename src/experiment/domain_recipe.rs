@@ -41,6 +41,28 @@ impl DomainRecipe {
     }
 }
 
+/// `[slider]` or `[door]` of a file (experiment and continual files both carry the pair).
+pub fn pick<'a>(slider: &'a Option<DomainRecipe>, door: &'a Option<DomainRecipe>, domain: MechanismKind) -> Option<&'a DomainRecipe> {
+    match domain {
+        MechanismKind::Slider => slider.as_ref(),
+        MechanismKind::Door => door.as_ref(),
+    }
+}
+
+/// The config `domain` trains with: `config` with its recipe's training keys on top (`file`
+/// names the file in the error).
+pub fn domain_config(
+    config: &Config,
+    recipe: Option<&DomainRecipe>,
+    domain: MechanismKind,
+    file: &str,
+) -> Result<Config, super::ExperimentError> {
+    match recipe {
+        None => Ok(config.clone()),
+        Some(r) => r.config(config, domain).map_err(|why| super::ExperimentError::Recipe { path: file.to_string(), why }),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -280,6 +280,13 @@ pub fn train_to_checkpoint_from(
     Ok(logs)
 }
 
+/// A TOML file as `T` (an experiment or continual file), its path in the error.
+fn read_toml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ExperimentError> {
+    let shown = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|cause| ExperimentError::Read { path: shown.clone(), cause })?;
+    toml::from_str(&text).map_err(|cause| ExperimentError::Toml { path: shown, cause })
+}
+
 /// Collects in parallel, appending each finished mechanism to `log` (JSON lines) so that a
 /// killed run resumes where it stopped; mechanisms already in the log are not run again.
 pub fn collect(

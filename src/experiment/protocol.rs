@@ -89,8 +89,7 @@ pub struct ExperimentConfig {
 impl ExperimentConfig {
     pub fn load(path: &Path) -> Result<Self, ExperimentError> {
         let shown = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|cause| ExperimentError::Read { path: shown.clone(), cause })?;
-        let c: ExperimentConfig = toml::from_str(&text).map_err(|cause| ExperimentError::Toml { path: shown.clone(), cause })?;
+        let c: ExperimentConfig = super::read_toml(path)?;
         c.config.validate()?;
         if c.ls.is_empty() || c.models == 0 || c.n == 0 || c.m == 0 {
             return Err(ExperimentError::Invalid { path: shown, why: "ls, models, n and m must be non-empty / positive" });
@@ -107,10 +106,7 @@ impl ExperimentConfig {
     }
 
     fn recipe(&self, domain: MechanismKind) -> Option<&DomainRecipe> {
-        match domain {
-            MechanismKind::Slider => self.slider.as_ref(),
-            MechanismKind::Door => self.door.as_ref(),
-        }
+        super::domain_recipe::pick(&self.slider, &self.door, domain)
     }
 
     /// The data strategies of `domain`: its `[domain]` list, else the experiment's.
@@ -120,10 +116,7 @@ impl ExperimentConfig {
 
     /// The config `domain`'s models train with: the experiment's, with `[domain.training]` on top.
     pub fn config_for(&self, domain: MechanismKind) -> Result<Config, ExperimentError> {
-        match self.recipe(domain) {
-            None => Ok(self.config.clone()),
-            Some(r) => r.config(&self.config, domain).map_err(|why| ExperimentError::Recipe { path: self.name.clone(), why }),
-        }
+        super::domain_recipe::domain_config(&self.config, self.recipe(domain), domain, &self.name)
     }
 
     pub fn out_dir(&self) -> PathBuf {
