@@ -288,17 +288,21 @@ impl ContextRenderer {
             self.app.update();
             wait_for_gpu(self.app.world());
         }
-        // The last chunk's readbacks may already be in; otherwise keep pumping.
+        // The last chunk's readbacks may already be in; otherwise keep pumping (a renderer beside
+        // the explorer's window, `explore --continual`, can take dozens of updates on lavapipe).
         let mut images: Vec<Option<RgbImage>> = vec![None; slots.len()];
-        for _ in 0..16 {
+        for _ in 0..Self::PUMPS {
             if take_ready(&slots, &mut images)? {
                 return Ok(images.into_iter().flatten().collect());
             }
             self.app.update();
             wait_for_gpu(self.app.world());
         }
-        Err(RenderError::NoFrame { updates: 16 })
+        Err(RenderError::NoFrame { updates: Self::PUMPS })
     }
+
+    /// Updates a batch's last readbacks may take before the renderer gives up.
+    const PUMPS: usize = 128;
 
     /// Puts a chunk's scenes into the slots and switches idle slots off (each active view
     /// costs a full pass on a software renderer).
