@@ -17,6 +17,8 @@ use std::sync::mpsc::{Receiver, channel};
 
 /// What the loop is doing.
 enum Phase {
+    /// A resumed folder whose last block has no retrain yet: retrain after this many first.
+    Retrain(usize),
     /// Stream mechanism i's episode is shown (installed when `installed` is false).
     Stream {
         index: usize,
@@ -68,9 +70,15 @@ impl ContinualDriver {
                 view.curve.push(e.point(&lp.stream, lp.exp.retrain_every, cap));
             }
         }
-        let done = lp.done();
-        let phase = if done >= lp.exp.mechanisms { Phase::Done } else { Phase::Stream { index: done, installed: false } };
-        let net = lp.network(lp.prior_from(done.min(lp.exp.mechanisms.saturating_sub(1))))?;
+        let (done, n) = (lp.done(), lp.exp.mechanisms);
+        // The retrain the next mechanism (or the end) needs: the end's, or the next block's start.
+        let needed = if done >= n { n } else { lp.prior_from(done) };
+        let missing = needed > 0 && !lp.layout.checkpoint(lp.domain, needed).exists();
+        let (phase, net) = match (missing, done >= n) {
+            (true, _) => (Phase::Retrain(needed), None),
+            (false, true) => (Phase::Done, None),
+            (false, false) => (Phase::Stream { index: done, installed: false }, lp.network(needed)?),
+        };
         Ok((ContinualDriver { lp, phase, net }, view))
     }
 
@@ -95,6 +103,10 @@ impl ContinualDriver {
     fn tick(&mut self, state: &mut ExplorerState, view: &mut ContinualView) -> Result<(), String> {
         let (k, n) = (self.lp.exp.retrain_every, self.lp.exp.mechanisms);
         match &mut self.phase {
+            Phase::Retrain(m) => {
+                let m = *m;
+                self.start_training(m)?;
+            }
             Phase::Stream { index, installed } => {
                 let i = *index;
                 if !*installed || state.episode.is_none() {
