@@ -8,6 +8,8 @@ the ones whose inputs are committed). One script, one subcommand per figure kind
     scripts/figures.py scaling door docs/results/runs/door-scaling-faithful \
         docs/results/runs/door-scaling-paper-plus --out docs/results/figures   # against L
     scripts/figures.py table runs/experiments/paper-plus   # pooled + per-model markdown table
+    scripts/figures.py coverage slider runs/continual/continual/stream/slider.jsonl \
+        runs/open-slider/collect-log.jsonl          # what a closed loop's data hold
     scripts/figures.py continual docs/results/runs/continual \
         --open docs/results/runs/paper-plus/pooled.csv --out docs/results/figures   # closed vs open loop
 
@@ -418,6 +420,44 @@ def continual(folders, labels, open_loop, out):
         save(fig, out, f"continual-{domain}")
 
 
+def coverage_cells(results, domain):
+    """Cells of the action space an interaction list touches: sliders 12 pitch bins x the sign of
+    the motion, doors 12 hinge pitches x 3 radii x two halves of the angle."""
+    cells = set()
+    for x in results:
+        a = x["action"]
+        if a["policy"] != ("Prismatic" if domain == "slider" else "Revolute"):
+            continue
+        p = a["params"]
+        if domain == "slider":
+            cells.add((int((p[0] + math.pi) / (math.pi / 12)), p[1] > 0))
+        else:
+            cells.add((int(p[0] / (2 * math.pi / 12)), int((p[1] - 0.055) / (0.095 / 3)), p[2] < -0.785))
+    return len(cells)
+
+
+def coverage(domain, stream, collect_log, count):
+    """Interactions per mechanism, cells touched and the share of samples above half the
+    mechanism's best motion (its best in the open-loop data of the same seed): the closed loop's
+    stream file against `articulate collect`'s log."""
+    def lines(path):
+        with open(path) as f:
+            return [json.loads(l) for l in f if l.strip()]
+    closed = lines(stream)[:count]
+    opened = sorted(lines(collect_log), key=lambda r: r["index"])[:count]
+    best = [max(x["net_motion"] for x in o["results"]) for o in opened]
+    matched = "Prismatic" if domain == "slider" else "Revolute"
+    for name, recs in (("closed loop", closed), ("open loop", opened)):
+        n, cells, good = [], [], []
+        for r, b in zip(recs, best):
+            motions = [x["net_motion"] / b for x in r["results"] if x["action"]["policy"] == matched]
+            n.append(len(motions))
+            cells.append(coverage_cells(r["results"], domain))
+            good.append(sum(m > 0.5 for m in motions) / max(1, len(motions)))
+        print(f"{domain} {name}: {statistics.median(n):.0f} interactions per mechanism (median), "
+              f"{statistics.median(cells):.0f} cells, {statistics.mean(good):.0%} of samples above half the best")
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="what", required=True)
@@ -437,10 +477,15 @@ def main():
     c.add_argument("--labels", nargs="*", default=None)
     c.add_argument("--open", default="docs/results/runs/paper-plus/pooled.csv")
     c.add_argument("--out", default="docs/results/figures")
+    v = sub.add_parser("coverage", help="what a closed loop's data hold against open-loop data of the same seeds")
+    v.add_argument("domain", choices=sorted(NOUN))
+    v.add_argument("stream", help="stream/DOMAIN.jsonl of an articulate continual run")
+    v.add_argument("collect_log", help="collect-log.jsonl of articulate collect on the same seeds")
+    v.add_argument("--count", type=int, default=100)
     t = sub.add_parser("table", help="pooled and per-model markdown table of an experiment folder")
     t.add_argument("folder")
     args = p.parse_args()
-    if args.what != "table":
+    if args.what not in ("table", "coverage"):
         _plotting()
     if args.what == "paper":
         faithful, plus = read_pooled(args.faithful), read_pooled(args.plus)
@@ -453,6 +498,8 @@ def main():
     elif args.what == "continual":
         labels = args.labels or [os.path.basename(f.rstrip("/")) for f in args.folders]
         continual(args.folders, labels, args.open, args.out)
+    elif args.what == "coverage":
+        coverage(args.domain, args.stream, args.collect_log, args.count)
     elif args.what == "scaling":
         scaling(args.domain, args.out, args.faithful, args.paper_plus)
     else:

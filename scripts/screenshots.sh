@@ -30,3 +30,10 @@ shot explorer-door-side --steps 1 --domain door --seed 1000003 --agent cpp \
     --prior assets/priors/paper-plus-L100/door.safetensors --screenshots "$tmp/gif" --gif screenshots/cpp-door-session.gif \
     > "$tmp/gif.log" 2>&1 || { cat "$tmp/gif.log"; exit 1; }
 echo screenshots/cpp-door-session.gif
+# The closed loop live (experiments/continual/demo.toml from an empty folder): 17 stream
+# sliders, three retrains; the screenshot is the end, the GIF every 8th frame.
+"$bin" explore --headless --continual experiments/continual/demo.toml --continual-out "$tmp/continual-run" \
+    --steps 17 --screenshots "$tmp/continual" --gif screenshots/continual-session.gif \
+    > "$tmp/continual.log" 2>&1 || { cat "$tmp/continual.log"; exit 1; }
+cp "$tmp/continual/explorer-continual-slider.png" screenshots/
+echo screenshots/explorer-continual-slider.png screenshots/continual-session.gif
