@@ -95,7 +95,12 @@ impl ContinualDriver {
             }
         };
         let episode = self.lp.rules().episode(index, loaded.as_ref().map(|l| l.mean.clone())).map_err(|e| e.to_string())?;
+        let has_prior = loaded.is_some();
         state.install_episode(self.lp.mechanism(index).seed, episode, loaded);
+        if has_prior {
+            // The panel shows the file the prior came from (already encoded: nothing reloads it).
+            state.prior_path = self.lp.layout.checkpoint(self.lp.domain, self.lp.prior_from(index));
+        }
         Ok(())
     }
 
