@@ -21,10 +21,10 @@ use crate::episode::{CppFamilyOutcome, EvalOutcome, Plan};
 use crate::fsutil::write_atomic;
 use crate::gp::PriorMean;
 use crate::mechanism::{Mechanism, MechanismKind, rng_for, streams};
-use crate::prior::dataset::{Dataset, Sample};
+use crate::prior::dataset::Dataset;
+use crate::prior::load_checkpoint;
 use crate::prior::network::PriorNet;
 use crate::prior::train::EpochLog;
-use crate::prior::{NetworkPrior, load_checkpoint};
 use crate::render::{ContextRenderer, RgbImage};
 use crate::sim::InteractionResult;
 use rayon::prelude::*;
@@ -115,6 +115,16 @@ impl ContinualConfig {
 
     pub fn out_dir(&self) -> PathBuf {
         self.out.clone().unwrap_or_else(|| PathBuf::from("runs/continual").join(&self.name))
+    }
+
+    /// The retrain whose prior stream mechanism `index` meets: its block's start (0: none).
+    pub fn prior_from(&self, index: usize) -> usize {
+        (index / self.retrain_every) * self.retrain_every
+    }
+
+    /// Stream mechanism `index` of `domain`.
+    pub fn mechanism(&self, domain: MechanismKind, index: usize, config: &Config) -> Mechanism {
+        Mechanism::from_seed(domain, self.seed_start + index as u64, config)
     }
 
     /// The mechanism counts after which the prior is retrained and evaluated: K, 2K, … and the
@@ -258,11 +268,11 @@ impl Loop {
 
     /// The retrain whose prior stream mechanism `index` meets (0: none).
     pub fn prior_from(&self, index: usize) -> usize {
-        (index / self.exp.retrain_every) * self.exp.retrain_every
+        self.exp.prior_from(index)
     }
 
     pub fn mechanism(&self, index: usize) -> Mechanism {
-        Mechanism::from_seed(self.domain, self.exp.seed_start + index as u64, &self.config)
+        self.exp.mechanism(self.domain, index, &self.config)
     }
 
     fn renderer(&mut self) -> Result<&mut ContextRenderer, ExperimentError> {
@@ -293,13 +303,6 @@ impl Loop {
         Rules { exp: &self.exp, domain: self.domain, config: &self.config }
     }
 
-    /// The prior stream mechanism `index` meets, from the network of its block (None: no prior yet).
-    pub fn prior(&self, net: Option<&PriorNet>, image: &RgbImage) -> Result<Option<Arc<dyn PriorMean>>, ExperimentError> {
-        let Some(net) = net else { return Ok(None) };
-        let p = NetworkPrior::new(net, PolicyType::matched(self.domain), image, &self.config)?;
-        Ok(Some(Arc::new(p) as Arc<dyn PriorMean>))
-    }
-
     /// Runs the stream mechanisms of the block that starts at `start` that are not done yet,
     /// side by side, and appends each to the stream file.
     pub fn run_block(&mut self, start: usize, progress: &(dyn Fn(Progress) + Sync)) -> Result<(), ExperimentError> {
@@ -310,8 +313,14 @@ impl Loop {
         }
         let net = self.network(start)?;
         let mechs: Vec<Mechanism> = todo.iter().map(|&i| self.mechanism(i)).collect();
-        let images = self.renderer()?.render_context_batch(&mechs)?;
-        let priors: Vec<_> = images.iter().map(|img| self.prior(net.as_ref(), img)).collect::<Result<_, _>>()?;
+        // Before the first retrain there is no prior (GP-UCB), and nothing to render.
+        let priors: Vec<Option<Arc<dyn PriorMean>>> = match &net {
+            None => vec![None; todo.len()],
+            Some(net) => {
+                let images = self.renderer()?.render_context_batch(&mechs)?;
+                super::network_priors(net, self.domain, &images, &self.config)?.into_iter().map(Some).collect()
+            }
+        };
         let rules = self.rules();
         let records: Vec<StreamMechanism> = todo
             .par_iter()
@@ -354,21 +363,15 @@ impl Loop {
         let mechs: Vec<Mechanism> = recs.iter().map(|r| r.mechanism).collect();
         let images = self.renderer()?.render_context_batch(&mechs)?;
         let info = serde_json::json!({"continual": self.exp.name, "mechanisms": mechanisms, "git_hash": crate::GIT_HASH});
-        let mut ds = Dataset::new(self.domain, info);
-        for (r, img) in recs.iter().zip(images) {
-            ds.mechanisms.push(r.mechanism);
-            ds.images.push(img);
-            let matched = r.results.iter().filter(|x| x.action.policy == PolicyType::matched(self.domain));
-            ds.samples.extend(matched.map(|x| Sample {
-                mechanism: r.index,
-                policy: x.action.policy,
-                params: x.action.params.clone(),
-                net_motion: x.net_motion,
-                steps: x.steps,
-                displacement: Some(x.displacement),
-            }));
-        }
-        Ok(ds)
+        let policy = PolicyType::matched(self.domain);
+        let matched: Vec<super::CollectedMechanism> = recs
+            .into_iter()
+            .map(|r| {
+                let results = r.results.into_iter().filter(|x| x.action.policy == policy).collect();
+                super::CollectedMechanism { index: r.index, mechanism: r.mechanism, results }
+            })
+            .collect();
+        Ok(super::dataset_from(self.domain, info, &matched, images))
     }
 
     /// Retrains after `mechanisms` stream mechanisms (warm-started from the previous retrain's
@@ -407,19 +410,15 @@ impl Loop {
     /// The evaluation after `mechanisms`: read from its unit (`Ok`), or a job that needs no
     /// renderer (`Err`: the evaluation images are encoded here).
     pub fn evaluation_job(&mut self, mechanisms: usize, train_seconds: f64) -> Result<Result<Evaluation, EvaluationJob>, ExperimentError> {
-        let path = self.layout.evaluation(self.domain, mechanisms, self.exp.eval_seed_start);
-        if let Some(e) = read_json::<Evaluation>(&path) {
+        if let Some(e) = self.evaluation_on_disk(mechanisms) {
             return Ok(Ok(e));
         }
+        let path = self.evaluation_path(mechanisms);
         let t0 = std::time::Instant::now();
         let ckpt = self.layout.checkpoint(self.domain, mechanisms);
         let (net, info) = load_checkpoint(&ckpt, Some(self.domain), &self.config, tch::Device::Cpu)?;
         let images = self.eval_images()?;
-        let policy = PolicyType::matched(self.domain);
-        let priors: Vec<Arc<dyn PriorMean>> = images
-            .iter()
-            .map(|img| Ok(Arc::new(NetworkPrior::new(&net, policy, img, &self.config)?) as Arc<dyn PriorMean>))
-            .collect::<Result<_, crate::prior::PriorError>>()?;
+        let priors = super::network_priors(&net, self.domain, &images, &self.config)?;
         let spent = self.stream[..mechanisms].iter().map(|s| s.results.len()).sum();
         Ok(Err(EvaluationJob {
             priors,
@@ -436,12 +435,26 @@ impl Loop {
         }))
     }
 
+    fn evaluation_path(&self, mechanisms: usize) -> PathBuf {
+        self.layout.evaluation(self.domain, mechanisms, self.exp.eval_seed_start)
+    }
+
+    /// The evaluation after `mechanisms` on this run's evaluation seeds, if it was written.
+    pub fn evaluation_on_disk(&self, mechanisms: usize) -> Option<Evaluation> {
+        super::read_json(&self.evaluation_path(mechanisms))
+    }
+
+    /// GP-UCB on this run's evaluation seeds, if it was written.
+    pub fn baseline_on_disk(&self) -> Option<Vec<EvalOutcome>> {
+        super::read_json(&self.layout.baseline(self.domain, self.exp.eval_seed_start))
+    }
+
     /// GP-UCB on the evaluation mechanisms: the curve's "no prior" line.
     pub fn baseline(&self) -> Result<Vec<EvalOutcome>, ExperimentError> {
-        let path = self.layout.baseline(self.domain, self.exp.eval_seed_start);
-        if let Some(o) = read_json::<Vec<EvalOutcome>>(&path) {
+        if let Some(o) = self.baseline_on_disk() {
             return Ok(o);
         }
+        let path = self.layout.baseline(self.domain, self.exp.eval_seed_start);
         let spec = super::EvaluateSpec {
             domain: self.domain,
             agent: AgentKind::GpUcb,
@@ -493,10 +506,6 @@ pub struct RetrainJob {
 }
 
 impl RetrainJob {
-    pub fn epochs(&self) -> usize {
-        self.config.training.epochs
-    }
-
     /// Trains and writes the checkpoint; returns the seconds since the job was prepared.
     pub fn run(self, on_epoch: &mut dyn FnMut(&EpochLog)) -> Result<f64, ExperimentError> {
         let device = crate::prior::train::tch_device(self.config.training.device)?;
@@ -554,7 +563,7 @@ impl Rules<'_> {
     /// Stream mechanism `index`'s episode: GP-UCB before the first retrain (no prior), the
     /// configured agent with `prior` after it, on the agent's own plan capped at M.
     pub fn episode(&self, index: usize, prior: Option<Arc<dyn PriorMean>>) -> Result<crate::episode::Episode, ExperimentError> {
-        let m = Mechanism::from_seed(self.domain, self.exp.seed_start + index as u64, self.config);
+        let m = self.exp.mechanism(self.domain, index, self.config);
         let kind = if prior.is_some() { self.exp.agent } else { AgentKind::GpUcb };
         let session = Session::new(kind, m, self.config, prior, self.config.search.candidates_evaluate)?;
         let plan = Plan::for_agent(kind, self.exp.m, self.config.protocol.cpp_t_steps);
@@ -579,8 +588,8 @@ impl Rules<'_> {
             let action = Action::random(policy, &mut rng, &self.config.actions);
             results.push(crate::sim::execute(&session.mechanism, &action, self.config).map_err(crate::agent::AgentError::from)?);
         }
-        let k = self.exp.retrain_every;
-        Ok(StreamMechanism { index, mechanism: session.mechanism, agent: session.kind, prior_from: (index / k) * k, outcome, results })
+        let prior_from = self.exp.prior_from(index);
+        Ok(StreamMechanism { index, mechanism: session.mechanism, agent: session.kind, prior_from, outcome, results })
     }
 }
 
@@ -617,17 +626,6 @@ fn read_stream(path: &Path, max: usize) -> Result<Vec<StreamMechanism>, Experime
     Ok(out)
 }
 
-fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Option<T> {
-    let text = std::fs::read_to_string(path).ok()?;
-    match serde_json::from_str(&text) {
-        Ok(v) => Some(v),
-        Err(e) => {
-            tracing::warn!("{} does not parse ({e}); computing it again", path.display());
-            None
-        }
-    }
-}
-
 /// Runs (or resumes) the loop of every domain of `exp` (this shard's only, with `shard`), then
 /// writes the results unless sharded; returns each domain's curve.
 pub fn run(
@@ -648,13 +646,9 @@ pub fn run(
             continue;
         }
         let mut lp = Loop::open(exp, domain)?;
-        let baseline = if merge {
-            {
-                let path = lp.layout.baseline(domain, exp.eval_seed_start);
-                read_json(&path).ok_or_else(|| missing(&path))?
-            }
-        } else {
-            lp.baseline()?
+        let baseline = match merge {
+            true => lp.baseline_on_disk().ok_or_else(|| missing(&lp.layout.baseline(domain, exp.eval_seed_start)))?,
+            false => lp.baseline()?,
         };
         let evaluations = if merge { merged(&lp)? } else { lp.run(&|p| progress(domain, p))? };
         report.push(DomainReport { domain, baseline, evaluations, stream: lp.stream.clone() });
@@ -675,15 +669,7 @@ fn merged(lp: &Loop) -> Result<Vec<Evaluation>, ExperimentError> {
     if lp.done() < lp.exp.mechanisms {
         return Err(missing(&lp.layout.stream(lp.domain)));
     }
-    let seeds = lp.exp.eval_seed_start;
-    lp.exp
-        .retrain_points()
-        .iter()
-        .map(|&e| {
-            let path = lp.layout.evaluation(lp.domain, e, seeds);
-            read_json(&path).ok_or_else(|| missing(&path))
-        })
-        .collect()
+    lp.exp.retrain_points().iter().map(|&e| lp.evaluation_on_disk(e).ok_or_else(|| missing(&lp.evaluation_path(e)))).collect()
 }
 
 struct DomainReport {

@@ -123,6 +123,17 @@ pub fn mechanism_priors(
     Ok(images.iter().map(encode).collect::<Result<_, _>>()?)
 }
 
+/// Each image's prior from one network (the protocol's and the closed loop's evaluations).
+pub fn network_priors(
+    net: &crate::prior::network::PriorNet,
+    domain: MechanismKind,
+    images: &[crate::render::RgbImage],
+    config: &Config,
+) -> Result<Vec<Arc<dyn PriorMean>>, crate::prior::PriorError> {
+    let policy = crate::action::PolicyType::matched(domain);
+    images.iter().map(|img| Ok(Arc::new(crate::prior::NetworkPrior::new(net, policy, img, config)?) as Arc<dyn PriorMean>)).collect()
+}
+
 /// CPP, NN-only and CPP-T on the same mechanisms from one CPP session each
 /// ([`crate::episode::evaluate_cpp_family`]); `priors[i]` as in [`evaluate`].
 pub fn evaluate_cpp_family(
@@ -278,6 +289,19 @@ pub fn train_to_checkpoint_from(
         .collect();
     crate::fsutil::write_atomic(&path.with_extension("csv"), &csv)?;
     Ok(logs)
+}
+
+/// A results piece written earlier (a unit, an evaluation), or None when there is none; a file
+/// that does not parse is warned about and computed again.
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Option<T> {
+    let text = std::fs::read_to_string(path).ok()?;
+    match serde_json::from_str(&text) {
+        Ok(v) => Some(v),
+        Err(e) => {
+            tracing::warn!("{} does not parse ({e}); computing it again", path.display());
+            None
+        }
+    }
 }
 
 /// A TOML file as `T` (an experiment or continual file), its path in the error.

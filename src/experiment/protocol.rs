@@ -7,20 +7,17 @@
 //! restarts where it stopped, with nothing lost or duplicated.
 
 use super::{CollectSpec, EvaluateSpec, Strategy, Summary, evaluate};
-use crate::action::PolicyType;
 use crate::agent::AgentKind;
 use crate::config::Config;
 use crate::episode::{CppFamilyOutcome, EvalOutcome};
 use crate::fsutil::write_atomic;
-use crate::gp::PriorMean;
 use crate::mechanism::{Mechanism, MechanismKind};
 use crate::prior::dataset::Dataset;
-use crate::prior::{NetworkPrior, load_checkpoint};
+use crate::prior::load_checkpoint;
 use crate::render::{ContextRenderer, RgbImage};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 use super::ExperimentError;
 use super::domain_recipe::DomainRecipe;
@@ -407,11 +404,7 @@ impl Runner<'_> {
         let t0 = std::time::Instant::now();
         let images = self.eval_images(domain)?;
         let (net, _) = load_checkpoint(ckpt, Some(domain), config, tch::Device::Cpu)?;
-        let policy = PolicyType::matched(domain);
-        let priors: Vec<Arc<dyn PriorMean>> = images
-            .iter()
-            .map(|img| Ok(Arc::new(NetworkPrior::new(&net, policy, img, config)?) as Arc<dyn PriorMean>))
-            .collect::<Result<_, crate::prior::PriorError>>()?;
+        let priors = super::network_priors(&net, domain, &images, config)?;
         let outcomes = super::evaluate_cpp_family(domain, exp.eval_seed_start, exp.n, config.protocol.cpp_t_steps, config, &priors)?;
         let seconds = t0.elapsed().as_secs_f64();
         note_time(&self.layout.out, "evaluate-prior-agents", tag, Some(l), seconds)?;
@@ -581,17 +574,9 @@ fn timing_totals(out: &Path) -> (serde_json::Map<String, serde_json::Value>, usi
     (totals, unreadable)
 }
 
-/// A cached unit, or None when there is none; a file that does not parse is warned about and
-/// computed again.
+/// A cached unit, or None when there is none (see `read_json`).
 fn read_unit(path: &Path) -> Option<Unit> {
-    let text = std::fs::read_to_string(path).ok()?;
-    match serde_json::from_str(&text) {
-        Ok(u) => Some(u),
-        Err(e) => {
-            tracing::warn!("{} does not parse ({e}); computing it again", path.display());
-            None
-        }
-    }
+    super::read_json(path)
 }
 
 /// Loads a unit from `path`, or computes and writes it.

@@ -61,16 +61,16 @@ pub struct ContinualView {
 
 impl ContinualDriver {
     /// The loop resumed from its output folder: the first missing stream mechanism is next.
-    pub fn new(mut lp: Loop) -> Result<(Self, ContinualView), crate::experiment::ExperimentError> {
-        let mut view = ContinualView::default();
-        let cap = lp.config.protocol.max_interactions;
-        let done = lp.done();
-        for m in lp.exp.retrain_points().into_iter().filter(|&m| m <= done) {
-            if let Ok(Ok(e)) = lp.evaluation_job(m, 0.0) {
-                view.curve.push(e.point(&lp.stream, lp.exp.retrain_every, cap));
-            }
-        }
+    pub fn new(lp: Loop) -> Result<(Self, ContinualView), crate::experiment::ExperimentError> {
         let (done, n) = (lp.done(), lp.exp.mechanisms);
+        let cap = lp.config.protocol.max_interactions;
+        // What is on disk only: the curve so far and GP-UCB's line once a batch run measured it.
+        let curve = lp.exp.retrain_points().into_iter().filter(|&m| m <= done).filter_map(|m| lp.evaluation_on_disk(m));
+        let view = ContinualView {
+            curve: curve.map(|e| e.point(&lp.stream, lp.exp.retrain_every, cap)).collect(),
+            gp_ucb_median: lp.baseline_on_disk().map(|o| crate::experiment::Summary::of(&o, cap).median),
+            ..default()
+        };
         // The retrain the next mechanism (or the end) needs: the end's, or the next block's start.
         let needed = if done >= n { n } else { lp.prior_from(done) };
         let missing = needed > 0 && !lp.layout.checkpoint(lp.domain, needed).exists();

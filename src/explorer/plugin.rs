@@ -68,9 +68,7 @@ impl Plugin for ContinualPlugin {
         use continual::{ContinualDriver, ContinualView};
         let opened = crate::experiment::continual::Loop::open(&self.exp, self.domain).and_then(ContinualDriver::new);
         match opened {
-            Ok((driver, mut view)) => {
-                let baseline = driver_baseline(&self.exp, self.domain);
-                view.gp_ucb_median = baseline;
+            Ok((driver, view)) => {
                 app.insert_non_send(driver).insert_resource(view);
             }
             Err(e) => {
@@ -80,14 +78,6 @@ impl Plugin for ContinualPlugin {
         app.add_systems(Update, continual::continual_system.after(advance_simulation).in_set(ExplorerSet::Simulate))
             .add_systems(EguiPrimaryContextPass, continual_panel_system.after(ui::panel_system));
     }
-}
-
-/// GP-UCB's median on the loop's evaluation mechanisms, when a batch run has measured it.
-fn driver_baseline(exp: &crate::experiment::continual::ContinualConfig, domain: crate::mechanism::MechanismKind) -> Option<f64> {
-    let layout = crate::experiment::continual::Layout { out: exp.out_dir() };
-    let text = std::fs::read_to_string(layout.baseline(domain, exp.eval_seed_start)).ok()?;
-    let outcomes: Vec<crate::episode::EvalOutcome> = serde_json::from_str(&text).ok()?;
-    Some(crate::experiment::Summary::of(&outcomes, exp.config.protocol.max_interactions).median)
 }
 
 fn continual_panel_system(
