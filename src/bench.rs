@@ -258,22 +258,34 @@ fn gp_linalg(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
     Ok(())
 }
 
+/// Context images in the reference style, the realistic style and the realistic style
+/// randomised (`render_context_ms`: pipelined, 100 images; `_single_ms`: one at a time).
 fn render(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
-    let t0 = Instant::now();
-    let mut renderer = ContextRenderer::new(config)?;
-    let first = Mechanism::from_seed(MechanismKind::Slider, 0, config);
-    renderer.render_context(&first)?;
-    out.insert("render_startup_ms".into(), json!(t0.elapsed().as_secs_f64() * 1e3));
-    let batch: Vec<Mechanism> =
-        (0..50u64).flat_map(|seed| [MechanismKind::Slider, MechanismKind::Door].map(|k| Mechanism::from_seed(k, seed, config))).collect();
-    let t0 = Instant::now();
-    std::hint::black_box(renderer.render_context_batch(&batch)?);
-    out.insert("render_context_ms".into(), json!(t0.elapsed().as_secs_f64() * 1e3 / batch.len() as f64));
-    let t0 = Instant::now();
-    for m in &batch[..20] {
-        std::hint::black_box(renderer.render_context(m)?);
+    use articulate::config::{Randomise, RenderStyle};
+    let realistic = |randomise: Option<Randomise>| {
+        let mut c = config.clone();
+        c.render.style = RenderStyle::Realistic;
+        c.render.randomise = randomise;
+        c
+    };
+    let styles = [("", config.clone()), ("realistic_", realistic(None)), ("randomised_", realistic(Some(Randomise::default())))];
+    for (prefix, config) in &styles {
+        let t0 = Instant::now();
+        let mut renderer = ContextRenderer::new(config)?;
+        let first = Mechanism::from_seed(MechanismKind::Slider, 0, config);
+        renderer.render_context(&first)?;
+        out.insert(format!("{prefix}render_startup_ms"), json!(t0.elapsed().as_secs_f64() * 1e3));
+        let batch: Vec<Mechanism> =
+            (0..50u64).flat_map(|seed| [MechanismKind::Slider, MechanismKind::Door].map(|k| Mechanism::from_seed(k, seed, config))).collect();
+        let t0 = Instant::now();
+        std::hint::black_box(renderer.render_context_batch(&batch)?);
+        out.insert(format!("{prefix}render_context_ms"), json!(t0.elapsed().as_secs_f64() * 1e3 / batch.len() as f64));
+        let t0 = Instant::now();
+        for m in &batch[..20] {
+            std::hint::black_box(renderer.render_context(m)?);
+        }
+        out.insert(format!("{prefix}render_context_single_ms"), json!(t0.elapsed().as_secs_f64() * 1e3 / 20.0));
     }
-    out.insert("render_context_single_ms".into(), json!(t0.elapsed().as_secs_f64() * 1e3 / 20.0));
     Ok(())
 }
 

@@ -4,6 +4,9 @@
 //! may override any subset; unknown keys are rejected so that a typo never silently falls back to
 //! a default. Deviations from the reference are named options, never changed defaults.
 
+pub mod render;
+
+pub use render::{Randomise, RenderConfig, RenderStyle};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -36,6 +39,8 @@ pub struct Config {
     pub network: NetworkConfig,
     pub training: TrainingConfig,
     pub protocol: ProtocolConfig,
+    /// How images are drawn (the reference's flat palette unless named otherwise).
+    pub render: RenderConfig,
 }
 
 /// §2.1, §2.4: the board every mechanism sits on.
@@ -619,6 +624,7 @@ impl Config {
 
     /// Rejects values that would make the simulation or the GP meaningless.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        self.render.validate()?;
         check_positive("busybox.width", self.busybox.width)?;
         check_positive("busybox.height", self.busybox.height)?;
         check_positive("physics.dt", self.physics.dt)?;

@@ -339,6 +339,48 @@ mod render {
             assert_eq!(together[i], renderer.render_context(m).unwrap(), "batch image {i} differs from its single render");
         }
     }
+    /// The realistic style (#28) goes through the same camera model, is a function of the seed
+    /// (alone or in a batch), and randomisation really changes what colour says.
+    #[test]
+    fn realistic_images_follow_the_camera_model_and_the_seed() {
+        use articulate::config::{Randomise, RenderStyle};
+        let mut c = Config::default();
+        c.render.style = RenderStyle::Realistic;
+        let mut renderer = ContextRenderer::new(&c).expect("a GPU adapter (mesa-vulkan-drivers)");
+        let reddish = |p: [u8; 3]| p[0] > 120 && (p[1] as u32 + p[2] as u32) < p[0] as u32;
+        for seed in 0..4u64 {
+            let m = Mechanism::from_seed(MechanismKind::Slider, seed, &c);
+            let MechanismParams::Slider(s) = m.params else { unreachable!() };
+            let full = renderer.render_full(&m).unwrap();
+            let reds: Vec<(u32, u32)> = (0..full.height)
+                .flat_map(|r| (0..full.width).map(move |col| (col, r)))
+                .filter(|&(col, r)| reddish(full.pixel(col, r)))
+                .collect();
+            assert!(reds.len() > 5, "slider {seed}: the red handle is lit and visible");
+            let n = reds.len() as f64;
+            let (cu, cv) = reds.iter().fold((0.0, 0.0), |a, &(col, r)| {
+                let (u, v) = model_uv(&c, col, r);
+                (a.0 + u / n, a.1 + v / n)
+            });
+            let (pu, pv) = project(&c, geometry::slider_handle_centre(&c, &s));
+            assert!(((cu - pu).powi(2) + (cv - pv).powi(2)).sqrt() < 2.0, "slider {seed}: handle at {cu:.1},{cv:.1}, model {pu:.1},{pv:.1}");
+            // Shaded and antialiased: far more colours than the flat palette's handful.
+            let colours: std::collections::HashSet<[u8; 3]> = full.data.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect();
+            assert!(colours.len() > 200, "slider {seed}: only {} colours", colours.len());
+        }
+        c.render.randomise = Some(Randomise::default());
+        let mut renderer = ContextRenderer::new(&c).unwrap();
+        let batch: Vec<Mechanism> =
+            (0..20u64).map(|s| Mechanism::from_seed(if s % 2 == 0 { MechanismKind::Slider } else { MechanismKind::Door }, s, &c)).collect();
+        let together = renderer.render_context_batch(&batch).unwrap();
+        for (i, m) in batch.iter().enumerate().step_by(3) {
+            assert_eq!(together[i], renderer.render_context(m).unwrap(), "randomised image {i} differs from its single render");
+        }
+        // The board's centre pixel changes colour from mechanism to mechanism.
+        let centres: std::collections::HashSet<[u8; 3]> = together.iter().map(|img| img.pixel(58, 20)).collect();
+        assert!(centres.len() > 10, "randomised boards: {} distinct colours in 20", centres.len());
+    }
+
     /// `training.augment = "symmetry"` is exact: an augmented image is (up to resampling at
     /// edges) the render of the transformed mechanism, and the transformed action moves the
     /// transformed mechanism as far as the original action moved the original, along the

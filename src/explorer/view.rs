@@ -160,7 +160,8 @@ pub fn draw_paths(state: Res<ExplorerState>, mut gizmos: Gizmos) {
     }
 }
 
-/// The network's view: the flat-colour busybox through the reference camera, rendered into an
+/// The network's view: the busybox through the reference camera in the configured style (flat
+/// colours unless `[render]` says realistic), rendered into an
 /// image that the panel shows enlarged (render layer 1, invisible to the 3D view).
 #[derive(Resource)]
 pub struct ContextView {
@@ -171,7 +172,7 @@ pub struct ContextView {
 
 pub fn setup_context_view(world: &mut World) {
     let config = world.resource::<ExplorerState>().config.clone();
-    crate::render::insert_context_assets(world, &config);
+    crate::render::insert_scene_assets(world, &config);
     let target = crate::render::new_target_image(&mut world.resource_mut::<Assets<Image>>(), config.camera.width, config.camera.height);
     let cam = crate::render::spawn_context_camera(world, &config, target.clone(), 0);
     if let Some(mut c) = world.get_mut::<Camera>(cam) {
@@ -190,9 +191,8 @@ pub fn sync_context_view(world: &mut World) {
     if world.resource::<ContextView>().shown == Some(m) {
         return;
     }
-    crate::render::clear_flat_scene(world, 0);
-    crate::render::spawn_flat_scene(world, &m, &config, 0);
-    world.resource_mut::<ContextView>().shown = Some(m);
     let cam = world.resource::<ContextView>().camera;
+    crate::render::spawn_context_scene(world, &m, &config, 0, cam);
+    world.resource_mut::<ContextView>().shown = Some(m);
     super::on_demand::request_render(world, cam);
 }

@@ -2,12 +2,17 @@
 //! bevy's renderer (wgpu) into an offscreen texture and read back, with no window.
 //!
 //! [`ContextRenderer`] keeps one bevy app alive and renders mechanism after mechanism: only the
-//! scene entities change between images. Materials are flat and unlit, MSAA is off and there
-//! is no tonemapping or dithering, so every pixel is exactly one palette colour.
+//! scene entities change between images. In the reference style (the default) materials are
+//! flat and unlit, MSAA is off and there is no tonemapping or dithering, so every pixel is
+//! exactly one palette colour. The realistic style (`[render] style = "realistic"`, `realistic`)
+//! draws the same geometry lit, shadowed and textured, its look (`look`) drawn from the seed.
 
+pub mod look;
+pub mod realistic;
 pub mod scene;
+pub mod texture;
 
-use crate::config::Config;
+use crate::config::{Config, RenderStyle};
 use crate::mechanism::Mechanism;
 use bevy::app::PluginsState;
 use bevy::asset::RenderAssetUsages;
@@ -230,10 +235,21 @@ pub struct ContextRenderer {
     warmed_up: bool,
 }
 
-/// Whether a frame shows the busybox (a blank frame, black or sky, does not).
+/// Whether a frame shows the busybox (a blank frame, black or sky, does not): in the reference
+/// style an eighth of its pixels are the board's colour; in the realistic style, whose board
+/// colour varies, an eighth differ from the top-left pixel (a blank frame is one colour).
 pub fn shows_board(img: &RgbImage, config: &Config) -> bool {
-    let board = Role::Board.flat_rgb(config);
-    img.data.chunks_exact(3).filter(|p| *p == board).count() > (img.width * img.height / 8) as usize
+    let wanted = (img.width * img.height / 8) as usize;
+    match config.render.style {
+        RenderStyle::Reference => {
+            let board = Role::Board.flat_rgb(config);
+            img.data.chunks_exact(3).filter(|p| *p == board).count() > wanted
+        }
+        RenderStyle::Realistic => {
+            let corner = &img.data[..3.min(img.data.len())];
+            img.data.chunks_exact(3).filter(|p| *p != corner).count() > wanted
+        }
+    }
 }
 
 /// Background colour outside the busybox (never part of the network's crop).
@@ -241,7 +257,7 @@ pub const SKY: [u8; 3] = [200, 214, 229];
 
 /// Which slot a context-scene entity belongs to (so the next mechanism can replace it).
 #[derive(Component)]
-struct Slot(usize);
+pub(crate) struct Slot(pub(crate) usize);
 
 impl ContextRenderer {
     /// Mechanisms rendered per frame.
@@ -256,7 +272,7 @@ impl ContextRenderer {
         })?;
         finish_app(&mut app)?;
         let world = app.world_mut();
-        insert_context_assets(world, config);
+        insert_scene_assets(world, config);
         let mut targets = Vec::new();
         let mut cameras = Vec::new();
         for slot in 0..Self::SLOTS {
@@ -268,9 +284,7 @@ impl ContextRenderer {
     }
 
     fn set_scene(&mut self, slot: usize, m: &Mechanism) {
-        let world = self.app.world_mut();
-        clear_flat_scene(world, slot);
-        spawn_flat_scene(world, m, &self.config, slot);
+        spawn_context_scene(self.app.world_mut(), m, &self.config, slot, self.cameras[slot]);
     }
 
     /// Full 205 × 154 frames of many mechanisms, [`Self::SLOTS`] per rendered frame.
@@ -353,6 +367,26 @@ impl ContextRenderer {
     }
 }
 
+/// The meshes and materials the configured style's scenes use.
+pub fn insert_scene_assets(world: &mut World, config: &Config) {
+    insert_context_assets(world, config);
+    if config.render.style == RenderStyle::Realistic {
+        realistic::insert_realistic_assets(world, config);
+    }
+}
+
+/// Replaces `slot`'s scene with `m` in the configured style (the realistic style also poses
+/// `camera`, whose pose, background and fill are part of the look).
+pub fn spawn_context_scene(world: &mut World, m: &Mechanism, config: &Config, slot: usize, camera: Entity) {
+    clear_flat_scene(world, slot);
+    match config.render.style {
+        RenderStyle::Reference => spawn_flat_scene(world, m, config, slot),
+        RenderStyle::Realistic => {
+            realistic::spawn_realistic_scene(world, m, config, slot, camera);
+        }
+    }
+}
+
 /// The flat-colour meshes and materials every context scene uses.
 pub fn insert_context_assets(world: &mut World, config: &Config) {
     let cube = world.resource_mut::<Assets<Mesh>>().add(Cuboid::new(1.0, 1.0, 1.0));
@@ -394,14 +428,18 @@ pub fn spawn_context_camera(world: &mut World, config: &Config, target: Handle<I
                 ..default()
             }),
             Transform::from_translation(eye).looking_at(look, Vec3::Z),
-            Msaa::Off,
-            Tonemapping::None,
-            DebandDither::Disabled,
             RenderLayers::layer(slot + 1),
             // GPU-driven indirect drawing adds compute passes per view, which dominate
             // small frames on a software rasteriser.
             bevy::render::view::NoIndirectDrawing,
         ))
+        .insert(match config.render.style {
+            RenderStyle::Reference => (Msaa::Off, Tonemapping::None, DebandDither::Disabled),
+            RenderStyle::Realistic => {
+                let msaa = if config.render.msaa == 4 { Msaa::Sample4 } else { Msaa::Off };
+                (msaa, Tonemapping::TonyMcMapface, DebandDither::Disabled)
+            }
+        })
         .id()
 }
 

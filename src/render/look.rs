@@ -1,0 +1,352 @@
+//! What a realistic image of one mechanism looks like — camera pose, key light, ambient fill,
+//! every surface's colour and finish, background and distractors — as plain data drawn from the
+//! mechanism's seed. The bevy side (`realistic`) only spawns it, so the explorer's 3D view and
+//! the context renderer agree, and the same seed always gives the same look.
+
+use super::scene::{Role, Shape};
+use crate::config::{Config, Randomise};
+use crate::mechanism::{BoardBox, Mechanism, MechanismParams, geometry, rng_for};
+use bevy::math::{DQuat, DVec3};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+/// RNG stream of the look (beside `mechanism::streams`; far from them so none ever collides).
+const LOOK_STREAM: u64 = 0x4c4f_4f4b;
+
+/// How a surface scatters light; each has its own procedural texture (`texture`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Finish {
+    /// Matte paint with faint mottling.
+    Paint,
+    /// Wood grain along the surface's u axis.
+    Wood,
+    /// Brushed metal: streaks along u, low roughness, metallic.
+    Metal,
+    /// Smooth plastic with fine speckle.
+    Plastic,
+}
+
+impl Finish {
+    /// (perceptual roughness, metallic) of bevy's standard material.
+    pub fn pbr(self) -> (f32, f32) {
+        match self {
+            Finish::Paint => (0.8, 0.0),
+            Finish::Wood => (0.7, 0.0),
+            Finish::Metal => (0.35, 0.85),
+            Finish::Plastic => (0.45, 0.0),
+        }
+    }
+}
+
+/// One surface: base colour (sRGB in [0, 1]), finish and the seed of its texture.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Surface {
+    pub colour: [f64; 3],
+    pub finish: Finish,
+    pub texture_seed: u64,
+}
+
+/// A static object on the board that is not part of the mechanism (it never moves).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Distractor {
+    pub shape: Shape,
+    pub translation: DVec3,
+    pub rotation: DQuat,
+    pub surface: Surface,
+}
+
+/// The key light: the direction towards it (unit, world), illuminance and colour (linear-ish RGB).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KeyLight {
+    pub toward: DVec3,
+    pub lux: f64,
+    pub colour: [f64; 3],
+}
+
+/// Everything a realistic render of one mechanism needs beyond its geometry.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Look {
+    pub eye: DVec3,
+    /// The camera's orientation (it looks along its −z, bevy's convention).
+    pub rotation: DQuat,
+    pub light: KeyLight,
+    pub ambient: f64,
+    pub background: [f64; 3],
+    pub floor: Surface,
+    surfaces: [(Role, Surface); 6],
+    pub distractors: Vec<Distractor>,
+}
+
+impl Look {
+    /// The look of `m` under `config.render`: randomised if `randomise` is set, else fixed.
+    pub fn of(m: &Mechanism, config: &Config) -> Look {
+        match &config.render.randomise {
+            None => Look::fixed(m, config),
+            Some(r) => Look::randomised(m, config, r),
+        }
+    }
+
+    /// The surface of a role.
+    pub fn surface(&self, role: Role) -> Surface {
+        self.surfaces.iter().find(|(r, _)| *r == role).map(|(_, s)| *s).unwrap_or(self.surfaces[0].1)
+    }
+
+    /// The reference's colours and camera, lit from the upper left, no distractors.
+    fn fixed(m: &Mechanism, config: &Config) -> Look {
+        let seed = m.seed;
+        let surface = |role: Role, finish, k: u64| Surface { colour: role.colour(config), finish, texture_seed: seed ^ k };
+        let surfaces = [
+            (Role::Board, surface(Role::Board, Finish::Wood, 1)),
+            (Role::Base, surface(Role::Base, Finish::Wood, 2)),
+            (Role::Track, surface(Role::Track, Finish::Metal, 3)),
+            (Role::SliderHandle, surface(Role::SliderHandle, Finish::Plastic, 4)),
+            (Role::DoorPlate, surface(Role::DoorPlate, Finish::Paint, 5)),
+            (Role::DoorHandle, surface(Role::DoorHandle, Finish::Metal, 6)),
+        ];
+        let (eye, rotation) = reference_pose(config);
+        Look {
+            eye,
+            rotation,
+            light: KeyLight { toward: light_direction(25.0, 40.0), lux: 4500.0, colour: kelvin_rgb(5500.0) },
+            ambient: 350.0,
+            background: super::SKY.map(|c| c as f64 / 255.0),
+            floor: Surface { colour: [0.38, 0.43, 0.52], finish: Finish::Paint, texture_seed: seed ^ 7 },
+            surfaces,
+            distractors: vec![],
+        }
+    }
+
+    /// Every range of `r` drawn in a fixed order from the mechanism's own look stream.
+    fn randomised(m: &Mechanism, config: &Config, r: &Randomise) -> Look {
+        let mut fixed = Look::fixed(m, config);
+        let mut rng = rng_for(m.seed ^ r.seed.rotate_left(32), LOOK_STREAM + m.kind() as u64);
+        let range = |rng: &mut ChaCha8Rng, b: [f64; 2]| if b[0] < b[1] { rng.random_range(b[0]..b[1]) } else { b[0] };
+        let (az, el) = (range(&mut rng, r.light_azimuth_deg), range(&mut rng, r.light_elevation_deg));
+        let light = KeyLight {
+            toward: light_direction(az, el),
+            lux: range(&mut rng, r.light_lux),
+            colour: kelvin_rgb(range(&mut rng, r.colour_temperature_k)),
+        };
+        let ambient = range(&mut rng, r.ambient);
+        let (eye, rotation) = jittered_pose(config, r, &mut rng);
+        let mut look = Look { eye, rotation, light, ambient, ..fixed.clone() };
+        if r.colours {
+            for (role, s) in fixed.surfaces.iter_mut() {
+                *s = random_surface(&mut rng, *role);
+            }
+            look.surfaces = fixed.surfaces;
+        }
+        if r.background {
+            look.background = hsv(rng.random_range(0.0..1.0), rng.random_range(0.0..0.5), rng.random_range(0.3..0.95));
+            look.floor = Surface {
+                colour: hsv(rng.random_range(0.0..1.0), rng.random_range(0.0..0.6), rng.random_range(0.15..0.7)),
+                finish: [Finish::Paint, Finish::Wood][rng.random_range(0..2)],
+                texture_seed: rng.random(),
+            };
+        }
+        let count = rng.random_range(r.distractors[0]..=r.distractors[1]);
+        look.distractors = distractors(m, config, count, &mut rng);
+        look
+    }
+}
+
+/// The reference camera: at `camera.eye`, looking at `camera.target`, +z up.
+pub fn reference_pose(config: &Config) -> (DVec3, DQuat) {
+    let eye = DVec3::from_array(config.camera.eye);
+    let target = DVec3::from_array(config.camera.target);
+    (eye, look_rotation(target - eye, DVec3::Z))
+}
+
+/// The rotation whose −z is `forward` and whose y is as close to `up` as it can be.
+fn look_rotation(forward: DVec3, up: DVec3) -> DQuat {
+    let back = -forward.normalize();
+    let right = up.cross(back).normalize();
+    let up = back.cross(right);
+    DQuat::from_mat3(&bevy::math::DMat3::from_cols(right, up, back))
+}
+
+fn jittered_pose(config: &Config, r: &Randomise, rng: &mut ChaCha8Rng) -> (DVec3, DQuat) {
+    let (eye, rotation) = reference_pose(config);
+    let mut sym = |a: f64| if a > 0.0 { rng.random_range(-a..a) } else { 0.0 };
+    let shift = DVec3::new(sym(r.camera_shift_m), sym(r.camera_shift_m), sym(r.camera_shift_m));
+    let t = r.camera_turn_deg.to_radians();
+    let turn = DQuat::from_euler(bevy::math::EulerRot::YXZ, sym(t), sym(t), sym(t));
+    (eye + shift, rotation * turn)
+}
+
+/// Unit vector towards a light at azimuth `az` (0: the camera's side, +y; positive towards +x)
+/// and elevation `el` above the horizontal, degrees.
+pub fn light_direction(az: f64, el: f64) -> DVec3 {
+    let (az, el) = (az.to_radians(), el.to_radians());
+    DVec3::new(az.sin() * el.cos(), az.cos() * el.cos(), el.sin())
+}
+
+/// A blackbody's colour at `kelvin`, normalised so its largest channel is 1 (Tanner Helland's
+/// fit, good to a few per cent from 1,000 to 40,000 K).
+pub fn kelvin_rgb(kelvin: f64) -> [f64; 3] {
+    let t = kelvin / 100.0;
+    let r = if t <= 66.0 { 255.0 } else { 329.698_727_446 * (t - 60.0).powf(-0.133_204_759_2) };
+    let g = if t <= 66.0 { 99.470_802_586_1 * t.ln() - 161.119_568_166_1 } else { 288.122_169_528_3 * (t - 60.0).powf(-0.075_514_849_2) };
+    let b = if t >= 66.0 {
+        255.0
+    } else if t <= 19.0 {
+        0.0
+    } else {
+        138.517_731_223_1 * (t - 10.0).ln() - 305.044_792_730_7
+    };
+    let c = [r, g, b].map(|v: f64| v.clamp(0.0, 255.0));
+    let max = c.iter().cloned().fold(1.0, f64::max);
+    c.map(|v| v / max)
+}
+
+/// HSV (each in [0, 1]) to RGB.
+pub fn hsv(h: f64, s: f64, v: f64) -> [f64; 3] {
+    let h6 = (h.rem_euclid(1.0)) * 6.0;
+    let f = h6 - h6.floor();
+    let (p, q, t) = (v * (1.0 - s), v * (1.0 - s * f), v * (1.0 - s * (1.0 - f)));
+    match h6 as u32 {
+        0 => [v, t, p],
+        1 => [q, v, p],
+        2 => [p, v, t],
+        3 => [p, q, v],
+        4 => [t, p, v],
+        _ => [v, p, q],
+    }
+}
+
+/// A surface drawn with no regard to the mechanism's kind: the board and base are wood or
+/// paint, every part of the mechanism paint, plastic or metal, any hue.
+fn random_surface(rng: &mut ChaCha8Rng, role: Role) -> Surface {
+    let finish = match role {
+        Role::Board | Role::Base => [Finish::Wood, Finish::Paint][rng.random_range(0..2)],
+        _ => [Finish::Paint, Finish::Plastic, Finish::Metal][rng.random_range(0..3)],
+    };
+    let colour = match finish {
+        // Natural wood: hues from yellow to red-brown.
+        Finish::Wood => hsv(rng.random_range(0.03..0.12), rng.random_range(0.3..0.7), rng.random_range(0.35..0.9)),
+        Finish::Metal => hsv(rng.random_range(0.0..1.0), rng.random_range(0.0..0.25), rng.random_range(0.45..0.9)),
+        _ => hsv(rng.random_range(0.0..1.0), rng.random_range(0.0..1.0), rng.random_range(0.15..0.95)),
+    };
+    Surface { colour, finish, texture_seed: rng.random() }
+}
+
+/// Where the mechanism is on the board (its own box, and for a door the swept half-plane in
+/// front of it is irrelevant: distractors sit flat on the board's face).
+fn footprint(m: &Mechanism, config: &Config) -> BoardBox {
+    match &m.params {
+        MechanismParams::Slider(s) => s.bounding_box(config),
+        MechanismParams::Door(d) => d.bounding_box(),
+    }
+}
+
+/// `count` boxes or cylinders on the board's face, clear of the mechanism by 2 cm and of each
+/// other (rejection sampling; fewer if the board is too full).
+fn distractors(m: &Mechanism, config: &Config, count: u32, rng: &mut ChaCha8Rng) -> Vec<Distractor> {
+    let (w, h) = (config.busybox.width / 2.0, config.busybox.height / 2.0);
+    let margin = 0.02;
+    let grow = |b: BoardBox, d: f64| BoardBox { x: [b.x[0] - d, b.x[1] + d], z: [b.z[0] - d, b.z[1] + d] };
+    let mut taken = vec![grow(footprint(m, config), margin)];
+    let mut out = vec![];
+    for _ in 0..count {
+        for _attempt in 0..20 {
+            let cylinder = rng.random_bool(0.5);
+            let (hx, hz, depth) = if cylinder {
+                let r = rng.random_range(0.010..0.025);
+                (r, r, rng.random_range(0.015..0.05))
+            } else {
+                (rng.random_range(0.01..0.03), rng.random_range(0.01..0.03), rng.random_range(0.01..0.04))
+            };
+            let (x, z) = (rng.random_range(-w + hx..w - hx), rng.random_range(-h + hz..h - hz));
+            let mine = BoardBox { x: [x - hx, x + hx], z: [z - hz, z + hz] };
+            let surface = random_surface(rng, Role::DoorHandle);
+            if taken.iter().any(|t| t.overlaps(&mine)) {
+                continue;
+            }
+            taken.push(grow(mine, margin / 2.0));
+            let face = geometry::board_face_y(config) - config.busybox.board_centre[1];
+            let translation = geometry::world_from_board(config, x, face + depth / 2.0, z);
+            let (shape, rotation) = if cylinder {
+                (Shape::Cylinder { radius: hx, length: depth }, DQuat::IDENTITY)
+            } else {
+                (Shape::Box { size: DVec3::new(2.0 * hx, depth, 2.0 * hz) }, DQuat::from_rotation_y(rng.random_range(-0.6..0.6)))
+            };
+            out.push(Distractor { shape, translation, rotation, surface });
+            break;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{RenderConfig, RenderStyle};
+    use crate::mechanism::MechanismKind;
+
+    fn randomised() -> Config {
+        let mut c = Config::default();
+        c.render = RenderConfig { style: RenderStyle::Realistic, randomise: Some(Randomise::default()), ..RenderConfig::default() };
+        c
+    }
+
+    #[test]
+    fn a_look_is_a_function_of_the_seed_and_colours_do_not_give_the_kind_away() {
+        let c = randomised();
+        let m = Mechanism::from_seed(MechanismKind::Slider, 17, &c);
+        assert_eq!(Look::of(&m, &c), Look::of(&m, &c), "same seed, same look");
+        assert_ne!(Look::of(&m, &c), Look::of(&Mechanism::from_seed(MechanismKind::Slider, 18, &c), &c));
+        // Handle colours are drawn from one distribution whatever the kind: their mean hue and
+        // value agree between sliders and doors to within sampling error.
+        let mean = |kind, role| {
+            let v: Vec<[f64; 3]> = (0..400).map(|s| Look::of(&Mechanism::from_seed(kind, s, &c), &c).surface(role).colour).collect();
+            [0, 1, 2].map(|k| v.iter().map(|x| x[k]).sum::<f64>() / v.len() as f64)
+        };
+        let (s, d) = (mean(MechanismKind::Slider, Role::SliderHandle), mean(MechanismKind::Door, Role::DoorHandle));
+        for k in 0..3 {
+            assert!((s[k] - d[k]).abs() < 0.06, "channel {k}: slider handles {s:?}, door handles {d:?}");
+        }
+    }
+
+    #[test]
+    fn distractors_stay_on_the_board_and_clear_of_the_mechanism() {
+        let mut c = randomised();
+        if let Some(r) = c.render.randomise.as_mut() {
+            r.distractors = [2, 2];
+        }
+        let (w, h) = (c.busybox.width / 2.0, c.busybox.height / 2.0);
+        let mut placed = 0;
+        for seed in 0..100 {
+            for kind in [MechanismKind::Slider, MechanismKind::Door] {
+                let m = Mechanism::from_seed(kind, seed, &c);
+                let own = footprint(&m, &c);
+                for d in Look::of(&m, &c).distractors {
+                    placed += 1;
+                    let (x, z) = (d.translation.x - c.busybox.board_centre[0], d.translation.z - c.busybox.board_centre[2]);
+                    assert!(x.abs() < w && z.abs() < h, "seed {seed}: off the board at ({x}, {z})");
+                    let point = BoardBox { x: [x - 1e-3, x + 1e-3], z: [z - 1e-3, z + 1e-3] };
+                    assert!(!own.overlaps(&point), "seed {seed}: a distractor on the {kind:?}");
+                    assert!(d.translation.y > geometry::board_face_y(&c), "in front of the face");
+                }
+            }
+        }
+        assert!(placed > 300, "the board usually has room for two ({placed} of 400 placed)");
+    }
+
+    #[test]
+    fn light_and_colour_helpers_match_their_definitions() {
+        assert!((light_direction(0.0, 0.0) - DVec3::Y).length() < 1e-12, "azimuth 0: from the camera's side");
+        assert!((light_direction(90.0, 0.0) - DVec3::X).length() < 1e-12);
+        assert!((light_direction(0.0, 90.0) - DVec3::Z).length() < 1e-12);
+        let warm = kelvin_rgb(2700.0);
+        let cold = kelvin_rgb(9000.0);
+        assert!(warm[0] == 1.0 && warm[2] < 0.6, "tungsten is red-orange: {warm:?}");
+        assert!(cold[2] == 1.0 && cold[0] < 0.9, "shade is blue: {cold:?}");
+        assert_eq!(hsv(0.0, 1.0, 1.0), [1.0, 0.0, 0.0]);
+        assert_eq!(hsv(1.0 / 3.0, 1.0, 0.5), [0.0, 0.5, 0.0]);
+        let c = Config::default();
+        let (eye, rot) = reference_pose(&c);
+        let forward = rot * DVec3::NEG_Z;
+        assert!((eye - DVec3::from_array(c.camera.eye)).length() < 1e-12 && (forward - DVec3::NEG_Y).length() < 1e-9);
+    }
+}

@@ -1,0 +1,152 @@
+//! The realistic style's bevy side: a [`Look`] spawned as bevy's standard (PBR) materials with
+//! procedural textures, a shadow-casting key light and the camera's ambient fill, all on one
+//! render layer so that several slots render side by side without seeing each other's lights.
+
+use super::look::{Look, Surface};
+use super::scene::{Primitive, Role, Shape, busybox_scene};
+use super::texture::texture_rgba;
+use super::{Slot, primitive_transform};
+use crate::config::Config;
+use crate::mechanism::Mechanism;
+use bevy::asset::RenderAssetUsages;
+use bevy::camera::visibility::RenderLayers;
+use bevy::light::{CascadeShadowConfigBuilder, DirectionalLightShadowMap};
+use bevy::prelude::*;
+use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
+use std::collections::HashMap;
+
+/// The realistic style's shared meshes, and the textures and materials each slot's current
+/// scene made (freed when the slot's next scene replaces it, so batch runs do not grow).
+#[derive(Resource)]
+pub struct RealisticAssets {
+    cube: Handle<Mesh>,
+    cylinder: Handle<Mesh>,
+    per_slot: HashMap<usize, (Vec<Handle<Image>>, Vec<Handle<StandardMaterial>>)>,
+}
+
+/// Inserts the meshes and the shadow map size; call once per app.
+pub fn insert_realistic_assets(world: &mut World, config: &Config) {
+    let cube = world.resource_mut::<Assets<Mesh>>().add(Cuboid::new(1.0, 1.0, 1.0));
+    let cylinder = world.resource_mut::<Assets<Mesh>>().add(Cylinder::new(1.0, 1.0));
+    world.insert_resource(RealisticAssets { cube, cylinder, per_slot: HashMap::new() });
+    world.insert_resource(DirectionalLightShadowMap { size: config.render.shadow_map as usize });
+}
+
+/// Frees the textures and materials of `slot`'s previous scene (its entities go with `Slot`).
+pub fn free_slot_assets(world: &mut World, slot: usize) {
+    let Some((images, materials)) = world.resource_mut::<RealisticAssets>().per_slot.remove(&slot) else { return };
+    for h in images {
+        world.resource_mut::<Assets<Image>>().remove(&h);
+    }
+    for h in materials {
+        world.resource_mut::<Assets<StandardMaterial>>().remove(&h);
+    }
+}
+
+/// Spawns `m` in the realistic style for the camera of `slot` (render layer `slot + 1`) and
+/// poses that camera; returns the look it drew.
+pub fn spawn_realistic_scene(world: &mut World, m: &Mechanism, config: &Config, slot: usize, camera: Entity) -> Look {
+    let look = Look::of(m, config);
+    let layer = RenderLayers::layer(slot + 1);
+    let (moving_t, moving_r) = crate::sim::rest_pose(m, config);
+    let world_from_moving = Transform::from_translation(moving_t.as_vec3()).with_rotation(moving_r);
+    let n = config.render.texture_size;
+    let mut made = (vec![], vec![]);
+    for p in busybox_scene(m, config) {
+        let local = primitive_transform(&p);
+        let transform = if p.moving { world_from_moving * local } else { local };
+        let material = surface_material(world, &look.surface(p.role), n, &mut made);
+        let mesh = mesh_of(world, p.shape);
+        world.spawn((Mesh3d(mesh), MeshMaterial3d(material), transform, Slot(slot), layer.clone()));
+    }
+    for d in &look.distractors {
+        let p = Primitive { shape: d.shape, role: Role::Board, moving: false, translation: d.translation, rotation: d.rotation };
+        let material = surface_material(world, &d.surface, n, &mut made);
+        let mesh = mesh_of(world, d.shape);
+        world.spawn((Mesh3d(mesh), MeshMaterial3d(material), primitive_transform(&p), Slot(slot), layer.clone()));
+    }
+    let floor = surface_material(world, &look.floor, n, &mut made);
+    let cube = world.resource::<RealisticAssets>().cube.clone();
+    world.spawn((
+        Mesh3d(cube),
+        MeshMaterial3d(floor),
+        Transform::from_xyz(0.0, 0.0, -0.0005).with_scale(Vec3::new(6.0, 6.0, 0.001)),
+        Slot(slot),
+        layer.clone(),
+    ));
+    spawn_key_light(world, &look, slot, layer);
+    free_slot_assets(world, slot);
+    world.resource_mut::<RealisticAssets>().per_slot.insert(slot, made);
+    pose_camera(world, camera, &look);
+    look
+}
+
+/// The key light: directional, shadow-casting, one cascade covering the busybox.
+fn spawn_key_light(world: &mut World, look: &Look, slot: usize, layer: RenderLayers) {
+    let [r, g, b] = look.light.colour.map(|c| c as f32);
+    let cascades = CascadeShadowConfigBuilder {
+        num_cascades: 1,
+        minimum_distance: 0.05,
+        maximum_distance: 1.5,
+        first_cascade_far_bound: 1.5,
+        overlap_proportion: 0.0,
+    }
+    .build();
+    let toward = look.light.toward.as_vec3();
+    world.spawn((
+        DirectionalLight {
+            color: Color::srgb(r, g, b),
+            illuminance: look.light.lux as f32,
+            shadow_maps_enabled: true,
+            ..default()
+        },
+        cascades,
+        Transform::from_translation(toward).looking_at(Vec3::ZERO, Vec3::Z),
+        Slot(slot),
+        layer,
+    ));
+}
+
+/// The camera's pose, background and ambient fill from the look.
+pub fn pose_camera(world: &mut World, camera: Entity, look: &Look) {
+    let Ok(mut e) = world.get_entity_mut(camera) else { return };
+    let [r, g, b] = look.background.map(|c| c as f32);
+    if let Some(mut cam) = e.get_mut::<Camera>() {
+        cam.clear_color = ClearColorConfig::Custom(Color::srgb(r, g, b));
+    }
+    e.insert((
+        Transform { translation: look.eye.as_vec3(), rotation: look.rotation.as_quat(), scale: Vec3::ONE },
+        AmbientLight { color: Color::WHITE, brightness: look.ambient as f32, affects_lightmapped_meshes: true },
+    ));
+}
+
+fn mesh_of(world: &World, shape: Shape) -> Handle<Mesh> {
+    let assets = world.resource::<RealisticAssets>();
+    match shape {
+        Shape::Box { .. } => assets.cube.clone(),
+        Shape::Cylinder { .. } => assets.cylinder.clone(),
+    }
+}
+
+/// A standard material with the surface's procedural texture; both handles are recorded in
+/// `made` so the slot can free them later.
+fn surface_material(
+    world: &mut World,
+    s: &Surface,
+    n: u32,
+    made: &mut (Vec<Handle<Image>>, Vec<Handle<StandardMaterial>>),
+) -> Handle<StandardMaterial> {
+    let size = Extent3d { width: n, height: n, depth_or_array_layers: 1 };
+    let image = Image::new(size, TextureDimension::D2, texture_rgba(s, n), TextureFormat::Rgba8UnormSrgb, RenderAssetUsages::RENDER_WORLD);
+    let texture = world.resource_mut::<Assets<Image>>().add(image);
+    let (roughness, metallic) = s.finish.pbr();
+    let material = world.resource_mut::<Assets<StandardMaterial>>().add(StandardMaterial {
+        base_color_texture: Some(texture.clone()),
+        perceptual_roughness: roughness,
+        metallic,
+        ..default()
+    });
+    made.0.push(texture);
+    made.1.push(material.clone());
+    material
+}
