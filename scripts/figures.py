@@ -8,6 +8,7 @@ the ones whose inputs are committed). One script, one subcommand per figure kind
     scripts/figures.py scaling door docs/results/runs/door-scaling-faithful \
         docs/results/runs/door-scaling-paper-plus --out docs/results/figures   # against L
     scripts/figures.py table runs/experiments/paper-plus   # pooled + per-model markdown table
+    scripts/figures.py images runs/images/reference runs/images/randomised   # #28's image pairs
     scripts/figures.py coverage slider runs/continual/continual/stream/slider.jsonl \
         runs/open-slider/collect-log.jsonl          # what a closed loop's data hold
     scripts/figures.py continual docs/results/runs/continual \
@@ -458,6 +459,30 @@ def coverage(domain, stream, collect_log, count):
               f"{statistics.median(cells):.0f} cells, {statistics.mean(good):.0%} of samples above half the best")
 
 
+def image_pairs(reference, randomised, out, name="randomised-images", per_domain=8):
+    """Randomised context images beside their reference twins: for each domain, `per_domain`
+    seeds as (reference, randomised) pairs, from `articulate render --count` folders."""
+    from matplotlib.image import imread
+    pairs = []
+    for domain in ("slider", "door"):
+        names = sorted(glob.glob(os.path.join(reference, f"{domain}-*.png")),
+                       key=lambda f: int(f.rsplit("-", 1)[1][:-4]))[:per_domain]
+        pairs += [(domain, os.path.basename(f)) for f in names]
+    cols = 8
+    rows = math.ceil(len(pairs) * 2 / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(cols * 1.25, rows * 1.35))
+    for ax in axes.flat:
+        ax.axis("off")
+    for k, (domain, f) in enumerate(pairs):
+        seed = f.rsplit("-", 1)[1][:-4]
+        for j, (folder, label) in enumerate(((reference, "reference"), (randomised, "randomised"))):
+            ax = axes.flat[2 * k + j]
+            ax.imshow(imread(os.path.join(folder, f)), interpolation="nearest")
+            ax.set_title(f"{domain} {seed}\n{label}", fontsize=6)
+    fig.tight_layout(pad=0.3)
+    save(fig, out, name, dpi=200)
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="what", required=True)
@@ -482,6 +507,10 @@ def main():
     v.add_argument("stream", help="stream/DOMAIN.jsonl of an articulate continual run")
     v.add_argument("collect_log", help="collect-log.jsonl of articulate collect on the same seeds")
     v.add_argument("--count", type=int, default=100)
+    r = sub.add_parser("images", help="randomised context images beside their reference twins")
+    r.add_argument("reference", help="folder of articulate render --count (reference style)")
+    r.add_argument("randomised", help="the same seeds rendered with [render] randomise")
+    r.add_argument("--out", default="docs/results/figures")
     t = sub.add_parser("table", help="pooled and per-model markdown table of an experiment folder")
     t.add_argument("folder")
     args = p.parse_args()
@@ -500,6 +529,8 @@ def main():
         continual(args.folders, labels, args.open, args.out)
     elif args.what == "coverage":
         coverage(args.domain, args.stream, args.collect_log, args.count)
+    elif args.what == "images":
+        image_pairs(args.reference, args.randomised, args.out)
     elif args.what == "scaling":
         scaling(args.domain, args.out, args.faithful, args.paper_plus)
     else:

@@ -47,6 +47,9 @@ pub struct RenderArgs {
     /// The full 205 × 154 frame instead of the 116 × 118 network input.
     #[arg(long)]
     pub full: bool,
+    /// Seeds SEED … SEED + COUNT − 1, one batch: OUT is then a folder of DOMAIN-SEED.png.
+    #[arg(long)]
+    pub count: Option<u64>,
 }
 
 #[derive(Args)]
@@ -69,11 +72,21 @@ impl ExportUrdfArgs {
 impl RenderArgs {
     pub fn run(self, config: &Config) -> Result<()> {
         let MechanismFile { domain, seed, out } = self.target;
-        let m = Mechanism::from_seed(domain, seed, config);
         let mut renderer = ContextRenderer::new(config)?;
-        let img = if self.full { renderer.render_full(&m)? } else { renderer.render_context(&m)? };
-        img.save_png(&out)?;
-        tracing::info!("wrote {} ({}×{})", out.display(), img.width, img.height);
+        let Some(count) = self.count else {
+            let m = Mechanism::from_seed(domain, seed, config);
+            let img = if self.full { renderer.render_full(&m)? } else { renderer.render_context(&m)? };
+            img.save_png(&out)?;
+            tracing::info!("wrote {} ({}×{}, {} style)", out.display(), img.width, img.height, config.render.style.name());
+            return Ok(());
+        };
+        let mechs: Vec<Mechanism> = (seed..seed + count).map(|s| Mechanism::from_seed(domain, s, config)).collect();
+        let images = if self.full { renderer.render_full_batch(&mechs)? } else { renderer.render_context_batch(&mechs)? };
+        std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+        for (m, img) in mechs.iter().zip(&images) {
+            img.save_png(&out.join(format!("{domain}-{}.png", m.seed)))?;
+        }
+        tracing::info!("wrote {count} images to {} ({} style)", out.display(), config.render.style.name());
         Ok(())
     }
 }

@@ -39,7 +39,7 @@ enum Command {
     Explore(ExploreArgs),
     /// Execute actions on one mechanism and report the reward.
     Act(ActArgs),
-    /// Render a mechanism's context image through the reference camera.
+    /// Render a mechanism's context image through the reference camera (in `[render]`'s style).
     Render(RenderArgs),
     /// Write a mechanism's busybox as URDF (PyBullet, MuJoCo), in articulate's world frame.
     ExportUrdf(ExportUrdfArgs),

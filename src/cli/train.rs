@@ -112,7 +112,7 @@ impl CollectArgs {
         let mechs: Vec<Mechanism> = collected.iter().map(|c| c.mechanism).collect();
         let images = ContextRenderer::new(config)?.render_context_batch(&mechs)?;
         let info = serde_json::json!({"collect": spec, "resolved": config, "git_hash": articulate::GIT_HASH, "simulation_seconds": t_sim});
-        let ds = articulate::experiment::dataset_from(domain, info, &collected, images);
+        let ds = articulate::experiment::dataset_from(domain, info, &collected, images, &config.render);
         ds.save(&out)?;
         let (m, n, s) = (ds.mechanisms.len(), ds.samples.len(), t0.elapsed().as_secs_f64());
         tracing::info!("wrote {} ({m} mechanisms, {n} interactions) in {s:.1} s", out.display());

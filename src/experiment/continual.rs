@@ -371,7 +371,7 @@ impl Loop {
                 super::CollectedMechanism { index: r.index, mechanism: r.mechanism, results }
             })
             .collect();
-        Ok(super::dataset_from(self.domain, info, &matched, images))
+        Ok(super::dataset_from(self.domain, info, &matched, images, &self.config.render))
     }
 
     /// Retrains after `mechanisms` stream mechanisms (warm-started from the previous retrain's

@@ -223,10 +223,15 @@ pub fn collect_mechanism(spec: &CollectSpec, index: usize, config: &Config) -> R
 /// The prior's dataset from collected interactions and each mechanism's context image.
 pub fn dataset_from(
     domain: MechanismKind,
-    info: serde_json::Value,
+    mut info: serde_json::Value,
     collected: &[CollectedMechanism],
     images: Vec<crate::render::RgbImage>,
+    render: &crate::config::RenderConfig,
 ) -> crate::prior::dataset::Dataset {
+    // How the images were drawn travels with them (a checkpoint trained on them records it).
+    if let Some(obj) = info.as_object_mut() {
+        obj.insert("render".into(), serde_json::to_value(render).unwrap_or_default());
+    }
     let mut ds = crate::prior::dataset::Dataset::new(domain, info);
     for (c, img) in collected.iter().zip(images) {
         ds.mechanisms.push(c.mechanism);
@@ -279,6 +284,7 @@ pub fn train_to_checkpoint_from(
         best_validation_mse: best.is_finite().then_some(best),
         git_hash: None,
         initialised_from: from,
+        render: Some(ds.render().unwrap_or_else(|| config.render.clone())),
     };
     crate::prior::save_checkpoint(&net, path, ds.domain, &provenance)?;
     let csv: String = std::iter::once("epoch,train_loss,validation_loss,seconds,samples,auxiliary_loss\n".to_string())

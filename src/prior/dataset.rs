@@ -109,6 +109,11 @@ impl Dataset {
         Ok(self)
     }
 
+    /// How the images were drawn, when the collection recorded it (since #28).
+    pub fn render(&self) -> Option<crate::config::RenderConfig> {
+        serde_json::from_value(self.info.get("render")?.clone()).ok()
+    }
+
     pub fn save(&self, dir: &Path) -> Result<(), PriorError> {
         let err = |detail: String| PriorError::Dataset { path: dir.display().to_string(), detail };
         std::fs::create_dir_all(dir).map_err(|e| err(e.to_string()))?;

@@ -83,6 +83,8 @@ pub struct Provenance {
     pub git_hash: Option<String>,
     /// The checkpoint whose weights the training started from (a warm start); none: from scratch.
     pub initialised_from: Option<String>,
+    /// How its training images were drawn (`[render]`); none: before #28, the reference style.
+    pub render: Option<crate::config::RenderConfig>,
 }
 
 impl Provenance {
@@ -94,6 +96,7 @@ impl Provenance {
     const BEST_MSE: &str = "best_validation_mse";
     const GIT_HASH: &str = "git_hash";
     const INITIALISED_FROM: &str = "initialised_from";
+    const RENDER: &str = "render";
 
     fn write(&self, meta: &mut HashMap<String, String>, path: &Path) -> Result<(), PriorError> {
         let mut put = |k: &str, v: Option<String>| {
@@ -109,6 +112,7 @@ impl Provenance {
         put(Self::INITIALISED_FROM, self.initialised_from.clone());
         put(Self::TRAINING, self.training.as_ref().map(|t| meta_json(t, path)).transpose()?);
         put(Self::NETWORK, self.network.as_ref().map(|n| meta_json(n, path)).transpose()?);
+        put(Self::RENDER, self.render.as_ref().map(|r| meta_json(r, path)).transpose()?);
         Ok(())
     }
 
@@ -129,6 +133,7 @@ impl Provenance {
             best_validation_mse: all.get(Self::BEST_MSE).map(|t| t.parse::<f64>().map_err(|_| bad(Self::BEST_MSE))).transpose()?,
             git_hash: all.get(Self::GIT_HASH).cloned(),
             initialised_from: all.get(Self::INITIALISED_FROM).cloned(),
+            render: optional(all, p, Self::RENDER)?,
         })
     }
 
@@ -173,6 +178,9 @@ impl Provenance {
                 crate::config::Augment::Symmetry => "symmetry augmentation".into(),
             });
             parts.push(format!("{} epochs", t.epochs));
+        }
+        if let Some(r) = self.render.as_ref().filter(|r| r.style != crate::config::RenderStyle::Reference) {
+            parts.push(if r.randomise.is_some() { "realistic randomised images".into() } else { format!("{} images", r.style.name()) });
         }
         if let Some(v) = self.best_validation_mse {
             parts.push(format!("val MSE {v:.1e}"));
@@ -556,6 +564,11 @@ mod tests {
             best_validation_mse: Some(1.234e-4),
             git_hash: None,
             initialised_from: Some("runs/models/L90.safetensors".into()),
+            render: Some(crate::config::RenderConfig {
+                style: crate::config::RenderStyle::Realistic,
+                randomise: Some(Default::default()),
+                ..Default::default()
+            }),
         };
         save_checkpoint(&net, &path, MechanismKind::Slider, &provenance).unwrap();
         let (loaded, info) = load_checkpoint(&path, Some(MechanismKind::Slider), &c, Device::Cpu).unwrap();
