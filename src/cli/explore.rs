@@ -51,6 +51,9 @@ pub struct ExploreArgs {
     /// Also simulate and show the true reward on the maps' slice.
     #[arg(long)]
     pub true_map: bool,
+    /// Open the 3D view in the realistic style (lit, shadowed, textured; V toggles).
+    #[arg(long)]
+    pub realistic: bool,
     /// Window: record it from the start until the episode ends, as a GIF here (R toggles too).
     #[arg(long)]
     pub record: Option<PathBuf>,
@@ -93,6 +96,7 @@ impl ExploreArgs {
             gif,
             prior_b,
             true_map,
+            realistic,
             record,
             steps,
             every,
@@ -122,6 +126,7 @@ impl ExploreArgs {
         if record.is_some() && headless {
             anyhow::bail!("--record records the window: headless, use --gif FILE");
         }
+        let config = drawn_as_the_prior_saw(config, prior.as_deref())?;
         let options = ExplorerOptions {
             config,
             domain,
@@ -136,6 +141,7 @@ impl ExploreArgs {
             gif,
             prior_b,
             true_map,
+            realistic,
             record,
             continual,
             fast,
@@ -165,4 +171,21 @@ impl ExploreArgs {
         );
         Ok(())
     }
+}
+
+/// The context image shows what the prior saw: a prior trained on realistic images (its
+/// provenance's `render`) switches a reference-style config to that style; a config that names
+/// a realistic `[render]` keeps its own (a prior on images unlike its training ones, in batch:
+/// `evaluate --config`).
+fn drawn_as_the_prior_saw(mut config: Config, prior: Option<&std::path::Path>) -> Result<Config> {
+    let Some(path) = prior.filter(|_| config.render.style == articulate::config::RenderStyle::Reference) else { return Ok(config) };
+    let model = articulate::prior::PriorModel::load(path, None, &config, tch::Device::Cpu)
+        .with_context(|| format!("reading the provenance of {}", path.display()))?;
+    if let Some(render) = model.members().first().and_then(|(_, info)| info.provenance.render.clone())
+        && render != config.render
+    {
+        tracing::info!("context images in the {} style, as {} was trained", render.style.name(), path.display());
+        config.render = render;
+    }
+    Ok(config)
 }

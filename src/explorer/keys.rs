@@ -8,7 +8,7 @@ use bevy::prelude::*;
 use bevy::render::view::screenshot::{Screenshot, save_to_disk};
 
 /// Every key the explorer understands (the F1 overlay lists them).
-pub const KEYS: [(&str, &str); 13] = [
+pub const KEYS: [(&str, &str); 14] = [
     ("Space", "play / pause the agent"),
     ("Right arrow", "one move (test or exploration), then pause"),
     ("Left arrow", "back one step in history (heatmaps as they were)"),
@@ -16,6 +16,7 @@ pub const KEYS: [(&str, &str); 13] = [
     ("Backspace", "reset the session"),
     ("Tab", "hide / show the panels"),
     ("G", "show / hide the ground-truth action (green)"),
+    ("V", "3D view: realistic (lit, shadowed, textured) / reference style"),
     ("F1", "this help"),
     ("Ctrl+P", "screenshot into screenshots/"),
     ("R", "start / stop recording the window as a GIF (screenshots/)"),
@@ -93,6 +94,9 @@ pub fn keyboard_system(
     }
     if pressed(KeyCode::KeyG) {
         requests.push(Request::ShowTruth(!state.view.show_truth));
+    }
+    if pressed(KeyCode::KeyV) {
+        requests.push(Request::SetRealistic(!state.view.realistic));
     }
     if pressed(KeyCode::F1) {
         requests.push(Request::ToggleHelp);

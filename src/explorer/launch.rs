@@ -52,6 +52,8 @@ pub struct ExplorerOptions {
     pub prior_b: Option<PathBuf>,
     /// Open with the simulated true reward map shown.
     pub true_map: bool,
+    /// Open the 3D view in the realistic style.
+    pub realistic: bool,
     /// Window: record from the start until the episode ends, as a GIF here.
     pub record: Option<PathBuf>,
     /// Run this closed loop live (`--continual FILE`) on `domain`.

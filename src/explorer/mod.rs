@@ -16,7 +16,7 @@
 //! | `session` | the session as data (`session.json`) |
 //! | `continual` | `--continual`: the closed loop's stream shown live, retrains on threads |
 //! | `convergence` | the comparison runs (GP-UCB, Random, prior B) and the convergence plot |
-//! | `camera`, `view` | cameras (3D, egui, on demand, orbit); the 3D scene and the context view |
+//! | `camera`, `realistic_view`, `view`, `gripper` | cameras (3D, egui, on demand, orbit); the 3D scene (reference or realistic style, the gripper) and the context view |
 //! | `frame_time`, `maps`, `prior_cache` | systems: frame time; keeping the maps current; loading and encoding priors |
 //! | `keys`, `ui` | the input and the panels: they read the state and send requests |
 //! | `launch`, `plugin` | options and errors; the plugins and the frame's order |
@@ -39,7 +39,9 @@ pub mod continual;
 pub mod convergence;
 
 pub mod camera;
+pub mod realistic_view;
 pub mod view;
+pub mod gripper;
 
 mod frame_time;
 mod maps;

@@ -6,7 +6,7 @@ use super::heatmap::{self, HeatmapMaterial, HeatmapTask};
 use super::launch::ExplorerOptions;
 use super::requests::Requests;
 use super::state::{self, ExplorerState};
-use super::{continual, convergence, frame_time, keys, maps, on_demand, prior_cache, record, ui, view};
+use super::{continual, convergence, frame_time, gripper, keys, maps, on_demand, prior_cache, record, ui, view};
 use bevy::prelude::*;
 use bevy_egui::EguiPrimaryContextPass;
 
@@ -40,6 +40,7 @@ impl Plugin for ExplorerPlugin {
         state.view.show_help = o.help;
         state.prior_b_path = o.prior_b.clone();
         state.view.show_true_map = o.true_map;
+        state.view.realistic = o.realistic;
         state.view.fast_forward = o.fast;
         // The primary egui context goes on the main camera explicitly: the explorer has
         // several cameras (context image, heatmaps) and egui's auto-attach picks any of them.
@@ -48,7 +49,7 @@ impl Plugin for ExplorerPlugin {
         use ExplorerSet::*;
         app.configure_sets(Update, (Simulate, Prior, Maps, Scene, Input, Frame).chain())
             // Set-up order matters across concerns: the scene and cameras before the views that use them.
-            .add_systems(Startup, (view::setup_view, camera::spawn_camera, view::setup_context_view, heatmap::setup_heatmaps).chain())
+            .add_systems(Startup, (view::setup_view, gripper::setup_gripper, camera::spawn_camera, view::setup_context_view, heatmap::setup_heatmaps).chain())
             .add_systems(Update, advance_simulation.in_set(Simulate))
             .add_plugins((ScenePlugin, PriorPlugin, MapsPlugin, InputPlugin, PanelsPlugin));
         if let Some(exp) = &o.continual {
@@ -100,7 +101,7 @@ impl Plugin for ScenePlugin {
             .add_plugins(crate::render::ContextRenderPlugin)
             .add_systems(
                 Update,
-                (view::rebuild_scene, view::sync_moving_part, view::draw_paths, camera::frame_mechanism_system)
+                (view::rebuild_scene, view::sync_moving_part, gripper::sync_gripper, view::draw_paths, camera::frame_mechanism_system)
                     .chain()
                     .in_set(ExplorerSet::Scene),
             )

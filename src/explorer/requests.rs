@@ -48,6 +48,8 @@ pub enum Request {
     SetAnimateTests(bool),
     ShowTruth(bool),
     ShowTrueMap(bool),
+    /// The 3D view's style: realistic (true) or the reference's flat shading.
+    SetRealistic(bool),
     TogglePanels,
     ToggleHelp,
     /// Closes the error window.

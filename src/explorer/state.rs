@@ -141,6 +141,9 @@ pub struct ViewState {
     pub show_true_map: bool,
     /// Closed loop (`--continual`): stream episodes run at once instead of animated.
     pub fast_forward: bool,
+    /// The 3D view in the realistic style (lit, shadowed, textured; the reference style's flat
+    /// Lambert shading is far cheaper on a software renderer).
+    pub realistic: bool,
 }
 
 #[derive(Resource)]
@@ -183,6 +186,7 @@ impl ExplorerState {
             physics_step: None,
             show_true_map: false,
             fast_forward: false,
+            realistic: false,
         };
         ExplorerState {
             prior_path: default_prior_path(domain),
@@ -268,6 +272,10 @@ impl ExplorerState {
             Request::SetFastForward(on) => self.view.fast_forward = on,
             Request::ShowTruth(on) => self.view.show_truth = on,
             Request::ShowTrueMap(on) => self.view.show_true_map = on,
+            Request::SetRealistic(on) => {
+                self.view.realistic = on;
+                self.view.scene_dirty = true;
+            }
             Request::TogglePanels => self.view.show_panels = !self.view.show_panels,
             Request::ToggleHelp => self.view.show_help = !self.view.show_help,
             Request::DismissError => self.error = None,

@@ -8,7 +8,7 @@ use crate::render::scene::{Shape, busybox_scene};
 use bevy::prelude::*;
 
 /// Everything spawned for the current mechanism.
-#[derive(Component)]
+#[derive(Component, Clone)]
 pub struct MechanismEntity;
 
 /// The parent of the moving primitives: its transform is world_from_moving.
@@ -36,8 +36,8 @@ pub fn shaded(rgb: [f64; 3]) -> ShadedMaterial {
 
 #[derive(Resource)]
 pub struct ViewAssets {
-    cube: Handle<Mesh>,
-    cylinder: Handle<Mesh>,
+    pub cube: Handle<Mesh>,
+    pub cylinder: Handle<Mesh>,
 }
 
 pub fn setup_view(
@@ -47,22 +47,32 @@ pub fn setup_view(
     mut shaders: ResMut<Assets<Shader>>,
 ) {
     crate::render::insert_shader(&mut shaders, &SHADED_SHADER, include_str!("../../shaders/shaded.wgsl"), "shaders/shaded.wgsl");
-    commands.insert_resource(ViewAssets { cube: meshes.add(Cuboid::new(1.0, 1.0, 1.0)), cylinder: meshes.add(Cylinder::new(1.0, 1.0)) });
-    // Floor.
+    let cube = meshes.add(Cuboid::new(1.0, 1.0, 1.0));
+    let cylinder = meshes.add(Cylinder::new(1.0, 1.0));
+    // Floor (the reference style's; the realistic style brings its own).
     commands.spawn((
-        Mesh3d(meshes.add(Cuboid::new(1.0, 1.0, 1.0))),
+        Mesh3d(cube.clone()),
         MeshMaterial3d(materials.add(shaded([0.36, 0.40, 0.47]))),
         Transform::from_xyz(0.0, 0.0, -0.005).with_scale(Vec3::new(3.0, 3.0, 0.01)),
+        ReferenceFloor,
     ));
+    commands.insert_resource(ViewAssets { cube, cylinder });
 }
 
-/// Rebuilds the mechanism entities when the state says the mechanism changed.
+/// The reference style's floor, hidden under the realistic style's.
+#[derive(Component)]
+pub struct ReferenceFloor;
+
+/// Rebuilds the mechanism entities when the state says the mechanism (or the style) changed.
 pub fn rebuild_scene(
     mut commands: Commands,
     mut state: ResMut<ExplorerState>,
     assets: Res<ViewAssets>,
     mut materials: ResMut<Assets<ShadedMaterial>>,
+    mut lit: ResMut<Assets<StandardMaterial>>,
+    mut images: ResMut<Assets<Image>>,
     old: Query<Entity, With<MechanismEntity>>,
+    mut floor: Query<&mut Visibility, With<ReferenceFloor>>,
 ) {
     if !state.view.scene_dirty {
         return;
@@ -76,18 +86,29 @@ pub fn rebuild_scene(
     let moving = commands
         .spawn((MovingPart, MechanismEntity, Transform::from_translation(t.as_vec3()).with_rotation(r), Visibility::default()))
         .id();
+    let look = state.view.realistic.then(|| crate::render::look::Look::of(&state.mechanism, config));
+    for mut v in &mut floor {
+        *v = if look.is_some() { Visibility::Hidden } else { Visibility::Inherited };
+    }
+    let mut lit_material = |surface: &crate::render::look::Surface| super::realistic_view::material(surface, config, &mut lit, &mut images);
     for p in busybox_scene(&state.mechanism, config) {
-        let material = materials.add(shaded(p.role.colour(config)));
         let mesh = match p.shape {
             Shape::Box { .. } => assets.cube.clone(),
             Shape::Cylinder { .. } => assets.cylinder.clone(),
         };
-        let mut e = commands.spawn((Mesh3d(mesh), MeshMaterial3d(material), primitive_transform(&p)));
+        let mut e = commands.spawn((Mesh3d(mesh), primitive_transform(&p)));
+        match &look {
+            Some(look) => e.insert(MeshMaterial3d(lit_material(&look.surface(p.role)))),
+            None => e.insert(MeshMaterial3d(materials.add(shaded(p.role.colour(config))))),
+        };
         if p.moving {
             e.insert(ChildOf(moving));
         } else {
             e.insert(MechanismEntity);
         }
+    }
+    if let Some(look) = &look {
+        super::realistic_view::spawn_surroundings(&mut commands, look, [&assets.cube, &assets.cylinder], MechanismEntity, &mut lit_material);
     }
 }
 

@@ -57,6 +57,11 @@ pub fn what_the_network_sees(
         };
         ui.small(format!("{} {what} · orange: the prior's top {} actions", p.keypoints.len(), p.top.len()));
     }
+    let render = &state.config.render;
+    if render.style != crate::config::RenderStyle::Reference {
+        let how = if render.randomise.is_some() { "randomised per mechanism" } else { "one fixed look" };
+        ui.small(format!("{} images, {how} ([render])", render.style.name()));
+    }
 }
 
 /// The context image the network encodes, with its keypoints and the prior's top actions.

@@ -140,6 +140,11 @@ fn playback_controls(ui: &mut egui::Ui, state: &ExplorerState, requests: &mut Re
             requests.push(Request::SetSpeed(idx));
         }
         ui.label(format!("{}×", SPEEDS[idx]));
+        let mut realistic = state.view.realistic;
+        let hint = "the 3D view lit, shadowed and textured (V); the reference style is cheaper on software rendering";
+        if ui.checkbox(&mut realistic, "realistic").on_hover_text(hint).changed() {
+            requests.push(Request::SetRealistic(realistic));
+        }
     });
 }
 
