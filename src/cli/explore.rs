@@ -181,7 +181,7 @@ fn drawn_as_the_prior_saw(mut config: Config, prior: Option<&std::path::Path>) -
     let Some(path) = prior.filter(|_| config.render.style == articulate::config::RenderStyle::Reference) else { return Ok(config) };
     let model = articulate::prior::PriorModel::load(path, None, &config, tch::Device::Cpu)
         .with_context(|| format!("reading the provenance of {}", path.display()))?;
-    if let Some(render) = model.members().first().and_then(|(_, info)| info.provenance.render.clone())
+    if let Some(render) = model.members().first().map(|(_, info)| info.provenance.render_for(&config.render))
         && render != config.render
     {
         tracing::info!("context images in the {} style, as {} was trained", render.style.name(), path.display());

@@ -64,13 +64,16 @@ impl PriorsArgs {
                 continue;
             }
             let seeds = (self.seed_start.unwrap_or(e.test.seed_start), self.count.unwrap_or(e.test.count));
+            // Each prior sees the images it was trained on, unless --config names a style.
+            let provenance = model.members().first().map(|(_, info)| info.provenance.clone()).unwrap_or_default();
+            let config = &Config { render: provenance.render_for(&config.render), ..config.clone() };
             let measured = if self.evaluate { Some(measure(config, e, &model, seeds)?) } else { None };
-            let comparable = seeds == (e.test.seed_start, e.test.count);
+            let comparable = seeds == (e.test.seed_start, e.test.count) && config.render == provenance.trained_render();
             if let Some(m) = measured.filter(|m| comparable && *m != e.test) {
                 problems.push(format!("{}: measured {} but the manifest says {}", e.file.display(), scores(&m), scores(&e.test)));
             }
             println!("| {} | {} | {} | {} | {} |", e.file.display(), e.tier, e.domain, model.summary(), cells(&measured.unwrap_or(e.test)));
-            rows.push(serde_json::json!({"entry": e, "provenance": model.summary(), "measured": measured}));
+            rows.push(serde_json::json!({"entry": e, "provenance": model.summary(), "measured": measured, "render": config.render}));
         }
         println!("\nTo rebuild:");
         for e in &entries {

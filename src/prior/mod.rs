@@ -166,6 +166,21 @@ impl Provenance {
         Ok(Some((training, network)))
     }
 
+    /// The images to show this prior by default: those it was trained on when `config` leaves
+    /// `[render]` at the reference style, else what `config` names (a deliberate cross-style
+    /// evaluation). Checkpoints from before #28 record no render section: the reference's.
+    pub fn render_for(&self, config: &crate::config::RenderConfig) -> crate::config::RenderConfig {
+        match (&self.render, config.style) {
+            (Some(trained), crate::config::RenderStyle::Reference) => trained.clone(),
+            _ => config.clone(),
+        }
+    }
+
+    /// The render section its training images were drawn with.
+    pub fn trained_render(&self) -> crate::config::RenderConfig {
+        self.render.clone().unwrap_or_default()
+    }
+
     /// One line for people: "L = 100 · symmetry augmentation · 200 epochs · val MSE 1.7e-4".
     pub fn summary(&self) -> String {
         let mut parts = vec![];
