@@ -95,6 +95,17 @@ impl Default for Randomise {
 }
 
 impl RenderConfig {
+    /// A short name for tables and the priors' manifest: `reference`, `realistic` or
+    /// `realistic-randomised` (`…-custom` when the ranges are not the defaults).
+    pub fn label(&self) -> String {
+        match (&self.style, &self.randomise) {
+            (RenderStyle::Reference, _) => "reference".into(),
+            (RenderStyle::Realistic, None) => "realistic".into(),
+            (RenderStyle::Realistic, Some(r)) if *r == Randomise::default() => "realistic-randomised".into(),
+            (RenderStyle::Realistic, Some(_)) => "realistic-randomised-custom".into(),
+        }
+    }
+
     pub(super) fn validate(&self) -> Result<(), ConfigError> {
         if ![1, 4].contains(&self.msaa) {
             return Err(invalid("render.msaa", self.msaa, "must be 1 or 4"));

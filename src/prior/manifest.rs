@@ -49,7 +49,7 @@ pub struct Manifest {
 pub struct Entry {
     /// Path relative to the priors folder.
     pub file: PathBuf,
-    /// `best` (the explorer's default), `paper-plus-L100` or `faithful-L100`.
+    /// `best` (the explorer's default), `paper-plus-L100`, `faithful-L100` or `realistic`.
     pub tier: String,
     pub domain: MechanismKind,
     /// The recipe in words.
@@ -64,6 +64,9 @@ pub struct Entry {
     #[serde(default)]
     pub optimum_weight: f64,
     pub image_pool: usize,
+    /// The images it was trained on (`RenderConfig::label`): `reference` unless named.
+    #[serde(default = "reference_images")]
+    pub images: String,
     /// Best validation MSE, as the checkpoint records it (two significant digits).
     pub best_validation_mse: f64,
     /// The command that reproduces it, and where the file lands.
@@ -167,6 +170,7 @@ impl Entry {
         differ("augment", opt(p.training.as_ref().map(|t| format!("{:?}", t.augment))), format!("{:?}", self.augment));
         differ("optimum_weight", opt(p.training.as_ref().map(|t| t.optimum_weight.to_string())), self.optimum_weight.to_string());
         differ("image_pool", opt(p.network.as_ref().map(|n| n.image_pool.to_string())), self.image_pool.to_string());
+        differ("images", p.trained_render().label(), self.images.clone());
         let mse = |v: f64| format!("{v:.1e}");
         differ("best_validation_mse", opt(p.best_validation_mse.map(mse)), mse(self.best_validation_mse));
         out
@@ -175,6 +179,10 @@ impl Entry {
     fn disagree(&self, what: String) -> Disagreement {
         Disagreement { file: self.file.clone(), what }
     }
+}
+
+fn reference_images() -> String {
+    "reference".into()
 }
 
 /// `.safetensors` files under `dir`, relative to it, sorted.
