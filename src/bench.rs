@@ -275,8 +275,9 @@ fn render(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
         let first = Mechanism::from_seed(MechanismKind::Slider, 0, config);
         renderer.render_context(&first)?;
         out.insert(format!("{prefix}render_startup_ms"), json!(t0.elapsed().as_secs_f64() * 1e3));
-        let batch: Vec<Mechanism> =
-            (0..50u64).flat_map(|seed| [MechanismKind::Slider, MechanismKind::Door].map(|k| Mechanism::from_seed(k, seed, config))).collect();
+        let batch: Vec<Mechanism> = (0..50u64)
+            .flat_map(|seed| [MechanismKind::Slider, MechanismKind::Door].map(|k| Mechanism::from_seed(k, seed, config)))
+            .collect();
         let t0 = Instant::now();
         std::hint::black_box(renderer.render_context_batch(&batch)?);
         out.insert(format!("{prefix}render_context_ms"), json!(t0.elapsed().as_secs_f64() * 1e3 / batch.len() as f64));

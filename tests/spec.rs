@@ -363,7 +363,10 @@ mod render {
                 (a.0 + u / n, a.1 + v / n)
             });
             let (pu, pv) = project(&c, geometry::slider_handle_centre(&c, &s));
-            assert!(((cu - pu).powi(2) + (cv - pv).powi(2)).sqrt() < 2.0, "slider {seed}: handle at {cu:.1},{cv:.1}, model {pu:.1},{pv:.1}");
+            assert!(
+                ((cu - pu).powi(2) + (cv - pv).powi(2)).sqrt() < 2.0,
+                "slider {seed}: handle at {cu:.1},{cv:.1}, model {pu:.1},{pv:.1}"
+            );
             // Shaded and antialiased: far more colours than the flat palette's handful.
             let colours: std::collections::HashSet<[u8; 3]> = full.data.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect();
             assert!(colours.len() > 200, "slider {seed}: only {} colours", colours.len());

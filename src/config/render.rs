@@ -131,7 +131,11 @@ impl RenderConfig {
         closed("render.randomise.light_lux", r.light_lux)?;
         closed("render.randomise.colour_temperature_k", r.colour_temperature_k)?;
         if !(r.colour_temperature_k[0] >= 1000.0 && r.colour_temperature_k[1] <= 40000.0) {
-            return Err(invalid("render.randomise.colour_temperature_k", format!("{:?}", r.colour_temperature_k), "must lie in 1000 … 40000 K"));
+            return Err(invalid(
+                "render.randomise.colour_temperature_k",
+                format!("{:?}", r.colour_temperature_k),
+                "must lie in 1000 … 40000 K",
+            ));
         }
         closed("render.randomise.ambient", r.ambient)?;
         if r.light_lux[0] < 0.0 || r.ambient[0] < 0.0 {

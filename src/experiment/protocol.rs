@@ -376,7 +376,13 @@ impl Runner<'_> {
         let collected = super::collect(&spec, config, &data_dir.join("collect-log.jsonl"), &|_| {})?;
         let mechs: Vec<Mechanism> = collected.iter().map(|c| c.mechanism).collect();
         let images = renderer_in(&mut self.renderer, config)?.render_context_batch(&mechs)?;
-        let ds = super::dataset_from(domain, serde_json::json!({"collect": spec, "git_hash": crate::GIT_HASH}), &collected, images, &config.render);
+        let ds = super::dataset_from(
+            domain,
+            serde_json::json!({"collect": spec, "git_hash": crate::GIT_HASH}),
+            &collected,
+            images,
+            &config.render,
+        );
         ds.save(&data_dir)?;
         note_time(&self.layout.out, "collect", tag, None, t0.elapsed().as_secs_f64())?;
         log(&format!("{tag}: collected {} × {} in {:.1} s", exp.l_max(), exp.m, t0.elapsed().as_secs_f64()));

@@ -39,9 +39,9 @@ pub mod continual;
 pub mod convergence;
 
 pub mod camera;
+pub mod gripper;
 pub mod realistic_view;
 pub mod view;
-pub mod gripper;
 
 mod frame_time;
 mod maps;

@@ -49,7 +49,10 @@ impl Plugin for ExplorerPlugin {
         use ExplorerSet::*;
         app.configure_sets(Update, (Simulate, Prior, Maps, Scene, Input, Frame).chain())
             // Set-up order matters across concerns: the scene and cameras before the views that use them.
-            .add_systems(Startup, (view::setup_view, gripper::setup_gripper, camera::spawn_camera, view::setup_context_view, heatmap::setup_heatmaps).chain())
+            .add_systems(
+                Startup,
+                (view::setup_view, gripper::setup_gripper, camera::spawn_camera, view::setup_context_view, heatmap::setup_heatmaps).chain(),
+            )
             .add_systems(Update, advance_simulation.in_set(Simulate))
             .add_plugins((ScenePlugin, PriorPlugin, MapsPlugin, InputPlugin, PanelsPlugin));
         if let Some(exp) = &o.continual {

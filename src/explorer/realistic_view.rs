@@ -12,7 +12,12 @@ use bevy::prelude::*;
 use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
 
 /// A lit material with the surface's procedural texture.
-pub fn material(s: &Surface, config: &Config, materials: &mut Assets<StandardMaterial>, images: &mut Assets<Image>) -> Handle<StandardMaterial> {
+pub fn material(
+    s: &Surface,
+    config: &Config,
+    materials: &mut Assets<StandardMaterial>,
+    images: &mut Assets<Image>,
+) -> Handle<StandardMaterial> {
     let n = config.render.texture_size.max(64);
     let size = Extent3d { width: n, height: n, depth_or_array_layers: 1 };
     let image = Image::new(size, TextureDimension::D2, texture_rgba(s, n), TextureFormat::Rgba8UnormSrgb, RenderAssetUsages::RENDER_WORLD);

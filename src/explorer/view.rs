@@ -69,8 +69,7 @@ pub fn rebuild_scene(
     mut state: ResMut<ExplorerState>,
     assets: Res<ViewAssets>,
     mut materials: ResMut<Assets<ShadedMaterial>>,
-    mut lit: ResMut<Assets<StandardMaterial>>,
-    mut images: ResMut<Assets<Image>>,
+    (mut lit, mut images): (ResMut<Assets<StandardMaterial>>, ResMut<Assets<Image>>),
     old: Query<Entity, With<MechanismEntity>>,
     mut floor: Query<&mut Visibility, With<ReferenceFloor>>,
 ) {
@@ -108,7 +107,13 @@ pub fn rebuild_scene(
         }
     }
     if let Some(look) = &look {
-        super::realistic_view::spawn_surroundings(&mut commands, look, [&assets.cube, &assets.cylinder], MechanismEntity, &mut lit_material);
+        super::realistic_view::spawn_surroundings(
+            &mut commands,
+            look,
+            [&assets.cube, &assets.cylinder],
+            MechanismEntity,
+            &mut lit_material,
+        );
     }
 }
 

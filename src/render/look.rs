@@ -285,9 +285,8 @@ mod tests {
     use crate::mechanism::MechanismKind;
 
     fn randomised() -> Config {
-        let mut c = Config::default();
-        c.render = RenderConfig { style: RenderStyle::Realistic, randomise: Some(Randomise::default()), ..RenderConfig::default() };
-        c
+        let render = RenderConfig { style: RenderStyle::Realistic, randomise: Some(Randomise::default()), ..RenderConfig::default() };
+        Config { render, ..Config::default() }
     }
 
     #[test]

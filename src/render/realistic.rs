@@ -21,8 +21,11 @@ use std::collections::HashMap;
 pub struct RealisticAssets {
     cube: Handle<Mesh>,
     cylinder: Handle<Mesh>,
-    per_slot: HashMap<usize, (Vec<Handle<Image>>, Vec<Handle<StandardMaterial>>)>,
+    per_slot: HashMap<usize, Made>,
 }
+
+/// The textures and materials one scene made.
+type Made = (Vec<Handle<Image>>, Vec<Handle<StandardMaterial>>);
 
 /// Inserts the meshes and the shadow map size; call once per app.
 pub fn insert_realistic_assets(world: &mut World, config: &Config) {
@@ -94,12 +97,7 @@ fn spawn_key_light(world: &mut World, look: &Look, slot: usize, layer: RenderLay
     .build();
     let toward = look.light.toward.as_vec3();
     world.spawn((
-        DirectionalLight {
-            color: Color::srgb(r, g, b),
-            illuminance: look.light.lux as f32,
-            shadow_maps_enabled: true,
-            ..default()
-        },
+        DirectionalLight { color: Color::srgb(r, g, b), illuminance: look.light.lux as f32, shadow_maps_enabled: true, ..default() },
         cascades,
         Transform::from_translation(toward).looking_at(Vec3::ZERO, Vec3::Z),
         Slot(slot),
@@ -130,12 +128,7 @@ fn mesh_of(world: &World, shape: Shape) -> Handle<Mesh> {
 
 /// A standard material with the surface's procedural texture; both handles are recorded in
 /// `made` so the slot can free them later.
-fn surface_material(
-    world: &mut World,
-    s: &Surface,
-    n: u32,
-    made: &mut (Vec<Handle<Image>>, Vec<Handle<StandardMaterial>>),
-) -> Handle<StandardMaterial> {
+fn surface_material(world: &mut World, s: &Surface, n: u32, made: &mut Made) -> Handle<StandardMaterial> {
     let size = Extent3d { width: n, height: n, depth_or_array_layers: 1 };
     let image = Image::new(size, TextureDimension::D2, texture_rgba(s, n), TextureFormat::Rgba8UnormSrgb, RenderAssetUsages::RENDER_WORLD);
     let texture = world.resource_mut::<Assets<Image>>().add(image);
