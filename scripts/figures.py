@@ -470,7 +470,7 @@ def image_pairs(reference, randomised, out, name="randomised-images", per_domain
         pairs += [(domain, os.path.basename(f)) for f in names]
     cols = 8
     rows = math.ceil(len(pairs) * 2 / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(cols * 1.25, rows * 1.35))
+    fig, axes = plt.subplots(rows, cols, figsize=(cols * 1.25, rows * 1.6))
     for ax in axes.flat:
         ax.axis("off")
     for k, (domain, f) in enumerate(pairs):

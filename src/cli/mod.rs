@@ -176,8 +176,22 @@ pub(crate) fn ensemble_priors(
 
 /// A prior file for `domain`: one network or an ensemble.
 pub(crate) fn load_model(config: &Config, domain: MechanismKind, path: &Path) -> Result<PriorModel> {
-    PriorModel::load(path, Some(domain), config, tch::Device::Cpu)
-        .with_context(|| format!("loading the prior {} (train one with `articulate train`, or pass --prior)", path.display()))
+    let model = PriorModel::load(path, Some(domain), config, tch::Device::Cpu)
+        .with_context(|| format!("loading the prior {} (train one with `articulate train`, or pass --prior)", path.display()))?;
+    // A prior shown images unlike its training ones is a deliberate experiment or a mistake: say so.
+    for (_, info) in model.members() {
+        let trained = info.provenance.trained_render();
+        if trained != config.render {
+            tracing::warn!(
+                "{} was trained on {} images; these are {} ([render] of the config)",
+                path.display(),
+                trained.label(),
+                config.render.label()
+            );
+            break;
+        }
+    }
+    Ok(model)
 }
 
 /// The context images of mechanisms seed_start...

@@ -590,7 +590,10 @@ mod tests {
         assert_eq!(info.hidden, 8);
         // Provenance round-trips (the git hash is the build's own).
         assert_eq!(info.provenance, Provenance { git_hash: Some(crate::GIT_HASH.into()), ..provenance });
-        assert_eq!(info.provenance.summary(), format!("L = 100 · no augmentation · {} epochs · val MSE 1.2e-4", c.training.epochs));
+        assert_eq!(
+            info.provenance.summary(),
+            format!("L = 100 · no augmentation · {} epochs · realistic randomised images · val MSE 1.2e-4", c.training.epochs)
+        );
         let ds = synthetic(1, 4);
         let img = &ds.images[0];
         let (a, b) = (
