@@ -260,9 +260,9 @@ RECIPES = [("faithful", "#E69F00", "o"), ("paper-plus", "#0072B2", "s")]  # pape
 NOUN = {"door": "doors", "slider": "sliders"}
 
 
-def scaling_rows(folder):
-    """pooled.csv of an experiment: {(agent, L): row} and the GP-UCB baseline row."""
-    table = list(csv.DictReader((pathlib.Path(folder) / "pooled.csv").open()))
+def scaling_rows(folder, domain):
+    """pooled.csv of an experiment, one domain: {(agent, L): row} and the GP-UCB baseline row."""
+    table = [r for r in csv.DictReader((pathlib.Path(folder) / "pooled.csv").open()) if r["domain"] == domain]
     per_l = {(r["agent"], int(r["L"])): r for r in table if r["L"] != "-"}
     gp = next((r for r in table if r["agent"] == "gp-ucb" and r["L"] == "-"), None)
     return per_l, gp
@@ -272,16 +272,17 @@ def rate(row):
     return 100 * int(row["successes"]) / int(row["count"])
 
 
-def scaling(domain, out, faithful, paper_plus):
+def scaling(domain, out, faithful, paper_plus, labels=None, stem=None):
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8))
     print("| recipe | L | CPP median (q25–q75) | CPP successes | NN-only | CPP-T (T = 10) |")
     print("|---|---|---|---|---|---|")
     top, ticks, gp_median, evaluated = 0.0, set(), None, None
-    for (name, colour, marker), folder in zip(RECIPES, (faithful, paper_plus)):
+    recipes = [(label, c, m) for label, (_, c, m) in zip(labels, RECIPES)] if labels else RECIPES
+    for (name, colour, marker), folder in zip(recipes, (faithful, paper_plus)):
         if not (pathlib.Path(folder) / "pooled.csv").exists():
             print(f"({name}: no pooled.csv in {folder}; left out)", file=sys.stderr)
             continue
-        per_l, gp = scaling_rows(folder)
+        per_l, gp = scaling_rows(folder, domain)
         exp = json.loads((pathlib.Path(folder) / "results.json").read_text())["experiment"]
         evaluated = (exp["n"], exp["eval_seed_start"])
         gp_median = gp_median if gp is None else float(gp["median"])
@@ -309,7 +310,7 @@ def scaling(domain, out, faithful, paper_plus):
     step = 2 if top <= 20 else 5 if top <= 50 else 10
     a.set(xscale="log", ylim=(-0.5, top), xlabel=f"training {NOUN[domain]} L", ylabel="interactions to success")
     a.set_yticks(range(0, top + 1, step))
-    a.text(0.99, 0.98, "median; band q25–q75", transform=a.transAxes, ha="right", va="top", fontsize=7, color="#555555")
+    a.text(0.99, 0.02, "median; band q25–q75", transform=a.transAxes, ha="right", va="bottom", fontsize=7, color="#555555")
     b.set(xscale="log", ylim=(0, 102), xlabel=f"training {NOUN[domain]} L", ylabel="success within the budget (%)")
     for ax in (a, b):
         ax.set_xticks(xt)
@@ -319,14 +320,15 @@ def scaling(domain, out, faithful, paper_plus):
     a.legend(fontsize=7, frameon=False, loc="upper center")
     b.legend(fontsize=7, frameon=False, loc="center left", bbox_to_anchor=(0.0, 0.45))
     n, seeds = evaluated or (0, 0)
-    fig.suptitle(f"{NOUN[domain].capitalize()} against L: one model per recipe and L, {n} novel {NOUN[domain]} "
-                 f"(seeds {seeds:,}+)", fontsize=10)
+    fig.suptitle(f"{NOUN[domain].capitalize()} against L: {n} novel {NOUN[domain]} per model "
+                 f"(seeds {seeds:,}+; models pooled where a run has several)", fontsize=10)
     fig.tight_layout()
     out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    stem = stem or f"{domain}-scaling"
     for ext in ("png", "svg"):
-        fig.savefig(out / f"{domain}-scaling.{ext}", dpi=150)
-    print(f"wrote {out}/{domain}-scaling.png/.svg")
+        fig.savefig(out / f"{stem}.{ext}", dpi=150)
+    print(f"wrote {out}/{stem}.png/.svg")
 
 
 
@@ -497,6 +499,8 @@ def main():
     s.add_argument("faithful")
     s.add_argument("paper_plus")
     s.add_argument("--out", default="docs/results/figures")
+    s.add_argument("--labels", nargs=2, default=None, help="names of the two folders' lines (default: faithful, paper-plus)")
+    s.add_argument("--name", default=None, help="file name without extension (default: DOMAIN-scaling)")
     c = sub.add_parser("continual", help="closed loop (continual runs) against the open loop (paper-plus)")
     c.add_argument("folders", nargs="+")
     c.add_argument("--labels", nargs="*", default=None)
@@ -532,7 +536,7 @@ def main():
     elif args.what == "images":
         image_pairs(args.reference, args.randomised, args.out)
     elif args.what == "scaling":
-        scaling(args.domain, args.out, args.faithful, args.paper_plus)
+        scaling(args.domain, args.out, args.faithful, args.paper_plus, args.labels, args.name)
     else:
         table(args.folder)
 

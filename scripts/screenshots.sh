@@ -26,6 +26,13 @@ shot explorer-two-priors --steps 3 --compare --domain slider --seed 1000002 --ag
     --prior assets/priors/faithful-L100/slider.safetensors --prior-b assets/priors/slider.safetensors
 shot explorer-door-side --steps 1 --domain door --seed 1000003 --agent cpp \
     --prior assets/priors/faithful-L100/door.safetensors --prior-b assets/priors/door.safetensors
+# #28: the 3D view in the realistic style (V) with the prior trained on randomised images, whose
+# context image is drawn as it was trained; the gripper holds the handle of the last interaction.
+# The door: the same, the 3D view in the reference style.
+shot explorer-realistic-slider --steps 2 --realistic --domain slider --seed 1000003 --agent cpp \
+    --prior assets/priors/realistic-L100/slider.safetensors
+shot explorer-gripper-door --steps 3 --domain door --seed 1000002 --agent cpp \
+    --prior assets/priors/realistic-L100/door.safetensors
 "$bin" explore --headless --steps 100 --every 0 --domain door --seed 1000003 --agent cpp \
     --prior assets/priors/paper-plus-L100/door.safetensors --screenshots "$tmp/gif" --gif screenshots/cpp-door-session.gif \
     > "$tmp/gif.log" 2>&1 || { cat "$tmp/gif.log"; exit 1; }

@@ -794,7 +794,7 @@ fn shipped_priors_agree_with_their_manifest() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/priors");
     let manifest = Manifest::load(&root).unwrap();
     let tiers: std::collections::BTreeSet<&str> = manifest.priors.iter().map(|e| e.tier.as_str()).collect();
-    assert_eq!(tiers.into_iter().collect::<Vec<_>>(), ["best", "faithful-L100", "paper-plus-L100"]);
+    assert_eq!(tiers.into_iter().collect::<Vec<_>>(), ["best", "faithful-L100", "paper-plus-L100", "realistic-L100"]);
     let found = manifest.check(&root, &c);
     assert!(found.is_empty(), "{found:?}");
     for e in &manifest.priors {

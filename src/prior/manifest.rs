@@ -49,7 +49,7 @@ pub struct Manifest {
 pub struct Entry {
     /// Path relative to the priors folder.
     pub file: PathBuf,
-    /// `best` (the explorer's default), `paper-plus-L100`, `faithful-L100` or `realistic`.
+    /// `best` (the explorer's default), `paper-plus-L100`, `faithful-L100` or `realistic-L100`.
     pub tier: String,
     pub domain: MechanismKind,
     /// The recipe in words.
