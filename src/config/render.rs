@@ -153,3 +153,36 @@ impl RenderConfig {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::config::{Config, ConfigError, RenderStyle};
+
+    fn parse(text: &str) -> Result<Config, ConfigError> {
+        Config::from_toml_str(text, "test.toml")
+    }
+
+    #[test]
+    fn render_sections_parse_and_bad_ones_name_their_field() {
+        let c = parse("[render]\nstyle = \"realistic\"\nrandomise = { light_lux = [1000.0, 2000.0] }").unwrap();
+        assert_eq!(c.render.style, RenderStyle::Realistic);
+        let r = c.render.randomise.as_ref().unwrap();
+        assert_eq!((r.light_lux, r.distractors), ([1000.0, 2000.0], [0, 2]), "unnamed ranges keep their defaults");
+        assert_eq!(c.render.label(), "realistic-randomised-custom");
+        assert_eq!(Config::default().render.label(), "reference");
+        for (text, field) in [
+            ("[render]\nrandomise = {}", "render.randomise"),
+            ("[render]\nstyle = \"realistic\"\nmsaa = 2", "render.msaa"),
+            ("[render]\nstyle = \"realistic\"\nrandomise = { light_elevation_deg = [10.0, 95.0] }", "render.randomise.light_elevation_deg"),
+            ("[render]\nstyle = \"realistic\"\nrandomise = { distractors = [3, 1] }", "render.randomise.distractors"),
+            ("[render]\nstyle = \"realistic\"\nrandomise = { camera_turn_deg = 45.0 }", "render.randomise.camera_turn_deg"),
+        ] {
+            match parse(text) {
+                Err(ConfigError::Invalid { field: f, .. }) => assert_eq!(f, field, "{text}"),
+                other => panic!("{text}: {other:?}"),
+            }
+        }
+        assert!(matches!(parse("[render]\nstyle = \"photoreal\""), Err(ConfigError::Parse { .. })), "unknown style");
+        assert!(matches!(parse("[render]\nstyle = \"realistic\"\nrandomise = { sky = true }"), Err(ConfigError::Parse { .. })));
+    }
+}

@@ -564,6 +564,19 @@ mod tests {
     }
 
     #[test]
+    fn a_prior_is_shown_the_images_it_was_trained_on_unless_the_config_names_a_style() {
+        use crate::config::{Randomise, RenderConfig, RenderStyle};
+        let randomised = RenderConfig { style: RenderStyle::Realistic, randomise: Some(Randomise::default()), ..Default::default() };
+        let fixed = RenderConfig { style: RenderStyle::Realistic, ..Default::default() };
+        let trained = Provenance { render: Some(randomised.clone()), ..Default::default() };
+        assert_eq!(trained.render_for(&RenderConfig::default()), randomised, "a reference config adopts the prior's images");
+        assert_eq!(trained.render_for(&fixed), fixed, "a realistic config is a deliberate choice");
+        let legacy = Provenance::default();
+        assert_eq!(legacy.render_for(&RenderConfig::default()), RenderConfig::default(), "before #28: the reference");
+        assert_eq!(legacy.trained_render().label(), "reference");
+    }
+
+    #[test]
     fn checkpoints_round_trip_and_bad_files_fail_cleanly() {
         let c = Config::default();
         let net = PriorNet::new(Device::Cpu, 8, c.network.kernel_size, 1.0);
