@@ -5,24 +5,16 @@
 use crate::config::Config;
 use crate::render::look::{Look, Surface};
 use crate::render::scene::Shape;
-use crate::render::texture::texture_rgba;
-use bevy::asset::RenderAssetUsages;
-use bevy::light::CascadeShadowConfigBuilder;
 use bevy::prelude::*;
-use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
 
-/// A lit material with the surface's procedural texture.
+/// A lit material with the surface's procedural texture (at least 64² in the big view).
 pub fn material(
     s: &Surface,
     config: &Config,
     materials: &mut Assets<StandardMaterial>,
     images: &mut Assets<Image>,
 ) -> Handle<StandardMaterial> {
-    let n = config.render.texture_size.max(64);
-    let size = Extent3d { width: n, height: n, depth_or_array_layers: 1 };
-    let image = Image::new(size, TextureDimension::D2, texture_rgba(s, n), TextureFormat::Rgba8UnormSrgb, RenderAssetUsages::RENDER_WORLD);
-    let (roughness, metallic) = s.finish.pbr();
-    materials.add(StandardMaterial { base_color_texture: Some(images.add(image)), perceptual_roughness: roughness, metallic, ..default() })
+    materials.add(crate::render::realistic::textured_material(s, config.render.texture_size.max(64), images))
 }
 
 /// The key light (shadows over the whole busybox), the floor and the distractors, each with
@@ -34,21 +26,7 @@ pub fn spawn_surroundings(
     marker: impl Component + Clone,
     material: &mut dyn FnMut(&Surface) -> Handle<StandardMaterial>,
 ) {
-    let [r, g, b] = look.light.colour.map(|c| c as f32);
-    let cascades = CascadeShadowConfigBuilder {
-        num_cascades: 1,
-        minimum_distance: 0.05,
-        maximum_distance: 4.0,
-        first_cascade_far_bound: 4.0,
-        overlap_proportion: 0.0,
-    }
-    .build();
-    commands.spawn((
-        DirectionalLight { color: Color::srgb(r, g, b), illuminance: look.light.lux as f32, shadow_maps_enabled: true, ..default() },
-        cascades,
-        Transform::from_translation(look.light.toward.as_vec3()).looking_at(Vec3::ZERO, Vec3::Z),
-        marker.clone(),
-    ));
+    commands.spawn((crate::render::realistic::key_light(look, 4.0), marker.clone()));
     commands.spawn((
         Mesh3d(cube.clone()),
         MeshMaterial3d(material(&look.floor)),

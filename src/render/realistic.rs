@@ -10,7 +10,7 @@ use crate::config::Config;
 use crate::mechanism::Mechanism;
 use bevy::asset::RenderAssetUsages;
 use bevy::camera::visibility::RenderLayers;
-use bevy::light::{CascadeShadowConfigBuilder, DirectionalLightShadowMap};
+use bevy::light::{CascadeShadowConfig, CascadeShadowConfigBuilder, DirectionalLightShadowMap};
 use bevy::prelude::*;
 use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
 use std::collections::HashMap;
@@ -86,23 +86,24 @@ pub fn spawn_realistic_scene(world: &mut World, m: &Mechanism, config: &Config, 
 
 /// The key light: directional, shadow-casting, one cascade covering the busybox.
 fn spawn_key_light(world: &mut World, look: &Look, slot: usize, layer: RenderLayers) {
+    world.spawn((key_light(look, 1.5), Slot(slot), layer));
+}
+
+/// The look's key light with shadows out to `shadow_distance` from the camera (one cascade),
+/// posed towards the scene's origin: the context images' and the explorer's.
+pub fn key_light(look: &Look, shadow_distance: f32) -> (DirectionalLight, CascadeShadowConfig, Transform) {
     let [r, g, b] = look.light.colour.map(|c| c as f32);
     let cascades = CascadeShadowConfigBuilder {
         num_cascades: 1,
         minimum_distance: 0.05,
-        maximum_distance: 1.5,
-        first_cascade_far_bound: 1.5,
+        maximum_distance: shadow_distance,
+        first_cascade_far_bound: shadow_distance,
         overlap_proportion: 0.0,
     }
     .build();
-    let toward = look.light.toward.as_vec3();
-    world.spawn((
-        DirectionalLight { color: Color::srgb(r, g, b), illuminance: look.light.lux as f32, shadow_maps_enabled: true, ..default() },
-        cascades,
-        Transform::from_translation(toward).looking_at(Vec3::ZERO, Vec3::Z),
-        Slot(slot),
-        layer,
-    ));
+    let light =
+        DirectionalLight { color: Color::srgb(r, g, b), illuminance: look.light.lux as f32, shadow_maps_enabled: true, ..default() };
+    (light, cascades, Transform::from_translation(look.light.toward.as_vec3()).looking_at(Vec3::ZERO, Vec3::Z))
 }
 
 /// The camera's pose, background and ambient fill from the look.
@@ -129,17 +130,20 @@ fn mesh_of(world: &World, shape: Shape) -> Handle<Mesh> {
 /// A standard material with the surface's procedural texture; both handles are recorded in
 /// `made` so the slot can free them later.
 fn surface_material(world: &mut World, s: &Surface, n: u32, made: &mut Made) -> Handle<StandardMaterial> {
-    let size = Extent3d { width: n, height: n, depth_or_array_layers: 1 };
-    let image = Image::new(size, TextureDimension::D2, texture_rgba(s, n), TextureFormat::Rgba8UnormSrgb, RenderAssetUsages::RENDER_WORLD);
-    let texture = world.resource_mut::<Assets<Image>>().add(image);
-    let (roughness, metallic) = s.finish.pbr();
-    let material = world.resource_mut::<Assets<StandardMaterial>>().add(StandardMaterial {
-        base_color_texture: Some(texture.clone()),
-        perceptual_roughness: roughness,
-        metallic,
-        ..default()
-    });
-    made.0.push(texture);
+    let material = textured_material(s, n, &mut world.resource_mut::<Assets<Image>>());
+    if let Some(texture) = &material.base_color_texture {
+        made.0.push(texture.clone());
+    }
+    let material = world.resource_mut::<Assets<StandardMaterial>>().add(material);
     made.1.push(material.clone());
     material
+}
+
+/// The surface as bevy's standard material: its `n × n` procedural texture (added to `images`)
+/// and its finish's roughness and metalness.
+pub fn textured_material(s: &Surface, n: u32, images: &mut Assets<Image>) -> StandardMaterial {
+    let size = Extent3d { width: n, height: n, depth_or_array_layers: 1 };
+    let image = Image::new(size, TextureDimension::D2, texture_rgba(s, n), TextureFormat::Rgba8UnormSrgb, RenderAssetUsages::RENDER_WORLD);
+    let (roughness, metallic) = s.finish.pbr();
+    StandardMaterial { base_color_texture: Some(images.add(image)), perceptual_roughness: roughness, metallic, ..default() }
 }
