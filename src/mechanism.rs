@@ -224,6 +224,14 @@ impl Mechanism {
         Mechanism { seed, params }
     }
 
+    /// Where it sits on the board: its parts' axis-aligned box in board coordinates.
+    pub fn bounding_box(&self, config: &Config) -> BoardBox {
+        match &self.params {
+            MechanismParams::Slider(s) => s.bounding_box(config),
+            MechanismParams::Door(d) => d.bounding_box(),
+        }
+    }
+
     pub fn kind(&self) -> MechanismKind {
         match self.params {
             MechanismParams::Slider(_) => MechanismKind::Slider,
@@ -339,10 +347,7 @@ mod tests {
             for kind in [MechanismKind::Slider, MechanismKind::Door] {
                 let a = Mechanism::from_seed(kind, seed, &c);
                 assert_eq!(a, Mechanism::from_seed(kind, seed, &c));
-                let bbox = match &a.params {
-                    MechanismParams::Slider(s) => s.bounding_box(&c),
-                    MechanismParams::Door(d) => d.bounding_box(),
-                };
+                let bbox = a.bounding_box(&c);
                 assert!(bbox.x[0] >= -0.3 && bbox.x[1] <= 0.3 && bbox.z[0] >= -0.265 && bbox.z[1] <= 0.3);
             }
         }

@@ -179,17 +179,14 @@ pub(crate) fn load_model(config: &Config, domain: MechanismKind, path: &Path) ->
     let model = PriorModel::load(path, Some(domain), config, tch::Device::Cpu)
         .with_context(|| format!("loading the prior {} (train one with `articulate train`, or pass --prior)", path.display()))?;
     // A prior shown images unlike its training ones is a deliberate experiment or a mistake: say so.
-    for (_, info) in model.members() {
-        let trained = info.provenance.trained_render();
-        if trained != config.render {
-            tracing::warn!(
-                "{} was trained on {} images; these are {} ([render] of the config)",
-                path.display(),
-                trained.label(),
-                config.render.label()
-            );
-            break;
-        }
+    let trained = model.members().iter().map(|(_, info)| info.provenance.trained_render()).find(|r| *r != config.render);
+    if let Some(other) = trained {
+        tracing::warn!(
+            "{} was trained on {} images; these are {} ([render] of the config)",
+            path.display(),
+            other.label(),
+            config.render.label()
+        );
     }
     Ok(model)
 }

@@ -272,6 +272,8 @@ pub fn train_to_checkpoint_from(
     dataset: &str,
     on_epoch: &mut dyn FnMut(&crate::prior::train::EpochLog),
 ) -> Result<Vec<crate::prior::train::EpochLog>, ExperimentError> {
+    // How its images were drawn, read before the training so that a bad record fails at once.
+    let drawn = ds.render().map_err(|e| crate::prior::PriorError::Dataset { path: dataset.into(), detail: format!("info.render: {e}") })?;
     let (net, logs) = crate::prior::train::train_from(ds, config, init, on_epoch)?;
     // The recipe as it ran: the training section and the network's (hidden size, inputs).
     let best = logs.iter().map(|e| e.validation_loss).filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
@@ -284,7 +286,7 @@ pub fn train_to_checkpoint_from(
         best_validation_mse: best.is_finite().then_some(best),
         git_hash: None,
         initialised_from: from,
-        render: Some(ds.render().unwrap_or_else(|| config.render.clone())),
+        render: Some(drawn.unwrap_or_else(|| config.render.clone())),
     };
     crate::prior::save_checkpoint(&net, path, ds.domain, &provenance)?;
     let csv: String = std::iter::once("epoch,train_loss,validation_loss,seconds,samples,auxiliary_loss\n".to_string())

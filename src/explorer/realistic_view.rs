@@ -34,11 +34,11 @@ pub fn spawn_surroundings(
         marker.clone(),
     ));
     for d in &look.distractors {
-        let (mesh, scale) = match d.shape {
-            Shape::Box { size } => (cube.clone(), size.as_vec3()),
-            Shape::Cylinder { radius, length } => (cylinder.clone(), Vec3::new(radius as f32, length as f32, radius as f32)),
+        let mesh = match d.shape {
+            Shape::Box { .. } => cube.clone(),
+            Shape::Cylinder { .. } => cylinder.clone(),
         };
-        let t = Transform { translation: d.translation.as_vec3(), rotation: d.rotation.as_quat(), scale };
+        let t = crate::render::primitive_transform(&d.primitive());
         commands.spawn((Mesh3d(mesh), MeshMaterial3d(material(&d.surface)), t, marker.clone()));
     }
 }

@@ -207,10 +207,7 @@ impl CropFrame {
 
     /// Whether the corners of the mechanism's bounding box stay inside the crop.
     fn keeps_inside(&self, g: &BoardSymmetry, m: &Mechanism, config: &Config) -> bool {
-        let b = match &m.params {
-            MechanismParams::Slider(s) => s.bounding_box(config),
-            MechanismParams::Door(d) => d.bounding_box(),
-        };
+        let b = m.bounding_box(config);
         [(b.x[0], b.z[0]), (b.x[0], b.z[1]), (b.x[1], b.z[0]), (b.x[1], b.z[1])].iter().all(|&(x, z)| {
             let (c, r) = Self::pixel(config, x, z);
             let (dc, dr) = g.image_forward((c - self.centre.0, r - self.centre.1));

@@ -109,9 +109,10 @@ impl Dataset {
         Ok(self)
     }
 
-    /// How the images were drawn, when the collection recorded it (since #28).
-    pub fn render(&self) -> Option<crate::config::RenderConfig> {
-        serde_json::from_value(self.info.get("render")?.clone()).ok()
+    /// How the images were drawn, when the collection recorded it (since #28); a record that
+    /// does not parse is an error, not a guess.
+    pub fn render(&self) -> Result<Option<crate::config::RenderConfig>, serde_json::Error> {
+        self.info.get("render").map(|r| serde_json::from_value(r.clone())).transpose()
     }
 
     pub fn save(&self, dir: &Path) -> Result<(), PriorError> {

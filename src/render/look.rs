@@ -5,7 +5,7 @@
 
 use super::scene::{Role, Shape};
 use crate::config::{Config, Randomise};
-use crate::mechanism::{BoardBox, Mechanism, MechanismParams, geometry, rng_for};
+use crate::mechanism::{BoardBox, Mechanism, geometry, rng_for};
 use bevy::math::{DQuat, DVec3};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -54,6 +54,19 @@ pub struct Distractor {
     pub translation: DVec3,
     pub rotation: DQuat,
     pub surface: Surface,
+}
+
+impl Distractor {
+    /// As a primitive of the busybox's scene (static, in the world).
+    pub fn primitive(&self) -> super::scene::Primitive {
+        super::scene::Primitive {
+            shape: self.shape,
+            role: Role::Board,
+            moving: false,
+            translation: self.translation,
+            rotation: self.rotation,
+        }
+    }
 }
 
 /// The key light: the direction towards it (unit, world), illuminance and colour (linear-ish RGB).
@@ -119,7 +132,7 @@ impl Look {
 
     /// Every range of `r` drawn in a fixed order from the mechanism's own look stream.
     fn randomised(m: &Mechanism, config: &Config, r: &Randomise) -> Look {
-        let mut fixed = Look::fixed(m, config);
+        let fixed = Look::fixed(m, config);
         let mut rng = rng_for(m.seed ^ r.seed.rotate_left(32), LOOK_STREAM + m.kind() as u64);
         let range = |rng: &mut ChaCha8Rng, b: [f64; 2]| if b[0] < b[1] { rng.random_range(b[0]..b[1]) } else { b[0] };
         let (az, el) = (range(&mut rng, r.light_azimuth_deg), range(&mut rng, r.light_elevation_deg));
@@ -130,12 +143,11 @@ impl Look {
         };
         let ambient = range(&mut rng, r.ambient);
         let (eye, rotation) = jittered_pose(config, r, &mut rng);
-        let mut look = Look { eye, rotation, light, ambient, ..fixed.clone() };
+        let mut look = Look { eye, rotation, light, ambient, ..fixed };
         if r.colours {
-            for (role, s) in fixed.surfaces.iter_mut() {
+            for (role, s) in look.surfaces.iter_mut() {
                 *s = random_surface(&mut rng, *role);
             }
-            look.surfaces = fixed.surfaces;
         }
         if r.background {
             look.background = hsv(rng.random_range(0.0..1.0), rng.random_range(0.0..0.5), rng.random_range(0.3..0.95));
@@ -231,22 +243,13 @@ fn random_surface(rng: &mut ChaCha8Rng, role: Role) -> Surface {
     Surface { colour, finish, texture_seed: rng.random() }
 }
 
-/// Where the mechanism is on the board (its own box, and for a door the swept half-plane in
-/// front of it is irrelevant: distractors sit flat on the board's face).
-fn footprint(m: &Mechanism, config: &Config) -> BoardBox {
-    match &m.params {
-        MechanismParams::Slider(s) => s.bounding_box(config),
-        MechanismParams::Door(d) => d.bounding_box(),
-    }
-}
-
 /// `count` boxes or cylinders on the board's face, clear of the mechanism by 2 cm and of each
 /// other (rejection sampling; fewer if the board is too full).
 fn distractors(m: &Mechanism, config: &Config, count: u32, rng: &mut ChaCha8Rng) -> Vec<Distractor> {
     let (w, h) = (config.busybox.width / 2.0, config.busybox.height / 2.0);
     let margin = 0.02;
     let grow = |b: BoardBox, d: f64| BoardBox { x: [b.x[0] - d, b.x[1] + d], z: [b.z[0] - d, b.z[1] + d] };
-    let mut taken = vec![grow(footprint(m, config), margin)];
+    let mut taken = vec![grow(m.bounding_box(config), margin)];
     let mut out = vec![];
     for _ in 0..count {
         for _attempt in 0..20 {
@@ -318,7 +321,7 @@ mod tests {
         for seed in 0..100 {
             for kind in [MechanismKind::Slider, MechanismKind::Door] {
                 let m = Mechanism::from_seed(kind, seed, &c);
-                let own = footprint(&m, &c);
+                let own = m.bounding_box(&c);
                 for d in Look::of(&m, &c).distractors {
                     placed += 1;
                     let (x, z) = (d.translation.x - c.busybox.board_centre[0], d.translation.z - c.busybox.board_centre[2]);

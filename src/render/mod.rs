@@ -381,9 +381,7 @@ pub fn spawn_context_scene(world: &mut World, m: &Mechanism, config: &Config, sl
     clear_flat_scene(world, slot);
     match config.render.style {
         RenderStyle::Reference => spawn_flat_scene(world, m, config, slot),
-        RenderStyle::Realistic => {
-            realistic::spawn_realistic_scene(world, m, config, slot, camera);
-        }
+        RenderStyle::Realistic => realistic::spawn_realistic_scene(world, m, config, slot, camera),
     }
 }
 

@@ -3,9 +3,9 @@
 //! render layer so that several slots render side by side without seeing each other's lights.
 
 use super::look::{Look, Surface};
-use super::scene::{Primitive, Role, Shape, busybox_scene};
+use super::scene::{Shape, busybox_scene};
 use super::texture::texture_rgba;
-use super::{Slot, primitive_transform};
+use super::{SceneAssets, Slot, primitive_transform};
 use crate::config::Config;
 use crate::mechanism::Mechanism;
 use bevy::asset::RenderAssetUsages;
@@ -15,28 +15,25 @@ use bevy::prelude::*;
 use bevy::render::render_resource::{Extent3d, TextureDimension, TextureFormat};
 use std::collections::HashMap;
 
-/// The realistic style's shared meshes, and the textures and materials each slot's current
-/// scene made (freed when the slot's next scene replaces it, so batch runs do not grow).
-#[derive(Resource)]
+/// The textures and materials each slot's current scene made (freed when the slot's next
+/// scene replaces it, so batch runs do not grow). The meshes are the flat style's (`SceneAssets`).
+#[derive(Resource, Default)]
 pub struct RealisticAssets {
-    cube: Handle<Mesh>,
-    cylinder: Handle<Mesh>,
     per_slot: HashMap<usize, Made>,
 }
 
 /// The textures and materials one scene made.
 type Made = (Vec<Handle<Image>>, Vec<Handle<StandardMaterial>>);
 
-/// Inserts the meshes and the shadow map size; call once per app.
+/// Inserts the per-slot bookkeeping and the shadow map size; call once per app, after
+/// `insert_context_assets` (whose meshes it shares).
 pub fn insert_realistic_assets(world: &mut World, config: &Config) {
-    let cube = world.resource_mut::<Assets<Mesh>>().add(Cuboid::new(1.0, 1.0, 1.0));
-    let cylinder = world.resource_mut::<Assets<Mesh>>().add(Cylinder::new(1.0, 1.0));
-    world.insert_resource(RealisticAssets { cube, cylinder, per_slot: HashMap::new() });
+    world.insert_resource(RealisticAssets::default());
     world.insert_resource(DirectionalLightShadowMap { size: config.render.shadow_map as usize });
 }
 
 /// Frees the textures and materials of `slot`'s previous scene (its entities go with `Slot`).
-pub fn free_slot_assets(world: &mut World, slot: usize) {
+fn free_slot_assets(world: &mut World, slot: usize) {
     let Some((images, materials)) = world.resource_mut::<RealisticAssets>().per_slot.remove(&slot) else { return };
     for h in images {
         world.resource_mut::<Assets<Image>>().remove(&h);
@@ -47,8 +44,8 @@ pub fn free_slot_assets(world: &mut World, slot: usize) {
 }
 
 /// Spawns `m` in the realistic style for the camera of `slot` (render layer `slot + 1`) and
-/// poses that camera; returns the look it drew.
-pub fn spawn_realistic_scene(world: &mut World, m: &Mechanism, config: &Config, slot: usize, camera: Entity) -> Look {
+/// poses that camera.
+pub fn spawn_realistic_scene(world: &mut World, m: &Mechanism, config: &Config, slot: usize, camera: Entity) {
     let look = Look::of(m, config);
     let layer = RenderLayers::layer(slot + 1);
     let (moving_t, moving_r) = crate::sim::rest_pose(m, config);
@@ -63,13 +60,12 @@ pub fn spawn_realistic_scene(world: &mut World, m: &Mechanism, config: &Config, 
         world.spawn((Mesh3d(mesh), MeshMaterial3d(material), transform, Slot(slot), layer.clone()));
     }
     for d in &look.distractors {
-        let p = Primitive { shape: d.shape, role: Role::Board, moving: false, translation: d.translation, rotation: d.rotation };
         let material = surface_material(world, &d.surface, n, &mut made);
         let mesh = mesh_of(world, d.shape);
-        world.spawn((Mesh3d(mesh), MeshMaterial3d(material), primitive_transform(&p), Slot(slot), layer.clone()));
+        world.spawn((Mesh3d(mesh), MeshMaterial3d(material), primitive_transform(&d.primitive()), Slot(slot), layer.clone()));
     }
     let floor = surface_material(world, &look.floor, n, &mut made);
-    let cube = world.resource::<RealisticAssets>().cube.clone();
+    let cube = world.resource::<SceneAssets>().cube.clone();
     world.spawn((
         Mesh3d(cube),
         MeshMaterial3d(floor),
@@ -77,16 +73,11 @@ pub fn spawn_realistic_scene(world: &mut World, m: &Mechanism, config: &Config, 
         Slot(slot),
         layer.clone(),
     ));
-    spawn_key_light(world, &look, slot, layer);
+    // One cascade covering the busybox as the context camera sees it.
+    world.spawn((key_light(&look, 1.5), Slot(slot), layer));
     free_slot_assets(world, slot);
     world.resource_mut::<RealisticAssets>().per_slot.insert(slot, made);
     pose_camera(world, camera, &look);
-    look
-}
-
-/// The key light: directional, shadow-casting, one cascade covering the busybox.
-fn spawn_key_light(world: &mut World, look: &Look, slot: usize, layer: RenderLayers) {
-    world.spawn((key_light(look, 1.5), Slot(slot), layer));
 }
 
 /// The look's key light with shadows out to `shadow_distance` from the camera (one cascade),
@@ -120,7 +111,7 @@ pub fn pose_camera(world: &mut World, camera: Entity, look: &Look) {
 }
 
 fn mesh_of(world: &World, shape: Shape) -> Handle<Mesh> {
-    let assets = world.resource::<RealisticAssets>();
+    let assets = world.resource::<SceneAssets>();
     match shape {
         Shape::Box { .. } => assets.cube.clone(),
         Shape::Cylinder { .. } => assets.cylinder.clone(),
