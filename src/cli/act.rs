@@ -80,7 +80,8 @@ impl RenderArgs {
             tracing::info!("wrote {} ({}×{}, {} style)", out.display(), img.width, img.height, config.render.style.name());
             return Ok(());
         };
-        let mechs: Vec<Mechanism> = (seed..seed + count).map(|s| Mechanism::from_seed(domain, s, config)).collect();
+        let end = seed.checked_add(count).with_context(|| format!("--seed {seed} --count {count} runs past the last seed"))?;
+        let mechs: Vec<Mechanism> = (seed..end).map(|s| Mechanism::from_seed(domain, s, config)).collect();
         let images = if self.full { renderer.render_full_batch(&mechs)? } else { renderer.render_context_batch(&mechs)? };
         std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
         for (m, img) in mechs.iter().zip(&images) {
