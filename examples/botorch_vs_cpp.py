@@ -4,12 +4,12 @@ the same count: interactions to success = exploration actions before the best-es
 (the argmax of the posterior mean, tested but never learned from) first reaches regret < 0.05;
 a test before any exploration, so 0 is possible; capped.
 
-    .venv/bin/python -m pip install botorch     # once, beside the .venv torch
-    .venv/bin/python examples/botorch_vs_cpp.py --domain slider --count 20
+    .venv/bin/python -m pip install botorch==0.18.1 gpytorch==1.15.2   # once, beside the .venv torch
+    .venv/bin/python examples/botorch_vs_cpp.py --domain slider --count 50
 
 Prints interactions to success (median, q25–q75, successes) and the time per decision (the
-agent's choice only: BoTorch fits its GP's hyperparameters and optimises the acquisition;
-articulate's GP keeps the reference's fixed kernel). articulate's two rows are driven through the
+agent's choice only: BoTorch and articulate's gp-ucb-fitted fit their GP's hyperparameters
+and optimise the acquisition; articulate's gp-ucb keeps the reference's fixed kernel). articulate's two rows are driven through the
 same loop here and checked against `articulate.evaluate` (the CLI's count) mechanism for
 mechanism.
 """
@@ -35,9 +35,10 @@ SUCCESS = 0.05
 
 
 class BoTorchUcb:
-    """GP-UCB as BoTorch's documentation builds it: SingleTaskGP (Matérn 5/2, ARD, fitted by
-    marginal likelihood every step) on normalised inputs and standardised rewards, UCB with the
-    same β as articulate's, the best estimate the argmax of the posterior mean."""
+    """GP-UCB as BoTorch's documentation builds it: SingleTaskGP (0.18: squared exponential,
+    ARD, the dimension-scaled LogNormal priors of Hvarfner et al. 2024, fitted by marginal
+    likelihood every step) on normalised inputs and standardised rewards, UCB with the same β as
+    articulate's, the best estimate the argmax of the posterior mean."""
 
     def __init__(self, low, high, beta, seed):
         self.bounds = torch.tensor(np.stack([low, high]), dtype=torch.double)
@@ -112,7 +113,7 @@ def main():
     env = articulate.BusyboxEnv(a.domain, max_steps=a.cap + 1)
     prior = articulate.Prior.load(ROOT / "assets" / "priors" / f"{a.domain}.safetensors")
     seeds = range(a.seed_start, a.seed_start + a.count)
-    results = {"botorch-gp-ucb": [], "articulate-gp-ucb": [], "articulate-cpp": []}
+    results = {"botorch-gp-ucb": [], "articulate-gp-ucb-fitted": [], "articulate-gp-ucb": [], "articulate-cpp": []}
     for seed in seeds:
         for name in results:
             env.reset(seed=seed)
@@ -123,7 +124,7 @@ def main():
                 agent = articulate.Agent(kind, env, prior=prior if kind == "cpp" else None)
             results[name].append(session(env, agent, a.cap))
         print(f"{a.domain} {seed}: " + ", ".join(f"{k} {v[-1][0]}" for k, v in results.items()), flush=True)
-    for kind in ("gp-ucb", "cpp"):
+    for kind in ("gp-ucb", "gp-ucb-fitted", "cpp"):
         cli = articulate.evaluate(a.domain, kind, seed_start=a.seed_start, count=a.count,
                                   prior=str(ROOT / "assets" / "priors" / f"{a.domain}.safetensors") if kind == "cpp" else None)
         if a.cap == 100:

@@ -1,11 +1,15 @@
 //! Agents on one step API (spec §8.5, §10.4): Random, GP-UCB, CPP (network prior + GP-UCB),
-//! NN-only and CPP-T. The explorer and the batch evaluation drive the same [`Session`].
+//! NN-only and CPP-T; the fitted-kernel GP-UCB and CPP (`gp::hyper`); πBO, the network as a
+//! weight on EI instead of the GP's mean. The explorer and the batch evaluation drive the same
+//! [`Session`].
 //! When to test and when to stop is [`crate::episode`]'s job.
 
 use crate::action::{Action, PolicyType};
 use crate::config::Config;
+use crate::gp::hyper::{self, FitData, MeanModel};
 use crate::gp::{
-    Acquisition, CandidateSet, Decision, Gp, GpError, Kernel, PriorMean, ScaledPrior, SearchOptions, ZeroPrior, decide, fit_prior_weight,
+    Acquisition, CandidateSet, Decision, Gp, GpError, Kernel, PriorMean, ScaledPrior, SearchOptions, ZeroPrior, decide_guided,
+    fit_prior_weight,
 };
 use crate::mechanism::{Mechanism, rng_for, streams};
 use crate::sim::{self, InteractionResult, SimError};
@@ -26,6 +30,16 @@ pub enum AgentKind {
     NnOnly,
     /// T GP-UCB steps with the network prior, then the best estimate.
     CppT,
+    /// GP-UCB whose kernel and constant mean are fitted to the mechanism's data after each
+    /// observation (type-II maximum likelihood with BoTorch's priors, `gp.fit`).
+    GpUcbFitted,
+    /// CPP whose residual GP's kernel is fitted the same way (the network stays the mean).
+    CppFitted,
+    /// πBO: EI on `gp-ucb-fitted`'s GP (no prior in its mean) times π(x)^(β/n), π the softmax
+    /// of the network's predicted reward (`gp.pibo`).
+    Pibo,
+    /// πBO on the reference's fixed kernel (GP-UCB's GP).
+    PiboFixed,
 }
 
 impl AgentKind {
@@ -36,11 +50,30 @@ impl AgentKind {
             AgentKind::Cpp => "cpp",
             AgentKind::NnOnly => "nn-only",
             AgentKind::CppT => "cpp-t",
+            AgentKind::GpUcbFitted => "gp-ucb-fitted",
+            AgentKind::CppFitted => "cpp-fitted",
+            AgentKind::Pibo => "pibo",
+            AgentKind::PiboFixed => "pibo-fixed",
         }
     }
 
+    /// Whether the agent needs a network prior (in the GP's mean, or as πBO's guide).
     pub fn uses_prior(self) -> bool {
-        matches!(self, AgentKind::Cpp | AgentKind::NnOnly | AgentKind::CppT)
+        matches!(self, AgentKind::Cpp | AgentKind::NnOnly | AgentKind::CppT | AgentKind::CppFitted) || self.guided()
+    }
+
+    /// Whether the network guides the acquisition (πBO) instead of being the GP's mean.
+    pub fn guided(self) -> bool {
+        matches!(self, AgentKind::Pibo | AgentKind::PiboFixed)
+    }
+
+    /// Whether the GP's kernel is fitted to the mechanism's data (else the reference's, fixed).
+    pub fn fits_kernel(self) -> bool {
+        matches!(self, AgentKind::GpUcbFitted | AgentKind::CppFitted | AgentKind::Pibo)
+    }
+
+    pub fn all() -> &'static [AgentKind] {
+        <AgentKind as clap::ValueEnum>::value_variants()
     }
 }
 
@@ -49,11 +82,10 @@ impl std::str::FromStr for AgentKind {
 
     /// The kebab-case name the CLI and results files use.
     fn from_str(s: &str) -> Result<Self, String> {
-        <AgentKind as clap::ValueEnum>::value_variants()
-            .iter()
-            .copied()
-            .find(|a| a.name() == s)
-            .ok_or_else(|| format!("`{s}` is not an agent: random, gp-ucb, cpp, nn-only or cpp-t"))
+        <AgentKind as clap::ValueEnum>::value_variants().iter().copied().find(|a| a.name() == s).ok_or_else(|| {
+            let names: Vec<&str> = AgentKind::all().iter().map(|a| a.name()).collect();
+            format!("`{s}` is not an agent: one of {}", names.join(", "))
+        })
     }
 }
 
@@ -102,6 +134,8 @@ pub struct Session {
     /// The prior as given, and the one the GP uses (the given one times `belief.weight`).
     base_prior: Arc<dyn PriorMean>,
     prior: Arc<dyn PriorMean>,
+    /// πBO's guide: the network, outside the GP (whose `base_prior` is then zero).
+    guide: Option<Arc<dyn PriorMean>>,
     belief: Belief,
     candidates: CandidateSet,
     rng: ChaCha8Rng,
@@ -128,14 +162,18 @@ impl Session {
             (true, None) => return Err(AgentError::NeedsPrior(kind.name())),
             (false, _) => Arc::new(ZeroPrior),
         };
+        let (prior, guide) = if kind.guided() { (Arc::new(ZeroPrior) as Arc<dyn PriorMean>, Some(prior)) } else { (prior, None) };
         let policy = PolicyType::matched(mechanism.kind());
         let mut cand_rng = rng_for(mechanism.seed, streams::CANDIDATES);
-        let candidates = CandidateSet::draw(policy, candidates, &mut cand_rng, &config.actions, prior.as_ref());
+        let mut candidates = CandidateSet::draw(policy, candidates, &mut cand_rng, &config.actions, prior.as_ref());
+        if let Some(g) = &guide {
+            candidates.set_guide(g.as_ref());
+        }
         Ok(Session {
             kind,
             mechanism,
             policy,
-            belief: Belief::new(policy, config),
+            belief: Belief::new(kind, policy, config),
             candidates,
             rng: rng_for(mechanism.seed, streams::AGENT),
             steps: vec![],
@@ -144,13 +182,15 @@ impl Session {
             config: config.clone(),
             base_prior: prior.clone(),
             prior,
+            guide,
             candidate_count,
         })
     }
 
     /// The same agent on the same mechanism from the start (same prior, candidates, streams).
     pub fn restarted(&self) -> Result<Session, AgentError> {
-        Session::new(self.kind, self.mechanism, &self.config, Some(self.base_prior.clone()), self.candidate_count)
+        let given = self.guide.clone().unwrap_or_else(|| self.base_prior.clone());
+        Session::new(self.kind, self.mechanism, &self.config, Some(given), self.candidate_count)
     }
 
     pub fn gp(&self) -> &Gp {
@@ -162,8 +202,14 @@ impl Session {
         self.belief.weight
     }
 
+    /// The GP's prior mean (zero for the agents without a network in it).
     pub fn prior(&self) -> &dyn PriorMean {
         self.prior.as_ref()
+    }
+
+    /// πBO's guide (the network), for the guided agents.
+    pub fn guide(&self) -> Option<&dyn PriorMean> {
+        self.guide.as_deref()
     }
 
     pub fn policy(&self) -> PolicyType {
@@ -187,11 +233,24 @@ impl Session {
             };
             return (Action::random(policy, &mut self.rng, &self.config.actions), None);
         }
-        let d = decide(&self.belief.gp, self.prior.as_ref(), &mut self.candidates, Acquisition::ucb(&self.config), &self.opts);
+        let acq = if self.kind.guided() { self.pibo() } else { Acquisition::ucb(&self.config) };
+        self.decide(acq)
+    }
+
+    /// πBO's acquisition now: EI against the best motion observed (0 before any), π^(β/n).
+    fn pibo(&self) -> Acquisition {
+        let n = self.belief.gp.len();
+        Acquisition::pibo(&self.config, n, if n == 0 { 0.0 } else { self.belief.best })
+    }
+
+    fn decide(&mut self, acq: Acquisition) -> (Action, Option<Decision>) {
+        let guide = self.guide.as_deref().unwrap_or(&ZeroPrior);
+        let d = decide_guided(&self.belief.gp, self.prior.as_ref(), guide, &mut self.candidates, acq, &self.opts);
         (Action::clamped(self.policy, d.x.clone(), &self.config.actions), Some(d))
     }
 
-    /// The best estimate: β = 0 on prior + GP mean; for Random, the best action seen so far.
+    /// The best estimate: β = 0 on prior + GP mean; for Random, the best action seen so far;
+    /// for πBO before any data (a flat posterior), π's mode: the only belief there is.
     pub fn best_estimate(&mut self) -> (Action, Option<Decision>) {
         if self.kind == AgentKind::Random {
             let best = self.steps.iter().max_by(|a, b| a.result.net_motion.total_cmp(&b.result.net_motion));
@@ -200,8 +259,8 @@ impl Session {
                 None => (Action::random(self.policy, &mut self.rng.clone(), &self.config.actions), None),
             };
         }
-        let d = decide(&self.belief.gp, self.prior.as_ref(), &mut self.candidates, Acquisition::best_estimate(&self.config), &self.opts);
-        (Action::clamped(self.policy, d.x.clone(), &self.config.actions), Some(d))
+        let acq = if self.kind.guided() && self.belief.gp.is_empty() { self.pibo() } else { Acquisition::best_estimate(&self.config) };
+        self.decide(acq)
     }
 
     /// Records an executed exploration action and updates the GP on y − prior(x).
@@ -244,7 +303,7 @@ impl Session {
     /// The GP as it was after the first `k` exploration actions, rebuilt by the same updates
     /// (noise fits included) that built the live one: equal to it at k = steps.
     pub fn gp_after(&self, k: usize) -> Result<Gp, AgentError> {
-        let mut belief = Belief::new(self.policy, &self.config);
+        let mut belief = Belief::new(self.kind, self.policy, &self.config);
         if !self.learns() {
             return Ok(belief.gp);
         }
@@ -262,12 +321,18 @@ impl Session {
         Ok(belief.gp)
     }
 
-    /// One GP update; when the prior's weight moved, the candidates and the GP's prior follow.
+    /// The fitted agents' kernel fit, when one has happened.
+    pub fn kernel_fit(&self) -> Option<&hyper::Fitted> {
+        self.belief.fit.as_ref().and_then(|f| f.last.as_ref())
+    }
+
+    /// One GP update; when the prior's weight or offset moved, the candidates and the GP's
+    /// prior follow.
     fn absorb(&mut self, result: &InteractionResult) -> Result<(), AgentError> {
         if self.belief.absorb(self.base_prior.as_ref(), result, self.policy, &self.config)? {
-            let weight = self.belief.weight;
-            self.candidates.set_prior_weight(weight);
-            self.prior = Arc::new(ScaledPrior { inner: self.base_prior.clone(), weight });
+            let (weight, offset) = (self.belief.weight, self.belief.offset());
+            self.candidates.set_prior_affine(weight, offset);
+            self.prior = Arc::new(ScaledPrior { inner: self.base_prior.clone(), weight, offset });
         }
         Ok(())
     }
@@ -277,22 +342,52 @@ impl Session {
     }
 }
 
-/// The GP over residuals y − w·prior(x), and what refitting the prior's weight w needs.
+/// The GP over residuals y − w·prior(x) − c, and what refitting the prior's weight w and
+/// (for the fitted agents) the kernel and constant c needs.
 #[derive(Clone)]
 struct Belief {
     gp: Gp,
-    /// (y, prior(x)) at each of the GP's points, in order (kept when the weight is fitted).
+    /// (y, prior(x)) at each of the GP's points, in order (kept when anything is fitted).
     observed: Vec<(f64, f64)>,
     weight: f64,
+    fit: Option<KernelFit>,
+    /// The largest motion observed (πBO's EI incumbent).
+    best: f64,
+}
+
+/// The state of a fitted agent's kernel fit.
+#[derive(Clone)]
+struct KernelFit {
+    mean: MeanModel,
+    reference: Kernel,
+    ranges: Vec<f64>,
+    /// The last optimum (its `u` warm-starts the next fit); `None` before `gp.fit.min_points`.
+    last: Option<hyper::Fitted>,
 }
 
 impl Belief {
-    fn new(policy: PolicyType, config: &Config) -> Self {
-        Belief { gp: Gp::new(Kernel::for_policy(policy, &config.gp)), observed: vec![], weight: 1.0 }
+    fn new(kind: AgentKind, policy: PolicyType, config: &Config) -> Self {
+        let reference = Kernel::for_policy(policy, &config.gp);
+        let fit = kind.fits_kernel().then(|| KernelFit {
+            mean: match (kind.uses_prior() && !kind.guided(), config.gp.fit.prior_weight_sd > 0.0) {
+                (true, true) => MeanModel::PriorAffine,
+                (true, false) => MeanModel::Zero,
+                (false, _) => MeanModel::Constant,
+            },
+            reference: reference.clone(),
+            ranges: policy.bounds(&config.actions).iter().map(|b| b[1] - b[0]).collect(),
+            last: None,
+        });
+        Belief { gp: Gp::new(reference), observed: vec![], weight: 1.0, fit, best: f64::NEG_INFINITY }
     }
 
-    /// One GP update: the residual of a matched action, then the noise fit and the prior's
-    /// weight if asked. Returns whether the weight changed.
+    /// The fitted constant mean (0 for the reference's agents and before the first fit).
+    fn offset(&self) -> f64 {
+        self.fit.as_ref().and_then(|f| f.last.as_ref()).map_or(0.0, |l| l.mean)
+    }
+
+    /// One GP update: the residual of a matched action, then the noise fit, the kernel fit and
+    /// the prior's weight if asked. Returns whether the prior's weight or offset changed.
     fn absorb(
         &mut self,
         base: &dyn PriorMean,
@@ -304,24 +399,97 @@ impl Belief {
             return Ok(false);
         }
         let (x, y) = (&result.action.params, result.net_motion);
+        self.best = self.best.max(y);
         let p = base.mean(x);
-        let sd = config.gp.prior_weight_sd;
-        // The reference's residual, untouched (bit for bit) when the weight is not fitted.
-        self.gp.add(x, if sd > 0.0 { y - self.weight * p } else { y - p })?;
-        if config.gp.fit_noise {
+        tracing::debug!(n = self.gp.len(), ?x, y, p, "observation");
+        let fitted = self.fit.is_some();
+        // The fitted agents fit the prior's weight with their kernel (`gp.fit.prior_weight_sd`).
+        let sd = if fitted { 0.0 } else { config.gp.prior_weight_sd };
+        // The reference's residual, untouched (bit for bit) when nothing is fitted.
+        let residual = if sd > 0.0 || fitted { y - self.weight * p - self.offset() } else { y - p };
+        self.gp.add(x, residual)?;
+        if config.gp.fit_noise && !fitted {
             self.gp.fit_noise(config.gp.noise_bounds)?;
         }
-        if sd <= 0.0 {
+        if sd <= 0.0 && !fitted {
             return Ok(false);
         }
         self.observed.push((y, p));
-        let (ys, ps): (Vec<f64>, Vec<f64>) = self.observed.iter().copied().unzip();
-        let weight = fit_prior_weight(&self.gp, &ys, &ps, sd);
-        if weight == self.weight {
+        let before = (self.weight, self.offset());
+        if fitted {
+            self.fit_kernel(config)?;
+        }
+        if sd > 0.0 {
+            let (ys, ps): (Vec<f64>, Vec<f64>) = self.observed.iter().copied().unzip();
+            self.weight = fit_prior_weight(&self.gp, &ys, &ps, sd);
+        }
+        if (self.weight, self.offset()) == before {
             return Ok(false);
         }
-        self.weight = weight;
-        self.gp.set_residuals(self.observed.iter().map(|(y, p)| y - weight * p).collect())?;
+        self.set_residuals()?;
         Ok(true)
+    }
+
+    fn set_residuals(&mut self) -> Result<(), GpError> {
+        let (w, c) = (self.weight, self.offset());
+        self.gp.set_residuals(self.observed.iter().map(|(y, p)| y - w * p - c).collect())
+    }
+
+    /// Refits the kernel to the targets y − w·p (warm-started; every start while n ≤
+    /// `gp.fit.restarts_until` and at every `gp.fit.restart_every`-th point). A fit that fails
+    /// falls back to the reference's kernel, with a warning.
+    fn fit_kernel(&mut self, config: &Config) -> Result<(), GpError> {
+        let cfg = &config.gp.fit;
+        let fit = self.fit.as_mut().expect("fitted agents only");
+        let n = self.observed.len();
+        if n < cfg.min_points {
+            return Ok(());
+        }
+        // The rewards themselves where the prior's weight is fitted with the kernel, else the
+        // residuals of the prior at weight 1 (0 for the agents without one).
+        let affine = fit.mean == MeanModel::PriorAffine;
+        let targets: Vec<f64> = self.observed.iter().map(|(y, p)| if affine { *y } else { y - p }).collect();
+        let prior: Vec<f64> = if affine { self.observed.iter().map(|o| o.1).collect() } else { vec![] };
+        let data = FitData {
+            x: self.gp.inputs(),
+            targets: &targets,
+            ranges: &fit.ranges,
+            seam: fit.reference.seam,
+            mean: fit.mean,
+            prior: &prior,
+        };
+        let restart = fit.last.is_none() || n <= cfg.restarts_until || n.is_multiple_of(cfg.restart_every);
+        let warm = fit.last.as_ref().map(|l| l.u.as_slice());
+        let new = match hyper::fit(&data, cfg, &fit.reference, warm, restart) {
+            Ok(new) => new,
+            Err(e) => {
+                // The rule: a failed fit falls back to the reference's kernel (and a zero
+                // constant); the next fit starts afresh from every start.
+                tracing::warn!("kernel fit on {n} points failed ({e}); back to the reference's kernel");
+                fit.last = None;
+                self.weight = 1.0;
+                if self.gp.kernel() != &fit.reference {
+                    self.gp.set_kernel(fit.reference.clone(), self.observed.iter().map(|(y, p)| y - p).collect())?;
+                }
+                return Ok(());
+            }
+        };
+        if fit.last.as_ref().is_some_and(|l| l.kernel == new.kernel) {
+            // Same kernel (the warm start was already optimal): only the mean may move.
+            self.weight = new.weight;
+            fit.last = Some(new);
+            return Ok(());
+        }
+        let residuals = self.observed.iter().map(|(y, p)| y - new.weight * p - new.mean).collect();
+        match self.gp.set_kernel(new.kernel.clone(), residuals) {
+            Ok(()) => {
+                self.weight = new.weight;
+                let k = &new.kernel;
+                tracing::debug!(n, weight = new.weight, mean = new.mean, signal = k.signal_variance, noise = k.noise_variance, length_scales = ?k.length_scales, "kernel fit");
+                fit.last = Some(new);
+            }
+            Err(e) => tracing::warn!("the fitted kernel on {n} points does not factor ({e}); the previous kernel stays"),
+        }
+        Ok(())
     }
 }

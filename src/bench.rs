@@ -2,6 +2,7 @@
 
 use anyhow::Result;
 use articulate::action::{Action, PolicyType};
+use articulate::agent::{AgentKind, Session};
 use articulate::config::Config;
 use articulate::gp::{Acquisition, CandidateSet, Gp, GridValues, Kernel, PriorMean, SearchOptions, ZeroPrior, decide};
 use articulate::mechanism::{Mechanism, MechanismKind, rng_for};
@@ -179,6 +180,35 @@ fn gp(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
         times.push(t0.elapsed().as_secs_f64() * 1e3);
     }
     out.insert("gp_grid_n100_ms".into(), json!(median(&mut times)));
+    Ok(())
+}
+
+/// One decision of each GP agent at n ≈ 100 as the agent makes it in an episode: absorbing
+/// the last result (for the fitted agents: the kernel fit, warm-started, with every start at each
+/// `gp.fit.restart_every`-th point) and choosing the next action. Steps 91–110 of one session on
+/// an evaluation mechanism (the physics is not timed); median and mean (restarts included).
+fn agent_decisions(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
+    for (domain, tag) in [(MechanismKind::Slider, "2d"), (MechanismKind::Door, "3d")] {
+        for kind in [AgentKind::GpUcb, AgentKind::GpUcbFitted, AgentKind::CppFitted, AgentKind::Pibo] {
+            let m = Mechanism::from_seed(domain, articulate::mechanism::EVAL_SEED_START, config);
+            let prior = kind.uses_prior().then(|| std::sync::Arc::new(CheapPrior) as std::sync::Arc<dyn PriorMean>);
+            let mut session = Session::new(kind, m, config, prior, config.search.candidates_evaluate)?;
+            let (mut action, mut decision) = session.propose();
+            let mut times = Vec::new();
+            for step in 0..110 {
+                let result = sim::execute(&m, &action, config)?;
+                let t0 = Instant::now();
+                session.observe(result, decision.as_ref())?;
+                (action, decision) = session.propose();
+                if step >= 90 {
+                    times.push(t0.elapsed().as_secs_f64() * 1e3);
+                }
+            }
+            let mean = times.iter().sum::<f64>() / times.len() as f64;
+            out.insert(format!("agent_decision_n100_{tag}_{}_ms", kind.name()), json!(median(&mut times)));
+            out.insert(format!("agent_decision_n100_{tag}_{}_mean_ms", kind.name()), json!(mean));
+        }
+    }
     Ok(())
 }
 
@@ -407,10 +437,11 @@ fn training(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
 pub fn run(config: &Config, json_out: bool, file: Option<PathBuf>, skip: &[String]) -> Result<()> {
     let mut out = Map::new();
     type Group = (&'static str, fn(&Config, &mut Map<String, Value>) -> Result<()>);
-    let groups: [Group; 7] = [
+    let groups: [Group; 8] = [
         ("physics", physics),
         ("physics_ecs", physics_ecs),
         ("gp", gp),
+        ("agents", agent_decisions),
         ("gp_linalg", gp_linalg),
         ("render", render),
         ("prior", prior),

@@ -329,6 +329,115 @@ pub struct GpConfig {
     /// w ~ N(1, prior_weight_sd²). A prior contradicted by its first tries is turned down
     /// towards GP-UCB's zero prior; one that agrees keeps w ≈ 1 (see `gp::PriorWeight`).
     pub prior_weight_sd: f64,
+    /// How `gp-ucb-fitted` and `cpp-fitted` fit their kernels (unused by the reference agents).
+    pub fit: HyperFitConfig,
+    /// The πBO agents' acquisition (`pibo`, `pibo-fixed`; unused by the others).
+    pub pibo: PiboConfig,
+}
+
+/// πBO (Hvarfner et al., ICLR 2022): x_n = argmax EI(x)·π(x)^(β/n), with π(x) ∝
+/// exp(prior(x)/T) the softmax of the network's predicted reward over the action space. In
+/// log space the acquisition is ln EI(x) + β·prior(x)/(n·T): only β/T matters, so β follows
+/// the paper (a tenth of the budget, `protocol.max_interactions` = 100) and T is the knob.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct PiboConfig {
+    /// The prior's exponent numerator β (the paper's N/10).
+    pub beta: f64,
+    /// The softmax temperature T of π, in metres of predicted motion.
+    pub temperature: f64,
+}
+
+impl Default for PiboConfig {
+    fn default() -> Self {
+        Self { beta: 10.0, temperature: 0.01 }
+    }
+}
+
+impl PiboConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        if !(self.beta >= 0.0 && self.beta.is_finite()) {
+            return Err(invalid("gp.pibo.beta", self.beta, "must be finite and ≥ 0"));
+        }
+        check_positive("gp.pibo.temperature", self.temperature)
+    }
+}
+
+/// Type-II maximum likelihood of the kernel for the fitted agents (`gp::hyper`). The defaults
+/// are BoTorch 0.18.1's `SingleTaskGP`: inputs scaled to the unit cube by the action bounds,
+/// targets standardised, unit signal variance, a length-scale prior LogNormal(√2 + ½ ln d, √3)
+/// with ℓ ≥ 0.025 and a noise prior LogNormal(−4, 1) with σₙ² ≥ 1e-4 (Hvarfner et al. 2024).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct HyperFitConfig {
+    /// [loc offset, scale] of the LogNormal prior on each unit-cube length scale; the location
+    /// is loc offset + ½ ln d.
+    pub length_scale_prior: [f64; 2],
+    pub length_scale_min: f64,
+    /// [loc, scale] of the LogNormal prior on the standardised noise variance.
+    pub noise_prior: [f64; 2],
+    pub noise_min: f64,
+    /// Matched observations before the first fit; with fewer the reference's kernel holds (a
+    /// sample standard deviation needs two).
+    pub min_points: usize,
+    /// L-BFGS iterations of each start (warm start, the priors' modes, the reference's values).
+    pub max_iterations: usize,
+    /// Every start at each fit up to this many points; after it the previous optimum alone,
+    /// except at every `restart_every`-th point (one new point moves the optimum little, and a
+    /// warm start keeps the decision within its time budget at n = 100).
+    pub restarts_until: usize,
+    pub restart_every: usize,
+    /// Stop when the projected gradient of the per-point objective falls below this (scipy's gtol).
+    pub gradient_tolerance: f64,
+    /// `cpp-fitted`'s mean is c + w·prior(x) with w ~ N(1, sd²) fitted with the kernel (a prior
+    /// the mechanism's data contradict is turned down); 0 pins w = 1 and c = 0 (the network as
+    /// the GP's fixed mean, as the reference's CPP). Chosen on validation seeds (fitted-gp.md).
+    /// The fitted agents take this in place of `gp.prior_weight_sd`.
+    pub prior_weight_sd: f64,
+}
+
+impl HyperFitConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        let [loc, scale] = self.length_scale_prior;
+        if !loc.is_finite() {
+            return Err(invalid("gp.fit.length_scale_prior", loc, "needs a finite location"));
+        }
+        check_positive("gp.fit.length_scale_prior (scale)", scale)?;
+        if !self.noise_prior[0].is_finite() {
+            return Err(invalid("gp.fit.noise_prior", self.noise_prior[0], "needs a finite location"));
+        }
+        check_positive("gp.fit.noise_prior (scale)", self.noise_prior[1])?;
+        check_positive("gp.fit.length_scale_min", self.length_scale_min)?;
+        check_positive("gp.fit.noise_min", self.noise_min)?;
+        check_positive("gp.fit.gradient_tolerance", self.gradient_tolerance)?;
+        if !(self.prior_weight_sd >= 0.0 && self.prior_weight_sd.is_finite()) {
+            return Err(invalid("gp.fit.prior_weight_sd", self.prior_weight_sd, "must be finite and ≥ 0 (0: the prior's weight stays 1)"));
+        }
+        if self.restart_every == 0 {
+            return Err(invalid("gp.fit.restart_every", 0, "must be at least 1"));
+        }
+        if self.min_points < 2 {
+            return Err(invalid("gp.fit.min_points", self.min_points, "must be at least 2 (a standard deviation needs two points)"));
+        }
+        Ok(())
+    }
+}
+
+impl Default for HyperFitConfig {
+    fn default() -> Self {
+        Self {
+            length_scale_prior: [std::f64::consts::SQRT_2, 3f64.sqrt()],
+            length_scale_min: 0.025,
+            noise_prior: [-4.0, 1.0],
+            noise_min: 1e-4,
+            min_points: 2,
+            max_iterations: 50,
+            restarts_until: 30,
+            restart_every: 10,
+            gradient_tolerance: 1e-5,
+            prior_weight_sd: 0.5,
+        }
+    }
 }
 
 impl Default for GpConfig {
@@ -345,6 +454,8 @@ impl Default for GpConfig {
             beta: 2.0,
             seam_symmetric: false,
             prior_weight_sd: 0.0,
+            fit: HyperFitConfig::default(),
+            pibo: PiboConfig::default(),
         }
     }
 }
@@ -699,6 +810,8 @@ impl Config {
         if self.gp.fit_noise {
             check_interval("gp.noise_bounds", self.gp.noise_bounds)?;
         }
+        self.gp.fit.validate()?;
+        self.gp.pibo.validate()?;
         if self.search.candidates_collect == 0 || self.search.candidates_evaluate == 0 {
             return Err(invalid("search.candidates_*", 0, "must be at least 1"));
         }

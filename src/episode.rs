@@ -36,7 +36,13 @@ impl Plan {
         match kind {
             AgentKind::NnOnly => Plan::Fixed { t: 0 },
             AgentKind::CppT => Plan::Fixed { t },
-            AgentKind::Random | AgentKind::GpUcb | AgentKind::Cpp => Plan::UntilSuccess { cap },
+            AgentKind::Random
+            | AgentKind::GpUcb
+            | AgentKind::Cpp
+            | AgentKind::GpUcbFitted
+            | AgentKind::CppFitted
+            | AgentKind::Pibo
+            | AgentKind::PiboFixed => Plan::UntilSuccess { cap },
         }
     }
 }
@@ -390,6 +396,95 @@ mod tests {
         assert_eq!(reference.session().prior_weight(), 1.0);
         let again = evaluate_mechanism(session(AgentKind::Cpp, m, &c), 0).unwrap();
         assert_eq!(out, again, "off, the reference session");
+    }
+
+    /// `gp-ucb-fitted` and `cpp-fitted`: from `gp.fit.min_points` on, the GP's kernel is the
+    /// fitted one, not the reference's; the rebuilt GP (the explorer's scrub) equals the live one;
+    /// and a fit whose likelihood is never finite falls back to the reference's kernel while the
+    /// session goes on with finite actions.
+    #[test]
+    fn fitted_agents_fit_their_kernel_and_fall_back_to_the_reference() {
+        use crate::action::PolicyType;
+        use crate::gp::Kernel;
+        let c = Config::default();
+        let run = |kind, m: Mechanism, c: &Config| {
+            let mut e = Episode::new(session(kind, m, c), Plan::Fixed { t: 6 });
+            e.run().unwrap();
+            e
+        };
+        for kind in [AgentKind::GpUcbFitted, AgentKind::CppFitted] {
+            for (domain, seed) in [(MechanismKind::Slider, 11), (MechanismKind::Door, 13)] {
+                let m = Mechanism::from_seed(domain, seed, &c);
+                let reference = Kernel::for_policy(PolicyType::matched(domain), &c.gp);
+                let e = run(kind, m, &c);
+                let s = e.session();
+                assert_eq!(s.steps.len(), 6, "{kind:?} {domain}");
+                let fit = s.kernel_fit().expect("fitted from two points on");
+                assert_eq!(s.gp().kernel(), &fit.kernel, "{kind:?} {domain}");
+                assert_ne!(fit.kernel.length_scales, reference.length_scales, "{kind:?} {domain}");
+                let rebuilt = s.gp_after(6).unwrap();
+                for step in &s.steps {
+                    let x = &step.result.action.params;
+                    let (a, b) = (rebuilt.predict(x), s.gp().predict(x));
+                    assert_eq!((a.mean, a.var_latent), (b.mean, b.var_latent), "{kind:?} {domain}");
+                }
+            }
+        }
+        // A noise prior at +∞ (past `Config::validate`): every start's objective is infinite.
+        let mut broken = c.clone();
+        broken.gp.fit.noise_prior = [f64::INFINITY, 1.0];
+        let m = Mechanism::from_seed(MechanismKind::Door, 13, &c);
+        let e = run(AgentKind::GpUcbFitted, m, &broken);
+        let s = e.session();
+        assert!(s.kernel_fit().is_none());
+        assert_eq!(s.gp().kernel(), &Kernel::for_policy(PolicyType::Revolute, &c.gp));
+        assert!(s.steps.iter().all(|st| st.result.action.params.iter().all(|v| v.is_finite())));
+    }
+
+    /// πBO (`pibo`, `pibo-fixed`): the network is the acquisition's guide, never the GP's mean
+    /// (whose prior is zero, or `pibo`'s fitted constant); the first test and the first
+    /// exploration action are the guide's mode (EI is flat before any data); `pibo` fits its
+    /// kernel, `pibo-fixed` keeps the reference's; the rebuilt GP equals the live one.
+    #[test]
+    fn pibo_guides_the_acquisition_and_leaves_the_mean_alone() {
+        use crate::action::PolicyType;
+        use crate::gp::{Kernel, PriorMean};
+        let c = Config::default();
+        for (domain, seed, sup) in [(MechanismKind::Slider, 11, 0.1), (MechanismKind::Door, 13, 0.08)] {
+            let m = Mechanism::from_seed(domain, seed, &c);
+            let reference = Kernel::for_policy(PolicyType::matched(domain), &c.gp);
+            for kind in [AgentKind::Pibo, AgentKind::PiboFixed] {
+                let mut s = session(kind, m, &c);
+                assert!(s.guide().is_some(), "{kind:?}");
+                let (test, _) = s.best_estimate();
+                let (first, _) = s.propose();
+                for a in [&test, &first] {
+                    assert!(Wavy.mean(&a.params) > 0.999 * sup, "{kind:?} {domain}: {:?} gives {}", a.params, Wavy.mean(&a.params));
+                }
+                let mut e = Episode::new(s, Plan::Fixed { t: 8 });
+                e.run().unwrap();
+                let s = e.session();
+                let x0 = &s.steps[0].result.action.params;
+                match kind {
+                    AgentKind::PiboFixed => {
+                        assert!(s.kernel_fit().is_none());
+                        assert_eq!(s.gp().kernel(), &reference);
+                        assert_eq!(s.prior().mean(x0), 0.0, "{domain}: no network in the mean");
+                    }
+                    _ => {
+                        let fit = s.kernel_fit().expect("fitted");
+                        assert_eq!(s.gp().kernel(), &fit.kernel);
+                        assert_eq!(s.prior().mean(x0), fit.mean, "{domain}: the fitted constant, no network");
+                    }
+                }
+                let rebuilt = s.gp_after(8).unwrap();
+                for step in &s.steps {
+                    let x = &step.result.action.params;
+                    assert!(x.iter().all(|v| v.is_finite()));
+                    assert_eq!(rebuilt.predict(x).mean, s.gp().predict(x).mean, "{kind:?} {domain}");
+                }
+            }
+        }
     }
 
     #[test]

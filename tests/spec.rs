@@ -80,6 +80,77 @@ fn gp_fixtures() {
     eprintln!("gp_fixtures: {} files, {checked} query points", files.len());
 }
 
+/// The fitted kernel (`gp::hyper`, the fitted agents) against BoTorch 0.18.1's `SingleTaskGP`
+/// (fixtures by `scripts/gp_fit_fixtures.py`, versions in each file): the objective at a fixed
+/// point to 1e-8, the posterior under BoTorch's fitted hyperparameters to 1e-8, and our own fit
+/// reaching BoTorch's optimum (loss within 1e-4, length scales and noise within 5 % in log).
+#[test]
+fn gp_fit_fixtures() {
+    use articulate::gp::hyper::{self, FitData, MeanModel, Standardisation};
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/gp-fit");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok().map(|e| e.path())).collect();
+    files.retain(|p| p.extension().is_some_and(|x| x == "json"));
+    files.sort();
+    assert!(files.len() >= 6, "fixtures missing in {}", dir.display());
+    let cfg = articulate::config::HyperFitConfig::default();
+    for file in &files {
+        let d: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(file).unwrap()).unwrap();
+        let name = file.file_name().unwrap().to_string_lossy().to_string();
+        let x: Vec<f64> = vec2(&d["train_x"]).concat();
+        let t = vec1(&d["train_y"]);
+        let ranges: Vec<f64> = vec2(&d["bounds"]).iter().map(|b| b[1] - b[0]).collect();
+        let data = FitData { x: &x, targets: &t, ranges: &ranges, seam: articulate::gp::Seam::None, mean: MeanModel::Constant, prior: &[] };
+        let st = Standardisation::of(&t, MeanModel::Constant, 0.07);
+        assert!(close(st.offset, d["standardisation"]["offset"].as_f64().unwrap(), 1e-12, 1e-15), "{name}: offset");
+        assert!(close(st.scale, d["standardisation"]["scale"].as_f64().unwrap(), 1e-12, 0.0), "{name}: scale");
+        let y: Vec<f64> = t.iter().map(|v| (v - st.offset) / st.scale).collect();
+        let u_of = |h: &serde_json::Value| -> Vec<f64> {
+            let mut u: Vec<f64> = vec1(&h["length_scales_unit"]).iter().map(|l| l.ln()).collect();
+            u.push(h["noise_standardised"].as_f64().unwrap().ln());
+            u
+        };
+        // The objective (likelihood, priors, profiled constant) at a fixed point.
+        let at = &d["at_theta"];
+        let o = hyper::objective(&data, &y, &[], &u_of(at), &cfg).unwrap();
+        assert!(close(o.constant, at["constant_standardised"].as_f64().unwrap(), 1e-8, 1e-10), "{name}: constant {}", o.constant);
+        assert!(close(o.loss, at["loss"].as_f64().unwrap(), 1e-8, 1e-10), "{name}: loss {} vs {}", o.loss, at["loss"]);
+        // The posterior under BoTorch's fitted hyperparameters, in raw units.
+        let f = &d["fitted"];
+        let u = u_of(f);
+        let dim = ranges.len();
+        let s2 = st.scale * st.scale;
+        let kernel = Kernel {
+            signal_variance: s2,
+            length_scales: (0..dim).map(|j| u[j].exp() * ranges[j]).collect(),
+            noise_variance: s2 * u[dim].exp(),
+            jitter: 0.0,
+            seam: articulate::gp::Seam::None,
+        };
+        let mean = st.offset + st.scale * f["constant_standardised"].as_f64().unwrap();
+        let mut gp = Gp::new(kernel);
+        for (xi, ti) in x.chunks(dim).zip(&t) {
+            gp.add(xi, ti - mean).unwrap();
+        }
+        let (qx, pm, pv) = (vec2(&d["query_x"]), vec1(&d["posterior_mean"]), vec1(&d["posterior_variance"]));
+        for (i, q) in qx.iter().enumerate() {
+            let p = gp.predict(q);
+            assert!(close(mean + p.mean, pm[i], 1e-8, 1e-12), "{name} query {i}: mean {} vs {}", mean + p.mean, pm[i]);
+            assert!(close(p.var_latent, pv[i], 1e-6, 1e-10 * s2), "{name} query {i}: variance {} vs {}", p.var_latent, pv[i]);
+        }
+        // Our fit from our starts reaches BoTorch's optimum.
+        let reference = Kernel::for_policy(if dim == 2 { PolicyType::Prismatic } else { PolicyType::Revolute }, &Config::default().gp);
+        let ours = hyper::fit(&data, &cfg, &reference, None, true).unwrap();
+        let theirs = f["loss"].as_f64().unwrap();
+        assert!(ours.loss < theirs + 1e-4, "{name}: our optimum {} vs BoTorch's {theirs}", ours.loss);
+        if (ours.loss - theirs).abs() < 1e-4 {
+            for (j, (a, b)) in ours.u.iter().zip(&u).enumerate() {
+                assert!((a - b).abs() < 0.05, "{name}: ln hyperparameter {j}: ours {a} vs BoTorch's {b}");
+            }
+        }
+        eprintln!("{name}: loss ours {:.6} BoTorch {theirs:.6}, u ours {:?} BoTorch {u:?}", ours.loss, ours.u);
+    }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Physics against §6–§7
 

@@ -34,8 +34,8 @@ class Prior:
 class Agent:
     """An agent on one busybox: ``propose()``, ``observe(action, reward)``, ``best_estimate()``.
 
-    `kind`: random, gp-ucb, cpp, nn-only or cpp-t; the prior agents need `prior`. `busybox`:
-    an ``articulate.Busybox`` or a ``BusyboxEnv`` after ``reset``."""
+    `kind`: random, gp-ucb, gp-ucb-fitted, cpp, cpp-fitted, nn-only, cpp-t, pibo or pibo-fixed;
+    the prior agents (cpp*, nn-only, pibo*) need `prior`. `busybox`: an ``articulate.Busybox`` or a ``BusyboxEnv`` after ``reset``."""
 
     def __init__(self, kind, busybox=None, prior=None, beta=2.0):
         self.kind, self.prior, self.beta = kind, prior, beta

@@ -75,14 +75,15 @@ def test_bad_domains_priors_and_agents_raise_value_error():
 
 
 @pytest.mark.parametrize("domain", ["slider", "door"])
-@pytest.mark.parametrize("agent", ["gp-ucb", "cpp"])
+@pytest.mark.parametrize("agent", ["gp-ucb", "gp-ucb-fitted", "cpp", "cpp-fitted", "pibo"])
 def test_evaluate_is_the_clis_json(domain, agent):
     args = ["evaluate", "--domain", domain, "--agent", agent, "--seed-start", "1000000", "--count", "5"]
     prior = str(PRIORS / f"{domain}.safetensors")
-    if agent == "cpp":
+    uses_prior = agent.startswith(("cpp", "pibo"))
+    if uses_prior:
         args += ["--prior", prior]
     want = cli(*args)
-    got = articulate.evaluate(domain, agent, seed_start=1_000_000, count=5, prior=prior if agent == "cpp" else None)
+    got = articulate.evaluate(domain, agent, seed_start=1_000_000, count=5, prior=prior if uses_prior else None)
     assert got["per_mechanism"] == want["per_mechanism"] and got["summary"] == want["summary"]
     assert got["config"]["resolved"] == want["config"]["resolved"]
 

@@ -35,6 +35,9 @@ use std::sync::Arc;
 fn d_agent() -> AgentKind {
     AgentKind::Cpp
 }
+fn d_first_agent() -> AgentKind {
+    AgentKind::GpUcb
+}
 fn d_eval_seed() -> u64 {
     crate::mechanism::EVAL_SEED_START
 }
@@ -51,9 +54,13 @@ pub struct ContinualConfig {
     pub seed_start: u64,
     /// Exploration budget on each stream mechanism: its episode's cap.
     pub m: usize,
-    /// The agent once a prior exists (GP-UCB before the first retrain).
+    /// The agent once a prior exists.
     #[serde(default = "d_agent")]
     pub agent: AgentKind,
+    /// The agent before the first retrain (no prior yet): the reference's GP-UCB, or e.g.
+    /// `gp-ucb-fitted`.
+    #[serde(default = "d_first_agent")]
+    pub first_agent: AgentKind,
     /// K: the prior is retrained after every K stream mechanisms, then evaluated.
     pub retrain_every: usize,
     /// Evaluation mechanisms (the same after every retrain).
@@ -90,6 +97,12 @@ impl ContinualConfig {
             return Err(ExperimentError::Invalid {
                 path: shown,
                 why: "domains, mechanisms, m, n and retrain_every must be non-empty / positive",
+            });
+        }
+        if c.first_agent.uses_prior() || !c.agent.uses_prior() {
+            return Err(ExperimentError::Invalid {
+                path: shown,
+                why: "`first_agent` runs before any prior (random, gp-ucb or gp-ucb-fitted) and `agent` after (a prior agent)",
             });
         }
         if c.eval_seed_start < c.seed_start + c.mechanisms as u64 && c.seed_start < c.eval_seed_start + c.n as u64 {
@@ -560,11 +573,11 @@ pub struct Rules<'a> {
 }
 
 impl Rules<'_> {
-    /// Stream mechanism `index`'s episode: GP-UCB before the first retrain (no prior), the
-    /// configured agent with `prior` after it, on the agent's own plan capped at M.
+    /// Stream mechanism `index`'s episode: `first_agent` before the first retrain (no prior),
+    /// `agent` with `prior` after it, on the agent's own plan capped at M.
     pub fn episode(&self, index: usize, prior: Option<Arc<dyn PriorMean>>) -> Result<crate::episode::Episode, ExperimentError> {
         let m = self.exp.mechanism(self.domain, index, self.config);
-        let kind = if prior.is_some() { self.exp.agent } else { AgentKind::GpUcb };
+        let kind = if prior.is_some() { self.exp.agent } else { self.exp.first_agent };
         let session = Session::new(kind, m, self.config, prior, self.config.search.candidates_evaluate)?;
         let plan = Plan::for_agent(kind, self.exp.m, self.config.protocol.cpp_t_steps);
         Ok(crate::episode::Episode::new(session, plan))

@@ -411,7 +411,12 @@ impl Runner<'_> {
         let images = self.eval_images(domain)?;
         let (net, _) = load_checkpoint(ckpt, Some(domain), config, tch::Device::Cpu)?;
         let priors = super::network_priors(&net, domain, &images, config)?;
-        let outcomes = super::evaluate_cpp_family(domain, exp.eval_seed_start, exp.n, config.protocol.cpp_t_steps, config, &priors)?;
+        let in_family = |a: AgentKind| matches!(a, AgentKind::Cpp | AgentKind::NnOnly | AgentKind::CppT);
+        let shared = if family.iter().any(|&a| in_family(a)) {
+            super::evaluate_cpp_family(domain, exp.eval_seed_start, exp.n, config.protocol.cpp_t_steps, config, &priors)?
+        } else {
+            vec![]
+        };
         let seconds = t0.elapsed().as_secs_f64();
         note_time(&self.layout.out, "evaluate-prior-agents", tag, Some(l), seconds)?;
         for &agent in &family {
@@ -420,9 +425,24 @@ impl Runner<'_> {
                 AgentKind::CppT => f.cpp_t.clone(),
                 _ => f.cpp.clone(),
             };
-            let outcomes = outcomes.iter().map(pick).collect();
-            let unit =
-                Unit { domain, agent, strategy: Some(strategy), model: Some(model), l: Some(l), outcomes, seconds, shared_session: true };
+            // The fitted CPP has a session of its own.
+            let (outcomes, seconds) = if in_family(agent) {
+                (shared.iter().map(pick).collect(), seconds)
+            } else {
+                let t1 = std::time::Instant::now();
+                let spec = EvaluateSpec { domain, agent, seed_start: exp.eval_seed_start, count: exp.n, t: None, prior: None };
+                (evaluate(&spec, config, Some(&priors), &|_| {})?, t1.elapsed().as_secs_f64())
+            };
+            let unit = Unit {
+                domain,
+                agent,
+                strategy: Some(strategy),
+                model: Some(model),
+                l: Some(l),
+                outcomes,
+                seconds,
+                shared_session: in_family(agent),
+            };
             write_atomic(&path(agent), &serde_json::to_string(&unit)?)?;
         }
         Ok(())

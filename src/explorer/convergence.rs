@@ -31,14 +31,15 @@ pub struct Comparison {
 }
 
 impl Comparison {
-    /// Starts GP-UCB and Random episodes on `mechanism` in the background, and CPP with the
-    /// comparison prior B when one is given.
+    /// Starts GP-UCB (fixed and fitted kernel) and Random episodes on `mechanism` in the
+    /// background, and CPP with the comparison prior B when one is given.
     pub fn start(&mut self, mechanism: Mechanism, config: &Config, prior_b: Option<Arc<dyn PriorMean>>) {
         let config = config.clone();
         self.mechanism = Some(mechanism);
         self.curves.clear();
         self.task = Some(AsyncComputeTaskPool::get().spawn(async move {
-            let mut runs: Vec<(AgentKind, Option<Arc<dyn PriorMean>>)> = vec![(AgentKind::GpUcb, None), (AgentKind::Random, None)];
+            let mut runs: Vec<(AgentKind, Option<Arc<dyn PriorMean>>)> =
+                vec![(AgentKind::GpUcb, None), (AgentKind::GpUcbFitted, None), (AgentKind::Random, None)];
             if let Some(b) = prior_b {
                 runs.push((AgentKind::Cpp, Some(b)));
             }
@@ -77,12 +78,13 @@ fn test_points(tests: &[crate::agent::TestRecord]) -> Vec<(usize, f64)> {
 }
 
 /// A colour-blind-safe colour per series (Okabe–Ito): the shown agent (None), GP-UCB,
-/// Random, and CPP with prior B.
+/// Random, the fitted GP-UCB, and CPP with prior B.
 pub fn colour(agent: Option<AgentKind>) -> egui::Color32 {
     match agent {
         None => egui::Color32::from_rgb(230, 159, 0),
         Some(AgentKind::GpUcb) => egui::Color32::from_rgb(86, 180, 233),
         Some(AgentKind::Random) => egui::Color32::from_rgb(204, 121, 167),
+        Some(AgentKind::GpUcbFitted) => egui::Color32::from_rgb(0, 158, 115),
         Some(_) => egui::Color32::from_rgb(0, 114, 178),
     }
 }

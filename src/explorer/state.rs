@@ -23,7 +23,17 @@ use std::sync::Arc;
 pub const SPEEDS: [f32; 7] = [0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0];
 
 /// Agents the explorer offers.
-pub const AGENTS: [AgentKind; 5] = [AgentKind::Random, AgentKind::GpUcb, AgentKind::Cpp, AgentKind::NnOnly, AgentKind::CppT];
+pub const AGENTS: [AgentKind; 9] = [
+    AgentKind::Random,
+    AgentKind::GpUcb,
+    AgentKind::GpUcbFitted,
+    AgentKind::Cpp,
+    AgentKind::CppFitted,
+    AgentKind::NnOnly,
+    AgentKind::CppT,
+    AgentKind::Pibo,
+    AgentKind::PiboFixed,
+];
 
 /// How the animation advances (rapier testbed style: one enum, no competing flags).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -4,13 +4,17 @@
 //! Observations are added by an O(n²) Cholesky append, never a refit; a refit (with
 //! scale-relative jitter retries) happens only when the append fails or the noise is re-fitted.
 
+mod ei;
+pub mod hyper;
 mod lbfgs;
 mod prior_weight;
 mod search;
 
 pub use lbfgs::{Bounds, LbfgsOptions, LbfgsResult, minimize_box};
 pub use prior_weight::{ScaledPrior, fit_prior_weight};
-pub use search::{Acquisition, CandidateSet, Decision, GridValues, SearchOptions, acquisition_with_gradient, decide};
+pub use search::{
+    Acquisition, CandidateSet, Decision, GridValues, Guided, SearchOptions, acquisition_with_gradient, decide, decide_guided,
+};
 
 use crate::action::PolicyType;
 use crate::config::GpConfig;
@@ -24,6 +28,8 @@ pub enum GpError {
     Dimension { expected: usize, got: usize },
     #[error("observation is not finite (x = {x:?}, y = {y})")]
     NonFinite { x: Vec<f64>, y: f64 },
+    #[error("no start of the kernel fit on {n} points reached a finite marginal likelihood")]
+    HyperFit { n: usize },
 }
 
 use crate::linalg::{axpy, dot};
@@ -224,13 +230,15 @@ pub struct Gp {
     jitter: f64,
     /// Bumped on every refit, so candidate caches know when to rebuild.
     generation: u64,
+    /// Bumped when the targets change under the same factor (the caches' means follow).
+    targets_generation: u64,
 }
 
 impl Gp {
     pub fn new(kernel: Kernel) -> Self {
         let dim = kernel.dim();
         let jitter = kernel.jitter;
-        Gp { kernel, dim, x: vec![], r: vec![], chol: vec![], z: vec![], alpha: vec![], jitter, generation: 0 }
+        Gp { kernel, dim, x: vec![], r: vec![], chol: vec![], z: vec![], alpha: vec![], jitter, generation: 0, targets_generation: 0 }
     }
 
     pub fn kernel(&self) -> &Kernel {
@@ -251,6 +259,15 @@ impl Gp {
 
     pub fn generation(&self) -> u64 {
         self.generation
+    }
+
+    pub fn targets_generation(&self) -> u64 {
+        self.targets_generation
+    }
+
+    /// The training inputs, row-major n × dim.
+    pub fn inputs(&self) -> &[f64] {
+        &self.x
     }
 
     pub fn point(&self, i: usize) -> &[f64] {
@@ -348,9 +365,32 @@ impl Gp {
             return Err(GpError::NonFinite { x: vec![], y });
         }
         self.r = residuals;
-        let chol = std::mem::take(&mut self.chol);
-        self.install(chol, self.jitter);
+        self.targets_generation += 1;
+        let mut z = self.r.clone();
+        self.solve_lower(&mut z);
+        self.z = z.clone();
+        self.solve_upper(&mut z);
+        self.alpha = z;
         Ok(())
+    }
+
+    /// Replaces the kernel and every residual target and refits (the fitted agents); on
+    /// failure the previous kernel, targets and posterior stay.
+    pub fn set_kernel(&mut self, kernel: Kernel, residuals: Vec<f64>) -> Result<(), GpError> {
+        if kernel.dim() != self.dim || residuals.len() != self.len() {
+            return Err(GpError::Dimension { expected: self.len(), got: residuals.len() });
+        }
+        if let Some(&y) = residuals.iter().find(|r| !r.is_finite()) {
+            return Err(GpError::NonFinite { x: vec![], y });
+        }
+        let previous = (std::mem::replace(&mut self.kernel, kernel), std::mem::replace(&mut self.r, residuals), self.jitter);
+        self.jitter = self.kernel.jitter;
+        let result = self.refit();
+        if result.is_err() {
+            (self.kernel, self.r, self.jitter) = previous;
+            self.refit_quiet();
+        }
+        result
     }
 
     /// Rebuilds the factorisation from scratch, retrying with scale-relative jitter.

@@ -12,22 +12,23 @@ use super::{Gp, PriorMean};
 use crate::linalg::dot;
 use std::sync::Arc;
 
-/// The prior scaled by a weight.
+/// The prior scaled by a weight, plus a constant (the fitted GP's constant mean, else 0).
 pub struct ScaledPrior {
     pub inner: Arc<dyn PriorMean>,
     pub weight: f64,
+    pub offset: f64,
 }
 
 impl PriorMean for ScaledPrior {
     fn mean_batch(&self, xs: &[f64], dim: usize, out: &mut [f64]) {
         self.inner.mean_batch(xs, dim, out);
-        out.iter_mut().for_each(|o| *o *= self.weight);
+        out.iter_mut().for_each(|o| *o = *o * self.weight + self.offset);
     }
 
     fn mean_and_gradient(&self, x: &[f64], grad: &mut [f64]) -> Option<f64> {
         let m = self.inner.mean_and_gradient(x, grad)?;
         grad.iter_mut().for_each(|g| *g *= self.weight);
-        Some(m * self.weight)
+        Some(m * self.weight + self.offset)
     }
 }
 
@@ -81,11 +82,27 @@ mod tests {
     #[test]
     fn the_scaled_prior_scales_values_and_gradients() {
         let inner: Arc<dyn PriorMean> = Arc::new(crate::episode::testing::Wavy);
-        let scaled = ScaledPrior { inner: inner.clone(), weight: 0.25 };
+        let scaled = ScaledPrior { inner: inner.clone(), weight: 0.25, offset: 0.0 };
         let x = [0.7, 0.1];
         assert!((scaled.mean(&x) - 0.25 * inner.mean(&x)).abs() < 1e-15);
         let mut out = [0.0; 2];
         scaled.mean_batch(&[0.7, 0.1, 1.4, 0.2], 2, &mut out);
         assert!((out[1] - 0.25 * inner.mean(&[1.4, 0.2])).abs() < 1e-15);
+        /// 2·x₀ + 3·x₁, with its gradient.
+        struct Plane;
+        impl PriorMean for Plane {
+            fn mean_batch(&self, xs: &[f64], dim: usize, out: &mut [f64]) {
+                out.iter_mut().enumerate().for_each(|(i, o)| *o = 2.0 * xs[i * dim] + 3.0 * xs[i * dim + 1]);
+            }
+            fn mean_and_gradient(&self, x: &[f64], grad: &mut [f64]) -> Option<f64> {
+                grad.copy_from_slice(&[2.0, 3.0]);
+                Some(2.0 * x[0] + 3.0 * x[1])
+            }
+        }
+        let shifted = ScaledPrior { inner: Arc::new(Plane), weight: 0.5, offset: 0.03 };
+        let mut grad = [0.0; 2];
+        let m = shifted.mean_and_gradient(&x, &mut grad).unwrap();
+        assert!((m - (0.5 * Plane.mean(&x) + 0.03)).abs() < 1e-15 && grad == [1.0, 1.5], "the offset shifts the value, not the gradient");
+        assert!((shifted.mean(&x) - m).abs() < 1e-15);
     }
 }

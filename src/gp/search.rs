@@ -11,25 +11,51 @@ use crate::config::{ActionBounds, Config};
 use rand::Rng;
 use rayon::prelude::*;
 
-/// UCB(x) = prior(x) + μ(x) + √β·σ(x); β = 0 is the best estimate.
+/// UCB(x) = prior(x) + μ(x) + √β·σ(x); β = 0 is the best estimate. With `guided`, πBO's
+/// ln EI(x) + weight·guide(x) instead (the guide is the network, apart from the GP's mean).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Acquisition {
     pub beta: f64,
     /// σ includes the white-noise variance (the reference) or not.
     pub include_noise: bool,
+    pub guided: Option<Guided>,
+}
+
+/// πBO's terms: the incumbent of EI and the weight β/(n·T) of the guide's log density.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Guided {
+    pub incumbent: f64,
+    pub weight: f64,
 }
 
 impl Acquisition {
     pub fn ucb(config: &Config) -> Self {
-        Acquisition { beta: config.gp.beta, include_noise: config.gp.std_includes_noise }
+        Acquisition { beta: config.gp.beta, include_noise: config.gp.std_includes_noise, guided: None }
     }
 
     pub fn best_estimate(config: &Config) -> Self {
-        Acquisition { beta: 0.0, include_noise: config.gp.std_includes_noise }
+        Acquisition { beta: 0.0, include_noise: config.gp.std_includes_noise, guided: None }
     }
 
+    /// πBO on the latent σ (EI's, as BoTorch's), after `n` observations of which the best
+    /// moved `incumbent`; π^(β/n) from the first step on (n counted from 1).
+    pub fn pibo(config: &Config, n: usize, incumbent: f64) -> Self {
+        let p = &config.gp.pibo;
+        let weight = p.beta / (n.max(1) as f64 * p.temperature);
+        Acquisition { beta: 0.0, include_noise: false, guided: Some(Guided { incumbent, weight }) }
+    }
+
+    /// The UCB value (and the best estimate at β = 0).
     pub fn value(&self, prior: f64, mean: f64, std: f64) -> f64 {
         prior + mean + self.beta.sqrt() * std
+    }
+
+    /// The acquisition at a point: UCB, or πBO's with the guide's value there.
+    pub fn score(&self, prior: f64, mean: f64, std: f64, guide: f64) -> f64 {
+        match self.guided {
+            None => self.value(prior, mean, std),
+            Some(g) => super::ei::log_ei(prior + mean, std, g.incumbent).0 + g.weight * guide,
+        }
     }
 }
 
@@ -82,6 +108,11 @@ pub struct CandidateSet {
     sum_v2: Vec<f64>,
     mean: Vec<f64>,
     generation: u64,
+    targets_generation: u64,
+    /// The prior's affine map as set: prior = weight·raw + offset.
+    affine: (f64, f64),
+    /// πBO's guide (the network) at each candidate; zeros unless [`Self::set_guide`].
+    guide: Vec<f64>,
 }
 
 impl CandidateSet {
@@ -115,7 +146,15 @@ impl CandidateSet {
             sum_v2: vec![0.0; n],
             mean: vec![0.0; n],
             generation: u64::MAX,
+            targets_generation: u64::MAX,
+            affine: (1.0, 0.0),
+            guide: vec![0.0; n],
         }
+    }
+
+    /// Evaluates πBO's guide once at every candidate.
+    pub fn set_guide(&mut self, guide: &dyn PriorMean) {
+        guide.mean_batch(&self.xs, self.dim, &mut self.guide);
     }
 
     pub fn policy(&self) -> PolicyType {
@@ -138,9 +177,13 @@ impl CandidateSet {
         &self.prior
     }
 
-    /// Scales the candidates' prior values as drawn by `weight` (`gp.prior_weight_sd`).
-    pub fn set_prior_weight(&mut self, weight: f64) {
-        self.prior.iter_mut().zip(&self.raw_prior).for_each(|(p, raw)| *p = raw * weight);
+    /// Maps the candidates' prior values as drawn to weight·raw + offset (the prior's fitted
+    /// weight, `gp.prior_weight_sd`, and the fitted GP's constant mean).
+    pub fn set_prior_affine(&mut self, weight: f64, offset: f64) {
+        if self.affine != (weight, offset) {
+            self.affine = (weight, offset);
+            self.prior.iter_mut().zip(&self.raw_prior).for_each(|(p, raw)| *p = raw * weight + offset);
+        }
     }
 
     pub fn bounds(&self) -> &[Vec<f64>; 2] {
@@ -157,6 +200,14 @@ impl CandidateSet {
             self.generation = gp.generation();
         }
         let z = gp.z();
+        if self.targets_generation != gp.targets_generation() {
+            // Same factor, new targets: the means again from the rows kept, O(n·N).
+            self.targets_generation = gp.targets_generation();
+            self.mean.iter_mut().for_each(|v| *v = 0.0);
+            for (row, &zi) in self.v_rows.iter().zip(z) {
+                self.mean.iter_mut().zip(row).for_each(|(m, r)| *m += r * zi);
+            }
+        }
         while self.v_rows.len() < gp.len() {
             let i = self.v_rows.len();
             let l = gp.chol_row(i);
@@ -185,12 +236,25 @@ impl CandidateSet {
 
 /// Maximises the acquisition: score all candidates, refine the best `refine_top`, keep the best.
 pub fn decide(gp: &Gp, prior: &dyn PriorMean, candidates: &mut CandidateSet, acq: Acquisition, opts: &SearchOptions) -> Decision {
+    decide_guided(gp, prior, &super::ZeroPrior, candidates, acq, opts)
+}
+
+/// [`decide`] with πBO's guide (read only when `acq.guided`; the candidates' guide values must
+/// be of the same guide, [`CandidateSet::set_guide`]).
+pub fn decide_guided(
+    gp: &Gp,
+    prior: &dyn PriorMean,
+    guide: &dyn PriorMean,
+    candidates: &mut CandidateSet,
+    acq: Acquisition,
+    opts: &SearchOptions,
+) -> Decision {
     candidates.sync(gp);
     let n_c = candidates.len();
     let scores: Vec<f64> = (0..n_c)
         .map(|c| {
             let (m, s) = candidates.posterior(gp, c, acq.include_noise);
-            acq.value(candidates.prior[c], m, s)
+            acq.score(candidates.prior[c], m, s, candidates.guide[c])
         })
         .collect();
     let mut order: Vec<usize> = (0..n_c).collect();
@@ -205,7 +269,7 @@ pub fn decide(gp: &Gp, prior: &dyn PriorMean, candidates: &mut CandidateSet, acq
             let x0 = candidates.point(c).to_vec();
             let result = minimize_box(
                 |x, g| {
-                    let (v, grad) = acquisition_with_gradient(gp, prior, acq, x, &bounds);
+                    let (v, grad) = guided_acquisition_with_gradient(gp, prior, guide, acq, x, &bounds);
                     for (gi, v) in g.iter_mut().zip(&grad) {
                         *gi = -v;
                     }
@@ -235,30 +299,55 @@ pub fn decide(gp: &Gp, prior: &dyn PriorMean, candidates: &mut CandidateSet, acq
 /// Acquisition value and gradient at x (prior gradient analytic when the prior offers one,
 /// else central differences).
 pub fn acquisition_with_gradient(gp: &Gp, prior: &dyn PriorMean, acq: Acquisition, x: &[f64], bounds: &[Vec<f64>; 2]) -> (f64, Vec<f64>) {
+    guided_acquisition_with_gradient(gp, prior, &super::ZeroPrior, acq, x, bounds)
+}
+
+fn guided_acquisition_with_gradient(
+    gp: &Gp,
+    prior: &dyn PriorMean,
+    guide: &dyn PriorMean,
+    acq: Acquisition,
+    x: &[f64],
+    bounds: &[Vec<f64>; 2],
+) -> (f64, Vec<f64>) {
     let d = x.len();
     let (mut dm, mut ds) = (vec![0.0; d], vec![0.0; d]);
     let (mean, std) = gp.predict_with_gradient(x, acq.include_noise, &mut dm, &mut ds);
-    let mut dp = vec![0.0; d];
-    let p = match prior.mean_and_gradient(x, &mut dp) {
-        Some(p) => p,
+    let (p, dp) = value_and_gradient(prior, x, bounds);
+    match acq.guided {
         None => {
-            let p = prior.mean(x);
-            let mut xp = x.to_vec();
-            for j in 0..d {
-                let h = 1e-5 * (bounds[1][j] - bounds[0][j]);
-                xp[j] = x[j] + h;
-                let fp = prior.mean(&xp);
-                xp[j] = x[j] - h;
-                let fm = prior.mean(&xp);
-                xp[j] = x[j];
-                dp[j] = (fp - fm) / (2.0 * h);
-            }
-            p
+            let sb = acq.beta.sqrt();
+            let grad = (0..d).map(|j| dp[j] + dm[j] + sb * ds[j]).collect();
+            (acq.value(p, mean, std), grad)
         }
-    };
-    let sb = acq.beta.sqrt();
-    let grad = (0..d).map(|j| dp[j] + dm[j] + sb * ds[j]).collect();
-    (acq.value(p, mean, std), grad)
+        Some(g) => {
+            let (v, df, dstd) = super::ei::log_ei(p + mean, std, g.incumbent);
+            let (q, dq) = value_and_gradient(guide, x, bounds);
+            let grad = (0..d).map(|j| df * (dp[j] + dm[j]) + dstd * ds[j] + g.weight * dq[j]).collect();
+            (v + g.weight * q, grad)
+        }
+    }
+}
+
+/// A prior's value and gradient at x: analytic when it offers one, else central differences.
+fn value_and_gradient(prior: &dyn PriorMean, x: &[f64], bounds: &[Vec<f64>; 2]) -> (f64, Vec<f64>) {
+    let d = x.len();
+    let mut dp = vec![0.0; d];
+    if let Some(p) = prior.mean_and_gradient(x, &mut dp) {
+        return (p, dp);
+    }
+    let p = prior.mean(x);
+    let mut xp = x.to_vec();
+    for j in 0..d {
+        let h = 1e-5 * (bounds[1][j] - bounds[0][j]);
+        xp[j] = x[j] + h;
+        let fp = prior.mean(&xp);
+        xp[j] = x[j] - h;
+        let fm = prior.mean(&xp);
+        xp[j] = x[j];
+        dp[j] = (fp - fm) / (2.0 * h);
+    }
+    (p, dp)
 }
 
 /// Prior, posterior mean (full: prior + residual), σ and UCB at a batch of points.
@@ -318,7 +407,7 @@ mod tests {
         let gp = Gp::new(Kernel::for_policy(PolicyType::Prismatic, &c.gp));
         let mut rng = crate::mechanism::rng_for(1, 2);
         let mut cands = CandidateSet::draw(PolicyType::Prismatic, 1000, &mut rng, &c.actions, &Bumps);
-        let acq = Acquisition { beta: 0.0, include_noise: true };
+        let acq = Acquisition { beta: 0.0, include_noise: true, guided: None };
         let d = decide(&gp, &Bumps, &mut cands, acq, &SearchOptions::from_config(&c));
         assert!((d.x[0] + 2.0).abs() < 1e-3 && (d.x[1] - 0.15).abs() < 1e-4, "{d:?}");
         assert!((d.prior - 1.0).abs() < 1e-6);
@@ -356,5 +445,41 @@ mod tests {
         let dist = ((d.x[0] + 1.0) / 0.1).hypot(d.x[1] / 0.1);
         assert!(dist > 2.0, "{d:?}");
         assert!(d.acquisition.is_finite());
+    }
+
+    /// πBO's ln EI + w·guide: its gradient is the finite differences', and with a strong guide
+    /// the search lands on the guide's global maximum; with the guide's weight at zero it is EI,
+    /// which leaves a point that moved little for one it knows nothing of.
+    #[test]
+    fn guided_ei_has_the_right_gradient_and_follows_its_guide() {
+        let c = Config::default();
+        let mut gp = Gp::new(Kernel::for_policy(PolicyType::Prismatic, &c.gp));
+        gp.add(&[-1.0, 0.0], 0.01).unwrap();
+        gp.add(&[-2.1, 0.1], 0.03).unwrap();
+        let bounds = [vec![-std::f64::consts::PI, -0.25], vec![0.0, 0.25]];
+        let acq = Acquisition::pibo(&c, 2, 0.03);
+        for x in [[-1.1, 0.05], [-2.0, 0.15], [-0.3, -0.2]] {
+            let (v, g) = guided_acquisition_with_gradient(&gp, &ZeroPrior, &Bumps, acq, &x, &bounds);
+            for j in 0..2 {
+                let h = 1e-6;
+                let mut xp = x.to_vec();
+                xp[j] += h;
+                let vp = guided_acquisition_with_gradient(&gp, &ZeroPrior, &Bumps, acq, &xp, &bounds).0;
+                xp[j] -= 2.0 * h;
+                let vm = guided_acquisition_with_gradient(&gp, &ZeroPrior, &Bumps, acq, &xp, &bounds).0;
+                let fd = (vp - vm) / (2.0 * h);
+                assert!((g[j] - fd).abs() < 1e-4 * fd.abs().max(1.0), "∂{j} at {x:?}: {} vs {fd} (value {v})", g[j]);
+            }
+        }
+        let mut rng = crate::mechanism::rng_for(3, 2);
+        let mut cands = CandidateSet::draw(PolicyType::Prismatic, 500, &mut rng, &c.actions, &ZeroPrior);
+        cands.set_guide(&Bumps);
+        let opts = SearchOptions::from_config(&c);
+        let d = decide_guided(&gp, &ZeroPrior, &Bumps, &mut cands, Acquisition::pibo(&c, 1, 0.03), &opts);
+        assert!(Bumps.mean(&d.x) > 0.99, "{d:?}");
+        let mut plain = Acquisition::pibo(&c, 2, 0.03);
+        plain.guided = plain.guided.map(|g| Guided { weight: 0.0, ..g });
+        let d = decide_guided(&gp, &ZeroPrior, &Bumps, &mut cands, plain, &opts);
+        assert!(((d.x[0] + 1.0) / 0.1).hypot(d.x[1] / 0.1) > 2.0, "EI stays away from the point that barely moved: {d:?}");
     }
 }
