@@ -344,13 +344,15 @@ pub struct GpConfig {
 pub struct PiboConfig {
     /// The prior's exponent numerator β (the paper's N/10).
     pub beta: f64,
-    /// The softmax temperature T of π, in metres of predicted motion.
+    /// The softmax temperature T of π, in metres of predicted motion: chosen on validation
+    /// seeds from 0.003–1 (fitted-gp.md; lower T trusts the network more and lost on every
+    /// tier where the prior is poor).
     pub temperature: f64,
 }
 
 impl Default for PiboConfig {
     fn default() -> Self {
-        Self { beta: 10.0, temperature: 0.01 }
+        Self { beta: 10.0, temperature: 1.0 }
     }
 }
 
@@ -394,6 +396,14 @@ pub struct HyperFitConfig {
     /// the GP's fixed mean, as the reference's CPP). Chosen on validation seeds (fitted-gp.md).
     /// The fitted agents take this in place of `gp.prior_weight_sd`.
     pub prior_weight_sd: f64,
+    /// Under a prior mean (`cpp-fitted`), the GP's amplitude σ_f after the fit is at least
+    /// this, in metres (0: BoTorch's, the sample standard deviation of the rewards; the fit
+    /// itself is BoTorch's either way). A wrong prior's tries all fail alike, and their
+    /// millimetre spread otherwise shrinks σ below the prior's own errors: UCB retries the
+    /// prior's peak to the cap. The GP without a prior keeps BoTorch's amplitude (a floor
+    /// there cost doors 11 interactions on validation). Chosen on validation seeds
+    /// (fitted-gp.md); the reference's σ_f is √0.005 = 0.0707.
+    pub min_signal_sd: f64,
 }
 
 impl HyperFitConfig {
@@ -410,6 +420,9 @@ impl HyperFitConfig {
         check_positive("gp.fit.length_scale_min", self.length_scale_min)?;
         check_positive("gp.fit.noise_min", self.noise_min)?;
         check_positive("gp.fit.gradient_tolerance", self.gradient_tolerance)?;
+        if !(self.min_signal_sd >= 0.0 && self.min_signal_sd.is_finite()) {
+            return Err(invalid("gp.fit.min_signal_sd", self.min_signal_sd, "must be finite and ≥ 0 (0: BoTorch's standardisation)"));
+        }
         if !(self.prior_weight_sd >= 0.0 && self.prior_weight_sd.is_finite()) {
             return Err(invalid("gp.fit.prior_weight_sd", self.prior_weight_sd, "must be finite and ≥ 0 (0: the prior's weight stays 1)"));
         }
@@ -436,6 +449,7 @@ impl Default for HyperFitConfig {
             restart_every: 10,
             gradient_tolerance: 1e-5,
             prior_weight_sd: 0.5,
+            min_signal_sd: 0.0707,
         }
     }
 }

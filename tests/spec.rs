@@ -92,7 +92,8 @@ fn gp_fit_fixtures() {
     files.retain(|p| p.extension().is_some_and(|x| x == "json"));
     files.sort();
     assert!(files.len() >= 6, "fixtures missing in {}", dir.display());
-    let cfg = articulate::config::HyperFitConfig::default();
+    // BoTorch's standardisation: no floor on the signal scale.
+    let cfg = articulate::config::HyperFitConfig { min_signal_sd: 0.0, ..Default::default() };
     for file in &files {
         let d: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(file).unwrap()).unwrap();
         let name = file.file_name().unwrap().to_string_lossy().to_string();

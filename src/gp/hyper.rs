@@ -67,8 +67,7 @@ pub struct Standardisation {
 impl Standardisation {
     /// As BoTorch's `Standardize`, except that targets with no spread (e.g. a door that has
     /// not moved yet) keep the reference's signal scale `fallback` instead of 1: the rewards are
-    /// metres, and a unit scale would make the first UCB steps explore with σ ≈ 1 m; and that
-    /// under a prior mean (`Zero`, `PriorAffine`) the scale is at least `fallback`.
+    /// metres, and a unit scale would make the first UCB steps explore with σ ≈ 1 m.
     pub fn of(targets: &[f64], mean: MeanModel, fallback: f64) -> Self {
         let n = targets.len() as f64;
         let (offset, scale) = match mean {
@@ -80,10 +79,6 @@ impl Standardisation {
             MeanModel::Zero => (0.0, (targets.iter().map(|t| t * t).sum::<f64>() / n).sqrt()),
         };
         let scale = if scale.is_finite() && scale >= 1e-8 { scale } else { fallback };
-        // A GP under a prior mean keeps at least the reference's signal scale: a wrong prior's
-        // first tries all fail alike, and their tiny spread would make σ too small to ever
-        // overrule the prior elsewhere (the session then retries the prior's peak to the cap).
-        let scale = if mean == MeanModel::Constant { scale } else { scale.max(fallback) };
         Standardisation { offset, scale }
     }
 }
@@ -358,11 +353,15 @@ pub fn fit(data: &FitData, cfg: &HyperFitConfig, reference: &Kernel, warm: Optio
     let (u, loss) = best.ok_or(GpError::HyperFit { n })?;
     let o = objective(data, &y, &prior, &u, cfg).ok_or(GpError::HyperFit { n })?;
     let d = data.dim();
-    let s2 = st.scale * st.scale;
+    // The fit is BoTorch's; under a prior mean the GP's amplitude is raised to
+    // `gp.fit.min_signal_sd` afterwards (raising it inside the fit would make flat data look
+    // smooth: long length scales).
+    let floor = if data.mean == MeanModel::Constant { 0.0 } else { cfg.min_signal_sd };
+    let amplitude = st.scale.max(floor);
     let kernel = Kernel {
-        signal_variance: s2,
+        signal_variance: amplitude * amplitude,
         length_scales: (0..d).map(|j| u[j].exp() * data.ranges[j]).collect(),
-        noise_variance: s2 * u[d].exp(),
+        noise_variance: st.scale * st.scale * u[d].exp(),
         jitter: reference.jitter,
         seam: data.seam,
     };
@@ -464,7 +463,9 @@ mod tests {
         assert!(o.gradient.iter().all(|g| g.abs() < 1e-3), "a stationary point: {:?}", o.gradient);
         // sin(2p) has a period of π in pitch: a scale of a fraction of the range.
         assert!(fitted.kernel.length_scales[0] < 1.0, "{:?}", fitted.kernel);
-        assert!((fitted.kernel.signal_variance - st.scale * st.scale).abs() < 1e-15);
+        assert_eq!(fitted.kernel.signal_variance, st.scale * st.scale, "no floor without a prior mean");
+        let amplitude = st.scale;
+        assert!((fitted.kernel.signal_variance - amplitude * amplitude).abs() < 1e-15);
         // A warm start at the optimum stays there.
         let again = fit(&data, &cfg, &reference, Some(&fitted.u), false).unwrap();
         assert!((again.loss - fitted.loss).abs() < 1e-9);
@@ -475,6 +476,8 @@ mod tests {
     fn flat_targets_and_bad_input() {
         let st = Standardisation::of(&[0.0, 0.0, 0.0], MeanModel::Constant, 0.07);
         assert_eq!(st, Standardisation { offset: 0.0, scale: 0.07 });
+        let small = Standardisation::of(&[0.010, 0.012, 0.011], MeanModel::Constant, 0.07);
+        assert!((small.scale - 0.001).abs() < 1e-12, "BoTorch's sample standard deviation: {small:?}");
         let cfg = HyperFitConfig::default();
         let reference = Kernel::for_policy(PolicyType::Prismatic, &GpConfig::default());
         let ranges = [1.0, 1.0];
