@@ -519,6 +519,11 @@ pub struct NetworkConfig {
     /// so 2 makes training about 3× cheaper; the spatial softmax still reads keypoints to a
     /// fraction of a (now coarser) pixel.
     pub image_pool: i64,
+    /// The no-image control (issue #33, off): the image encoder sees one constant blank image
+    /// for every mechanism, so the network learns the reward over actions averaged over its
+    /// training mechanisms — the same data, recipe and budget as the image prior, the image
+    /// removed (`train --no-image`). Recorded in the checkpoint.
+    pub blind: bool,
 }
 
 /// The `network.image_pool` factors this build accepts, in a config and in a checkpoint alike.
@@ -534,6 +539,7 @@ impl Default for NetworkConfig {
             action_features: ActionFeatures::Raw,
             conditioning: Conditioning::Concat,
             image_pool: 1,
+            blind: false,
         }
     }
 }

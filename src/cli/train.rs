@@ -88,6 +88,10 @@ pub struct TrainArgs {
     /// Average-pool the image by this factor before the encoder (default `network.image_pool`, 1: none).
     #[arg(long)]
     pub image_pool: Option<i64>,
+    /// The no-image control (`network.blind`): the same network, data and recipe with every
+    /// image replaced by a blank one — the prior over actions alone.
+    #[arg(long)]
+    pub no_image: bool,
     /// Start from this checkpoint's weights (a warm start) instead of a fresh initialisation; it
     /// must have the network this command trains.
     #[arg(long)]
@@ -131,6 +135,7 @@ impl TrainArgs {
         n.conditioning = self.conditioning.unwrap_or(n.conditioning);
         n.initial_temperature = self.temperature.unwrap_or(n.initial_temperature);
         n.image_pool = self.image_pool.unwrap_or(n.image_pool);
+        n.blind |= self.no_image;
         let t = &mut config.training;
         t.epochs = self.epochs.unwrap_or(t.epochs);
         t.batch_size = self.batch_size.unwrap_or(t.batch_size);

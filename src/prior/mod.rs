@@ -245,6 +245,9 @@ pub fn save_checkpoint(net: &PriorNet, path: &Path, domain: MechanismKind, prove
     if net.image_pool != 1 {
         meta.insert("image_pool".into(), net.image_pool.to_string());
     }
+    if net.blind {
+        meta.insert("blind".into(), "true".into());
+    }
     store::write(path, arrays, meta)?;
     Ok(())
 }
@@ -306,6 +309,7 @@ fn load_network(
     let conditioning: Conditioning = optional(all, &p, "conditioning")?.unwrap_or_default();
     let bounds: ActionBounds = optional(all, &p, "feature_bounds")?.unwrap_or_else(|| config.actions.clone());
     let image_pool: i64 = optional(all, &p, "image_pool")?.unwrap_or(1);
+    let blind: bool = optional(all, &p, "blind")?.unwrap_or(false);
     if !crate::config::IMAGE_POOL_RANGE.contains(&image_pool) {
         return Err(StoreError::Metadata { path: p, key: format!("{prefix}image_pool") }.into());
     }
@@ -316,6 +320,7 @@ fn load_network(
         features,
         conditioning,
         image_pool,
+        blind,
     };
     let mut net = PriorNet::build(device, &arch, &bounds);
     let mut vars = net.vs.variables();
@@ -745,6 +750,30 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The no-image control (`network.blind`): two different images give the same prior, the
+    /// checkpoint keeps the flag, and a blind network is not a warm start for a seeing one.
+    #[test]
+    fn a_blind_network_ignores_its_image_and_survives_a_checkpoint() {
+        use network::Architecture;
+        let mut c = Config::default();
+        c.network.blind = true;
+        let images = synthetic(2, 1).images;
+        assert_ne!(images[0], images[1]);
+        tch::manual_seed(5);
+        let net = PriorNet::build(Device::Cpu, &Architecture::from_config(&c.network), &c.actions);
+        let path = std::env::temp_dir().join(format!("articulate-blind-{}.safetensors", std::process::id()));
+        save_checkpoint(&net, &path, MechanismKind::Slider, &Provenance::default()).unwrap();
+        let (back, _) = load_checkpoint(&path, None, &Config::default(), Device::Cpu).unwrap();
+        let _ = std::fs::remove_file(&path);
+        assert!(back.blind, "the checkpoint records the control");
+        let x = [-1.0, 0.1];
+        let priors: Vec<f64> =
+            images.iter().map(|img| NetworkPrior::new(&back, PolicyType::Prismatic, img, &c).unwrap().mean(&x)).collect();
+        assert_eq!(priors[0], priors[1], "one prior for every image");
+        let e = train::train_from(&synthetic(2, 4), &cpu_config(1), Some(&back), &mut |_| {}).unwrap_err();
+        assert!(e.to_string().contains("image use"), "blind into seeing is refused: {e}");
     }
 
     #[test]

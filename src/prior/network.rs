@@ -34,6 +34,8 @@ pub struct PriorNet {
     pub feature_bounds: ActionBounds,
     /// Average-pooling factor of the image before conv1 (1: none, the reference).
     pub image_pool: i64,
+    /// `network.blind`: the no-image control.
+    pub blind: bool,
 }
 
 /// The network's shape: the reference's, or with the named improvements.
@@ -46,6 +48,8 @@ pub struct Architecture {
     pub conditioning: Conditioning,
     /// `network.image_pool` (1: the reference).
     pub image_pool: i64,
+    /// `network.blind`: every image replaced by a constant one.
+    pub blind: bool,
 }
 
 impl Architecture {
@@ -57,6 +61,7 @@ impl Architecture {
             features: n.action_features,
             conditioning: n.conditioning,
             image_pool: n.image_pool,
+            blind: n.blind,
         }
     }
 }
@@ -81,6 +86,7 @@ impl PriorNet {
             features: ActionFeatures::Raw,
             conditioning: Conditioning::Concat,
             image_pool: 1,
+            blind: false,
         };
         Self::build(device, &arch, &ActionBounds::default())
     }
@@ -128,6 +134,7 @@ impl PriorNet {
             features: arch.features,
             feature_bounds: bounds.clone(),
             image_pool: arch.image_pool.max(1),
+            blind: arch.blind,
         }
     }
 
@@ -200,6 +207,8 @@ impl PriorNet {
     /// normalised by log(H·W): 1 is a uniform attention map, 0 a single pixel.
     pub fn encode_images_with_entropy(&self, images: &Tensor) -> (Tensor, Tensor, Tensor) {
         let x = images.narrow(2, 1, IMAGE_ROWS - 1).narrow(3, 1, IMAGE_COLS - 1);
+        // The no-image control: the same encoder on a blank (normalised-zero) image.
+        let x = if self.blind { x.zeros_like() } else { x };
         let x = match self.image_pool {
             1 => x,
             k => x.avg_pool2d([k, k], [k, k], [0, 0], true, true, None::<i64>),

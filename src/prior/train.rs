@@ -513,9 +513,10 @@ fn warm_start(net: &mut PriorNet, init: &PriorNet) -> Result<(), PriorError> {
         || init.features != net.features
         || init.conditioning() != net.conditioning()
         || init.image_pool != net.image_pool
+        || init.blind != net.blind
     {
         return Err(PriorError::WarmStart(
-            "the initial network's action inputs or image pooling differ from this config's network section".into(),
+            "the initial network's action inputs, image pooling or image use differ from this config's network section".into(),
         ));
     }
     net.vs.copy(&init.vs).map_err(|e| PriorError::WarmStart(format!("the initial network's architecture differs: {e}")))
