@@ -366,11 +366,7 @@ impl Gp {
         }
         self.r = residuals;
         self.targets_generation += 1;
-        let mut z = self.r.clone();
-        self.solve_lower(&mut z);
-        self.z = z.clone();
-        self.solve_upper(&mut z);
-        self.alpha = z;
+        self.solve_targets();
         Ok(())
     }
 
@@ -421,6 +417,11 @@ impl Gp {
         self.chol = chol;
         self.jitter = jitter;
         self.generation += 1;
+        self.solve_targets();
+    }
+
+    /// z = L⁻¹ r and α = L⁻ᵀ z under the current factor.
+    fn solve_targets(&mut self) {
         let mut z = self.r.clone();
         self.solve_lower(&mut z);
         self.z = z.clone();
