@@ -596,6 +596,18 @@ fn bad_input_gives_clear_errors() {
     let o = run(&["evaluate", "--domain", "slider", "--agent", "gp-ucb", "--count", "0"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && err.contains("--count 0"), "{err}");
+    // An unknown agent lists every kind, the fitted ones and πBO included.
+    let o = run(&["evaluate", "--domain", "slider", "--agent", "gp-ucb-tuned", "--count", "1"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && ["gp-ucb-fitted", "cpp-fitted", "pibo", "pibo-fixed"].iter().all(|k| err.contains(k)), "{err}");
+    // A continual file whose first agent needs a prior it cannot have yet.
+    let tmp_cont = std::env::temp_dir().join(format!("articulate-continual-first-{}.toml", std::process::id()));
+    let ci = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/ci-continual.toml")).unwrap();
+    std::fs::write(&tmp_cont, ci.replacen("random_per_mechanism", "first_agent = \"cpp-fitted\"\nrandom_per_mechanism", 1)).unwrap();
+    let o = run(&["continual", "--config", tmp_cont.to_str().unwrap()]);
+    let _ = std::fs::remove_file(&tmp_cont);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("first_agent"), "{err}");
     // diagnose takes an ensemble file: judged by its mean, the keypoints its first member's (said so).
     let tmp = std::env::temp_dir().join(format!("articulate-diag-ensemble-{}", std::process::id()));
     std::fs::create_dir_all(&tmp).unwrap();
