@@ -125,6 +125,15 @@ pub struct TestRecord {
     pub result: InteractionResult,
 }
 
+/// An agent's belief at one point of its session ([`Session::view_after`]).
+pub struct BeliefView {
+    pub gp: Gp,
+    /// The GP's prior mean (the full posterior mean is prior + the GP's residual mean).
+    pub prior: Arc<dyn PriorMean>,
+    /// The acquisition its next decision maximises (UCB, or πBO's with [`Session::guide`]).
+    pub acquisition: Acquisition,
+}
+
 /// One agent on one mechanism.
 pub struct Session {
     pub kind: AgentKind,
@@ -237,10 +246,9 @@ impl Session {
         self.decide(acq)
     }
 
-    /// πBO's acquisition now: EI against the best motion observed (0 before any), π^(β/n).
+    /// πBO's acquisition now.
     fn pibo(&self) -> Acquisition {
-        let n = self.belief.gp.len();
-        Acquisition::pibo(&self.config, n, if n == 0 { 0.0 } else { self.belief.best })
+        self.belief.pibo(&self.config)
     }
 
     fn decide(&mut self, acq: Acquisition) -> (Action, Option<Decision>) {
@@ -303,9 +311,33 @@ impl Session {
     /// The GP as it was after the first `k` exploration actions, rebuilt by the same updates
     /// (noise fits included) that built the live one: equal to it at k = steps.
     pub fn gp_after(&self, k: usize) -> Result<Gp, AgentError> {
+        Ok(self.belief_after(k)?.gp)
+    }
+
+    /// What the agent believed after the first `k` exploration actions, for the explorer's
+    /// maps: its GP, the GP's prior mean then (weighted and offset for the fitted agents, zero
+    /// for πBO) and the acquisition it would have maximised next.
+    pub fn view_after(&self, k: usize) -> Result<BeliefView, AgentError> {
+        let belief = self.belief_after(k)?;
+        let prior: Arc<dyn PriorMean> = if belief.weight == 1.0 && belief.offset() == 0.0 {
+            self.base_prior.clone()
+        } else {
+            Arc::new(ScaledPrior { inner: self.base_prior.clone(), weight: belief.weight, offset: belief.offset() })
+        };
+        let acquisition = if self.kind.guided() { belief.pibo(&self.config) } else { Acquisition::ucb(&self.config) };
+        Ok(BeliefView { gp: belief.gp, prior, acquisition })
+    }
+
+    /// [`Session::view_after`] at the session's end, from the live belief (no rebuild).
+    pub fn view(&self) -> BeliefView {
+        let acquisition = if self.kind.guided() { self.pibo() } else { Acquisition::ucb(&self.config) };
+        BeliefView { gp: self.belief.gp.clone(), prior: self.prior.clone(), acquisition }
+    }
+
+    fn belief_after(&self, k: usize) -> Result<Belief, AgentError> {
         let mut belief = Belief::new(self.kind, self.policy, &self.config);
         if !self.learns() {
-            return Ok(belief.gp);
+            return Ok(belief);
         }
         let base = self.base_prior.as_ref();
         // In the order they happened: the tests after i steps come before step i + 1.
@@ -318,7 +350,7 @@ impl Session {
                 belief.absorb(base, &s.result, self.policy, &self.config)?;
             }
         }
-        Ok(belief.gp)
+        Ok(belief)
     }
 
     /// The fitted agents' kernel fit, when one has happened.
@@ -379,6 +411,13 @@ impl Belief {
             last: None,
         });
         Belief { gp: Gp::new(reference), observed: vec![], weight: 1.0, fit, best: f64::NEG_INFINITY }
+    }
+
+    /// πBO's acquisition on this belief: EI against the best motion observed (0 before any),
+    /// π^(β/n).
+    fn pibo(&self, config: &Config) -> Acquisition {
+        let n = self.gp.len();
+        Acquisition::pibo(config, n, if n == 0 { 0.0 } else { self.best })
     }
 
     /// The fitted constant mean (0 for the reference's agents and before the first fit).

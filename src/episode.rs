@@ -483,6 +483,12 @@ mod tests {
                     assert!(x.iter().all(|v| v.is_finite()));
                     assert_eq!(rebuilt.predict(x).mean, s.gp().predict(x).mean, "{kind:?} {domain}");
                 }
+                // The explorer's maps: the rebuilt view is the live one, πBO's acquisition and
+                // the GP's own (network-free) prior mean.
+                let (live, again) = (s.view(), s.view_after(8).unwrap());
+                assert!(live.acquisition.guided.is_some() && live.acquisition == again.acquisition, "{kind:?} {domain}");
+                assert_eq!(live.prior.mean(x0), again.prior.mean(x0));
+                assert_eq!(live.prior.mean(x0), s.prior().mean(x0));
             }
         }
     }

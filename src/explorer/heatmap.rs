@@ -62,6 +62,14 @@ impl Map {
             Map::Ucb => "UCB",
         }
     }
+
+    /// The title for an agent: πBO's fourth map is its own acquisition, ln EI + β·π/n.
+    pub fn title_for(self, guided: bool) -> &'static str {
+        match (self, guided) {
+            (Map::Ucb, true) => "πBO: ln EI + β·NN/(nT)",
+            _ => self.title(),
+        }
+    }
 }
 
 /// For doors: which parameter the radius shows (the third is fixed by the slice).
@@ -204,19 +212,25 @@ pub struct HeatmapValues {
     pub clipped: [(bool, bool); 4],
 }
 
-/// Computes the grids (call off the render thread).
-pub fn compute(gp: &Gp, prior: &dyn PriorMean, slice: &Slice, bounds: &ActionBounds, acq: Acquisition, r_star: f64) -> HeatmapValues {
+/// Computes the grids (call off the render thread): the network, the agent's posterior mean
+/// (its own prior mean + residual), σ and the acquisition it maximises.
+pub fn compute(job: &HeatmapJob) -> HeatmapValues {
+    let HeatmapJob { gp, network, prior, guide, slice, bounds, acq, r_star } = job;
     let xs = slice.points(bounds);
-    let g = GridValues::evaluate(gp, prior, &xs, acq);
+    let g = GridValues::evaluate_guided(gp, prior.as_ref(), guide.as_ref(), &xs, *acq);
+    let mut net = vec![0.0; xs.len() / gp.dim()];
+    network.mean_batch(&xs, gp.dim(), &mut net);
     let to32 = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<_>>();
-    let maps = [to32(&g.prior), to32(&g.mean), to32(&g.std), to32(&g.ucb)];
+    let maps = [to32(&net), to32(&g.mean), to32(&g.std), to32(&g.ucb)];
     let span = |v: &[f32]| v.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
     // Motion maps share the reference's scale 0..r*; σ and UCB use their own range.
-    let motion = (0.0, r_star as f32);
+    let motion = (0.0, *r_star as f32);
     let (s, u) = (span(&maps[2]), span(&maps[3]));
     // A flat σ map (no data yet) would stretch rounding noise over the whole colour scale.
     let s = if s.1 - s.0 > 1e-6 * s.1.abs().max(1e-9) { s } else { (0.0, s.1.max(1e-6)) };
-    let ranges = [motion, motion, s, (u.0.min(0.0), u.1.max(1e-6))];
+    // πBO's acquisition is a log: its top 20 nats (e^−20 of the best EI·π^(β/n)) get the colours.
+    let u = if acq.guided.is_some() { (u.0.max(u.1 - 20.0), u.1) } else { (u.0.min(0.0), u.1.max(1e-6)) };
+    let ranges = [motion, motion, s, u];
     let clipped = std::array::from_fn(|m| {
         let (lo, hi) = ranges[m];
         maps[m].iter().fold((false, false), |(b, a), &v| (b || v < lo - 1e-6, a || v > hi + 1e-6))
@@ -335,7 +349,12 @@ pub struct HeatmapLatency(pub Vec<f64>);
 /// Everything a grid computation needs, cloned so the frame never waits on it.
 pub struct HeatmapJob {
     pub gp: Gp,
+    /// The network as it reads this image (the first map), whatever the agent does with it.
+    pub network: Arc<dyn PriorMean>,
+    /// The GP's prior mean (zero for the agents without a network in it).
     pub prior: Arc<dyn PriorMean>,
+    /// πBO's guide (read only when `acq.guided`).
+    pub guide: Arc<dyn PriorMean>,
     pub slice: Slice,
     pub bounds: ActionBounds,
     pub acq: Acquisition,
@@ -343,8 +362,7 @@ pub struct HeatmapJob {
 }
 
 pub fn spawn_job(job: HeatmapJob) -> bevy::tasks::Task<HeatmapValues> {
-    bevy::tasks::AsyncComputeTaskPool::get()
-        .spawn(async move { compute(&job.gp, job.prior.as_ref(), &job.slice, &job.bounds, job.acq, job.r_star) })
+    bevy::tasks::AsyncComputeTaskPool::get().spawn(async move { compute(&job) })
 }
 
 #[cfg(test)]

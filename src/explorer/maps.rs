@@ -42,19 +42,21 @@ pub fn heatmap_system(world: &mut World) {
                 };
             }
         }
-        let gp = match s.shown_gp() {
-            Ok(gp) => gp.into_owned(),
+        let view = match s.shown_view() {
+            Ok(view) => view,
             Err(e) => {
                 s.error = Some(Fault::Maps(Arc::new(e)));
                 return;
             }
         };
         heatmap::HeatmapJob {
-            gp,
-            prior: s.prior_mean(),
+            gp: view.gp,
+            network: s.prior_mean(),
+            prior: view.prior,
+            guide: s.shown_guide(),
             slice: s.view.slice,
             bounds: s.config.actions.clone(),
-            acq: crate::gp::Acquisition::ucb(&s.config),
+            acq: view.acquisition,
             r_star: s.mechanism.max_net_motion(&s.config),
         }
     };

@@ -8,10 +8,10 @@ use super::fault::Fault;
 use super::heatmap::Slice;
 use super::requests::Request;
 use crate::action::{Action, PolicyType};
-use crate::agent::{AgentError, AgentKind, Session, StepRecord, TestRecord};
+use crate::agent::{AgentError, AgentKind, BeliefView, Session, StepRecord, TestRecord};
 use crate::config::Config;
 use crate::episode::{Episode, EvalOutcome, Move, Plan};
-use crate::gp::{Gp, Kernel, PriorMean, ZeroPrior};
+use crate::gp::{Acquisition, Gp, Kernel, PriorMean, ZeroPrior};
 use crate::mechanism::{Mechanism, MechanismKind};
 use crate::prior::manifest::default_prior_path;
 use crate::sim::{Interaction, InteractionResult};
@@ -610,6 +610,28 @@ impl ExplorerState {
 
     /// The agent's GP after the shown number of exploration actions: borrowed when that is
     /// the latest step (every hover frame of the map probe), rebuilt when scrubbed back.
+    /// What the agent believed at the shown step: its GP, the GP's prior mean and its
+    /// acquisition (the maps' GP mean and fourth map).
+    pub fn shown_view(&self) -> Result<BeliefView, AgentError> {
+        match &self.episode {
+            Some(e) if self.shown_steps() == e.session().steps.len() => Ok(e.session().view()),
+            Some(e) => e.session().view_after(self.shown_steps()),
+            None => {
+                let in_mean = self.agent.uses_prior() && !self.agent.guided();
+                Ok(BeliefView {
+                    gp: Gp::new(Kernel::for_policy(PolicyType::matched(self.domain), &self.config.gp)),
+                    prior: if in_mean { self.prior_mean() } else { Arc::new(ZeroPrior) },
+                    acquisition: if self.agent.guided() { Acquisition::pibo(&self.config, 0, 0.0) } else { Acquisition::ucb(&self.config) },
+                })
+            }
+        }
+    }
+
+    /// πBO's guide for the maps: the network for the guided agents, else nothing.
+    pub fn shown_guide(&self) -> Arc<dyn PriorMean> {
+        if self.agent.guided() { self.prior_mean() } else { Arc::new(ZeroPrior) }
+    }
+
     pub fn shown_gp(&self) -> Result<std::borrow::Cow<'_, Gp>, AgentError> {
         use std::borrow::Cow;
         match &self.episode {

@@ -350,7 +350,8 @@ fn value_and_gradient(prior: &dyn PriorMean, x: &[f64], bounds: &[Vec<f64>; 2]) 
     (p, dp)
 }
 
-/// Prior, posterior mean (full: prior + residual), σ and UCB at a batch of points.
+/// Prior, posterior mean (full: prior + residual), σ and the acquisition (UCB, or πBO's) at a
+/// batch of points.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct GridValues {
     pub prior: Vec<f64>,
@@ -362,6 +363,11 @@ pub struct GridValues {
 impl GridValues {
     /// Evaluates every point of the row-major batch `xs` in one call (parallel over points).
     pub fn evaluate(gp: &Gp, prior: &dyn PriorMean, xs: &[f64], acq: Acquisition) -> Self {
+        Self::evaluate_guided(gp, prior, &super::ZeroPrior, xs, acq)
+    }
+
+    /// [`GridValues::evaluate`] with πBO's guide (read only when `acq.guided`).
+    pub fn evaluate_guided(gp: &Gp, prior: &dyn PriorMean, guide: &dyn PriorMean, xs: &[f64], acq: Acquisition) -> Self {
         let d = gp.dim();
         let n = xs.len() / d;
         let mut p = vec![0.0; n];
@@ -373,9 +379,13 @@ impl GridValues {
                 (pr.mean, pr.std(acq.include_noise))
             })
             .collect();
+        let mut q = vec![0.0; n];
+        if acq.guided.is_some() {
+            guide.mean_batch(xs, d, &mut q);
+        }
         let mean: Vec<f64> = (0..n).map(|i| p[i] + post[i].0).collect();
         let std: Vec<f64> = post.iter().map(|v| v.1).collect();
-        let ucb = (0..n).map(|i| mean[i] + acq.beta.sqrt() * std[i]).collect();
+        let ucb = (0..n).map(|i| acq.score(p[i], post[i].0, std[i], q[i])).collect();
         GridValues { prior: p, mean, std, ucb }
     }
 }

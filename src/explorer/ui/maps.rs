@@ -21,13 +21,14 @@ pub fn heatmaps(ui: &mut egui::Ui, state: &ExplorerState, requests: &mut Request
         painter.text(
             layout.cell(m).min + egui::vec2(2.0, 0.0),
             egui::Align2::LEFT_TOP,
-            map.title(),
+            map.title_for(state.agent.guided()),
             egui::FontId::proportional(11.0),
             egui::Color32::WHITE,
         );
         markers.draw(&painter, disc);
         if let Some(vals) = values {
-            colour_bar(&painter, layout.bar(m), vals.ranges[m], vals.clipped[m]);
+            let unit = if *map == Map::Ucb && state.agent.guided() { "" } else { " m" };
+            colour_bar(&painter, layout.bar(m), vals.ranges[m], vals.clipped[m], unit);
         }
         // Angle ticks outside the disc: the map's angle is the direction seen on screen.
         let tick_font = egui::FontId::proportional(9.0);
@@ -208,8 +209,9 @@ impl MapLayout {
     }
 }
 
-/// A viridis bar with its range in metres at both ends; ≤ / ≥ when values were clipped to it.
-fn colour_bar(painter: &egui::Painter, bar: egui::Rect, (lo, hi): (f32, f32), (below, above): (bool, bool)) {
+/// A viridis bar with its range at both ends (`unit`: metres, or none for πBO's log
+/// acquisition); ≤ / ≥ when values were clipped to it.
+fn colour_bar(painter: &egui::Painter, bar: egui::Rect, (lo, hi): (f32, f32), (below, above): (bool, bool), unit: &str) {
     let n = 32;
     for i in 0..n {
         let c = viridis(i as f32 / (n - 1) as f32);
@@ -218,7 +220,7 @@ fn colour_bar(painter: &egui::Painter, bar: egui::Rect, (lo, hi): (f32, f32), (b
         painter.rect_filled(cell, 0.0, egui::Color32::from_rgb(c[0], c[1], c[2]));
     }
     let font = egui::FontId::proportional(10.0);
-    let label = |v: f32, clipped: bool, sign: &str| format!("{}{v:.3} m", if clipped { sign } else { "" });
+    let label = |v: f32, clipped: bool, sign: &str| format!("{}{v:.3}{unit}", if clipped { sign } else { "" });
     let grey = egui::Color32::LIGHT_GRAY;
     painter.text(bar.left_bottom() + egui::vec2(0.0, 1.0), egui::Align2::LEFT_TOP, label(lo, below, "≤"), font.clone(), grey);
     painter.text(bar.right_bottom() + egui::vec2(0.0, 1.0), egui::Align2::RIGHT_TOP, label(hi, above, "≥"), font, grey);
@@ -229,23 +231,14 @@ fn colour_bar(painter: &egui::Painter, bar: egui::Rect, (lo, hi): (f32, f32), (b
 fn probe(ui: &mut egui::Ui, state: &ExplorerState, requests: &mut Requests, resp: &egui::Response, layout: &MapLayout) {
     let Some((u, v)) = resp.hover_pos().and_then(|pos| layout.hit(pos)) else { return };
     let Some(action) = state.view.slice.action_at(u, v, &state.config.actions) else { return };
-    let text = match state.shown_gp() {
-        Ok(gp) => {
-            let g = crate::gp::GridValues::evaluate(
-                &gp,
-                state.prior_mean().as_ref(),
-                &action.params,
-                crate::gp::Acquisition::ucb(&state.config),
-            );
+    let text = match state.shown_view() {
+        Ok(view) => {
+            let guide = state.shown_guide();
+            let g = crate::gp::GridValues::evaluate_guided(&view.gp, view.prior.as_ref(), guide.as_ref(), &action.params, view.acquisition);
+            let network = state.prior_mean().mean(&action.params);
             let params: Vec<String> = action.params.iter().map(|p| format!("{p:+.3}")).collect();
-            format!(
-                "[{}] prior {:.3} · mean {:.3} · σ {:.3} · UCB {:.3}",
-                params.join(", "),
-                g.prior[0],
-                g.prior[0] + g.mean[0],
-                g.std[0],
-                g.ucb[0]
-            )
+            let acq = if view.acquisition.guided.is_some() { "πBO" } else { "UCB" };
+            format!("[{}] prior {network:.3} · mean {:.3} · σ {:.3} · {acq} {:.3}", params.join(", "), g.mean[0], g.std[0], g.ucb[0])
         }
         Err(e) => format!("cannot read the GP: {e}"),
     };
