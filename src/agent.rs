@@ -475,13 +475,15 @@ impl Belief {
     }
 
     /// Refits the kernel to the targets y − w·p (warm-started; every start while n ≤
-    /// `gp.fit.restarts_until` and at every `gp.fit.restart_every`-th point). A fit that fails
-    /// falls back to the reference's kernel, with a warning.
+    /// `gp.fit.restarts_until` and at every `gp.fit.restart_every`-th point; past
+    /// `restarts_until` only at every `gp.fit.refit_every`-th point). A fit that fails falls
+    /// back to the reference's kernel, with a warning.
     fn fit_kernel(&mut self, config: &Config) -> Result<(), GpError> {
         let cfg = &config.gp.fit;
         let fit = self.fit.as_mut().expect("fitted agents only");
         let n = self.observed.len();
-        if n < cfg.min_points {
+        let skip = n > cfg.restarts_until && !n.is_multiple_of(cfg.refit_every) && fit.last.is_some();
+        if n < cfg.min_points || skip {
             return Ok(());
         }
         // The rewards themselves where the prior's weight is fitted with the kernel, else the

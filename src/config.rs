@@ -389,6 +389,10 @@ pub struct HyperFitConfig {
     /// warm start keeps the decision within its time budget at n = 100).
     pub restarts_until: usize,
     pub restart_every: usize,
+    /// Past `restarts_until`, refit only at every this-many-th point (1: every point, as
+    /// BoTorch); between fits the kernel and mean stay and a point is appended in O(n²).
+    /// 5 left every validation median of fitted-gp.md unchanged at a third of the time.
+    pub refit_every: usize,
     /// Stop when the projected gradient of the per-point objective falls below this (scipy's gtol).
     pub gradient_tolerance: f64,
     /// `cpp-fitted`'s mean is c + w·prior(x) with w ~ N(1, sd²) fitted with the kernel (a prior
@@ -429,6 +433,9 @@ impl HyperFitConfig {
         if self.restart_every == 0 {
             return Err(invalid("gp.fit.restart_every", 0, "must be at least 1"));
         }
+        if self.refit_every == 0 {
+            return Err(invalid("gp.fit.refit_every", 0, "must be at least 1"));
+        }
         if self.min_points < 2 {
             return Err(invalid("gp.fit.min_points", self.min_points, "must be at least 2 (a standard deviation needs two points)"));
         }
@@ -447,6 +454,7 @@ impl Default for HyperFitConfig {
             max_iterations: 50,
             restarts_until: 30,
             restart_every: 10,
+            refit_every: 5,
             gradient_tolerance: 1e-5,
             prior_weight_sd: 0.5,
             min_signal_sd: 0.0707,
