@@ -66,6 +66,9 @@ enum Command {
     Continual(continual::ContinualArgs),
     /// Benchmarks; `--json` prints one object of timings.
     Bench(BenchArgs),
+    /// The pre-trained GP's kernel: one kernel fitted across the training mechanisms by the
+    /// summed marginal likelihood of their residuals under a prior (a `[gp]` config file).
+    PretrainKernel(train::PretrainKernelArgs),
 }
 
 #[derive(Args)]
@@ -115,6 +118,7 @@ impl Cli {
             Command::Priors(a) => a.run(&config),
             Command::Collect(a) => a.run(&config),
             Command::Train(a) => a.run(config),
+            Command::PretrainKernel(a) => a.run(&config),
             Command::Ensemble(a) => a.run(&config),
             Command::Evaluate(a) => a.run(&config),
             Command::Diagnose(a) => a.run(&config),

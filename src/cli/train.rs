@@ -213,3 +213,69 @@ impl EnsembleArgs {
         Ok(())
     }
 }
+
+/// `articulate pretrain-kernel`: the pre-trained GP's kernel (Wang, Kim and Kaelbling 2018),
+/// one (σ_f², ℓ, σₙ²) fitted across the training mechanisms by the summed marginal likelihood
+/// of their residuals under a prior mean (normally the no-image prior, `train --no-image`).
+/// Written as a config file: `evaluate --agent cpp --prior BLIND --config FILE` is then the
+/// pre-trained GP (its mean and kernel from the L training mechanisms, no image).
+#[derive(Args)]
+pub struct PretrainKernelArgs {
+    /// Training data (`collect`'s folder): the mechanisms the kernel is fitted on.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// The prior mean whose residuals the kernel models.
+    #[arg(long)]
+    pub prior: PathBuf,
+    /// The config file to write (a `[gp]` section).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+impl PretrainKernelArgs {
+    pub fn run(self, config: &Config) -> Result<()> {
+        use articulate::action::PolicyType;
+        use articulate::gp::hyper::{self, FitData, MeanModel};
+        use articulate::gp::{Kernel, PriorMean};
+        let ds = Dataset::load(&self.data).with_context(|| format!("loading {}", self.data.display()))?;
+        let (net, _) = articulate::prior::load_checkpoint(&self.prior, Some(ds.domain), config, tch::Device::Cpu)
+            .with_context(|| format!("loading the prior {}", self.prior.display()))?;
+        let policy = PolicyType::matched(ds.domain);
+        let reference = Kernel::for_policy(policy, &config.gp);
+        let ranges: Vec<f64> = policy.bounds(&config.actions).iter().map(|b| b[1] - b[0]).collect();
+        // Per mechanism: its matched interactions' inputs and residuals under the prior.
+        let mut tasks: Vec<(Vec<f64>, Vec<f64>)> = vec![(vec![], vec![]); ds.mechanisms.len()];
+        for (i, image) in ds.images.iter().enumerate() {
+            let prior = articulate::prior::NetworkPrior::new(&net, policy, image, config)?;
+            for s in ds.samples.iter().filter(|s| s.mechanism == i && s.policy == policy) {
+                tasks[i].0.extend(&s.params);
+                tasks[i].1.push(s.net_motion - prior.mean(&s.params));
+            }
+        }
+        tasks.retain(|t| !t.1.is_empty());
+        let data: Vec<FitData> = tasks
+            .iter()
+            .map(|(x, r)| FitData { x, targets: r, ranges: &ranges, seam: reference.seam, mean: MeanModel::Zero, prior: &[] })
+            .collect();
+        let t0 = std::time::Instant::now();
+        let fitted = hyper::fit_shared(&data, &config.gp.fit, &reference).context("the shared kernel fit")?;
+        let k = &fitted.kernel;
+        let scales = if policy == PolicyType::Prismatic { "prismatic_length_scales" } else { "revolute_length_scales" };
+        let text = format!(
+            "# The pre-trained GP's kernel: `articulate pretrain-kernel --data {} --prior {}`\n\
+             # ({} mechanisms, {} interactions, summed marginal likelihood per point {:.4}).\n\
+             [gp]\nsignal_variance = {:e}\n{scales} = {:?}\nnoise_variance = {:e}\n",
+            self.data.display(),
+            self.prior.display(),
+            data.len(),
+            data.iter().map(|d| d.targets.len()).sum::<usize>(),
+            -fitted.loss,
+            k.signal_variance,
+            k.length_scales,
+            k.noise_variance,
+        );
+        articulate::fsutil::write_atomic(&self.out, text).with_context(|| format!("writing {}", self.out.display()))?;
+        tracing::info!("wrote {} in {:.1} s: {:?}", self.out.display(), t0.elapsed().as_secs_f64(), k);
+        Ok(())
+    }
+}

@@ -55,6 +55,10 @@ impl FitData<'_> {
     fn len(&self) -> usize {
         self.targets.len()
     }
+
+    fn is_empty(&self) -> bool {
+        self.targets.is_empty()
+    }
 }
 
 /// The standardisation of the targets: t = offset + scale·ỹ.
@@ -368,6 +372,58 @@ pub fn fit(data: &FitData, cfg: &HyperFitConfig, reference: &Kernel, warm: Optio
     Ok(Fitted { kernel, mean: st.offset + st.scale * o.constant, weight: o.weight, u, loss })
 }
 
+/// One kernel for many tasks (the pre-trained GP of Wang, Kim and Kaelbling 2018): the summed
+/// objective of every task's targets (residuals of a shared prior mean, `MeanModel::Zero`)
+/// under one (ℓ, σₙ²), each task weighted by its points. The targets of all tasks share one
+/// standardisation (their pooled root mean square), so the amplitude is the tasks' common
+/// residual scale. Starts: the priors' modes and the reference's values.
+pub fn fit_shared(tasks: &[FitData], cfg: &HyperFitConfig, reference: &Kernel) -> Result<Fitted, GpError> {
+    let first = tasks.first().ok_or(GpError::HyperFit { n: 0 })?;
+    let total: usize = tasks.iter().map(|t| t.len()).sum();
+    for t in tasks {
+        if t.mean != MeanModel::Zero || t.ranges != first.ranges || t.x.len() != t.len() * t.dim() || t.is_empty() {
+            return Err(GpError::Dimension { expected: t.len() * first.dim(), got: t.x.len() });
+        }
+    }
+    let pooled: Vec<f64> = tasks.iter().flat_map(|t| t.targets.iter().copied()).collect();
+    let st = Standardisation::of(&pooled, MeanModel::Zero, reference.signal_variance.sqrt());
+    let ys: Vec<Vec<f64>> = tasks.iter().map(|t| t.targets.iter().map(|v| v / st.scale).collect()).collect();
+    if ys.iter().flatten().any(|v| !v.is_finite()) {
+        return Err(GpError::HyperFit { n: total });
+    }
+    let summed = |u: &[f64], g: &mut [f64]| -> f64 {
+        g.iter_mut().for_each(|v| *v = 0.0);
+        let mut loss = 0.0;
+        for (t, y) in tasks.iter().zip(&ys) {
+            let Some(o) = objective(t, y, &[], u, cfg) else { return f64::INFINITY };
+            let w = t.len() as f64 / total as f64;
+            loss += w * o.loss;
+            g.iter_mut().zip(&o.gradient).for_each(|(gi, oi)| *gi += w * oi);
+        }
+        loss
+    };
+    let b = bounds(first, cfg);
+    let opts = LbfgsOptions { max_iterations: cfg.max_iterations, gradient_tolerance: cfg.gradient_tolerance, ..Default::default() };
+    let mut best: Option<(Vec<f64>, f64)> = None;
+    for x0 in starts(first, cfg, reference, st.scale, None, true) {
+        let r = minimize_box(summed, &x0, &b, &opts);
+        if r.f.is_finite() && best.as_ref().is_none_or(|(_, f)| r.f < *f) {
+            best = Some((r.x, r.f));
+        }
+    }
+    let (u, loss) = best.ok_or(GpError::HyperFit { n: total })?;
+    let d = first.dim();
+    let s2 = st.scale * st.scale;
+    let kernel = Kernel {
+        signal_variance: s2,
+        length_scales: (0..d).map(|j| u[j].exp() * first.ranges[j]).collect(),
+        noise_variance: s2 * u[d].exp(),
+        jitter: reference.jitter,
+        seam: first.seam,
+    };
+    Ok(Fitted { kernel, mean: 0.0, weight: 1.0, u, loss })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -505,5 +561,24 @@ mod tests {
         let r = &a * nalgebra::DVector::from_vec(x) - nalgebra::DVector::from_vec(b);
         assert!(r.amax() < 1e-12);
         assert!(cholesky(&[1.0, 2.0, 2.0, 1.0], 2).is_none(), "indefinite");
+    }
+
+    /// The shared fit: one task is that task's own fit (same objective, same optimum); two
+    /// halves of one data set give the kernel of the whole, near; mismatched tasks are refused.
+    #[test]
+    fn the_shared_fit_of_many_tasks() {
+        let cfg = HyperFitConfig::default();
+        let reference = Kernel::for_policy(PolicyType::Prismatic, &GpConfig::default());
+        let (x, t, ranges) = sample(40);
+        let whole = FitData { x: &x, targets: &t, ranges: &ranges, seam: Seam::None, mean: MeanModel::Zero, prior: &[] };
+        let own = fit(&whole, &cfg, &reference, None, true).unwrap();
+        let shared = fit_shared(&[whole], &cfg, &reference).unwrap();
+        assert!((own.loss - shared.loss).abs() < 1e-6, "{} vs {}", own.loss, shared.loss);
+        let halves = [FitData { x: &x[..40], targets: &t[..20], ..whole }, FitData { x: &x[40..], targets: &t[20..], ..whole }];
+        let split = fit_shared(&halves, &cfg, &reference).unwrap();
+        assert!(split.u.iter().zip(&own.u).all(|(a, b)| (a - b).abs() < 1.0), "{:?} vs {:?}", split.u, own.u);
+        let bad = FitData { x: &x[..10], ..halves[0] };
+        assert!(fit_shared(&[halves[0], bad], &cfg, &reference).is_err());
+        assert!(fit_shared(&[], &cfg, &reference).is_err());
     }
 }
