@@ -945,3 +945,46 @@ fn prior_map_is_the_explorers_disc_and_peaks_along_the_truth() {
     assert!(v["provenance"].as_str().unwrap().starts_with("L = 500"), "{}", v["provenance"]);
     let _ = std::fs::remove_file(&path);
 }
+
+/// The pre-trained GP end to end at toy scale: data, the no-image prior (`train --no-image`,
+/// recorded in the checkpoint), one kernel across the mechanisms (`pretrain-kernel`, a valid
+/// `[gp]` config with positive values), then the reference's CPP on that mean and kernel.
+#[test]
+fn the_pretrained_gp_pipeline_runs_from_data_to_evaluation() {
+    let dir = std::env::temp_dir().join(format!("articulate-pretrained-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |args: &[&str]| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_articulate")).args(args).output().unwrap();
+        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        o
+    };
+    let p = |name: &str| dir.join(name).to_string_lossy().to_string();
+    run(&["collect", "--domain", "slider", "--mechanisms", "4", "--interactions", "12", "--out", &p("data")]);
+    run(&["train", "--data", &p("data"), "--epochs", "2", "--threads", "1", "--no-image", "--out", &p("blind.safetensors")]);
+    let (net, _) = articulate::prior::load_checkpoint(&dir.join("blind.safetensors"), None, &Config::default(), tch::Device::Cpu).unwrap();
+    assert!(net.blind, "the checkpoint records the no-image control");
+    run(&["pretrain-kernel", "--data", &p("data"), "--prior", &p("blind.safetensors"), "--out", &p("kernel.toml")]);
+    let text = std::fs::read_to_string(dir.join("kernel.toml")).unwrap();
+    let config: Config = toml::from_str(&text).unwrap();
+    config.validate().unwrap();
+    let gp = &config.gp;
+    assert!(gp.signal_variance > 0.0 && gp.noise_variance > 0.0 && gp.prismatic_length_scales.iter().all(|l| *l > 0.0), "{text}");
+    assert_ne!(gp.prismatic_length_scales, Config::default().gp.prismatic_length_scales, "fitted, not the reference's");
+    let o = run(&[
+        "--config",
+        &p("kernel.toml"),
+        "evaluate",
+        "--domain",
+        "slider",
+        "--agent",
+        "cpp",
+        "--prior",
+        &p("blind.safetensors"),
+        "--count",
+        "2",
+    ]);
+    let out: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(out["config"]["resolved"]["gp"]["signal_variance"].as_f64().unwrap(), gp.signal_variance);
+    let _ = std::fs::remove_dir_all(&dir);
+}
