@@ -485,6 +485,42 @@ def image_pairs(reference, randomised, out, name="randomised-images", per_domain
     save(fig, out, name, dpi=200)
 
 
+FITTED_TIERS = [("best", "best"), ("paper-plus-L100", "paper-plus\nL = 100"), ("faithful-L100", "faithful\nL = 100"),
+                ("realistic-L100", "realistic\nL = 100")]
+FITTED_AGENTS = [("cpp", "CPP (reference)", "sky"), ("cpp-fitted", "cpp-fitted", "orange"),
+                 ("pibo", "πBO (pibo)", "green"), ("pibo-fixed", "πBO, fixed kernel", "purple")]
+
+
+def fitted(folder, out):
+    """Each shipped prior tier under each way of using it, against the GP without a prior
+    (fixed and fitted kernel): interactions to success, median and 25-75 %, 50 test mechanisms."""
+    def per(name):
+        with open(os.path.join(folder, f"{name}.json")) as f:
+            return [m["interactions"] for m in json.load(f)["per_mechanism"]]
+    fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.2), sharey=False)
+    for ax, domain in zip(axes, ("slider", "door")):
+        for name, label, colour, style in (("gp-ucb", "GP-UCB (fixed kernel)", "black", ":"),
+                                           ("gp-ucb-fitted", "GP-UCB, fitted kernel", "vermillion", "-")):
+            v = per(f"{name}-{domain}")
+            ax.axhline(quantile(v, 0.5), color=OKABE[colour], ls=style, lw=1.2, label=label)
+            if name == "gp-ucb-fitted":
+                ax.axhspan(quantile(v, 0.25), quantile(v, 0.75), color=OKABE[colour], alpha=0.12, lw=0)
+        for k, (agent, label, colour) in enumerate(FITTED_AGENTS):
+            xs, m, lo, hi = [], [], [], []
+            for t, (tier, _) in enumerate(FITTED_TIERS):
+                v = per(f"{agent}-{tier}-{domain}")
+                xs.append(t + (k - 1.5) * 0.17)
+                m.append(quantile(v, 0.5)); lo.append(quantile(v, 0.25)); hi.append(quantile(v, 0.75))
+            m, lo, hi = np.array(m), np.array(lo), np.array(hi)
+            ax.errorbar(xs, m, yerr=[m - lo, hi - m], fmt="o", ms=4, capsize=2.5, elinewidth=1.0, color=OKABE[colour], label=label)
+        ax.set_xticks(range(len(FITTED_TIERS)), [t[1] for t in FITTED_TIERS])
+        ax.set_title(f"{NOUN[domain]}, 50 test mechanisms")
+        ax.set_ylabel("interactions to success")
+        ax.set_ylim(*((-0.5, 20) if domain == "slider" else (-2, 102)))
+    axes[1].legend(loc="upper left", fontsize=7)
+    save(fig, out, "fitted-baselines")
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="what", required=True)
@@ -515,6 +551,9 @@ def main():
     r.add_argument("reference", help="folder of articulate render --count (reference style)")
     r.add_argument("randomised", help="the same seeds rendered with [render] randomise")
     r.add_argument("--out", default="docs/results/figures")
+    f = sub.add_parser("fitted", help="the shipped prior tiers under each agent against the fitted GP (fitted-gp.md)")
+    f.add_argument("--runs", default="docs/results/runs/fitted-gp")
+    f.add_argument("--out", default="docs/results/figures")
     t = sub.add_parser("table", help="pooled and per-model markdown table of an experiment folder")
     t.add_argument("folder")
     args = p.parse_args()
@@ -533,6 +572,8 @@ def main():
         continual(args.folders, labels, args.open, args.out)
     elif args.what == "coverage":
         coverage(args.domain, args.stream, args.collect_log, args.count)
+    elif args.what == "fitted":
+        fitted(args.runs, args.out)
     elif args.what == "images":
         image_pairs(args.reference, args.randomised, args.out)
     elif args.what == "scaling":
