@@ -92,7 +92,7 @@ pub struct BenchArgs {
     /// Also write the JSON to this file.
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Skip groups by name (physics, physics_ecs, gp, gp_linalg, render, prior, training).
+    /// Skip groups by name (physics, physics_ecs, gp, agents, gp_linalg, render, prior, training).
     #[arg(long, value_delimiter = ',')]
     pub skip: Vec<String>,
 }
