@@ -26,6 +26,7 @@ pub mod experiment;
 pub mod explorer;
 pub mod fsutil;
 pub mod gp;
+pub mod host;
 pub mod linalg;
 pub mod mechanism;
 pub mod prior;

@@ -158,7 +158,7 @@ pub fn evaluate_cpp_family(
 /// The results file of `articulate evaluate`.
 pub fn evaluation_json(spec: &EvaluateSpec, config: &Config, outcomes: &[EvalOutcome]) -> serde_json::Value {
     serde_json::json!({
-        "config": {"evaluate": spec, "resolved": config, "git_hash": crate::GIT_HASH, "counting": COUNTING},
+        "config": {"evaluate": spec, "resolved": config, "git_hash": crate::GIT_HASH, "counting": COUNTING, "host": crate::host::describe()},
         "per_mechanism": outcomes,
         "summary": Summary::of(outcomes, config.protocol.max_interactions),
     })

@@ -252,7 +252,7 @@ pub fn run(exp: &ExperimentConfig, mode: Mode, log: &mut dyn FnMut(&str)) -> Res
     let out = exp.out_dir();
     std::fs::create_dir_all(Layout { out: out.clone() }.units())?;
     if mode != Mode::Merge {
-        let resolved = serde_json::json!({"experiment": exp, "git_hash": crate::GIT_HASH, "counting": super::COUNTING,
+        let resolved = serde_json::json!({"experiment": exp, "git_hash": crate::GIT_HASH, "counting": super::COUNTING, "host": crate::host::describe(),
             "seeds": {"training_data": "model k: k*100000 + i", "training": "model k: seed k", "evaluation": exp.eval_seed_start}});
         write_atomic(&out.join("resolved.json"), &serde_json::to_string_pretty(&resolved)?)?;
     }
