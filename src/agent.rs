@@ -62,6 +62,11 @@ impl AgentKind {
         matches!(self, AgentKind::Cpp | AgentKind::NnOnly | AgentKind::CppT | AgentKind::CppFitted) || self.guided()
     }
 
+    /// Whether the network is the GP's prior mean (CPP and its variants).
+    pub fn prior_in_mean(self) -> bool {
+        self.uses_prior() && !self.guided()
+    }
+
     /// Whether the network guides the acquisition (πBO) instead of being the GP's mean.
     pub fn guided(self) -> bool {
         matches!(self, AgentKind::Pibo | AgentKind::PiboFixed)
@@ -82,7 +87,7 @@ impl std::str::FromStr for AgentKind {
 
     /// The kebab-case name the CLI and results files use.
     fn from_str(s: &str) -> Result<Self, String> {
-        <AgentKind as clap::ValueEnum>::value_variants().iter().copied().find(|a| a.name() == s).ok_or_else(|| {
+        AgentKind::all().iter().copied().find(|a| a.name() == s).ok_or_else(|| {
             let names: Vec<&str> = AgentKind::all().iter().map(|a| a.name()).collect();
             format!("`{s}` is not an agent: one of {}", names.join(", "))
         })
@@ -132,6 +137,15 @@ pub struct BeliefView {
     pub prior: Arc<dyn PriorMean>,
     /// The acquisition its next decision maximises (UCB, or πBO's with [`Session::guide`]).
     pub acquisition: Acquisition,
+}
+
+impl BeliefView {
+    /// What `kind` believes before its session (no data), `network` the prior it was given.
+    pub fn at_start(kind: AgentKind, policy: PolicyType, config: &Config, network: Arc<dyn PriorMean>) -> Self {
+        let belief = Belief::new(kind, policy, config);
+        let prior = if kind.prior_in_mean() { network } else { Arc::new(ZeroPrior) };
+        BeliefView { acquisition: belief.acquisition(kind, config), gp: belief.gp, prior }
+    }
 }
 
 /// One agent on one mechanism.
@@ -242,13 +256,7 @@ impl Session {
             };
             return (Action::random(policy, &mut self.rng, &self.config.actions), None);
         }
-        let acq = if self.kind.guided() { self.pibo() } else { Acquisition::ucb(&self.config) };
-        self.decide(acq)
-    }
-
-    /// πBO's acquisition now.
-    fn pibo(&self) -> Acquisition {
-        self.belief.pibo(&self.config)
+        self.decide(self.belief.acquisition(self.kind, &self.config))
     }
 
     fn decide(&mut self, acq: Acquisition) -> (Action, Option<Decision>) {
@@ -267,7 +275,11 @@ impl Session {
                 None => (Action::random(self.policy, &mut self.rng.clone(), &self.config.actions), None),
             };
         }
-        let acq = if self.kind.guided() && self.belief.gp.is_empty() { self.pibo() } else { Acquisition::best_estimate(&self.config) };
+        let acq = if self.kind.guided() && self.belief.gp.is_empty() {
+            self.belief.acquisition(self.kind, &self.config)
+        } else {
+            Acquisition::best_estimate(&self.config)
+        };
         self.decide(acq)
     }
 
@@ -319,19 +331,20 @@ impl Session {
     /// for πBO) and the acquisition it would have maximised next.
     pub fn view_after(&self, k: usize) -> Result<BeliefView, AgentError> {
         let belief = self.belief_after(k)?;
-        let prior: Arc<dyn PriorMean> = if belief.weight == 1.0 && belief.offset() == 0.0 {
-            self.base_prior.clone()
-        } else {
-            Arc::new(ScaledPrior { inner: self.base_prior.clone(), weight: belief.weight, offset: belief.offset() })
-        };
-        let acquisition = if self.kind.guided() { belief.pibo(&self.config) } else { Acquisition::ucb(&self.config) };
+        let prior = if (belief.weight, belief.offset()) == (1.0, 0.0) { self.base_prior.clone() } else { self.gp_prior(&belief) };
+        let acquisition = belief.acquisition(self.kind, &self.config);
         Ok(BeliefView { gp: belief.gp, prior, acquisition })
     }
 
     /// [`Session::view_after`] at the session's end, from the live belief (no rebuild).
     pub fn view(&self) -> BeliefView {
-        let acquisition = if self.kind.guided() { self.pibo() } else { Acquisition::ucb(&self.config) };
+        let acquisition = self.belief.acquisition(self.kind, &self.config);
         BeliefView { gp: self.belief.gp.clone(), prior: self.prior.clone(), acquisition }
+    }
+
+    /// The GP's prior mean under `belief`: the given prior times its weight, plus its offset.
+    fn gp_prior(&self, belief: &Belief) -> Arc<dyn PriorMean> {
+        Arc::new(ScaledPrior { inner: self.base_prior.clone(), weight: belief.weight, offset: belief.offset() })
     }
 
     fn belief_after(&self, k: usize) -> Result<Belief, AgentError> {
@@ -362,9 +375,8 @@ impl Session {
     /// prior follow.
     fn absorb(&mut self, result: &InteractionResult) -> Result<(), AgentError> {
         if self.belief.absorb(self.base_prior.as_ref(), result, self.policy, &self.config)? {
-            let (weight, offset) = (self.belief.weight, self.belief.offset());
-            self.candidates.set_prior_affine(weight, offset);
-            self.prior = Arc::new(ScaledPrior { inner: self.base_prior.clone(), weight, offset });
+            self.candidates.set_prior_affine(self.belief.weight, self.belief.offset());
+            self.prior = self.gp_prior(&self.belief);
         }
         Ok(())
     }
@@ -401,7 +413,7 @@ impl Belief {
     fn new(kind: AgentKind, policy: PolicyType, config: &Config) -> Self {
         let reference = Kernel::for_policy(policy, &config.gp);
         let fit = kind.fits_kernel().then(|| KernelFit {
-            mean: match (kind.uses_prior() && !kind.guided(), config.gp.fit.prior_weight_sd > 0.0) {
+            mean: match (kind.prior_in_mean(), config.gp.fit.prior_weight_sd > 0.0) {
                 (true, true) => MeanModel::PriorAffine,
                 (true, false) => MeanModel::Zero,
                 (false, _) => MeanModel::Constant,
@@ -413,9 +425,12 @@ impl Belief {
         Belief { gp: Gp::new(reference), observed: vec![], weight: 1.0, fit, best: f64::NEG_INFINITY }
     }
 
-    /// πBO's acquisition on this belief: EI against the best motion observed (0 before any),
-    /// π^(β/n).
-    fn pibo(&self, config: &Config) -> Acquisition {
+    /// The acquisition `kind` maximises on this belief: UCB, or πBO's with EI against the best
+    /// motion observed (0 before any) and π^(β/n).
+    fn acquisition(&self, kind: AgentKind, config: &Config) -> Acquisition {
+        if !kind.guided() {
+            return Acquisition::ucb(config);
+        }
         let n = self.gp.len();
         Acquisition::pibo(config, n, if n == 0 { 0.0 } else { self.best })
     }

@@ -244,13 +244,16 @@ impl PretrainKernelArgs {
         let reference = Kernel::for_policy(policy, &config.gp);
         let ranges: Vec<f64> = policy.bounds(&config.actions).iter().map(|b| b[1] - b[0]).collect();
         // Per mechanism: its matched interactions' inputs and residuals under the prior.
+        let priors = ds
+            .images
+            .iter()
+            .map(|image| articulate::prior::NetworkPrior::new(&net, policy, image, config))
+            .collect::<Result<Vec<_>, _>>()?;
         let mut tasks: Vec<(Vec<f64>, Vec<f64>)> = vec![(vec![], vec![]); ds.mechanisms.len()];
-        for (i, image) in ds.images.iter().enumerate() {
-            let prior = articulate::prior::NetworkPrior::new(&net, policy, image, config)?;
-            for s in ds.samples.iter().filter(|s| s.mechanism == i && s.policy == policy) {
-                tasks[i].0.extend(&s.params);
-                tasks[i].1.push(s.net_motion - prior.mean(&s.params));
-            }
+        for s in ds.samples.iter().filter(|s| s.policy == policy) {
+            let task = &mut tasks[s.mechanism];
+            task.0.extend(&s.params);
+            task.1.push(s.net_motion - priors[s.mechanism].mean(&s.params));
         }
         tasks.retain(|t| !t.1.is_empty());
         let data: Vec<FitData> = tasks

@@ -425,7 +425,7 @@ impl Runner<'_> {
                 AgentKind::CppT => f.cpp_t.clone(),
                 _ => f.cpp.clone(),
             };
-            // The fitted CPP has a session of its own.
+            // The agents outside the CPP family (the fitted CPP, πBO) have sessions of their own.
             let (outcomes, seconds) = if in_family(agent) {
                 (shared.iter().map(pick).collect(), seconds)
             } else {

@@ -215,9 +215,10 @@ pub struct HeatmapValues {
 /// Computes the grids (call off the render thread): the network, the agent's posterior mean
 /// (its own prior mean + residual), σ and the acquisition it maximises.
 pub fn compute(job: &HeatmapJob) -> HeatmapValues {
-    let HeatmapJob { gp, network, prior, guide, slice, bounds, acq, r_star } = job;
+    let HeatmapJob { gp, network, prior, slice, bounds, acq, r_star } = job;
     let xs = slice.points(bounds);
-    let g = GridValues::evaluate_guided(gp, prior.as_ref(), guide.as_ref(), &xs, *acq);
+    // πBO's guide is the network (read only when `acq.guided`).
+    let g = GridValues::evaluate_guided(gp, prior.as_ref(), network.as_ref(), &xs, *acq);
     let mut net = vec![0.0; xs.len() / gp.dim()];
     network.mean_batch(&xs, gp.dim(), &mut net);
     let to32 = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<_>>();
@@ -349,12 +350,11 @@ pub struct HeatmapLatency(pub Vec<f64>);
 /// Everything a grid computation needs, cloned so the frame never waits on it.
 pub struct HeatmapJob {
     pub gp: Gp,
-    /// The network as it reads this image (the first map), whatever the agent does with it.
+    /// The network as it reads this image (the first map), whatever the agent does with it;
+    /// πBO's guide.
     pub network: Arc<dyn PriorMean>,
     /// The GP's prior mean (zero for the agents without a network in it).
     pub prior: Arc<dyn PriorMean>,
-    /// πBO's guide (read only when `acq.guided`).
-    pub guide: Arc<dyn PriorMean>,
     pub slice: Slice,
     pub bounds: ActionBounds,
     pub acq: Acquisition,

@@ -53,7 +53,6 @@ pub fn heatmap_system(world: &mut World) {
             gp: view.gp,
             network: s.prior_mean(),
             prior: view.prior,
-            guide: s.shown_guide(),
             slice: s.view.slice,
             bounds: s.config.actions.clone(),
             acq: view.acquisition,

@@ -11,7 +11,7 @@ use crate::action::{Action, PolicyType};
 use crate::agent::{AgentError, AgentKind, BeliefView, Session, StepRecord, TestRecord};
 use crate::config::Config;
 use crate::episode::{Episode, EvalOutcome, Move, Plan};
-use crate::gp::{Acquisition, Gp, Kernel, PriorMean, ZeroPrior};
+use crate::gp::{Gp, Kernel, PriorMean, ZeroPrior};
 use crate::mechanism::{Mechanism, MechanismKind};
 use crate::prior::manifest::default_prior_path;
 use crate::sim::{Interaction, InteractionResult};
@@ -616,20 +616,8 @@ impl ExplorerState {
         match &self.episode {
             Some(e) if self.shown_steps() == e.session().steps.len() => Ok(e.session().view()),
             Some(e) => e.session().view_after(self.shown_steps()),
-            None => {
-                let in_mean = self.agent.uses_prior() && !self.agent.guided();
-                Ok(BeliefView {
-                    gp: Gp::new(Kernel::for_policy(PolicyType::matched(self.domain), &self.config.gp)),
-                    prior: if in_mean { self.prior_mean() } else { Arc::new(ZeroPrior) },
-                    acquisition: if self.agent.guided() { Acquisition::pibo(&self.config, 0, 0.0) } else { Acquisition::ucb(&self.config) },
-                })
-            }
+            None => Ok(BeliefView::at_start(self.agent, PolicyType::matched(self.domain), &self.config, self.prior_mean())),
         }
-    }
-
-    /// πBO's guide for the maps: the network for the guided agents, else nothing.
-    pub fn shown_guide(&self) -> Arc<dyn PriorMean> {
-        if self.agent.guided() { self.prior_mean() } else { Arc::new(ZeroPrior) }
     }
 
     pub fn shown_gp(&self) -> Result<std::borrow::Cow<'_, Gp>, AgentError> {

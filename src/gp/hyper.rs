@@ -334,42 +334,48 @@ pub fn fit(data: &FitData, cfg: &HyperFitConfig, reference: &Kernel, warm: Optio
         MeanModel::PriorAffine => return Err(GpError::Dimension { expected: n, got: data.prior.len() }),
         _ => vec![],
     };
-    let b = bounds(data, cfg);
-    let opts = LbfgsOptions { max_iterations: cfg.max_iterations, gradient_tolerance: cfg.gradient_tolerance, ..Default::default() };
-    let mut best: Option<(Vec<f64>, f64)> = None;
-    for x0 in starts(data, cfg, reference, st.scale, warm, restart) {
-        let result = minimize_box(
-            |u, g| match objective(data, &y, &prior, u, cfg) {
-                Some(o) => {
-                    g.copy_from_slice(&o.gradient);
-                    o.loss
-                }
-                None => f64::INFINITY,
-            },
-            &x0,
-            &b,
-            &opts,
-        );
-        if result.f.is_finite() && best.as_ref().is_none_or(|(_, f)| result.f < *f) {
-            best = Some((result.x, result.f));
+    let loss_at = |u: &[f64], g: &mut [f64]| match objective(data, &y, &prior, u, cfg) {
+        Some(o) => {
+            g.copy_from_slice(&o.gradient);
+            o.loss
         }
-    }
-    let (u, loss) = best.ok_or(GpError::HyperFit { n })?;
+        None => f64::INFINITY,
+    };
+    let (u, loss) =
+        lowest_minimum(starts(data, cfg, reference, st.scale, warm, restart), data, cfg, loss_at).ok_or(GpError::HyperFit { n })?;
     let o = objective(data, &y, &prior, &u, cfg).ok_or(GpError::HyperFit { n })?;
-    let d = data.dim();
     // The fit is BoTorch's; under a prior mean the GP's amplitude is raised to
     // `gp.fit.min_signal_sd` afterwards (raising it inside the fit would make flat data look
     // smooth: long length scales).
     let floor = if data.mean == MeanModel::Constant { 0.0 } else { cfg.min_signal_sd };
-    let amplitude = st.scale.max(floor);
-    let kernel = Kernel {
-        signal_variance: amplitude * amplitude,
-        length_scales: (0..d).map(|j| u[j].exp() * data.ranges[j]).collect(),
-        noise_variance: st.scale * st.scale * u[d].exp(),
-        jitter: reference.jitter,
-        seam: data.seam,
-    };
+    let kernel = raw_kernel(&u, data, st.scale.max(floor), st.scale, reference.jitter);
     Ok(Fitted { kernel, mean: st.offset + st.scale * o.constant, weight: o.weight, u, loss })
+}
+
+/// Projected L-BFGS on the fit's box from each start; the lowest finite minimum.
+fn lowest_minimum(
+    starts: Vec<Vec<f64>>,
+    data: &FitData,
+    cfg: &HyperFitConfig,
+    mut loss: impl FnMut(&[f64], &mut [f64]) -> f64,
+) -> Option<(Vec<f64>, f64)> {
+    let b = bounds(data, cfg);
+    let opts = LbfgsOptions { max_iterations: cfg.max_iterations, gradient_tolerance: cfg.gradient_tolerance, ..Default::default() };
+    let mut best: Option<(Vec<f64>, f64)> = None;
+    for x0 in starts {
+        let r = minimize_box(&mut loss, &x0, &b, &opts);
+        if r.f.is_finite() && best.as_ref().is_none_or(|(_, f)| r.f < *f) {
+            best = Some((r.x, r.f));
+        }
+    }
+    best
+}
+
+/// The kernel of u in raw units: amplitude² as its signal variance, the standardised noise
+/// times `scale`².
+fn raw_kernel(u: &[f64], data: &FitData, amplitude: f64, scale: f64, jitter: f64) -> Kernel {
+    let unit = kernel_of(u, data, jitter);
+    Kernel { signal_variance: amplitude * amplitude, noise_variance: scale * scale * unit.noise_variance, ..unit }
 }
 
 /// One kernel for many tasks (the pre-trained GP of Wang, Kim and Kaelbling 2018): the summed
@@ -402,25 +408,9 @@ pub fn fit_shared(tasks: &[FitData], cfg: &HyperFitConfig, reference: &Kernel) -
         }
         loss
     };
-    let b = bounds(first, cfg);
-    let opts = LbfgsOptions { max_iterations: cfg.max_iterations, gradient_tolerance: cfg.gradient_tolerance, ..Default::default() };
-    let mut best: Option<(Vec<f64>, f64)> = None;
-    for x0 in starts(first, cfg, reference, st.scale, None, true) {
-        let r = minimize_box(summed, &x0, &b, &opts);
-        if r.f.is_finite() && best.as_ref().is_none_or(|(_, f)| r.f < *f) {
-            best = Some((r.x, r.f));
-        }
-    }
-    let (u, loss) = best.ok_or(GpError::HyperFit { n: total })?;
-    let d = first.dim();
-    let s2 = st.scale * st.scale;
-    let kernel = Kernel {
-        signal_variance: s2,
-        length_scales: (0..d).map(|j| u[j].exp() * first.ranges[j]).collect(),
-        noise_variance: s2 * u[d].exp(),
-        jitter: reference.jitter,
-        seam: first.seam,
-    };
+    let (u, loss) =
+        lowest_minimum(starts(first, cfg, reference, st.scale, None, true), first, cfg, summed).ok_or(GpError::HyperFit { n: total })?;
+    let kernel = raw_kernel(&u, first, st.scale, st.scale, reference.jitter);
     Ok(Fitted { kernel, mean: 0.0, weight: 1.0, u, loss })
 }
 

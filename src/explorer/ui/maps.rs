@@ -233,9 +233,10 @@ fn probe(ui: &mut egui::Ui, state: &ExplorerState, requests: &mut Requests, resp
     let Some(action) = state.view.slice.action_at(u, v, &state.config.actions) else { return };
     let text = match state.shown_view() {
         Ok(view) => {
-            let guide = state.shown_guide();
-            let g = crate::gp::GridValues::evaluate_guided(&view.gp, view.prior.as_ref(), guide.as_ref(), &action.params, view.acquisition);
-            let network = state.prior_mean().mean(&action.params);
+            let network = state.prior_mean();
+            let g =
+                crate::gp::GridValues::evaluate_guided(&view.gp, view.prior.as_ref(), network.as_ref(), &action.params, view.acquisition);
+            let network = network.mean(&action.params);
             let params: Vec<String> = action.params.iter().map(|p| format!("{p:+.3}")).collect();
             let acq = if view.acquisition.guided.is_some() { "πBO" } else { "UCB" };
             format!("[{}] prior {network:.3} · mean {:.3} · σ {:.3} · {acq} {:.3}", params.join(", "), g.mean[0], g.std[0], g.ucb[0])
