@@ -13,6 +13,7 @@ the ones whose inputs are committed). One script, one subcommand per figure kind
         runs/open-slider/collect-log.jsonl          # what a closed loop's data hold
     scripts/figures.py continual docs/results/runs/continual \
         --open docs/results/runs/paper-plus/pooled.csv --out docs/results/figures   # closed vs open loop
+    scripts/figures.py paired A.json B.json   # median difference of two evaluate runs, paired bootstrap CI
 
 Inputs: `pooled.csv` and `results.json` of `articulate experiment`, its `units/*.json`,
 `collect-log.jsonl` of `articulate collect`, the JSON of `articulate prior-map`. Colours are the
@@ -521,6 +522,25 @@ def fitted(folder, out):
     save(fig, out, "fitted-baselines")
 
 
+def paired(a_path, b_path, resamples=10000, seed=0):
+    """The median difference of interactions to success, A − B, on the same mechanisms (seeds
+    checked), with its paired bootstrap 95 % CI (mechanisms resampled with replacement)."""
+    import random
+    def per(path):
+        with open(path) as f:
+            return {m["seed"]: m["interactions"] for m in json.load(f)["per_mechanism"]}
+    a, b = per(a_path), per(b_path)
+    if sorted(a) != sorted(b):
+        sys.exit(f"{a_path} and {b_path} are not the same mechanisms")
+    seeds = sorted(a)
+    rng = random.Random(seed)
+    def diff(sample):
+        return quantile([a[s] for s in sample], 0.5) - quantile([b[s] for s in sample], 0.5)
+    boot = sorted(diff([rng.choice(seeds) for _ in seeds]) for _ in range(resamples))
+    lo, hi = boot[int(0.025 * resamples)], boot[int(0.975 * resamples) - 1]
+    print(f"{diff(seeds):+g} (CI {lo:+g} to {hi:+g})  {os.path.basename(a_path)} − {os.path.basename(b_path)}, {len(seeds)} mechanisms")
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="what", required=True)
@@ -556,7 +576,13 @@ def main():
     f.add_argument("--out", default="docs/results/figures")
     t = sub.add_parser("table", help="pooled and per-model markdown table of an experiment folder")
     t.add_argument("folder")
+    d = sub.add_parser("paired", help="median difference A − B of two evaluate JSONs on the same mechanisms, paired bootstrap CI")
+    d.add_argument("a")
+    d.add_argument("b")
+    d.add_argument("--resamples", type=int, default=10000)
     args = p.parse_args()
+    if args.what == "paired":
+        return paired(args.a, args.b, args.resamples)
     if args.what not in ("table", "coverage"):
         _plotting()
     if args.what == "paper":

@@ -40,6 +40,10 @@ pub enum AgentKind {
     Pibo,
     /// πBO on the reference's fixed kernel (GP-UCB's GP).
     PiboFixed,
+    /// The pre-trained GP (Wang, Kim and Kaelbling 2018): GP-UCB whose prior mean is the
+    /// no-image network (`train --no-image`) and whose kernel was fitted across the same L
+    /// training mechanisms (`pretrain-kernel`, carried in that prior's file).
+    PretrainedGp,
 }
 
 impl AgentKind {
@@ -54,12 +58,14 @@ impl AgentKind {
             AgentKind::CppFitted => "cpp-fitted",
             AgentKind::Pibo => "pibo",
             AgentKind::PiboFixed => "pibo-fixed",
+            AgentKind::PretrainedGp => "pretrained-gp",
         }
     }
 
     /// Whether the agent needs a network prior (in the GP's mean, or as πBO's guide).
     pub fn uses_prior(self) -> bool {
-        matches!(self, AgentKind::Cpp | AgentKind::NnOnly | AgentKind::CppT | AgentKind::CppFitted) || self.guided()
+        matches!(self, AgentKind::Cpp | AgentKind::NnOnly | AgentKind::CppT | AgentKind::CppFitted | AgentKind::PretrainedGp)
+            || self.guided()
     }
 
     /// Whether the network is the GP's prior mean (CPP and its variants).
@@ -102,6 +108,11 @@ pub enum AgentError {
     Gp(#[from] GpError),
     #[error("the {0} agent needs a prior network (--prior FILE)")]
     NeedsPrior(&'static str),
+    #[error(
+        "the pretrained-gp agent needs a prior file that carries a pre-trained kernel of the domain's dimension: \
+         `articulate train --no-image`, then `articulate pretrain-kernel --prior THAT --out FILE.safetensors`"
+    )]
+    NoPretrainedKernel,
     #[error("an interaction result arrived while the episode had no move pending")]
     NoPendingMove,
     #[error("the episode is waiting for its own move's result")]
@@ -141,11 +152,22 @@ pub struct BeliefView {
 
 impl BeliefView {
     /// What `kind` believes before its session (no data), `network` the prior it was given.
-    pub fn at_start(kind: AgentKind, policy: PolicyType, config: &Config, network: Arc<dyn PriorMean>) -> Self {
+    pub fn at_start(kind: AgentKind, policy: PolicyType, config: &Config, network: Arc<dyn PriorMean>) -> Result<Self, AgentError> {
+        let config = &agent_config(kind, policy, config, network.as_ref())?;
         let belief = Belief::new(kind, policy, config);
         let prior = if kind.prior_in_mean() { network } else { Arc::new(ZeroPrior) };
-        BeliefView { acquisition: belief.acquisition(kind, config), gp: belief.gp, prior }
+        Ok(BeliefView { acquisition: belief.acquisition(kind, config), gp: belief.gp, prior })
     }
+}
+
+/// The config `kind` runs under: for the pre-trained GP, the kernel its prior file carries in
+/// place of the reference's (an error if it carries none); for every other agent, `config`.
+fn agent_config(kind: AgentKind, policy: PolicyType, config: &Config, prior: &dyn PriorMean) -> Result<Config, AgentError> {
+    if kind != AgentKind::PretrainedGp {
+        return Ok(config.clone());
+    }
+    let gp = prior.pretrained_kernel().and_then(|k| k.apply(policy, &config.gp)).ok_or(AgentError::NoPretrainedKernel)?;
+    Ok(Config { gp, ..config.clone() })
 }
 
 /// One agent on one mechanism.
@@ -185,8 +207,9 @@ impl Session {
             (true, None) => return Err(AgentError::NeedsPrior(kind.name())),
             (false, _) => Arc::new(ZeroPrior),
         };
-        let (prior, guide) = if kind.guided() { (Arc::new(ZeroPrior) as Arc<dyn PriorMean>, Some(prior)) } else { (prior, None) };
         let policy = PolicyType::matched(mechanism.kind());
+        let config = &agent_config(kind, policy, config, prior.as_ref())?;
+        let (prior, guide) = if kind.guided() { (Arc::new(ZeroPrior) as Arc<dyn PriorMean>, Some(prior)) } else { (prior, None) };
         let mut cand_rng = rng_for(mechanism.seed, streams::CANDIDATES);
         let mut candidates = CandidateSet::draw(policy, candidates, &mut cand_rng, &config.actions, prior.as_ref());
         if let Some(g) = &guide {

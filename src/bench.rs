@@ -362,6 +362,25 @@ fn prior(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
         times.push(t0.elapsed().as_secs_f64() * 1e3);
     }
     out.insert("prior_setup_ms".into(), json!(median(&mut times[1..].to_vec())));
+    // One image through the inference encoder (plain Rust, the same bytes on every host) and
+    // through libtorch's (which training uses), on this host's threads.
+    use articulate::prior::network::{image_tensor, normalised_image};
+    let encoder = articulate::prior::encoder::ImageEncoder::new(&net)?;
+    let (input, tensor) = (normalised_image(&images[0], &config.camera), image_tensor(&images[0], &config.camera).unsqueeze(0));
+    let (rows, cols) = (images[0].height as usize, images[0].width as usize);
+    let per_image = |f: &mut dyn FnMut()| {
+        let mut t = vec![];
+        for _ in 0..12 {
+            let t0 = Instant::now();
+            f();
+            t.push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+        median(&mut t[2..].to_vec())
+    };
+    let rust = per_image(&mut || std::mem::drop(std::hint::black_box(encoder.encode(&input, rows, cols))));
+    let torch = per_image(&mut || std::mem::drop(tch::no_grad(|| std::hint::black_box(net.encode_images(&tensor)))));
+    out.insert("prior_encode_rust_ms".into(), json!(rust));
+    out.insert("prior_encode_libtorch_ms".into(), json!(torch));
     Ok(())
 }
 

@@ -42,7 +42,8 @@ impl Plan {
             | AgentKind::GpUcbFitted
             | AgentKind::CppFitted
             | AgentKind::Pibo
-            | AgentKind::PiboFixed => Plan::UntilSuccess { cap },
+            | AgentKind::PiboFixed
+            | AgentKind::PretrainedGp => Plan::UntilSuccess { cap },
         }
     }
 }
@@ -291,7 +292,34 @@ pub fn evaluate_cpp_family(session: Session, t: usize) -> Result<CppFamilyOutcom
 /// A synthetic prior for the episode tests here and the explorer's.
 #[cfg(test)]
 pub(crate) mod testing {
-    use crate::gp::PriorMean;
+    use crate::action::PolicyType;
+    use crate::agent::AgentKind;
+    use crate::gp::{PretrainedKernel, PriorMean};
+    use crate::mechanism::MechanismKind;
+    use std::sync::Arc;
+
+    /// [`Wavy`] carrying a pre-trained kernel, as a `pretrain-kernel` prior file does.
+    pub struct Carrying(pub PretrainedKernel);
+    impl PriorMean for Carrying {
+        fn mean_batch(&self, xs: &[f64], dim: usize, out: &mut [f64]) {
+            Wavy.mean_batch(xs, dim, out)
+        }
+        fn pretrained_kernel(&self) -> Option<&PretrainedKernel> {
+            Some(&self.0)
+        }
+    }
+
+    /// The prior a test gives `kind` on `domain`: [`Wavy`], with a kernel for the pre-trained GP.
+    pub fn wavy_for(kind: AgentKind, domain: MechanismKind) -> Arc<dyn PriorMean> {
+        if kind != AgentKind::PretrainedGp {
+            return Arc::new(Wavy);
+        }
+        let length_scales = match PolicyType::matched(domain) {
+            PolicyType::Prismatic => vec![0.12, 0.04],
+            PolicyType::Revolute => vec![0.4, 0.01, 0.2],
+        };
+        Arc::new(Carrying(PretrainedKernel { signal_variance: 0.004, length_scales, noise_variance: 1e-4 }))
+    }
 
     /// A smooth prior that is informative but wrong in places, so sessions take several steps.
     pub struct Wavy;
@@ -439,6 +467,39 @@ mod tests {
         assert!(s.kernel_fit().is_none());
         assert_eq!(s.gp().kernel(), &Kernel::for_policy(PolicyType::Revolute, &c.gp));
         assert!(s.steps.iter().all(|st| st.result.action.params.iter().all(|v| v.is_finite())));
+    }
+
+    /// The pre-trained GP: CPP on the kernel its prior carries (the GP's, the explorer's view
+    /// at the start and the rebuilt belief alike), the same sessions as CPP under a config with
+    /// that kernel; refused, with the command that makes one, without a valid kernel.
+    #[test]
+    fn pretrained_gp_runs_cpp_on_the_kernel_its_prior_carries() {
+        use super::testing::Carrying;
+        use crate::action::PolicyType;
+        use crate::agent::{AgentError, BeliefView};
+        use crate::gp::{Kernel, PretrainedKernel, PriorMean};
+        let c = Config::default();
+        let k = PretrainedKernel { signal_variance: 0.004, length_scales: vec![0.3, 0.02, 0.4], noise_variance: 1e-4 };
+        let m = Mechanism::from_seed(MechanismKind::Door, 13, &c);
+        let prior: Arc<dyn PriorMean> = Arc::new(Carrying(k.clone()));
+        let mut e = Episode::new(Session::new(AgentKind::PretrainedGp, m, &c, Some(prior.clone()), 200).unwrap(), Plan::Fixed { t: 6 });
+        e.run().unwrap();
+        let tuned = Config { gp: k.apply(PolicyType::Revolute, &c.gp).unwrap(), ..c.clone() };
+        let want = Kernel::for_policy(PolicyType::Revolute, &tuned.gp);
+        assert_eq!(e.session().gp().kernel(), &want);
+        assert_eq!(BeliefView::at_start(AgentKind::PretrainedGp, PolicyType::Revolute, &c, prior).unwrap().gp.kernel(), &want);
+        assert_eq!(e.session().gp_after(3).unwrap().kernel(), &want);
+        let mut cpp = Episode::new(session(AgentKind::Cpp, m, &tuned), Plan::Fixed { t: 6 });
+        cpp.run().unwrap();
+        let actions = |e: &Episode| e.session().steps.iter().map(|s| s.result.action.params.clone()).collect::<Vec<_>>();
+        assert_eq!(actions(&e), actions(&cpp));
+        // No kernel, a slider's kernel on a door, a non-positive value: refused.
+        let refused = |p: Arc<dyn PriorMean>| {
+            matches!(Session::new(AgentKind::PretrainedGp, m, &c, Some(p), 50), Err(AgentError::NoPretrainedKernel))
+        };
+        assert!(refused(Arc::new(Wavy)));
+        assert!(refused(Arc::new(Carrying(PretrainedKernel { length_scales: vec![0.3, 0.02], ..k.clone() }))));
+        assert!(refused(Arc::new(Carrying(PretrainedKernel { noise_variance: 0.0, ..k }))));
     }
 
     /// πBO (`pibo`, `pibo-fixed`): the network is the acquisition's guide, never the GP's mean

@@ -30,8 +30,9 @@ fn axpy_generic(alpha: f64, x: &[f64], y: &mut [f64]) {
     }
 }
 
-/// The baseline x86-64 target only has SSE2; the GP's inner loops get an AVX2 + FMA build
-/// chosen at run time (same results up to rounding, and the generic code elsewhere).
+/// The baseline x86-64 target only has SSE2; the GP's inner loops get an AVX2 build chosen at
+/// run time. The bits are the same either way: the lanes are fixed in the code above, and Rust
+/// never fuses a·b + c into an FMA, so only the vector width changes (issue #33).
 #[cfg(target_arch = "x86_64")]
 mod simd {
     #[target_feature(enable = "avx2,fma")]

@@ -581,6 +581,30 @@ fn headless_explorer_session_equals_evaluate() {
     }
 }
 
+/// Evaluation is the same bytes whatever CPU kernels libtorch and oneDNN would pick on another
+/// host (issue #33): the inference encoder is plain Rust (`prior::encoder`). The same sessions
+/// under three dispatch levels, one single-threaded.
+#[test]
+fn evaluation_is_the_same_bytes_under_every_cpu_dispatch_level() {
+    let run = |env: &[(&str, &str)]| {
+        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_articulate"));
+        let prior = "assets/priors/faithful-L100/door.safetensors";
+        c.args(["evaluate", "--domain", "door", "--agent", "cpp", "--prior", prior, "--seed-start", "1000000", "--count", "3"]);
+        c.envs(env.iter().copied());
+        let o = c.output().unwrap();
+        assert!(o.status.success(), "{env:?}: {}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(v["per_mechanism"].as_array().map(Vec::len), Some(3));
+        v["per_mechanism"].to_string()
+    };
+    // Each outcome's count and final action to the last bit (a flipped argmax anywhere in a
+    // session of 30–70 steps changes both).
+    let auto = run(&[]);
+    assert_eq!(auto, run(&[("ATEN_CPU_CAPABILITY", "default"), ("ONEDNN_MAX_CPU_ISA", "SSE41")]), "libtorch's baseline kernels");
+    let avx2 = [("ATEN_CPU_CAPABILITY", "avx2"), ("ONEDNN_MAX_CPU_ISA", "AVX2"), ("RAYON_NUM_THREADS", "1"), ("OMP_NUM_THREADS", "1")];
+    assert_eq!(auto, run(&avx2), "AVX2 kernels on one thread");
+}
+
 #[test]
 fn bad_input_gives_clear_errors() {
     let run = |args: &[&str]| std::process::Command::new(env!("CARGO_BIN_EXE_articulate")).args(args).output().unwrap();
@@ -948,7 +972,8 @@ fn prior_map_is_the_explorers_disc_and_peaks_along_the_truth() {
 
 /// The pre-trained GP end to end at toy scale: data, the no-image prior (`train --no-image`,
 /// recorded in the checkpoint), one kernel across the mechanisms (`pretrain-kernel`, a valid
-/// `[gp]` config with positive values), then the reference's CPP on that mean and kernel.
+/// `[gp]` config with positive values), then the reference's CPP on that mean and kernel, and
+/// the `pretrained-gp` agent on the prior file that carries the same kernel.
 #[test]
 fn the_pretrained_gp_pipeline_runs_from_data_to_evaluation() {
     let dir = std::env::temp_dir().join(format!("articulate-pretrained-{}", std::process::id()));
@@ -986,5 +1011,23 @@ fn the_pretrained_gp_pipeline_runs_from_data_to_evaluation() {
     ]);
     let out: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(out["config"]["resolved"]["gp"]["signal_variance"].as_f64().unwrap(), gp.signal_variance);
+    // The agent kind: the kernel carried in the prior's file gives the same sessions.
+    run(&["pretrain-kernel", "--data", &p("data"), "--prior", &p("blind.safetensors"), "--out", &p("pretrained.safetensors")]);
+    let (net, _) =
+        articulate::prior::load_checkpoint(&dir.join("pretrained.safetensors"), None, &Config::default(), tch::Device::Cpu).unwrap();
+    let carried = net.pretrained_kernel.expect("the kernel travels in the prior file");
+    assert_eq!((carried.signal_variance, &carried.length_scales), (gp.signal_variance, &gp.prismatic_length_scales));
+    let agent = |prior: &str| {
+        let args = ["evaluate", "--domain", "slider", "--agent", "pretrained-gp", "--prior", prior, "--count", "2"];
+        std::process::Command::new(env!("CARGO_BIN_EXE_articulate")).args(args).output().unwrap()
+    };
+    let o = agent(&p("pretrained.safetensors"));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let kind: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(kind["per_mechanism"], out["per_mechanism"], "pretrained-gp = cpp under the pre-trained kernel");
+    // A prior without a kernel: a clear error naming the command that makes one.
+    let o = agent(&p("blind.safetensors"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("pretrain-kernel") && !err.contains("panicked"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -34,7 +34,8 @@ class Prior:
 class Agent:
     """An agent on one busybox: ``propose()``, ``observe(action, reward)``, ``best_estimate()``.
 
-    `kind`: random, gp-ucb, gp-ucb-fitted, cpp, cpp-fitted, nn-only, cpp-t, pibo or pibo-fixed;
+    `kind`: random, gp-ucb, gp-ucb-fitted, cpp, cpp-fitted, nn-only, cpp-t, pibo, pibo-fixed or
+    pretrained-gp (its prior file from `articulate pretrain-kernel`);
     the prior agents (cpp*, nn-only, pibo*) need `prior`. `busybox`: an ``articulate.Busybox`` or a ``BusyboxEnv`` after ``reset``."""
 
     def __init__(self, kind, busybox=None, prior=None, beta=2.0):

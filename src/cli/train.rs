@@ -217,8 +217,9 @@ impl EnsembleArgs {
 /// `articulate pretrain-kernel`: the pre-trained GP's kernel (Wang, Kim and Kaelbling 2018),
 /// one (σ_f², ℓ, σₙ²) fitted across the training mechanisms by the summed marginal likelihood
 /// of their residuals under a prior mean (normally the no-image prior, `train --no-image`).
-/// Written as a config file: `evaluate --agent cpp --prior BLIND --config FILE` is then the
-/// pre-trained GP (its mean and kernel from the L training mechanisms, no image).
+/// Written into a copy of the prior file (`--out FILE.safetensors`): `evaluate --agent
+/// pretrained-gp --prior FILE` is then the pre-trained GP (its mean and kernel from the L
+/// training mechanisms, no image); or, with `--out FILE.toml`, as a `[gp]` config section.
 #[derive(Args)]
 pub struct PretrainKernelArgs {
     /// Training data (`collect`'s folder): the mechanisms the kernel is fitted on.
@@ -227,7 +228,8 @@ pub struct PretrainKernelArgs {
     /// The prior mean whose residuals the kernel models.
     #[arg(long)]
     pub prior: PathBuf,
-    /// The config file to write (a `[gp]` section).
+    /// The prior file to write (the prior with its kernel), or a config file (`.toml`: a
+    /// `[gp]` section).
     #[arg(long)]
     pub out: PathBuf,
 }
@@ -238,8 +240,14 @@ impl PretrainKernelArgs {
         use articulate::gp::hyper::{self, FitData, MeanModel};
         use articulate::gp::{Kernel, PriorMean};
         let ds = Dataset::load(&self.data).with_context(|| format!("loading {}", self.data.display()))?;
-        let (net, _) = articulate::prior::load_checkpoint(&self.prior, Some(ds.domain), config, tch::Device::Cpu)
+        let (mut net, info) = articulate::prior::load_checkpoint(&self.prior, Some(ds.domain), config, tch::Device::Cpu)
             .with_context(|| format!("loading the prior {}", self.prior.display()))?;
+        if !net.blind {
+            tracing::warn!(
+                "{} sees the image: the kernel is fitted to its residuals, but it is not the no-image control",
+                self.prior.display()
+            );
+        }
         let policy = PolicyType::matched(ds.domain);
         let reference = Kernel::for_policy(policy, &config.gp);
         let ranges: Vec<f64> = policy.bounds(&config.actions).iter().map(|b| b[1] - b[0]).collect();
@@ -263,6 +271,17 @@ impl PretrainKernelArgs {
         let t0 = std::time::Instant::now();
         let fitted = hyper::fit_shared(&data, &config.gp.fit, &reference).context("the shared kernel fit")?;
         let k = &fitted.kernel;
+        if self.out.extension().is_none_or(|e| e != "toml") {
+            net.pretrained_kernel = Some(articulate::gp::PretrainedKernel {
+                signal_variance: k.signal_variance,
+                length_scales: k.length_scales.clone(),
+                noise_variance: k.noise_variance,
+            });
+            articulate::prior::save_checkpoint(&net, &self.out, ds.domain, &info.provenance)
+                .with_context(|| format!("writing {}", self.out.display()))?;
+            tracing::info!("wrote {} in {:.1} s: {:?}", self.out.display(), t0.elapsed().as_secs_f64(), k);
+            return Ok(());
+        }
         let scales = if policy == PolicyType::Prismatic { "prismatic_length_scales" } else { "revolute_length_scales" };
         let text = format!(
             "# The pre-trained GP's kernel: `articulate pretrain-kernel --data {} --prior {}`\n\

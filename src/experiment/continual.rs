@@ -105,6 +105,12 @@ impl ContinualConfig {
                 why: "`first_agent` runs before any prior (random, gp-ucb or gp-ucb-fitted) and `agent` after (a prior agent)",
             });
         }
+        if c.agent == AgentKind::PretrainedGp {
+            return Err(ExperimentError::Invalid {
+                path: shown,
+                why: "the closed loop retrains image priors, which carry no pre-trained kernel: `agent` cannot be pretrained-gp",
+            });
+        }
         if c.eval_seed_start < c.seed_start + c.mechanisms as u64 && c.seed_start < c.eval_seed_start + c.n as u64 {
             return Err(ExperimentError::Invalid { path: shown, why: "the stream's seeds overlap the evaluation seeds" });
         }

@@ -287,6 +287,7 @@ pub fn train_to_checkpoint_from(
         git_hash: None,
         initialised_from: from,
         render: Some(drawn.unwrap_or_else(|| config.render.clone())),
+        host: None,
     };
     crate::prior::save_checkpoint(&net, path, ds.domain, &provenance)?;
     let csv: String = std::iter::once("epoch,train_loss,validation_loss,seconds,samples,auxiliary_loss\n".to_string())

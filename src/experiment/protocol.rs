@@ -91,6 +91,13 @@ impl ExperimentConfig {
         if c.ls.is_empty() || c.models == 0 || c.n == 0 || c.m == 0 {
             return Err(ExperimentError::Invalid { path: shown, why: "ls, models, n and m must be non-empty / positive" });
         }
+        if c.agents.contains(&AgentKind::PretrainedGp) || c.baselines.contains(&AgentKind::PretrainedGp) {
+            return Err(ExperimentError::Invalid {
+                path: shown,
+                why: "the protocol trains image priors only, which carry no pre-trained kernel: evaluate pretrained-gp with \
+                      `articulate evaluate --agent pretrained-gp --prior FILE` (train --no-image, then pretrain-kernel)",
+            });
+        }
         for &domain in &c.domains {
             if let Some(r) = c.recipe(domain) {
                 r.config(&c.config, domain).map_err(|why| ExperimentError::Recipe { path: shown.clone(), why })?;

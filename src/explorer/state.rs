@@ -11,7 +11,7 @@ use crate::action::{Action, PolicyType};
 use crate::agent::{AgentError, AgentKind, BeliefView, Session, StepRecord, TestRecord};
 use crate::config::Config;
 use crate::episode::{Episode, EvalOutcome, Move, Plan};
-use crate::gp::{Gp, Kernel, PriorMean, ZeroPrior};
+use crate::gp::{Gp, PriorMean, ZeroPrior};
 use crate::mechanism::{Mechanism, MechanismKind};
 use crate::prior::manifest::default_prior_path;
 use crate::sim::{Interaction, InteractionResult};
@@ -23,7 +23,7 @@ use std::sync::Arc;
 pub const SPEEDS: [f32; 7] = [0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0];
 
 /// Agents the explorer offers.
-pub const AGENTS: [AgentKind; 9] = [
+pub const AGENTS: [AgentKind; 10] = [
     AgentKind::Random,
     AgentKind::GpUcb,
     AgentKind::GpUcbFitted,
@@ -33,6 +33,7 @@ pub const AGENTS: [AgentKind; 9] = [
     AgentKind::CppT,
     AgentKind::Pibo,
     AgentKind::PiboFixed,
+    AgentKind::PretrainedGp,
 ];
 
 /// How the animation advances (rapier testbed style: one enum, no competing flags).
@@ -616,7 +617,7 @@ impl ExplorerState {
         match &self.episode {
             Some(e) if self.shown_steps() == e.session().steps.len() => Ok(e.session().view()),
             Some(e) => e.session().view_after(self.shown_steps()),
-            None => Ok(BeliefView::at_start(self.agent, PolicyType::matched(self.domain), &self.config, self.prior_mean())),
+            None => BeliefView::at_start(self.agent, PolicyType::matched(self.domain), &self.config, self.prior_mean()),
         }
     }
 
@@ -625,7 +626,7 @@ impl ExplorerState {
         match &self.episode {
             Some(e) if self.shown_steps() == e.session().steps.len() => Ok(Cow::Borrowed(e.session().gp())),
             Some(e) => e.session().gp_after(self.shown_steps()).map(Cow::Owned),
-            None => Ok(Cow::Owned(Gp::new(Kernel::for_policy(PolicyType::matched(self.domain), &self.config.gp)))),
+            None => self.shown_view().map(|v| Cow::Owned(v.gp)),
         }
     }
 }
@@ -634,14 +635,20 @@ impl ExplorerState {
 mod tests {
     use super::*;
     use crate::episode::evaluate_mechanism;
-    use crate::episode::testing::Wavy;
+    use crate::episode::testing::{Wavy, wavy_for};
 
     /// Drives the explorer as a user pressing "step" until the episode ends.
     fn explore(c: &Config, domain: MechanismKind, seed: u64, agent: AgentKind, animate_tests: bool) -> EvalOutcome {
         let mut s = ExplorerState::new(c.clone(), domain, seed, agent);
         s.view.animate_tests = animate_tests;
         if agent.uses_prior() {
-            s.set_prior(LoadedPrior { mean: Arc::new(Wavy), keypoints: vec![], top: vec![], provenance: String::new(), members: 1 });
+            s.set_prior(LoadedPrior {
+                mean: wavy_for(agent, domain),
+                keypoints: vec![],
+                top: vec![],
+                provenance: String::new(),
+                members: 1,
+            });
         }
         for _ in 0..10 * c.protocol.max_interactions + 10 {
             s.apply(Request::Step);
@@ -665,7 +672,7 @@ mod tests {
             for agent in AGENTS {
                 for seed in 0..20 {
                     let m = Mechanism::from_seed(domain, 1_000 + seed, &c);
-                    let prior = agent.uses_prior().then(|| Arc::new(Wavy) as Arc<dyn PriorMean>);
+                    let prior = agent.uses_prior().then(|| wavy_for(agent, domain));
                     let s = Session::new(agent, m, &c, prior, c.search.candidates_evaluate).unwrap();
                     let want = evaluate_mechanism(s, c.protocol.cpp_t_steps).unwrap();
                     let got = explore(&c, domain, 1_000 + seed, agent, seed % 2 == 0);

@@ -146,6 +146,44 @@ pub trait PriorMean: Send + Sync {
         self.mean_batch(x, x.len(), &mut out);
         out[0]
     }
+
+    /// The kernel this prior file was pre-trained with (the `pretrained-gp` agent's), if any.
+    fn pretrained_kernel(&self) -> Option<&PretrainedKernel> {
+        None
+    }
+}
+
+/// A kernel fitted across the L training mechanisms (`articulate pretrain-kernel`, the
+/// pre-trained GP of Wang, Kim and Kaelbling 2018), carried in the no-image prior's file so
+/// that the prior mean and the kernel learned from the same data travel together.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PretrainedKernel {
+    pub signal_variance: f64,
+    /// One per action dimension of the domain's matched policy.
+    pub length_scales: Vec<f64>,
+    pub noise_variance: f64,
+}
+
+impl PretrainedKernel {
+    /// `gp` with this kernel in place of the reference's for `policy`; None if the length
+    /// scales do not match the policy's dimension or a value is not positive and finite.
+    pub fn apply(&self, policy: PolicyType, gp: &GpConfig) -> Option<GpConfig> {
+        let ok = |v: f64| v.is_finite() && v > 0.0;
+        let valid = self.length_scales.len() == policy.dim()
+            && self.length_scales.iter().all(|&l| ok(l))
+            && ok(self.signal_variance)
+            && ok(self.noise_variance);
+        valid.then(|| {
+            let mut out = gp.clone();
+            (out.signal_variance, out.noise_variance) = (self.signal_variance, self.noise_variance);
+            match policy {
+                PolicyType::Prismatic => out.prismatic_length_scales = self.length_scales.clone(),
+                PolicyType::Revolute => out.revolute_length_scales = self.length_scales.clone(),
+            }
+            out
+        })
+    }
 }
 
 /// The mean of several priors (e.g. the protocol's models of one L as one ensemble prior):
@@ -160,6 +198,12 @@ impl EnsemblePrior {
 }
 
 impl PriorMean for EnsemblePrior {
+    /// The members' kernel when they all carry the same one (else none: no single kernel).
+    fn pretrained_kernel(&self) -> Option<&PretrainedKernel> {
+        let first = self.0.first()?.pretrained_kernel()?;
+        self.0.iter().all(|m| m.pretrained_kernel() == Some(first)).then_some(first)
+    }
+
     fn mean_batch(&self, xs: &[f64], dim: usize, out: &mut [f64]) {
         let mut member = vec![0.0; out.len()];
         out.fill(0.0);

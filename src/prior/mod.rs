@@ -7,6 +7,7 @@
 
 pub mod augment;
 pub mod dataset;
+pub mod encoder;
 pub mod ensemble;
 pub mod features;
 pub mod manifest;
@@ -20,7 +21,7 @@ use crate::gp::PriorMean;
 use crate::mechanism::MechanismKind;
 use crate::raster::RgbImage;
 pub use ensemble::{EncodedPrior, PriorModel, write_ensemble};
-use network::{ImageHead, PriorNet, image_tensor};
+use network::{ImageHead, PriorNet};
 use std::collections::HashMap;
 use std::path::Path;
 use store::{Loaded, StoreError};
@@ -53,6 +54,8 @@ pub enum PriorError {
     EnsembleInput(String),
     #[error("cannot warm-start the training: {0}")]
     WarmStart(String),
+    #[error("context image is {got:?} pixels (rows, columns); the network reads at least {expected:?}")]
+    ImageSize { got: (usize, usize), expected: (usize, usize) },
     #[error("libtorch: {0}")]
     Torch(#[from] tch::TchError),
 }
@@ -85,6 +88,9 @@ pub struct Provenance {
     pub initialised_from: Option<String>,
     /// How its training images were drawn (`[render]`); none: before #28, the reference style.
     pub render: Option<crate::config::RenderConfig>,
+    /// The machine it was trained on ([`crate::host::describe`]): libtorch's training kernels
+    /// still differ by instruction set, so two hosts' checkpoints differ in their last bits.
+    pub host: Option<serde_json::Value>,
 }
 
 impl Provenance {
@@ -97,6 +103,7 @@ impl Provenance {
     const GIT_HASH: &str = "git_hash";
     const INITIALISED_FROM: &str = "initialised_from";
     const RENDER: &str = "render";
+    const HOST: &str = "host";
 
     fn write(&self, meta: &mut HashMap<String, String>, path: &Path) -> Result<(), PriorError> {
         let mut put = |k: &str, v: Option<String>| {
@@ -113,6 +120,7 @@ impl Provenance {
         put(Self::TRAINING, self.training.as_ref().map(|t| meta_json(t, path)).transpose()?);
         put(Self::NETWORK, self.network.as_ref().map(|n| meta_json(n, path)).transpose()?);
         put(Self::RENDER, self.render.as_ref().map(|r| meta_json(r, path)).transpose()?);
+        put(Self::HOST, self.host.as_ref().map(|h| meta_json(h, path)).transpose()?);
         Ok(())
     }
 
@@ -134,6 +142,7 @@ impl Provenance {
             git_hash: all.get(Self::GIT_HASH).cloned(),
             initialised_from: all.get(Self::INITIALISED_FROM).cloned(),
             render: optional(all, p, Self::RENDER)?,
+            host: optional(all, p, Self::HOST)?,
         })
     }
 
@@ -204,6 +213,9 @@ impl Provenance {
     }
 }
 
+/// The metadata key of the pre-trained GP's kernel (`pretrain-kernel`).
+const PRETRAINED_KERNEL: &str = "pretrained_kernel";
+
 /// Keys written only when they apply (named improvements, provenance); absent means none.
 fn optional<T: serde::de::DeserializeOwned>(all: &HashMap<String, String>, p: &str, key: &str) -> Result<Option<T>, PriorError> {
     all.get(key).map(|t| serde_json::from_str(t).map_err(|_| StoreError::Metadata { path: p.into(), key: key.into() }.into())).transpose()
@@ -225,7 +237,8 @@ pub fn save_checkpoint(net: &PriorNet, path: &Path, domain: MechanismKind, prove
         .collect::<Result<_, tch::TchError>>()?;
     let arrays = data.iter().map(|(n, v, s)| (n.clone(), store::Array::F32(v, s.clone()))).collect();
     let mut meta = HashMap::new();
-    Provenance { git_hash: Some(crate::GIT_HASH.into()), ..provenance.clone() }.write(&mut meta, path)?;
+    Provenance { git_hash: Some(crate::GIT_HASH.into()), host: Some(crate::host::describe()), ..provenance.clone() }
+        .write(&mut meta, path)?;
     meta.insert("format_version".into(), CHECKPOINT_VERSION.into());
     meta.insert("domain".into(), domain.name().into());
     meta.insert("hidden".into(), net.hidden.to_string());
@@ -247,6 +260,9 @@ pub fn save_checkpoint(net: &PriorNet, path: &Path, domain: MechanismKind, prove
     }
     if net.blind {
         meta.insert("blind".into(), "true".into());
+    }
+    if let Some(k) = &net.pretrained_kernel {
+        meta.insert(PRETRAINED_KERNEL.into(), meta_json(k, path)?);
     }
     store::write(path, arrays, meta)?;
     Ok(())
@@ -341,6 +357,7 @@ fn load_network(
     })?;
     net.vs.set_kind(Kind::Float);
     net.set_action_affine(optional(all, &p, "action_affine")?);
+    net.pretrained_kernel = optional(all, &p, PRETRAINED_KERNEL)?;
     let info = CheckpointInfo { domain, hidden, image_rows: rows, image_cols: cols, provenance: Provenance::read(all, &p)? };
     Ok((net, info))
 }
@@ -355,17 +372,27 @@ pub struct NetworkPrior {
     /// Each keypoint's attention entropy, normalised (1 = uniform over the image).
     pub keypoint_entropy: Vec<f64>,
     head: ImageHead,
+    pretrained_kernel: Option<crate::gp::PretrainedKernel>,
 }
 
 impl NetworkPrior {
+    /// Encodes the image with [`encoder::ImageEncoder`] (plain Rust, the same bytes on every
+    /// host) and specialises the head to it.
     pub fn new(net: &PriorNet, policy: PolicyType, image: &RgbImage, config: &Config) -> Result<Self, PriorError> {
-        let input = image_tensor(image, &config.camera).unsqueeze(0).to_device(net.vs.device());
-        let (z, kp, entropy) = tch::no_grad(|| net.encode_images_with_entropy(&input));
-        let z_im = network::to_f64_vec(&z)?;
-        let kp = network::to_f64_vec(&kp)?;
-        let head = net.head_weights()?.for_image(policy, &z_im);
-        let keypoints = kp.chunks_exact(2).map(|c| [c[0], c[1]]).collect();
-        Ok(NetworkPrior { policy, z_im, keypoints, keypoint_entropy: network::to_f64_vec(&entropy)?, head })
+        let input = network::normalised_image(image, &config.camera);
+        let (rows, cols) = (image.height as usize, image.width as usize);
+        let encoded = encoder::ImageEncoder::new(net)?
+            .encode(&input, rows, cols)
+            .ok_or(PriorError::ImageSize { got: (rows, cols), expected: (network::IMAGE_ROWS as usize, network::IMAGE_COLS as usize) })?;
+        let head = net.head_weights()?.for_image(policy, &encoded.z);
+        Ok(NetworkPrior {
+            policy,
+            z_im: encoded.z,
+            keypoints: encoded.keypoints,
+            keypoint_entropy: encoded.entropy,
+            head,
+            pretrained_kernel: net.pretrained_kernel.clone(),
+        })
     }
 }
 
@@ -379,11 +406,16 @@ impl PriorMean for NetworkPrior {
     fn mean_and_gradient(&self, x: &[f64], grad: &mut [f64]) -> Option<f64> {
         Some(self.head.eval(x, Some(grad)))
     }
+
+    fn pretrained_kernel(&self) -> Option<&crate::gp::PretrainedKernel> {
+        self.pretrained_kernel.as_ref()
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::dataset::{Dataset, Sample};
+    use super::network::image_tensor;
     use super::train::{Batching, batch_loss_for_test, train};
     use super::*;
     use crate::mechanism::{Mechanism, MechanismParams, SliderParams};
@@ -596,6 +628,7 @@ mod tests {
             interactions: Some(10_000),
             best_validation_mse: Some(1.234e-4),
             git_hash: None,
+            host: None,
             initialised_from: Some("runs/models/L90.safetensors".into()),
             render: Some(crate::config::RenderConfig {
                 style: crate::config::RenderStyle::Realistic,
@@ -607,7 +640,10 @@ mod tests {
         let (loaded, info) = load_checkpoint(&path, Some(MechanismKind::Slider), &c, Device::Cpu).unwrap();
         assert_eq!(info.hidden, 8);
         // Provenance round-trips (the git hash is the build's own).
-        assert_eq!(info.provenance, Provenance { git_hash: Some(crate::GIT_HASH.into()), ..provenance });
+        assert_eq!(
+            info.provenance,
+            Provenance { git_hash: Some(crate::GIT_HASH.into()), host: Some(crate::host::describe()), ..provenance }
+        );
         assert_eq!(
             info.provenance.summary(),
             format!("L = 100 · no augmentation · {} epochs · realistic randomised images · val MSE 1.2e-4", c.training.epochs)

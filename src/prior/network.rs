@@ -36,6 +36,17 @@ pub struct PriorNet {
     pub image_pool: i64,
     /// `network.blind`: the no-image control.
     pub blind: bool,
+    /// The kernel `pretrain-kernel` fitted with this network as the mean (the pre-trained GP).
+    pub pretrained_kernel: Option<crate::gp::PretrainedKernel>,
+}
+
+/// Borrowed layers of the image encoder (§9.1).
+pub(super) struct ImageModule<'a> {
+    pub conv1: &'a nn::Conv2D,
+    pub conv2: &'a nn::Conv2D,
+    pub temperature: &'a Tensor,
+    pub scale: &'a nn::Linear,
+    pub image_fc: &'a nn::Linear,
 }
 
 /// The network's shape: the reference's, or with the named improvements.
@@ -135,6 +146,7 @@ impl PriorNet {
             feature_bounds: bounds.clone(),
             image_pool: arch.image_pool.max(1),
             blind: arch.blind,
+            pretrained_kernel: None,
         }
     }
 
@@ -231,6 +243,11 @@ impl PriorNet {
         (self.image_fc.forward(&z), keypoints, entropy)
     }
 
+    /// The image module's layers, for the plain-Rust inference encoder.
+    pub(super) fn image_module(&self) -> ImageModule<'_> {
+        ImageModule { conv1: &self.conv1, conv2: &self.conv2, temperature: &self.temperature, scale: &self.scale, image_fc: &self.image_fc }
+    }
+
     /// Prediction for actions (N × n) with their image embeddings (N × 2h).
     pub fn head(&self, policy: PolicyType, actions: &Tensor, z_im: &Tensor) -> Tensor {
         self.reward_layer(&self.head_hidden(policy, actions, z_im))
@@ -294,6 +311,11 @@ impl PriorNet {
 
 /// ImageNet normalisation of an RGB image into a 3 × H × W float tensor (§3.3).
 pub fn image_tensor(img: &RgbImage, cam: &CameraConfig) -> Tensor {
+    Tensor::from_slice(&normalised_image(img, cam)).reshape([3, img.height as i64, img.width as i64])
+}
+
+/// The values of [`image_tensor`], channel-major (3 × H × W).
+pub fn normalised_image(img: &RgbImage, cam: &CameraConfig) -> Vec<f32> {
     let (h, w) = (img.height as usize, img.width as usize);
     let mut data = vec![0f32; 3 * h * w];
     for r in 0..h {
@@ -304,7 +326,7 @@ pub fn image_tensor(img: &RgbImage, cam: &CameraConfig) -> Tensor {
             }
         }
     }
-    Tensor::from_slice(&data).reshape([3, h as i64, w as i64])
+    data
 }
 
 /// A tensor's values as f64, on the CPU (an error, never an empty vector, if libtorch fails).
