@@ -26,6 +26,6 @@ bench: setup
 figures: setup
 	@.venv/bin/python -c 'import matplotlib' 2>/dev/null || .venv/bin/python -m pip install -q matplotlib
 	.venv/bin/python scripts/figures.py paper --out docs/results/figures
-	.venv/bin/python scripts/figures.py fitted --out docs/results/figures
+	.venv/bin/python scripts/figures.py fitted --runs docs/results/runs/fitted-gp-portable --out docs/results/figures
 	.venv/bin/python scripts/figures.py scaling door docs/results/runs/door-scaling-faithful docs/results/runs/door-scaling-paper-plus
 	.venv/bin/python scripts/figures.py continual docs/results/runs/continual docs/results/runs/continual-extra10 --labels "closed loop (continual.toml)" "closed loop, 10 more actions after each success (extra10)"

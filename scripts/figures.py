@@ -572,7 +572,7 @@ def main():
     r.add_argument("randomised", help="the same seeds rendered with [render] randomise")
     r.add_argument("--out", default="docs/results/figures")
     f = sub.add_parser("fitted", help="the shipped prior tiers under each agent against the fitted GP (fitted-gp.md)")
-    f.add_argument("--runs", default="docs/results/runs/fitted-gp")
+    f.add_argument("--runs", default="docs/results/runs/fitted-gp-portable")
     f.add_argument("--out", default="docs/results/figures")
     t = sub.add_parser("table", help="pooled and per-model markdown table of an experiment folder")
     t.add_argument("folder")
