@@ -368,20 +368,22 @@ fn prior(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
     let encoder = articulate::prior::encoder::ImageEncoder::new(&net)?;
     let (input, tensor) = (normalised_image(&images[0], &config.camera), image_tensor(&images[0], &config.camera).unsqueeze(0));
     let (rows, cols) = (images[0].height as usize, images[0].width as usize);
-    let per_image = |f: &mut dyn FnMut()| {
-        let mut t = vec![];
-        for _ in 0..12 {
-            let t0 = Instant::now();
-            f();
-            t.push(t0.elapsed().as_secs_f64() * 1e3);
-        }
-        median(&mut t[2..].to_vec())
-    };
-    let rust = per_image(&mut || std::mem::drop(std::hint::black_box(encoder.encode(&input, rows, cols))));
-    let torch = per_image(&mut || std::mem::drop(tch::no_grad(|| std::hint::black_box(net.encode_images(&tensor)))));
+    let rust = median_ms(12, 2, &mut || std::mem::drop(std::hint::black_box(encoder.encode(&input, rows, cols))));
+    let torch = median_ms(12, 2, &mut || std::mem::drop(tch::no_grad(|| std::hint::black_box(net.encode_images(&tensor)))));
     out.insert("prior_encode_rust_ms".into(), json!(rust));
     out.insert("prior_encode_libtorch_ms".into(), json!(torch));
     Ok(())
+}
+
+/// The median of `runs` timings of `f` in milliseconds, the first `warm` left out.
+fn median_ms(runs: usize, warm: usize, f: &mut dyn FnMut()) -> f64 {
+    let mut t = vec![];
+    for _ in 0..runs {
+        let t0 = Instant::now();
+        f();
+        t.push(t0.elapsed().as_secs_f64() * 1e3);
+    }
+    median(&mut t[warm..].to_vec())
 }
 
 /// Where a training step's time goes, with the network of the config (`--config` a recipe):
@@ -405,15 +407,7 @@ fn training(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
     let owner = Tensor::arange(images, (Kind::Int64, Device::Cpu)).repeat_interleave_self_int(per, 0, None);
     let target = Tensor::rand([images * per], (Kind::Float, Device::Cpu)) * 0.1;
     let mut opt = tch::nn::Adam::default().build(&net.vs, 1e-3)?;
-    let time = |f: &mut dyn FnMut()| {
-        let mut t = vec![];
-        for _ in 0..25 {
-            let t0 = Instant::now();
-            f();
-            t.push(t0.elapsed().as_secs_f64() * 1e3);
-        }
-        median(&mut t[5..].to_vec())
-    };
+    let time = |f: &mut dyn FnMut()| median_ms(25, 5, f);
     let encode = time(&mut || {
         let _ = tch::no_grad(|| std::hint::black_box(net.encode_images(&x)));
     });

@@ -56,7 +56,7 @@ impl Conv {
     /// Output channels o0 … o0 + BLOCK − 1's weights and biases as [`block`] reads them:
     /// (input, row, column, channel), then the biases; channels past the last are zero.
     fn block_weights(&self, o0: usize) -> Vec<f32> {
-        let (k, n) = (self.k, self.inputs * self.k * self.k);
+        let n = self.inputs * self.k * self.k;
         let mut out = vec![0f32; (n + 1) * BLOCK];
         for c in 0..BLOCK.min(self.outputs - o0) {
             for t in 0..n {
@@ -64,7 +64,6 @@ impl Conv {
             }
             out[n * BLOCK + c] = self.b[o0 + c];
         }
-        debug_assert_eq!(n, self.inputs * k * k);
         out
     }
 }
@@ -123,7 +122,6 @@ fn block_avx2(weights: &[f32], padded: &[f32], (h, w, stride, k, inputs): Shape,
 /// then one fused multiply-add per tap; lanes past the row's end read the zero slack and are
 /// dropped, and so are the channels `dst` has no room for. (Portable and exact on any CPU:
 /// `mul_add` is the libm fma where the CPU has none, slow but the same bits.)
-#[inline(always)]
 fn block(weights: &[f32], padded: &[f32], (h, w, stride, k, inputs): Shape, dst: &mut [f32]) {
     let n_out = dst.len() / (h * w);
     let plane = (h + k - 1) * stride;
