@@ -27,7 +27,10 @@ pub fn heatmap_system(world: &mut World) {
         request_render(world, cam);
         world.resource_mut::<ShownHeatmaps>().0 = Some(values);
     }
-    if world.resource::<HeatmapTask>().0.is_some() || !world.resource::<ExplorerState>().view.heatmap_dirty {
+    // The maps wait for the prior the agent believes in (`set_prior` marks them dirty again):
+    // before it, the pre-trained GP has no kernel and CPP's maps would be GP-UCB's.
+    let state = world.resource::<ExplorerState>();
+    if world.resource::<HeatmapTask>().0.is_some() || !state.view.heatmap_dirty || state.waiting_for_prior() {
         return;
     }
     let job = {

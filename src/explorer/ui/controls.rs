@@ -65,7 +65,7 @@ fn mechanism_picker(ui: &mut egui::Ui, state: &ExplorerState, requests: &mut Req
 /// The agent, and for the prior's agents the prior's path, status and provenance.
 fn agent_picker(ui: &mut egui::Ui, state: &ExplorerState, requests: &mut Requests, drafts: &mut Drafts) {
     ui.horizontal_wrapped(|ui| {
-        // Nine agents on two lines of the 290-px panel: tighter spacing than egui's default.
+        // Ten agents on a few lines of the 290-px panel: tighter spacing than egui's default.
         ui.spacing_mut().item_spacing.x = 3.0;
         ui.spacing_mut().button_padding.x = 3.0;
         ui.label("Agent");
