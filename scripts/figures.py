@@ -14,6 +14,7 @@ the ones whose inputs are committed). One script, one subcommand per figure kind
     scripts/figures.py continual docs/results/runs/continual \
         --open docs/results/runs/paper-plus/pooled.csv --out docs/results/figures   # closed vs open loop
     scripts/figures.py paired A.json B.json   # median difference of two evaluate runs, paired bootstrap CI
+    scripts/figures.py protocol-paired docs/results/runs/paper-plus-fitted   # every agent and L against gp-ucb-fitted
 
 Inputs: `pooled.csv` and `results.json` of `articulate experiment`, its `units/*.json`,
 `collect-log.jsonl` of `articulate collect`, the JSON of `articulate prior-map`. Colours are the
@@ -541,6 +542,36 @@ def paired(a_path, b_path, resamples=10000, seed=0):
     print(f"{diff(seeds):+g} (CI {lo:+g} to {hi:+g})  {os.path.basename(a_path)} − {os.path.basename(b_path)}, {len(seeds)} mechanisms")
 
 
+def protocol_paired(folder, baseline, agents, resamples=2000, seed=0):
+    """Per domain, agent and L of an experiment folder (its results.csv): the median difference
+    to a baseline on the same mechanisms (all models' sessions pooled, the baseline's session of
+    each mechanism once per model) and its bootstrap 95 % CI, mechanisms resampled with
+    replacement."""
+    import random
+    runs = {}
+    with open(os.path.join(folder, "results.csv")) as f:
+        for r in csv.DictReader(f):
+            key = (r["domain"], r["agent"], r["L"] or "-")
+            runs.setdefault(key, {}).setdefault(r["model"] or "-", {})[int(r["seed"])] = float(r["interactions"])
+    print("| domain | agent | " + " | ".join(f"L = {l}" for l in range(10, 101, 10)) + " |")
+    print("|---" * 12 + "|")
+    for domain in sorted({k[0] for k in runs}):
+        base = runs[(domain, baseline, "-")]["-"]
+        seeds = sorted(base)
+        for agent in agents:
+            cells = []
+            for l in range(10, 101, 10):
+                models = list(runs[(domain, agent, str(l))].values())
+                def diff(sample):
+                    return (quantile([m[s] for s in sample for m in models], 0.5)
+                            - quantile([base[s] for s in sample for _ in models], 0.5))
+                rng = random.Random(seed)
+                boot = sorted(diff([rng.choice(seeds) for _ in seeds]) for _ in range(resamples))
+                lo, hi = boot[int(0.025 * resamples)], boot[int(0.975 * resamples) - 1]
+                cells.append(f"{diff(seeds):+g} ({lo:+g} to {hi:+g})")
+            print(f"| {domain} | {agent} | " + " | ".join(cells) + " |")
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="what", required=True)
@@ -580,9 +611,15 @@ def main():
     d.add_argument("a")
     d.add_argument("b")
     d.add_argument("--resamples", type=int, default=10000)
+    e = sub.add_parser("protocol-paired", help="each agent at each L of an experiment folder against a baseline, bootstrap CIs")
+    e.add_argument("folder")
+    e.add_argument("--baseline", default="gp-ucb-fitted")
+    e.add_argument("--agents", default="cpp,cpp-fitted,pibo")
     args = p.parse_args()
     if args.what == "paired":
         return paired(args.a, args.b, args.resamples)
+    if args.what == "protocol-paired":
+        return protocol_paired(args.folder, args.baseline, args.agents.split(","))
     if args.what not in ("table", "coverage"):
         _plotting()
     if args.what == "paper":
