@@ -757,10 +757,22 @@ fn regret_figure(exp: &ExperimentConfig, units: &[Unit], domain: MechanismKind, 
                 constant: false,
             });
         }
+        // The other placements of the same prior (issue #33), when the experiment runs them.
+        for (agent, colour) in [(AgentKind::CppFitted, RGBColor(230, 159, 0)), (AgentKind::Pibo, RGBColor(0, 158, 115))] {
+            let points = band_vs_l(exp, units, domain, agent, s, |o| o.interactions as f64);
+            if exp.agents.contains(&agent) && !points.is_empty() {
+                let label = format!("{}, trained on {} data", agent.name(), strategy_name(s));
+                series.push(super::plots::Series { label, colour, points, constant: false });
+            }
+        }
     }
     for &b in &exp.baselines {
         if let Some((m, a, c)) = pooled(units, |u| u.domain == domain && u.agent == b && u.strategy.is_none(), |o| o.interactions as f64) {
-            let colour = if b == AgentKind::GpUcb { RGBColor(44, 160, 44) } else { RGBColor(31, 119, 180) };
+            let colour = match b {
+                AgentKind::GpUcb => RGBColor(44, 160, 44),
+                AgentKind::GpUcbFitted => RGBColor(213, 94, 0),
+                _ => RGBColor(31, 119, 180),
+            };
             series.push(super::plots::Series {
                 label: format!("{} baseline", b.name()),
                 colour,
