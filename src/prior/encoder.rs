@@ -10,7 +10,7 @@
 //! `mul_add` give the same bits; the rest is f64 in fixed order with the `libm` crate's exp and
 //! ln, not the host's libm (glibc picks FMA variants by CPU). Training stays on libtorch.
 
-use super::network::{IMAGE_COLS, IMAGE_ROWS, PriorNet, to_f64_vec};
+use super::network::{IMAGE_COLS, IMAGE_ROWS, PriorNet, to_f32_vec, to_f64_vec};
 use rayon::prelude::*;
 use tch::nn::{Conv2D, Linear};
 
@@ -215,7 +215,7 @@ impl ImageEncoder {
         Ok(ImageEncoder {
             conv1: Conv::from_tch(parts.conv1)?,
             conv2: Conv::from_tch(parts.conv2)?,
-            temperature: to_f64_vec(parts.temperature)?.first().copied().unwrap_or(f64::NAN),
+            temperature: net.temperature()?,
             scale: Affine::from_tch(parts.scale)?,
             image_fc: Affine::from_tch(parts.image_fc)?,
             pool: net.image_pool.max(1) as usize,
@@ -322,10 +322,6 @@ fn replication_pad(x: &[f32], channels: usize, h: usize, w: usize, pad: usize, s
         }
     }
     out
-}
-
-fn to_f32_vec(t: &tch::Tensor) -> Result<Vec<f32>, tch::TchError> {
-    Vec::<f32>::try_from(t.to_kind(tch::Kind::Float).to_device(tch::Device::Cpu).flatten(0, -1))
 }
 
 #[cfg(test)]

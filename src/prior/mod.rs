@@ -231,7 +231,7 @@ pub fn save_checkpoint(net: &PriorNet, path: &Path, domain: MechanismKind, prove
         .map(|n| {
             let t = &vars[*n];
             let shape = t.size().iter().map(|&s| s as usize).collect();
-            let v = Vec::<f32>::try_from(t.to_kind(Kind::Float).to_device(Device::Cpu).flatten(0, -1))?;
+            let v = network::to_f32_vec(t)?;
             Ok(((*n).clone(), v, shape))
         })
         .collect::<Result<_, tch::TchError>>()?;

@@ -44,7 +44,6 @@ pub struct PriorNet {
 pub(super) struct ImageModule<'a> {
     pub conv1: &'a nn::Conv2D,
     pub conv2: &'a nn::Conv2D,
-    pub temperature: &'a Tensor,
     pub scale: &'a nn::Linear,
     pub image_fc: &'a nn::Linear,
 }
@@ -245,7 +244,7 @@ impl PriorNet {
 
     /// The image module's layers, for the plain-Rust inference encoder.
     pub(super) fn image_module(&self) -> ImageModule<'_> {
-        ImageModule { conv1: &self.conv1, conv2: &self.conv2, temperature: &self.temperature, scale: &self.scale, image_fc: &self.image_fc }
+        ImageModule { conv1: &self.conv1, conv2: &self.conv2, scale: &self.scale, image_fc: &self.image_fc }
     }
 
     /// Prediction for actions (N × n) with their image embeddings (N × 2h).
@@ -331,8 +330,12 @@ pub fn normalised_image(img: &RgbImage, cam: &CameraConfig) -> Vec<f32> {
 
 /// A tensor's values as f64, on the CPU (an error, never an empty vector, if libtorch fails).
 pub fn to_f64_vec(t: &Tensor) -> Result<Vec<f64>, tch::TchError> {
-    let v = Vec::<f32>::try_from(t.to_kind(Kind::Float).to_device(tch::Device::Cpu).flatten(0, -1))?;
-    Ok(v.into_iter().map(f64::from).collect())
+    Ok(to_f32_vec(t)?.into_iter().map(f64::from).collect())
+}
+
+/// A tensor's values as f32, flattened, on the CPU.
+pub fn to_f32_vec(t: &Tensor) -> Result<Vec<f32>, tch::TchError> {
+    Vec::<f32>::try_from(t.to_kind(Kind::Float).to_device(tch::Device::Cpu).flatten(0, -1))
 }
 
 /// A dense layer y = W x + b, row-major W (out × in), as read from the network.
