@@ -15,6 +15,7 @@ the ones whose inputs are committed). One script, one subcommand per figure kind
         --open docs/results/runs/paper-plus/pooled.csv --out docs/results/figures   # closed vs open loop
     scripts/figures.py paired A.json B.json   # median difference of two evaluate runs, paired bootstrap CI
     scripts/figures.py protocol-paired docs/results/runs/paper-plus-fitted   # every agent and L against gp-ucb-fitted
+    scripts/figures.py protocol-compare runs/A runs/B   # two recipes on the same seeds, A − B per agent and L
 
 Inputs: `pooled.csv` and `results.json` of `articulate experiment`, its `units/*.json`,
 `collect-log.jsonl` of `articulate collect`, the JSON of `articulate prior-map`. Colours are the
@@ -572,6 +573,43 @@ def protocol_paired(folder, baseline, agents, resamples=2000, seed=0):
             print(f"| {domain} | {agent} | " + " | ".join(cells) + " |")
 
 
+def protocol_compare(folder_a, folder_b, agents, resamples=2000, seed=0):
+    """Two experiment folders on the same evaluation seeds (e.g. two recipes): per domain, agent
+    and L, the median interactions of A minus B (each pooled over its models, mechanisms
+    resampled with replacement for the bootstrap 95 % CI) and each side's success rate."""
+    import random
+    def load(folder):
+        runs = {}
+        with open(os.path.join(folder, "results.csv")) as f:
+            for r in csv.DictReader(f):
+                key = (r["domain"], r["agent"], r["L"] or "-")
+                runs.setdefault(key, {}).setdefault(r["model"] or "-", {})[int(r["seed"])] = (
+                    float(r["interactions"]), r["success"] in ("true", "True", "1"))
+        return runs
+    a, b = load(folder_a), load(folder_b)
+    ls = sorted({int(k[2]) for k in a if k[2] != "-"})
+    print(f"A = {folder_a}, B = {folder_b}: median A − B (95 % CI); success A / B")
+    print("| domain | agent | " + " | ".join(f"L = {l}" for l in ls) + " |")
+    print("|---" * (len(ls) + 2) + "|")
+    for domain in sorted({k[0] for k in a}):
+        for agent in agents:
+            cells = []
+            for l in ls:
+                ma, mb = list(a[(domain, agent, str(l))].values()), list(b[(domain, agent, str(l))].values())
+                seeds = sorted(ma[0])
+                if any(sorted(m) != seeds for m in ma + mb):
+                    sys.exit(f"{domain} {agent} L={l}: the folders are not the same mechanisms")
+                def diff(sample):
+                    return (quantile([m[s][0] for s in sample for m in ma], 0.5)
+                            - quantile([m[s][0] for s in sample for m in mb], 0.5))
+                rng = random.Random(seed)
+                boot = sorted(diff([rng.choice(seeds) for _ in seeds]) for _ in range(resamples))
+                lo, hi = boot[int(0.025 * resamples)], boot[int(0.975 * resamples) - 1]
+                rate = lambda ms: 100 * sum(m[s][1] for m in ms for s in seeds) / (len(ms) * len(seeds))
+                cells.append(f"{diff(seeds):+g} ({lo:+g} to {hi:+g}); {rate(ma):.0f} / {rate(mb):.0f} %")
+            print(f"| {domain} | {agent} | " + " | ".join(cells) + " |")
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="what", required=True)
@@ -615,11 +653,17 @@ def main():
     e.add_argument("folder")
     e.add_argument("--baseline", default="gp-ucb-fitted")
     e.add_argument("--agents", default="cpp,cpp-fitted,pibo")
+    g = sub.add_parser("protocol-compare", help="two experiment folders on the same seeds (two recipes): A − B per agent and L")
+    g.add_argument("a")
+    g.add_argument("b")
+    g.add_argument("--agents", default="cpp,nn-only,cpp-t")
     args = p.parse_args()
     if args.what == "paired":
         return paired(args.a, args.b, args.resamples)
     if args.what == "protocol-paired":
         return protocol_paired(args.folder, args.baseline, args.agents.split(","))
+    if args.what == "protocol-compare":
+        return protocol_compare(args.a, args.b, args.agents.split(","))
     if args.what not in ("table", "coverage"):
         _plotting()
     if args.what == "paper":

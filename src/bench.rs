@@ -389,7 +389,8 @@ fn median_ms(runs: usize, warm: usize, f: &mut dyn FnMut()) -> f64 {
 /// Where a training step's time goes, with the network of the config (`--config` a recipe):
 /// one grouped batch of 4 images × 25 actions — the encoder's forward, the whole forward, the
 /// backward, the Adam step — and how close the encoder's convolutions come to this CPU's
-/// throughput (a 1024² f32 GEMM, libtorch's threads as trainings use them).
+/// throughput (a 1024² f32 GEMM, libtorch's threads as trainings use them), forward and
+/// forward + backward, as a ratio to that GEMM rate.
 fn training(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
     use articulate::prior::network::{Architecture, IMAGE_COLS, IMAGE_ROWS, PriorNet};
     use tch::nn::OptimizerConfig;
@@ -426,6 +427,20 @@ fn training(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
         loss_of().backward();
     });
     let step = time(&mut || opt.step());
+    // The encoder alone, forward and backward (what the convolutions cost a training step).
+    let encoder_backward = time(&mut || {
+        opt.zero_grad();
+        net.encode_images(&x).0.sum(Kind::Float).backward();
+    });
+    // The same 100 samples as one image × 100 actions (`mechanisms_per_batch = 1`,
+    // `interactions_per_mechanism = 100`): the step that encodes each training image once per epoch.
+    let (x1, owner1) = (x.narrow(0, 0, 1), Tensor::zeros([images * per], (Kind::Int64, Device::Cpu)));
+    let one_image_step = time(&mut || {
+        opt.zero_grad();
+        let (z, _) = net.encode_images(&x1);
+        (net.head(PolicyType::Prismatic, &actions, &z.index_select(0, &owner1)) - &target).square().mean(Kind::Float).backward();
+        opt.step();
+    });
     // The encoder's multiply-adds: two k × k convolutions over the (pooled) crop, same-padded.
     let pool = arch.image_pool.max(1);
     let (h, w) = ((IMAGE_ROWS - 1 + pool - 1) / pool, (IMAGE_COLS - 1 + pool - 1) / pool);
@@ -441,8 +456,17 @@ fn training(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
     out.insert("train_batch_forward_backward_ms".into(), json!(backward));
     out.insert("train_batch_adam_step_ms".into(), json!(step));
     out.insert("encoder_conv_gflop_per_batch".into(), json!(conv_flop / 1e9));
-    out.insert("encoder_forward_gflops".into(), json!(conv_flop / (encode * 1e-3) / 1e9));
+    let forward_gflops = conv_flop / (encode * 1e-3) / 1e9;
+    // Backward: the input and the weight gradients, each about the forward's multiply-adds.
+    let forward_backward_gflops = 3.0 * conv_flop / (encoder_backward * 1e-3) / 1e9;
+    out.insert("train_batch_encoder_forward_backward_ms".into(), json!(encoder_backward));
+    out.insert("train_step_1x100_ms".into(), json!(one_image_step));
+    out.insert("train_step_4x25_ms".into(), json!(backward + step));
+    out.insert("encoder_forward_gflops".into(), json!(forward_gflops));
+    out.insert("encoder_forward_backward_gflops".into(), json!(forward_backward_gflops));
     out.insert("gemm_1024_gflops".into(), json!(gemm_gflops));
+    out.insert("encoder_forward_gemm_ratio".into(), json!(forward_gflops / gemm_gflops));
+    out.insert("encoder_forward_backward_gemm_ratio".into(), json!(forward_backward_gflops / gemm_gflops));
     out.insert("training_threads".into(), json!(config.training.threads));
     Ok(())
 }

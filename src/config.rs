@@ -761,9 +761,24 @@ impl Config {
         Ok(config)
     }
 
-    /// Rejects values that would make the simulation or the GP meaningless.
+    /// Rejects values that would make the simulation or the GP meaningless, section by section.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.render.validate()?;
+        self.validate_world()?;
+        self.controller.validate()?;
+        self.actions.validate()?;
+        self.gp.validate(&self.actions)?;
+        if self.search.candidates_collect == 0 || self.search.candidates_evaluate == 0 {
+            return Err(invalid("search.candidates_*", 0, "must be at least 1"));
+        }
+        self.network.validate()?;
+        self.camera.validate()?;
+        self.training.validate()?;
+        check_positive("protocol.success_regret", self.protocol.success_regret)
+    }
+
+    /// The busybox, its physics and the mechanisms' ranges.
+    fn validate_world(&self) -> Result<(), ConfigError> {
         check_positive("busybox.width", self.busybox.width)?;
         check_positive("busybox.height", self.busybox.height)?;
         check_positive("physics.dt", self.physics.dt)?;
@@ -781,115 +796,145 @@ impl Config {
         if !(self.door.height_min > 2.0 * self.door.handle_z_margin && self.door.height_min < self.door.height_max) {
             return Err(invalid("door.height_min", self.door.height_min, "must exceed 2·handle_z_margin and be < height_max"));
         }
-        check_positive("controller.trajectory_step", self.controller.trajectory_step)?;
-        check_positive("controller.waypoint_tolerance", self.controller.waypoint_tolerance)?;
-        if self.controller.stall_window < 2 {
-            return Err(invalid("controller.stall_window", self.controller.stall_window, "must be at least 2"));
+        Ok(())
+    }
+}
+
+impl ControllerConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        check_positive("controller.trajectory_step", self.trajectory_step)?;
+        check_positive("controller.waypoint_tolerance", self.waypoint_tolerance)?;
+        if self.stall_window < 2 {
+            return Err(invalid("controller.stall_window", self.stall_window, "must be at least 2"));
         }
-        check_interval("actions.prismatic_pitch", self.actions.prismatic_pitch)?;
-        check_interval("actions.prismatic_q", self.actions.prismatic_q)?;
-        check_interval("actions.revolute_pitch", self.actions.revolute_pitch)?;
-        check_interval("actions.revolute_radius", self.actions.revolute_radius)?;
-        check_interval("actions.revolute_q", self.actions.revolute_q)?;
-        if !IMAGE_POOL_RANGE.contains(&self.network.image_pool) {
-            return Err(invalid("network.image_pool", self.network.image_pool, "must be 1 (none) … 8"));
+        Ok(())
+    }
+}
+
+impl ActionBounds {
+    fn validate(&self) -> Result<(), ConfigError> {
+        check_interval("actions.prismatic_pitch", self.prismatic_pitch)?;
+        check_interval("actions.prismatic_q", self.prismatic_q)?;
+        check_interval("actions.revolute_pitch", self.revolute_pitch)?;
+        check_interval("actions.revolute_radius", self.revolute_radius)?;
+        check_interval("actions.revolute_q", self.revolute_q)
+    }
+}
+
+impl GpConfig {
+    /// The kernel, the acquisition and the fits; `actions` for the seam-symmetric kernel's spans.
+    fn validate(&self, actions: &ActionBounds) -> Result<(), ConfigError> {
+        check_positive("gp.signal_variance", self.signal_variance)?;
+        if !(self.noise_variance.is_finite() && self.noise_variance >= 0.0) {
+            return Err(invalid("gp.noise_variance", self.noise_variance, "must be ≥ 0"));
         }
-        check_positive("gp.signal_variance", self.gp.signal_variance)?;
-        if !(self.gp.noise_variance.is_finite() && self.gp.noise_variance >= 0.0) {
-            return Err(invalid("gp.noise_variance", self.gp.noise_variance, "must be ≥ 0"));
+        if !(self.jitter.is_finite() && self.jitter >= 0.0) {
+            return Err(invalid("gp.jitter", self.jitter, "must be ≥ 0"));
         }
-        if !(self.gp.jitter.is_finite() && self.gp.jitter >= 0.0) {
-            return Err(invalid("gp.jitter", self.gp.jitter, "must be ≥ 0"));
+        self.validate_length_scales(actions)?;
+        if !(self.prior_weight_sd >= 0.0 && self.prior_weight_sd.is_finite()) {
+            return Err(invalid("gp.prior_weight_sd", self.prior_weight_sd, "must be 0 (off) or a positive number"));
         }
-        if self.gp.prismatic_length_scales.len() != 2 {
-            return Err(invalid(
-                "gp.prismatic_length_scales",
-                format!("{:?}", self.gp.prismatic_length_scales),
-                "needs 2 values (pitch, q)",
-            ));
+        if !(self.beta.is_finite() && self.beta >= 0.0) {
+            return Err(invalid("gp.beta", self.beta, "must be ≥ 0"));
         }
-        if self.gp.revolute_length_scales.len() != 3 {
+        if self.fit_noise {
+            check_interval("gp.noise_bounds", self.noise_bounds)?;
+        }
+        self.fit.validate()?;
+        self.pibo.validate()
+    }
+
+    fn validate_length_scales(&self, actions: &ActionBounds) -> Result<(), ConfigError> {
+        if self.prismatic_length_scales.len() != 2 {
+            return Err(invalid("gp.prismatic_length_scales", format!("{:?}", self.prismatic_length_scales), "needs 2 values (pitch, q)"));
+        }
+        if self.revolute_length_scales.len() != 3 {
             return Err(invalid(
                 "gp.revolute_length_scales",
-                format!("{:?}", self.gp.revolute_length_scales),
+                format!("{:?}", self.revolute_length_scales),
                 "needs 3 values (pitch, radius, q)",
             ));
         }
-        if !(self.gp.prior_weight_sd >= 0.0 && self.gp.prior_weight_sd.is_finite()) {
-            return Err(invalid("gp.prior_weight_sd", self.gp.prior_weight_sd, "must be 0 (off) or a positive number"));
-        }
-        if self.gp.seam_symmetric {
+        if self.seam_symmetric {
             let span = |b: [f64; 2]| b[1] - b[0];
-            let (pp, rp) = (span(self.actions.prismatic_pitch), span(self.actions.revolute_pitch));
+            let (pp, rp) = (span(actions.prismatic_pitch), span(actions.revolute_pitch));
             if (pp - std::f64::consts::PI).abs() > 1e-9 || (rp - 2.0 * std::f64::consts::PI).abs() > 1e-9 {
                 return Err(invalid("gp.seam_symmetric", true, "needs pitch bounds spanning π (prismatic) and 2π (revolute)"));
             }
-            let (lp, lr) = (self.gp.prismatic_length_scales[0], self.gp.revolute_length_scales[0]);
+            let (lp, lr) = (self.prismatic_length_scales[0], self.revolute_length_scales[0]);
             if lp > pp / 8.0 || lr > rp / 8.0 {
                 return Err(invalid("gp.seam_symmetric", true, "needs pitch length scales below 1/8 of the pitch span"));
             }
         }
-        for &l in self.gp.prismatic_length_scales.iter().chain(&self.gp.revolute_length_scales) {
+        for &l in self.prismatic_length_scales.iter().chain(&self.revolute_length_scales) {
             check_positive("gp.*_length_scales", l)?;
         }
-        if !(self.gp.beta.is_finite() && self.gp.beta >= 0.0) {
-            return Err(invalid("gp.beta", self.gp.beta, "must be ≥ 0"));
+        Ok(())
+    }
+}
+
+impl NetworkConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        if !IMAGE_POOL_RANGE.contains(&self.image_pool) {
+            return Err(invalid("network.image_pool", self.image_pool, "must be 1 (none) … 8"));
         }
-        if self.gp.fit_noise {
-            check_interval("gp.noise_bounds", self.gp.noise_bounds)?;
+        check_positive("network.initial_temperature", self.initial_temperature)?;
+        if self.hidden < 1 {
+            return Err(invalid("network.hidden", self.hidden, "must be at least 1"));
         }
-        self.gp.fit.validate()?;
-        self.gp.pibo.validate()?;
-        if self.search.candidates_collect == 0 || self.search.candidates_evaluate == 0 {
-            return Err(invalid("search.candidates_*", 0, "must be at least 1"));
-        }
-        check_positive("network.initial_temperature", self.network.initial_temperature)?;
-        if self.network.hidden < 1 {
-            return Err(invalid("network.hidden", self.network.hidden, "must be at least 1"));
-        }
-        if self.camera.width == 0 || self.camera.height == 0 {
+        Ok(())
+    }
+}
+
+impl CameraConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        if self.width == 0 || self.height == 0 {
             return Err(invalid("camera.width/height", 0, "must be positive"));
         }
-        if self.camera.crop_rows[1] > self.camera.height
-            || self.camera.crop_cols[1] > self.camera.width
-            || self.camera.crop_rows[0] >= self.camera.crop_rows[1]
-            || self.camera.crop_cols[0] >= self.camera.crop_cols[1]
+        if self.crop_rows[1] > self.height
+            || self.crop_cols[1] > self.width
+            || self.crop_rows[0] >= self.crop_rows[1]
+            || self.crop_cols[0] >= self.crop_cols[1]
         {
             return Err(invalid(
                 "camera.crop_rows/crop_cols",
-                format!("{:?} {:?}", self.camera.crop_rows, self.camera.crop_cols),
+                format!("{:?} {:?}", self.crop_rows, self.crop_cols),
                 "must be non-empty and inside the frame",
             ));
         }
-        check_positive("training.learning_rate", self.training.learning_rate)?;
+        Ok(())
+    }
+}
+
+impl TrainingConfig {
+    fn validate(&self) -> Result<(), ConfigError> {
+        check_positive("training.learning_rate", self.learning_rate)?;
         for (field, v) in [
-            ("training.batch_size", self.training.batch_size),
-            ("training.mechanisms_per_batch", self.training.mechanisms_per_batch),
-            ("training.interactions_per_mechanism", self.training.interactions_per_mechanism),
-            ("training.threads", self.training.threads),
+            ("training.batch_size", self.batch_size),
+            ("training.mechanisms_per_batch", self.mechanisms_per_batch),
+            ("training.interactions_per_mechanism", self.interactions_per_mechanism),
+            ("training.threads", self.threads),
         ] {
             if v == 0 {
                 return Err(invalid(field, 0, "must be at least 1"));
             }
         }
-        if !(self.training.validation_fraction >= 0.0 && self.training.validation_fraction < 1.0) {
-            return Err(invalid("training.validation_fraction", self.training.validation_fraction, "must be in [0, 1)"));
+        if !(self.validation_fraction >= 0.0 && self.validation_fraction < 1.0) {
+            return Err(invalid("training.validation_fraction", self.validation_fraction, "must be in [0, 1)"));
         }
-        for (field, w) in
-            [("training.displacement_weight", self.training.displacement_weight), ("training.optimum_weight", self.training.optimum_weight)]
-        {
+        for (field, w) in [("training.displacement_weight", self.displacement_weight), ("training.optimum_weight", self.optimum_weight)] {
             if !(w.is_finite() && w >= 0.0) {
                 return Err(invalid(field, w, "must be a finite number ≥ 0 (0: off)"));
             }
         }
-        if self.training.displacement_weight > 0.0 && self.training.optimum_weight > 0.0 {
+        if self.displacement_weight > 0.0 && self.optimum_weight > 0.0 {
             return Err(invalid(
                 "training.optimum_weight",
-                self.training.optimum_weight,
+                self.optimum_weight,
                 "cannot be combined with training.displacement_weight: choose one auxiliary loss",
             ));
         }
-        check_positive("protocol.success_regret", self.protocol.success_regret)?;
         Ok(())
     }
 }

@@ -38,3 +38,6 @@ pub mod urdf;
 
 /// Git hash of the build, recorded in results and checkpoints.
 pub const GIT_HASH: &str = env!("ARTICULATE_GIT_HASH");
+
+#[cfg(test)]
+mod architecture_test;

@@ -149,9 +149,19 @@ impl ContinualConfig {
     /// The mechanism counts after which the prior is retrained and evaluated: K, 2K, … and the
     /// stream's end.
     pub fn retrain_points(&self) -> Vec<usize> {
-        let mut points: Vec<usize> = (1..).map(|b| b * self.retrain_every).take_while(|&e| e < self.mechanisms).collect();
-        points.push(self.mechanisms);
-        points
+        (1..=self.mechanisms).filter(|&c| self.retrains_after(c)).collect()
+    }
+
+    /// Whether the loop retrains once `count` stream mechanisms are done (the one rule the batch
+    /// loop and the explorer's driver follow).
+    pub fn retrains_after(&self, count: usize) -> bool {
+        count > 0 && (count.is_multiple_of(self.retrain_every) || count == self.mechanisms)
+    }
+
+    /// The retrain that `done` finished mechanisms call for next: the prior the next mechanism
+    /// meets, or the end's once the stream is done (0: none, the first block has no prior).
+    pub fn prior_needed(&self, done: usize) -> usize {
+        if done >= self.mechanisms { self.mechanisms } else { self.prior_from(done) }
     }
 }
 
@@ -824,6 +834,8 @@ mod tests {
         let text = "name = \"t\"\ndomains = [\"slider\"]\nmechanisms = 25\nm = 5\nretrain_every = 10\nn = 2\n";
         let exp: ContinualConfig = toml::from_str(text).unwrap();
         assert_eq!(exp.retrain_points(), vec![10, 20, 25]);
+        assert_eq!([0, 9, 10, 24, 25].map(|c| exp.retrains_after(c)), [false, false, true, false, true]);
+        assert_eq!([0, 9, 10, 19, 20, 24, 25, 30].map(|d| exp.prior_needed(d)), [0, 0, 10, 10, 20, 20, 25, 25]);
         let lp = Loop {
             exp: exp.clone(),
             domain: MechanismKind::Slider,

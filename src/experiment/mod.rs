@@ -43,8 +43,6 @@ pub enum ExperimentError {
     Recipe { path: String, why: String },
     #[error("merge: {0} is missing (run every shard first)")]
     MissingUnit(String),
-    #[error("a training worker stopped without reporting")]
-    WorkerLost,
 }
 
 /// Median and quartiles (linear interpolation, as numpy's quantile), mean and capped count.

@@ -69,6 +69,13 @@ pub struct ExperimentConfig {
     /// sequential: `training_workers` does not apply to it.
     #[serde(default)]
     pub warm_start: bool,
+    /// Named option (unset: every link of the chain trains `training.epochs`, the recipe as
+    /// measured): a warm-started link trains `training.epochs` × its new mechanisms / its
+    /// mechanisms epochs, and at least this many — the chain's later links mostly revisit data
+    /// the model has already fitted (docs/results/studies/training-profile.md). The first link
+    /// trains `training.epochs`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub warm_start_min_epochs: Option<usize>,
     /// Output folder (default runs/experiments/NAME).
     #[serde(default)]
     pub out: Option<PathBuf>,
@@ -90,6 +97,9 @@ impl ExperimentConfig {
         c.config.validate()?;
         if c.ls.is_empty() || c.models == 0 || c.n == 0 || c.m == 0 {
             return Err(ExperimentError::Invalid { path: shown, why: "ls, models, n and m must be non-empty / positive" });
+        }
+        if c.warm_start_min_epochs.is_some_and(|e| e == 0 || !c.warm_start) {
+            return Err(ExperimentError::Invalid { path: shown, why: "warm_start_min_epochs needs warm_start = true and at least 1 epoch" });
         }
         if c.agents.contains(&AgentKind::PretrainedGp) || c.baselines.contains(&AgentKind::PretrainedGp) {
             return Err(ExperimentError::Invalid {
@@ -425,7 +435,7 @@ impl Runner<'_> {
             vec![]
         };
         let seconds = t0.elapsed().as_secs_f64();
-        note_time(&self.layout.out, "evaluate-prior-agents", tag, Some(l), seconds)?;
+        note_time_with(&self.layout.out, "evaluate-prior-agents", tag, Some(l), seconds, Some(images.len()))?;
         for &agent in &family {
             let pick = |f: &CppFamilyOutcome| match agent {
                 AgentKind::NnOnly => f.nn_only.clone(),
@@ -504,21 +514,33 @@ fn train_chain(
     config.training.seed = model as u64;
     let device = crate::prior::train::tch_device(config.training.device)?;
     let mut previous: Option<PathBuf> = None;
+    let mut previous_l = 0;
+    let epochs = config.training.epochs;
     for l in ls {
         let path = ckpt_of(l);
+        config.training.epochs = link_epochs(epochs, exp.warm_start_min_epochs, previous_l, l);
+        previous_l = l;
         if !path.exists() {
             let t0 = std::time::Instant::now();
             let init = previous.as_ref().map(|p| load_checkpoint(p, Some(data.dataset.domain), &config, device)).transpose()?;
             let from = previous.as_ref().map(|p| p.display().to_string());
             let ds = data.dataset.prefix(l, data.per_mechanism);
-            super::train_to_checkpoint_from(&ds, &config, init.as_ref().map(|(net, _)| net), from, &path, tag, &mut |_| {})?;
+            let logs = super::train_to_checkpoint_from(&ds, &config, init.as_ref().map(|(net, _)| net), from, &path, tag, &mut |_| {})?;
             let seconds = t0.elapsed().as_secs_f64();
-            note_time(&exp.out_dir(), "train", tag, Some(l), seconds)?;
+            note_training(&exp.out_dir(), tag, l, seconds, &logs)?;
             log(&format!("{tag} L={l}: trained in {seconds:.1} s (warm start)"));
         }
         previous = Some(path);
     }
     Ok(())
+}
+
+/// The epochs of the chain's link from `previous_l` to `l` mechanisms (`warm_start_min_epochs`).
+fn link_epochs(epochs: usize, min_epochs: Option<usize>, previous_l: usize, l: usize) -> usize {
+    match min_epochs {
+        Some(min) if previous_l > 0 => (epochs * (l - previous_l)).div_ceil(l).max(min).min(epochs),
+        _ => epochs,
+    }
 }
 
 /// Trains a model for each L in `ls` (largest first), `exp.training_workers` at a time.
@@ -546,9 +568,9 @@ fn train_all(
                     let mut config = data.config.clone();
                     config.training.seed = model as u64;
                     config.training.threads = threads;
-                    let done = super::train_to_checkpoint(&ds, &config, &ckpt_of(l), tag, &mut |_| {}).and_then(|_| {
+                    let done = super::train_to_checkpoint(&ds, &config, &ckpt_of(l), tag, &mut |_| {}).and_then(|logs| {
                         let seconds = t0.elapsed().as_secs_f64();
-                        note_time(&exp.out_dir(), "train", tag, Some(l), seconds)?;
+                        note_training(&exp.out_dir(), tag, l, seconds, &logs)?;
                         Ok(format!("{tag} L={l}: trained in {seconds:.1} s"))
                     });
                     let failed = done.is_err();
@@ -568,10 +590,25 @@ fn train_all(
 
 /// Appends one timed piece of work to `timings.jsonl` (work loaded from disk is not timed again).
 fn note_time(out: &Path, phase: &str, tag: &str, l: Option<usize>, seconds: f64) -> Result<(), ExperimentError> {
+    note_time_with(out, phase, tag, l, seconds, None)
+}
+
+/// [`note_time`] with the number of images the encoder ran on, when known.
+fn note_time_with(
+    out: &Path,
+    phase: &str,
+    tag: &str,
+    l: Option<usize>,
+    seconds: f64,
+    encodes: Option<usize>,
+) -> Result<(), ExperimentError> {
     use std::io::Write;
     static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
     let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
-    let line = serde_json::json!({"phase": phase, "tag": tag, "L": l, "seconds": seconds});
+    let mut line = serde_json::json!({"phase": phase, "tag": tag, "L": l, "seconds": seconds});
+    if let Some(n) = encodes {
+        line["encodes"] = serde_json::json!(n);
+    }
     let mut f = std::fs::OpenOptions::new().create(true).append(true).open(out.join("timings.jsonl"))?;
     writeln!(f, "{line}")?;
     Ok(())
@@ -595,8 +632,10 @@ fn timing_totals(out: &Path) -> (serde_json::Map<String, serde_json::Value>, usi
         let v = serde_json::from_str::<serde_json::Value>(line).unwrap_or_default();
         match (v["phase"].as_str(), v["seconds"].as_f64()) {
             (Some(phase), Some(s)) => {
-                let t = totals.entry(phase.to_string()).or_insert(serde_json::json!(0.0));
-                *t = serde_json::json!(t.as_f64().unwrap_or(0.0) + s);
+                add_to(&mut totals, phase, s);
+                if let Some(n) = v["encodes"].as_f64() {
+                    add_to(&mut totals, &format!("{phase}:encodes"), n);
+                }
             }
             _ => unreadable += 1,
         }
@@ -605,6 +644,48 @@ fn timing_totals(out: &Path) -> (serde_json::Map<String, serde_json::Value>, usi
         tracing::warn!("{}: {unreadable} unreadable lines left out of the timing totals", path.display());
     }
     (totals, unreadable)
+}
+
+fn add_to(totals: &mut serde_json::Map<String, serde_json::Value>, key: &str, x: f64) {
+    let t = totals.entry(key.to_string()).or_insert(serde_json::json!(0.0));
+    *t = serde_json::json!(t.as_f64().unwrap_or(0.0) + x);
+}
+
+/// Splits the totals into the phases (which sum to the run's work), the training's parts
+/// (`train.*`: where its seconds went) and the images the encoder ran on per phase.
+fn phase_summary(totals: serde_json::Map<String, serde_json::Value>) -> serde_json::Value {
+    let (mut phases, mut parts, mut encodes) = (serde_json::Map::new(), serde_json::Map::new(), serde_json::Map::new());
+    for (k, v) in totals {
+        if let Some(phase) = k.strip_suffix(":encodes") {
+            encodes.insert(phase.to_string(), v);
+        } else if let Some(part) = k.strip_prefix("train.") {
+            parts.insert(part.to_string(), v);
+        } else {
+            phases.insert(k, v);
+        }
+    }
+    serde_json::json!({"seconds_per_phase": phases, "training_seconds_by_part": parts, "encodes_per_phase": encodes})
+}
+
+/// The training's timing lines: its whole seconds, then its parts summed over the epochs
+/// (`EpochProfile`) with the images the encoder ran on.
+fn note_training(out: &Path, tag: &str, l: usize, seconds: f64, logs: &[crate::prior::train::EpochLog]) -> Result<(), ExperimentError> {
+    let p = crate::prior::train::EpochProfile::total(logs);
+    let epochs: f64 = logs.iter().map(|e| e.seconds).sum();
+    note_time_with(out, "train", tag, Some(l), seconds, Some(p.train_encodes + p.validation_encodes))?;
+    let parts = [
+        ("train.data", p.data_s, None),
+        ("train.encoder-forward", p.encoder_s, Some(p.train_encodes)),
+        ("train.head-forward", p.head_s, None),
+        ("train.backward-step", p.backward_s, None),
+        ("train.validation", p.validation_s, Some(p.validation_encodes)),
+        ("train.other", (seconds - p.data_s - p.encoder_s - p.head_s - p.backward_s - p.validation_s).max(0.0), None),
+        ("train.epochs", epochs, None),
+    ];
+    for (phase, s, n) in parts {
+        note_time_with(out, phase, tag, Some(l), s, n)?;
+    }
+    Ok(())
 }
 
 /// A cached unit, or None when there is none (see `read_json`).
@@ -695,9 +776,12 @@ pub fn write_results(exp: &ExperimentConfig, units: &[Unit], out: &Path) -> Resu
                 "summary": Summary::of(&u.outcomes, cap), "seconds": u.seconds})
         })
         .collect();
-    let (seconds_per_phase, unreadable) = timing_totals(out);
-    let mut results = serde_json::json!({"experiment": exp, "git_hash": crate::GIT_HASH, "counting": super::COUNTING,
-        "seconds_per_phase": seconds_per_phase, "units": summary});
+    let (totals, unreadable) = timing_totals(out);
+    let mut results = serde_json::json!({"experiment": exp, "git_hash": crate::GIT_HASH, "counting": super::COUNTING});
+    for (k, v) in phase_summary(totals).as_object().into_iter().flatten() {
+        results[k] = v.clone();
+    }
+    results["units"] = serde_json::json!(summary);
     if unreadable > 0 {
         results["unreadable_timing_lines"] = serde_json::json!(unreadable);
     }
@@ -848,6 +932,17 @@ fn training_data_figure(exp: &ExperimentConfig, domain: MechanismKind, layout: &
 mod tests {
     use super::*;
 
+    /// The chain's epochs per link: the recipe's everywhere unless asked, then in proportion to
+    /// the new mechanisms with a floor, never more than the recipe's.
+    #[test]
+    fn link_epochs_follow_the_new_data() {
+        assert_eq!([10, 20, 100].map(|l| link_epochs(40, None, l - 10, l)), [40, 40, 40]);
+        assert_eq!(link_epochs(40, Some(10), 0, 10), 40, "the first link from scratch");
+        assert_eq!(link_epochs(40, Some(10), 10, 20), 20);
+        assert_eq!(link_epochs(40, Some(10), 90, 100), 10, "4 by the data, the floor");
+        assert_eq!(link_epochs(40, Some(50), 10, 20), 40, "never above the recipe");
+    }
+
     /// Timing totals sum each phase over sessions and count, not drop, lines that do not parse.
     #[test]
     fn timing_totals_sum_phases_and_count_unreadable_lines() {
@@ -860,6 +955,13 @@ mod tests {
         assert_eq!(totals["train"].as_f64(), Some(3.5));
         assert!(!totals.contains_key("collect"));
         assert_eq!(unreadable, 1);
+        let parts =
+            "{\"phase\":\"train.encoder-forward\",\"seconds\":0.5,\"encodes\":40}\n{\"phase\":\"train\",\"seconds\":1,\"encodes\":48}\n";
+        std::fs::write(dir.join("timings.jsonl"), parts).unwrap();
+        let summary = phase_summary(timing_totals(&dir).0);
+        assert_eq!(summary["seconds_per_phase"], serde_json::json!({"train": 1.0}), "parts are not phases: the phases sum to the run");
+        assert_eq!(summary["training_seconds_by_part"], serde_json::json!({"encoder-forward": 0.5}));
+        assert_eq!(summary["encodes_per_phase"], serde_json::json!({"train": 48.0, "train.encoder-forward": 40.0}));
         let _ = std::fs::remove_dir_all(&dir);
     }
 

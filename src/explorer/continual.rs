@@ -72,7 +72,7 @@ impl ContinualDriver {
             ..default()
         };
         // The retrain the next mechanism (or the end) needs: the end's, or the next block's start.
-        let needed = if done >= n { n } else { lp.prior_from(done) };
+        let needed = lp.exp.prior_needed(done);
         let missing = needed > 0 && !lp.layout.checkpoint(lp.domain, needed).exists();
         let (phase, net) = match (missing, done >= n) {
             (true, _) => (Phase::Retrain(needed), None),
@@ -133,7 +133,7 @@ impl ContinualDriver {
                 let record = self.lp.rules().finish(i, episode).map_err(|e| e.to_string())?;
                 self.lp.record(record).map_err(|e| e.to_string())?;
                 let next = i + 1;
-                if next % k == 0 || next == n {
+                if self.lp.exp.retrains_after(next) {
                     self.start_training(next)?;
                 } else {
                     self.phase = Phase::Stream { index: next, installed: false };

@@ -69,7 +69,7 @@ pub fn run_headless(options: ExplorerOptions, steps: usize, every: usize, dir: &
         return Err(ExplorerError::Session(e.clone()));
     }
     if options.continual.is_some() {
-        return run_continual(&mut app, &target, &options, steps, dir, &mut |app| update(app, &mut frames), t_all);
+        return run_continual(&mut app, &target, &options, steps, dir, &mut |app| update(app, &mut frames));
     }
     if options.compare {
         // After the priors are encoded, so that prior B's CPP run can join.
@@ -156,7 +156,9 @@ fn record_session(
 }
 
 /// `--continual` headless: frames until `steps` more stream mechanisms are done (or the loop
-/// ends), a GIF frame every few frames when asked, and a screenshot of the end.
+/// ends), a GIF frame every few frames when asked, and a screenshot of the end. The mean frame
+/// time is over this loop's frames alone (their updates; not the settle frames before it, the
+/// pauses that leave the retrain a core, or the GIF captures).
 fn run_continual(
     app: &mut App,
     target: &Handle<Image>,
@@ -164,7 +166,6 @@ fn run_continual(
     steps: usize,
     dir: &std::path::Path,
     update: &mut dyn FnMut(&mut App),
-    t_all: std::time::Instant,
 ) -> Result<HeadlessReport, ExplorerError> {
     use super::continual::{ContinualDriver, ContinualView};
     let done = |app: &App| app.world().get_non_send::<ContinualDriver>().map(|d| (d.mechanisms_done(), d.is_done()));
@@ -173,9 +174,11 @@ fn run_continual(
         return Err(ExplorerError::Session(super::fault::Fault::Continual(why)));
     };
     let mut rec = record::Recording::default();
-    let mut frames = 0usize;
+    let (mut frames, mut updating) = (0usize, std::time::Duration::ZERO);
     loop {
+        let t0 = std::time::Instant::now();
         update(app);
+        updating += t0.elapsed();
         frames += 1;
         // Headless frames have no real-time clock worth animating by: each frame runs a move.
         if !app.world().resource::<ExplorerState>().view.fast_forward {
@@ -206,6 +209,6 @@ fn run_continual(
         bevy::log::info!("wrote {} ({} frames)", gif.display(), rec.len());
     }
     let session = session::SessionRecord::of(app.world().resource::<ExplorerState>());
-    let mean_frame_ms = t_all.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;
+    let mean_frame_ms = updating.as_secs_f64() * 1e3 / frames.max(1) as f64;
     Ok(HeadlessReport { screenshots: vec![path], frames, mean_frame_ms, heatmap_update_ms: vec![], session })
 }

@@ -173,10 +173,6 @@ impl CandidateSet {
         &self.xs[i * self.dim..(i + 1) * self.dim]
     }
 
-    pub fn prior_values(&self) -> &[f64] {
-        &self.prior
-    }
-
     /// Maps the candidates' prior values as drawn to weight·raw + offset (the prior's fitted
     /// weight, `gp.prior_weight_sd`, and the fitted GP's constant mean).
     pub fn set_prior_affine(&mut self, weight: f64, offset: f64) {

@@ -477,6 +477,23 @@ mod tests {
         assert!(last * 10.0 < first, "loss {first} -> {last}");
     }
 
+    /// The validation pass reuses a batch's embedding for the next batch of the same images:
+    /// the same loss, to the bit, as encoding every batch (13 interactions per mechanism in
+    /// batches of 16: single-mechanism batches reuse, batches spanning two encode both).
+    #[test]
+    fn validation_reuses_embeddings_to_the_bit() {
+        let c = Config::default();
+        let ds = synthetic(6, 40);
+        let mut c = c;
+        (c.training.epochs, c.training.device) = (1, crate::config::ComputeDevice::Cpu);
+        let (net, _) = train(&ds, &c, &mut |_| {}).unwrap();
+        let (reused, per_batch, encodes) = super::train::validation_losses_for_test(&net, &ds, &c, 2);
+        assert_eq!(reused.to_bits(), per_batch.to_bits(), "{reused} vs {per_batch}");
+        // Mechanisms 2-5's 160 interactions in 10 batches of 16 hold {2} {2} {2,3} {3} {3} {4} {4}
+        // {4,5} {5} {5}: 12 images encoded batch by batch, 8 with the reuse.
+        assert_eq!(encodes, 8);
+    }
+
     #[test]
     fn symmetry_augmentation_changes_training_and_repeats_exactly() {
         use crate::config::Augment;

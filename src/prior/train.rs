@@ -33,6 +33,45 @@ pub struct EpochLog {
     /// Named `displacement_loss` in the CSV of older runs.
     #[serde(alias = "displacement_loss")]
     pub auxiliary_loss: f64,
+    /// Where the epoch's seconds went and how many images the encoder ran on (not in the CSV).
+    #[serde(default)]
+    pub profile: EpochProfile,
+}
+
+/// One epoch by phase: `seconds` of [`EpochLog`] is their sum plus the batch draw.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct EpochProfile {
+    /// Building the batches' tensors: symmetries drawn and applied, images and actions stacked.
+    pub data_s: f64,
+    /// The image encoder's forward pass.
+    pub encoder_s: f64,
+    /// The action head's forward pass and the losses.
+    pub head_s: f64,
+    /// Backward pass and optimiser step (the encoder's share is in `articulate bench`).
+    pub backward_s: f64,
+    /// The validation loss (forward only), when due.
+    pub validation_s: f64,
+    /// Images through the encoder in training batches, and in the validation pass.
+    pub train_encodes: usize,
+    pub validation_encodes: usize,
+}
+
+impl EpochProfile {
+    /// The sum over epochs.
+    pub fn total(logs: &[EpochLog]) -> EpochProfile {
+        logs.iter().fold(EpochProfile::default(), |a, l| {
+            let p = l.profile;
+            EpochProfile {
+                data_s: a.data_s + p.data_s,
+                encoder_s: a.encoder_s + p.encoder_s,
+                head_s: a.head_s + p.head_s,
+                backward_s: a.backward_s + p.backward_s,
+                validation_s: a.validation_s + p.validation_s,
+                train_encodes: a.train_encodes + p.train_encodes,
+                validation_encodes: a.validation_encodes + p.validation_encodes,
+            }
+        })
+    }
 }
 
 /// Everything training needs, as tensors.
@@ -67,15 +106,11 @@ pub(crate) fn batch_loss_for_test(
     grouped: bool,
 ) -> Tensor {
     let t = tensors(ds, config, Device::Cpu);
-    batch_loss(net, ds, &t, policy, batch, grouped, Device::Cpu)
+    BatchInputs::new(ds, &t, policy, batch, Device::Cpu, None).loss(net, ds, batch, grouped, None, None).0
 }
 
 /// One batch's symmetry per mechanism (`training.augment`).
 type BatchSymmetries = std::collections::HashMap<usize, BoardSymmetry>;
-
-fn batch_loss(net: &PriorNet, ds: &Dataset, t: &Tensors, policy: PolicyType, batch: &[usize], grouped: bool, device: Device) -> Tensor {
-    augmented_batch_loss(net, ds, t, policy, batch, grouped, device, None, None).0
-}
 
 /// An auxiliary loss's layer and its optimiser, in its own variable store so that the
 /// checkpoint holds only the prior (`training.displacement_weight`, `training.optimum_weight`).
@@ -218,61 +253,100 @@ fn displacement_targets(ds: &Dataset, batch: &[usize], symmetries: Option<&Batch
     Tensor::from_slice(&flat).reshape([-1, 3]).to_device(device)
 }
 
-/// The batch's loss; with symmetries (and the config for the camera model), each mechanism's
-/// image and actions are transformed together.
-#[allow(clippy::too_many_arguments)]
-fn augmented_batch_loss(
-    net: &PriorNet,
-    ds: &Dataset,
-    t: &Tensors,
+/// One batch as tensors: its actions (augmented), rewards, distinct images and each sample's
+/// row among them. Built apart from the forward pass so that training can time data loading.
+struct BatchInputs {
     policy: PolicyType,
-    batch: &[usize],
-    grouped: bool,
-    device: Device,
-    augment: Option<(&BatchSymmetries, &Config)>,
-    auxiliary: Option<&Auxiliary>,
-) -> (Tensor, Option<Tensor>) {
-    let dim = policy.dim() as i64;
-    let flat: Vec<f32> = batch
-        .iter()
-        .flat_map(|&i| {
-            let s = &ds.samples[i];
-            let mut params = s.params.clone();
-            if let Some(g) = augment.and_then(|(m, _)| m.get(&s.mechanism)) {
-                g.apply_action(policy, &mut params);
+    actions: Tensor,
+    y: Tensor,
+    /// The batch's distinct mechanisms (ascending), the rows of `imgs`.
+    mechanisms: Vec<usize>,
+    local: Tensor,
+    imgs: Tensor,
+}
+
+impl BatchInputs {
+    fn new(
+        ds: &Dataset,
+        t: &Tensors,
+        policy: PolicyType,
+        batch: &[usize],
+        device: Device,
+        augment: Option<(&BatchSymmetries, &Config)>,
+    ) -> Self {
+        let dim = policy.dim() as i64;
+        let flat: Vec<f32> = batch
+            .iter()
+            .flat_map(|&i| {
+                let s = &ds.samples[i];
+                let mut params = s.params.clone();
+                if let Some(g) = augment.and_then(|(m, _)| m.get(&s.mechanism)) {
+                    g.apply_action(policy, &mut params);
+                }
+                params.into_iter().map(|v| v as f32)
+            })
+            .collect();
+        let actions = Tensor::from_slice(&flat).reshape([-1, dim]).to_device(device);
+        let y: Vec<f32> = batch.iter().map(|&i| ds.samples[i].net_motion as f32).collect();
+        let y = Tensor::from_slice(&y).to_device(device);
+        let mechs: Vec<i64> = batch.iter().map(|&i| ds.samples[i].mechanism as i64).collect();
+        let mut unique = mechs.clone();
+        unique.sort_unstable();
+        unique.dedup();
+        let local: Vec<i64> = mechs.iter().map(|m| unique.binary_search(m).unwrap_or(0) as i64).collect();
+        let local = Tensor::from_slice(&local).to_device(device);
+        let imgs = match augment {
+            Some((g, config)) => {
+                let imgs: Vec<Tensor> = unique
+                    .iter()
+                    .map(|&m| {
+                        let m = m as usize;
+                        let sym = g.get(&m).copied().unwrap_or(BoardSymmetry::IDENTITY);
+                        image_tensor(&sym.apply_image(&ds.images[m], config), &config.camera)
+                    })
+                    .collect();
+                Tensor::stack(&imgs, 0).to_device(device)
             }
-            params.into_iter().map(|v| v as f32)
-        })
-        .collect();
-    let actions = Tensor::from_slice(&flat).reshape([-1, dim]).to_device(device);
-    let y: Vec<f32> = batch.iter().map(|&i| ds.samples[i].net_motion as f32).collect();
-    let y = Tensor::from_slice(&y).to_device(device);
-    let mechs: Vec<i64> = batch.iter().map(|&i| ds.samples[i].mechanism as i64).collect();
-    let mut unique = mechs.clone();
-    unique.sort_unstable();
-    unique.dedup();
-    let local: Vec<i64> = mechs.iter().map(|m| unique.binary_search(m).unwrap_or(0) as i64).collect();
-    let local = Tensor::from_slice(&local).to_device(device);
-    let imgs = match augment {
-        Some((g, config)) => {
-            let imgs: Vec<Tensor> = unique
-                .iter()
-                .map(|&m| {
-                    let m = m as usize;
-                    let sym = g.get(&m).copied().unwrap_or(BoardSymmetry::IDENTITY);
-                    image_tensor(&sym.apply_image(&ds.images[m], config), &config.camera)
-                })
-                .collect();
-            Tensor::stack(&imgs, 0).to_device(device)
-        }
-        None => t.images.index_select(0, &Tensor::from_slice(&unique).to_device(device)),
-    };
-    let z = if grouped { net.encode_images(&imgs).0.index_select(0, &local) } else { net.encode_images(&imgs.index_select(0, &local)).0 };
-    let hidden = net.head_hidden(policy, &actions, &z);
-    let pred = net.reward_layer(&hidden);
-    let reward_loss = (pred - y).square().mean(Kind::Float);
-    let auxiliary_loss = auxiliary.map(|a| a.loss(ds, batch, augment.map(|(g, _)| g), &hidden, &z, device));
-    (reward_loss, auxiliary_loss)
+            None => t.images.index_select(0, &Tensor::from_slice(&unique).to_device(device)),
+        };
+        let mechanisms = unique.iter().map(|&m| m as usize).collect();
+        BatchInputs { policy, actions, y, mechanisms, local, imgs }
+    }
+
+    /// Images the encoder runs on for this batch: each distinct one once when grouped, one per
+    /// sample otherwise (the reference).
+    fn encodes(&self, grouped: bool) -> usize {
+        if grouped { self.imgs.size()[0] as usize } else { self.y.size()[0] as usize }
+    }
+
+    /// The reward loss, the auxiliary loss when one is set, and the seconds the encoder took.
+    fn loss(
+        &self,
+        net: &PriorNet,
+        ds: &Dataset,
+        batch: &[usize],
+        grouped: bool,
+        symmetries: Option<&BatchSymmetries>,
+        auxiliary: Option<&Auxiliary>,
+    ) -> (Tensor, Option<Tensor>, f64) {
+        let t0 = std::time::Instant::now();
+        let z = if grouped {
+            net.encode_images(&self.imgs).0.index_select(0, &self.local)
+        } else {
+            net.encode_images(&self.imgs.index_select(0, &self.local)).0
+        };
+        let encoder_s = t0.elapsed().as_secs_f64();
+        let (reward_loss, hidden) = self.reward_loss(net, &z);
+        let auxiliary_loss = auxiliary.map(|a| a.loss(ds, batch, symmetries, &hidden, &z, self.y.device()));
+        (reward_loss, auxiliary_loss, encoder_s)
+    }
+
+    /// The reward loss given each sample's embedding `z`, and the head's last hidden layer.
+    fn reward_loss(&self, net: &PriorNet, z: &Tensor) -> (Tensor, Tensor) {
+        let hidden = net.head_hidden(self.policy, &self.actions, z);
+        let pred = net.reward_layer(&hidden);
+        ((pred - &self.y).square().mean(Kind::Float), hidden)
+    }
 }
 
 /// A random symmetry for each mechanism of the batch, from the augmentation's own stream.
@@ -333,18 +407,58 @@ fn epoch_batches(
     out
 }
 
-/// Mean of per-batch MSEs over the validation mechanisms (batches of `batch_size` in order).
-fn validation_loss_with(net: &PriorNet, ds: &Dataset, t: &Tensors, first_val: usize, batch_size: usize, device: Device) -> f64 {
+/// Mean of per-batch MSEs over the validation mechanisms (batches of `batch_size` in order),
+/// and the images the encoder ran on. A batch whose images are the previous batch's (a
+/// mechanism's interactions span several batches) reuses that batch's embedding instead of
+/// encoding them again: the same input through the same network, so the same bits
+/// (`validation_reuses_embeddings_to_the_bit`); a batch spanning two mechanisms encodes both.
+fn validation_loss_with(net: &PriorNet, ds: &Dataset, t: &Tensors, first_val: usize, batch_size: usize, device: Device) -> (f64, usize) {
+    let (mut losses, mut encodes) = (vec![], 0);
+    tch::no_grad(|| {
+        for policy in [PolicyType::Prismatic, PolicyType::Revolute] {
+            let idx: Vec<usize> = t.index[policy.index()].iter().copied().filter(|&i| ds.samples[i].mechanism >= first_val).collect();
+            let mut last: Option<(Vec<usize>, Tensor)> = None;
+            for chunk in idx.chunks(batch_size.max(1)) {
+                let inputs = BatchInputs::new(ds, t, policy, chunk, device, None);
+                let z = match &last {
+                    Some((mechanisms, z)) if *mechanisms == inputs.mechanisms => z.shallow_clone(),
+                    _ => {
+                        encodes += inputs.encodes(true);
+                        let z = net.encode_images(&inputs.imgs).0;
+                        last = Some((inputs.mechanisms.clone(), z.shallow_clone()));
+                        z
+                    }
+                };
+                losses.push(inputs.reward_loss(net, &z.index_select(0, &inputs.local)).0.double_value(&[]));
+            }
+        }
+    });
+    (if losses.is_empty() { f64::NAN } else { losses.iter().sum::<f64>() / losses.len() as f64 }, encodes)
+}
+
+/// The validation loss as it is (embeddings reused) and as it was computed before (every batch
+/// through the encoder with its own images), and the images the first encoded.
+#[cfg(test)]
+pub(crate) fn validation_losses_for_test(net: &PriorNet, ds: &Dataset, config: &Config, first_val: usize) -> (f64, f64, usize) {
+    let t = tensors(ds, config, Device::Cpu);
+    let batch_size = config.training.batch_size;
+    let (once, encodes) = validation_loss_with(net, ds, &t, first_val, batch_size, Device::Cpu);
+    (once, validation_loss_per_batch(net, ds, &t, first_val, batch_size), encodes)
+}
+
+#[cfg(test)]
+fn validation_loss_per_batch(net: &PriorNet, ds: &Dataset, t: &Tensors, first_val: usize, batch_size: usize) -> f64 {
     let mut losses = vec![];
     tch::no_grad(|| {
         for policy in [PolicyType::Prismatic, PolicyType::Revolute] {
             let idx: Vec<usize> = t.index[policy.index()].iter().copied().filter(|&i| ds.samples[i].mechanism >= first_val).collect();
             for chunk in idx.chunks(batch_size.max(1)) {
-                losses.push(batch_loss(net, ds, t, policy, chunk, true, device).double_value(&[]));
+                let inputs = BatchInputs::new(ds, t, policy, chunk, Device::Cpu, None);
+                losses.push(inputs.loss(net, ds, chunk, true, None, None).0.double_value(&[]));
             }
         }
     });
-    if losses.is_empty() { f64::NAN } else { losses.iter().sum::<f64>() / losses.len() as f64 }
+    losses.iter().sum::<f64>() / losses.len() as f64
 }
 
 /// `training.device` as a libtorch device; asking for CUDA without one is an error, not a
@@ -445,15 +559,23 @@ impl<'a> Run<'a> {
         }
         let batches = epoch_batches(ds, &self.t, self.first_val, opts, &mut self.rng);
         let (mut sum, mut auxiliary_sum, mut samples) = (0.0, 0.0, 0);
+        let mut profile = EpochProfile::default();
+        let grouped = opts.batching == Batching::Grouped;
         for (policy, batch) in &batches {
-            let grouped = opts.batching == Batching::Grouped;
+            let t1 = std::time::Instant::now();
             let symmetries = match opts.augment {
                 Augment::None => None,
                 Augment::Symmetry => Some(draw_symmetries(ds, batch, config, &mut self.augment_rng)),
             };
             let augment = symmetries.as_ref().map(|g| (g, config));
-            let (loss, aux) =
-                augmented_batch_loss(&self.net, ds, &self.t, *policy, batch, grouped, device, augment, self.auxiliary.as_ref());
+            let inputs = BatchInputs::new(ds, &self.t, *policy, batch, device, augment);
+            profile.data_s += t1.elapsed().as_secs_f64();
+            profile.train_encodes += inputs.encodes(grouped);
+            let t2 = std::time::Instant::now();
+            let (loss, aux, encoder_s) = inputs.loss(&self.net, ds, batch, grouped, symmetries.as_ref(), self.auxiliary.as_ref());
+            profile.encoder_s += encoder_s;
+            profile.head_s += t2.elapsed().as_secs_f64() - encoder_s;
+            let t3 = std::time::Instant::now();
             match (aux, self.auxiliary.as_mut()) {
                 (Some(aux), Some(d)) => {
                     self.opt.zero_grad();
@@ -466,6 +588,7 @@ impl<'a> Run<'a> {
                 _ => self.opt.backward_step(&loss),
             }
             sum += loss.double_value(&[]);
+            profile.backward_s += t3.elapsed().as_secs_f64();
             samples += batch.len();
         }
         let auxiliary_loss = match self.auxiliary {
@@ -476,13 +599,19 @@ impl<'a> Run<'a> {
         if !train_loss.is_finite() {
             return Err(PriorError::Diverged { epoch });
         }
+        let t4 = std::time::Instant::now();
         let validate = epoch.is_multiple_of(opts.validate_every.max(1)) || epoch == opts.epochs;
         let validation_loss = match (validate, self.first_val < ds.mechanisms.len()) {
             (false, _) => f64::NAN,
-            (true, true) => validation_loss_with(&self.net, ds, &self.t, self.first_val, opts.batch_size, device),
+            (true, true) => {
+                let (loss, encodes) = validation_loss_with(&self.net, ds, &self.t, self.first_val, opts.batch_size, device);
+                profile.validation_encodes = encodes;
+                loss
+            }
             (true, false) => train_loss,
         };
-        Ok(EpochLog { epoch, train_loss, validation_loss, seconds: t0.elapsed().as_secs_f64(), samples, auxiliary_loss })
+        profile.validation_s = t4.elapsed().as_secs_f64();
+        Ok(EpochLog { epoch, train_loss, validation_loss, seconds: t0.elapsed().as_secs_f64(), samples, auxiliary_loss, profile })
     }
 
     /// Checkpoint selection: the weights of the epoch with the lowest validation loss so far.
