@@ -99,7 +99,10 @@ impl ExperimentConfig {
             return Err(ExperimentError::Invalid { path: shown, why: "ls, models, n and m must be non-empty / positive" });
         }
         if c.warm_start_min_epochs.is_some_and(|e| e == 0 || !c.warm_start) {
-            return Err(ExperimentError::Invalid { path: shown, why: "warm_start_min_epochs needs warm_start = true and at least 1 epoch" });
+            return Err(ExperimentError::Invalid {
+                path: shown,
+                why: "warm_start_min_epochs needs warm_start = true and at least 1 epoch",
+            });
         }
         if c.agents.contains(&AgentKind::PretrainedGp) || c.baselines.contains(&AgentKind::PretrainedGp) {
             return Err(ExperimentError::Invalid {

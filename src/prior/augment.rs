@@ -68,9 +68,14 @@ impl BoardSymmetry {
         if self.mirror { (-x, y) } else { (x, y) }
     }
 
+    #[cfg(test)]
     fn image_inverse(&self, d: (f64, f64)) -> (f64, f64) {
+        self.image_inverse_with(self.rotation.sin_cos(), d)
+    }
+
+    /// [`Self::image_inverse`] with the rotation's (sin, cos) computed once by the caller.
+    fn image_inverse_with(&self, (s, c): (f64, f64), d: (f64, f64)) -> (f64, f64) {
         let d = if self.mirror { (-d.0, d.1) } else { d };
-        let (s, c) = self.rotation.sin_cos();
         (c * d.0 + s * d.1, -s * d.0 + c * d.1)
     }
 
@@ -84,9 +89,12 @@ impl BoardSymmetry {
         let board = config.camera.flat_rgb(config.busybox.colour);
         let (w, h) = (img.width as usize, img.height as usize);
         let mut data = Vec::with_capacity(img.data.len());
+        // Once per image, not per pixel: training draws a symmetry per image and batch, and this
+        // was most of its data time (docs/results/studies/training-profile.md).
+        let sin_cos = self.rotation.sin_cos();
         for r in 0..h {
             for c in 0..w {
-                let (dc, dr) = self.image_inverse((c as f64 - frame.centre.0, r as f64 - frame.centre.1));
+                let (dc, dr) = self.image_inverse_with(sin_cos, (c as f64 - frame.centre.0, r as f64 - frame.centre.1));
                 let (sc, sr) = ((frame.centre.0 + dc).round(), (frame.centre.1 + dr).round());
                 let inside = sc >= 0.0 && sr >= 0.0 && (sc as usize) < w && (sr as usize) < h;
                 let px = if inside { img.pixel(sc as u32, sr as u32) } else { board };

@@ -456,6 +456,23 @@ mod tests {
         ds
     }
 
+    /// The image normalisation's lookup table gives every byte value of every channel the bits
+    /// of the formula it replaced.
+    #[test]
+    fn normalised_image_matches_the_formula_for_every_byte() {
+        let cam = Config::default().camera;
+        let data: Vec<u8> = (0..256u32).flat_map(|v| [v as u8, (255 - v) as u8, (v * 7 % 256) as u8]).collect();
+        let img = RgbImage { width: 16, height: 16, data };
+        let got = super::network::normalised_image(&img, &cam);
+        for i in 0..256 {
+            let px = img.pixel((i % 16) as u32, (i / 16) as u32);
+            for ch in 0..3 {
+                let want = ((px[ch] as f64 / 255.0 - cam.norm_mean[ch]) / cam.norm_std[ch]) as f32;
+                assert_eq!(got[ch * 256 + i].to_bits(), want.to_bits(), "channel {ch}, value {}", px[ch]);
+            }
+        }
+    }
+
     #[test]
     fn parameter_count_at_h16() {
         let c = Config::default();

@@ -316,12 +316,16 @@ pub fn image_tensor(img: &RgbImage, cam: &CameraConfig) -> Tensor {
 /// The values of [`image_tensor`], channel-major (3 × H × W).
 pub fn normalised_image(img: &RgbImage, cam: &CameraConfig) -> Vec<f32> {
     let (h, w) = (img.height as usize, img.width as usize);
+    // Each channel's 256 values once (the same expression, so the same bits), then a lookup
+    // per pixel: training converts an image per batch.
+    let lut: [[f32; 256]; 3] =
+        std::array::from_fn(|ch| std::array::from_fn(|v| ((v as f64 / 255.0 - cam.norm_mean[ch]) / cam.norm_std[ch]) as f32));
     let mut data = vec![0f32; 3 * h * w];
     for r in 0..h {
         for c in 0..w {
             let px = img.pixel(c as u32, r as u32);
             for ch in 0..3 {
-                data[ch * h * w + r * w + c] = ((px[ch] as f64 / 255.0 - cam.norm_mean[ch]) / cam.norm_std[ch]) as f32;
+                data[ch * h * w + r * w + c] = lut[ch][px[ch] as usize];
             }
         }
     }
