@@ -13,19 +13,21 @@ Errors of the library (a bad action, a missing prior file, a corrupt checkpoint)
 import json as _json
 
 from . import _articulate
-from ._articulate import Busybox, Renderer, GIT_HASH, __version__
-from .env import BusyboxEnv
+from ._articulate import Busybox, Renderer, GIT_HASH, SUCCESS_REGRET, TEST_SEED_START, __version__
+from .env import BusyboxEnv, config_text
 from .prior import Agent, Prior
 
-__all__ = ["Agent", "Busybox", "BusyboxEnv", "GIT_HASH", "Prior", "Renderer", "evaluate", "__version__"]
+__all__ = ["Agent", "Busybox", "BusyboxEnv", "GIT_HASH", "Prior", "Renderer", "SUCCESS_REGRET", "TEST_SEED_START", "evaluate",
+           "__version__"]
 
 
-def evaluate(domain, agent, seed_start=1_000_000, count=20, prior=None, t=None):
+def evaluate(domain, agent, seed_start=_articulate.TEST_SEED_START, count=20, prior=None, t=None, config=None):
     """Evaluates `agent` on `count` novel mechanisms from `seed_start`: exactly the object of
     ``articulate evaluate --json`` (config, per mechanism, summary). `prior`: a path (the
-    prior agents; default ``assets/priors/DOMAIN.safetensors``)."""
+    prior agents; default ``assets/priors/DOMAIN.safetensors``); `config`: what ``--config``
+    takes (a TOML path or text)."""
     path = getattr(prior, "path", prior)
-    return _json.loads(_articulate.evaluate_json(domain, agent, seed_start, count, path, t))
+    return _json.loads(_articulate.evaluate_json(domain, agent, seed_start, count, path, t, config_text(config)))
 
 
 def _register():

@@ -5,6 +5,8 @@ import numpy.typing as npt
 
 __version__: str
 GIT_HASH: str
+SUCCESS_REGRET: float
+TEST_SEED_START: int
 
 class Busybox:
     """One busybox with one mechanism, drawn from its seed exactly as the CLI draws it."""
@@ -28,6 +30,7 @@ class Renderer:
     """The offscreen renderer (bevy / wgpu)."""
     def __init__(self, config: str | None = None) -> None: ...
     def context_image(self, busybox: Busybox) -> npt.NDArray[np.uint8]: ...
+    def context_images(self, busyboxes: list[Busybox]) -> list[npt.NDArray[np.uint8]]: ...
 
 class Prior:
     def __init__(self, path: str, config: str | None = None) -> None: ...
@@ -52,6 +55,7 @@ class Agent:
     def __len__(self) -> int: ...
 
 def context_shape(config: str | None = None) -> tuple[int, int]: ...
+def success_regret(config: str | None = None) -> float: ...
 def evaluate_json(
     domain: str,
     agent: str,

@@ -10,17 +10,29 @@ from gymnasium import spaces
 
 from . import _articulate
 
-SUCCESS_REGRET = 0.05
-_RENDERER = None
+SUCCESS_REGRET = _articulate.SUCCESS_REGRET
+_RENDERERS = {}
 
 
-def _renderer():
-    """One offscreen renderer per process (a bevy app: costly to start, cheap to reuse)."""
-    global _RENDERER
-    if _RENDERER is None:
+def _renderer(config=None):
+    """One offscreen renderer per process and config (a bevy app: costly to start, cheap to reuse)."""
+    if config not in _RENDERERS:
         _private_runtime_dir()
-        _RENDERER = _articulate.Renderer()
-    return _RENDERER
+        _RENDERERS[config] = _articulate.Renderer(config)
+    return _RENDERERS[config]
+
+
+def config_text(config):
+    """``config=`` as the CLI's ``--config`` takes it: None (the reference defaults), a path to a
+    TOML file, or TOML text."""
+    if config is None:
+        return None
+    if isinstance(config, os.PathLike) or (isinstance(config, str) and "\n" not in config and os.path.isfile(config)):
+        with open(config) as f:
+            return f.read()
+    if isinstance(config, str):
+        return config
+    raise TypeError(f"config must be a path or TOML text, not {type(config).__name__}")
 
 
 def _private_runtime_dir():
@@ -35,21 +47,27 @@ class BusyboxEnv(gym.Env):
     """A busybox holding one slider or door. Observation: ``{"image": uint8 H × W × 3 context
     image (the network's input), "policy": 0 prismatic / 1 revolute}``; action: the domain's
     parameters (prismatic: pitch, q; revolute: pitch, radius, q) in a ``Box``; reward: the
-    handle's net motion (m); terminated when the regret is below 0.05; truncated after
-    `max_steps` interactions. ``reset(seed=S)`` draws mechanism S exactly as the CLI does;
-    without a seed, a novel mechanism from seed 1,000,000 + a draw of the env's generator."""
+    handle's net motion (m); terminated when the regret is below the config's
+    ``protocol.success_regret`` (0.05); truncated after `max_steps` interactions.
+    ``reset(seed=S)`` draws mechanism S exactly as the CLI does; without a seed, a novel mechanism
+    from seed 1,000,000 + a draw of the env's generator. ``config``: what ``--config`` takes (a
+    TOML path or text), e.g. ``[render] style = "realistic"`` for the realistic images."""
 
-    metadata = {"render_modes": ["rgb_array"]}
+    # One frame per interaction: the scene is at rest before each.
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 1}
 
-    def __init__(self, domain="slider", seed=None, max_steps=100, ground_truth_info=False, render_mode="rgb_array"):
+    def __init__(self, domain="slider", seed=None, max_steps=100, ground_truth_info=False, render_mode="rgb_array",
+                 config=None):
         if domain not in ("slider", "door"):
             raise ValueError(f"`{domain}` is not slider or door")
         self.domain, self.max_steps, self.ground_truth_info = domain, int(max_steps), ground_truth_info
         self.render_mode = render_mode
-        probe = _articulate.Busybox(domain, 0)
+        self.config = config_text(config)
+        self.success_regret = _articulate.success_regret(self.config)
+        probe = _articulate.Busybox(domain, 0, self.config)
         low, high = (np.asarray(b, dtype=np.float64) for b in probe.action_bounds())
         self.action_space = spaces.Box(low=low, high=high, dtype=np.float64)
-        h, w = _articulate.context_shape()
+        h, w = _articulate.context_shape(self.config)
         self.observation_space = spaces.Dict({
             "image": spaces.Box(0, 255, shape=(h, w, 3), dtype=np.uint8),
             "policy": spaces.Discrete(2),
@@ -68,8 +86,8 @@ class BusyboxEnv(gym.Env):
                 self._draw_ahead()
             _, self.busybox, self._image = self._ahead.pop(0)
         else:
-            self.busybox = _articulate.Busybox(self.domain, int(seed))
-            self._image = _renderer().context_image(self.busybox)
+            self.busybox = _articulate.Busybox(self.domain, int(seed), self.config)
+            self._image = _renderer(self.config).context_image(self.busybox)
         self._steps = 0
         return self._obs(), self._info_at_reset()
 
@@ -81,7 +99,7 @@ class BusyboxEnv(gym.Env):
             raise ValueError(f"a {self.domain} action has shape {self.action_space.shape}, not {action.shape}")
         result = self.busybox.execute([float(a) for a in action])
         self._steps += 1
-        terminated = bool(result["regret"] < SUCCESS_REGRET)
+        terminated = bool(result["regret"] < self.success_regret)
         truncated = bool(not terminated and self._steps >= self.max_steps)
         info = {"regret": result["regret"], "motion": result["net_motion"], "end": result["end"],
                 "final_joint_position": result["final_joint_position"]}
@@ -96,9 +114,10 @@ class BusyboxEnv(gym.Env):
     AHEAD = 16
 
     def _draw_ahead(self):
-        seeds = [1_000_000 + int(self.np_random.integers(0, 1_000_000)) for _ in range(self.AHEAD)]
-        boxes = [_articulate.Busybox(self.domain, s) for s in seeds]
-        self._ahead = list(zip(seeds, boxes, _renderer().context_images(boxes)))
+        start = _articulate.TEST_SEED_START
+        seeds = [start + int(self.np_random.integers(0, 1_000_000)) for _ in range(self.AHEAD)]
+        boxes = [_articulate.Busybox(self.domain, s, self.config) for s in seeds]
+        self._ahead = list(zip(seeds, boxes, _renderer(self.config).context_images(boxes)))
 
     def render(self):
         return None if self._image is None else self._image.copy()

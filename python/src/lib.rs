@@ -344,10 +344,21 @@ fn context_shape(config: Option<&str>) -> PyResult<(u32, u32)> {
     Ok((cam.crop_rows[1] - cam.crop_rows[0], cam.crop_cols[1] - cam.crop_cols[0]))
 }
 
+/// The regret below which an interaction opens the mechanism (`protocol.success_regret`).
+#[pyfunction]
+#[pyo3(signature = (config=None))]
+fn success_regret(config: Option<&str>) -> PyResult<f64> {
+    Ok(config_from(config)?.protocol.success_regret)
+}
+
 #[pymodule]
 fn _articulate(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("GIT_HASH", articulate::GIT_HASH)?;
+    // The library's constants, so that Python never copies them.
+    m.add("SUCCESS_REGRET", Config::default().protocol.success_regret)?;
+    m.add("TEST_SEED_START", articulate::mechanism::EVAL_SEED_START)?;
+    m.add_function(wrap_pyfunction!(success_regret, m)?)?;
     m.add_class::<Busybox>()?;
     m.add_class::<Renderer>()?;
     m.add_class::<Prior>()?;

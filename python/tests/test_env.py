@@ -133,3 +133,31 @@ def test_the_env_exports_the_clis_urdf(tmp_path):
     env.unwrapped.export_urdf(tmp_path / "env.urdf")
     subprocess.run([BIN, "export-urdf", "--domain", "door", "--seed", "1000003", "--out", str(tmp_path / "cli.urdf")], check=True)
     assert (tmp_path / "env.urdf").read_bytes() == (tmp_path / "cli.urdf").read_bytes()
+
+
+REALISTIC = '[render]\nstyle = "realistic"\n[protocol]\nsuccess_regret = 0.5\n'
+
+
+def test_the_env_takes_the_clis_config_as_text_or_path(tmp_path):
+    """``config=`` reaches the renderer (the realistic style) and the success rule, the same
+    from TOML text and from a file; the constants come from the library."""
+    path = tmp_path / "realistic.toml"
+    path.write_text(REALISTIC)
+    by_text, by_path, flat = (articulate.BusyboxEnv("slider", config=c) for c in (REALISTIC, str(path), None))
+    a, b, f = (env.reset(seed=1_000_003)[0]["image"] for env in (by_text, by_path, flat))
+    assert np.array_equal(a, b), "a config file and its text are the same config"
+    assert a.shape == f.shape and not np.array_equal(a, f), "the realistic style renders another image"
+    assert by_text.success_regret == 0.5 and flat.success_regret == articulate.SUCCESS_REGRET == 0.05
+    assert articulate.TEST_SEED_START == 1_000_000
+    assert "render_fps" in flat.metadata
+    with pytest.raises(ValueError, match="success_regret"):
+        articulate.BusyboxEnv("slider", config="[protocol]\nsuccess_regret = -1\n")
+
+
+def test_evaluate_takes_the_clis_config(tmp_path):
+    path = tmp_path / "short.toml"
+    path.write_text("[protocol]\nmax_interactions = 3\n")
+    want = cli("evaluate", "--domain", "door", "--agent", "gp-ucb", "--count", "3", "--config", str(path))
+    got = articulate.evaluate("door", "gp-ucb", count=3, config=path)
+    assert got["per_mechanism"] == want["per_mechanism"] and got["config"]["resolved"] == want["config"]["resolved"]
+    assert max(m["interactions"] for m in got["per_mechanism"]) <= 3
