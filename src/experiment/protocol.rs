@@ -656,7 +656,7 @@ fn add_to(totals: &mut serde_json::Map<String, serde_json::Value>, key: &str, x:
 
 /// Splits the totals into the phases (which sum to the run's work), the training's parts
 /// (`train.*`: where its seconds went) and the images the encoder ran on per phase.
-fn phase_summary(totals: serde_json::Map<String, serde_json::Value>) -> serde_json::Value {
+fn phase_summary(totals: serde_json::Map<String, serde_json::Value>) -> serde_json::Map<String, serde_json::Value> {
     let (mut phases, mut parts, mut encodes) = (serde_json::Map::new(), serde_json::Map::new(), serde_json::Map::new());
     for (k, v) in totals {
         if let Some(phase) = k.strip_suffix(":encodes") {
@@ -667,7 +667,10 @@ fn phase_summary(totals: serde_json::Map<String, serde_json::Value>) -> serde_js
             phases.insert(k, v);
         }
     }
-    serde_json::json!({"seconds_per_phase": phases, "training_seconds_by_part": parts, "encodes_per_phase": encodes})
+    [("seconds_per_phase", phases), ("training_seconds_by_part", parts), ("encodes_per_phase", encodes)]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), serde_json::Value::Object(v)))
+        .collect()
 }
 
 /// The training's timing lines: its whole seconds, then its parts summed over the epochs
@@ -780,11 +783,10 @@ pub fn write_results(exp: &ExperimentConfig, units: &[Unit], out: &Path) -> Resu
         })
         .collect();
     let (totals, unreadable) = timing_totals(out);
-    let mut results = serde_json::json!({"experiment": exp, "git_hash": crate::GIT_HASH, "counting": super::COUNTING});
-    for (k, v) in phase_summary(totals).as_object().into_iter().flatten() {
-        results[k] = v.clone();
+    let mut results = serde_json::json!({"experiment": exp, "git_hash": crate::GIT_HASH, "counting": super::COUNTING, "units": summary});
+    if let Some(fields) = results.as_object_mut() {
+        fields.extend(phase_summary(totals));
     }
-    results["units"] = serde_json::json!(summary);
     if unreadable > 0 {
         results["unreadable_timing_lines"] = serde_json::json!(unreadable);
     }

@@ -407,33 +407,45 @@ fn epoch_batches(
     out
 }
 
-/// Mean of per-batch MSEs over the validation mechanisms (batches of `batch_size` in order),
-/// and the images the encoder ran on. A batch whose images are the previous batch's (a
-/// mechanism's interactions span several batches) reuses that batch's embedding instead of
-/// encoding them again: the same input through the same network, so the same bits
+/// The validation batches: per policy type, the validation mechanisms' samples in dataset
+/// order, in chunks of `batch_size`.
+fn validation_batches(ds: &Dataset, t: &Tensors, first_val: usize, batch_size: usize) -> Vec<(PolicyType, Vec<usize>)> {
+    let mut out = vec![];
+    for policy in [PolicyType::Prismatic, PolicyType::Revolute] {
+        let idx: Vec<usize> = t.index[policy.index()].iter().copied().filter(|&i| ds.samples[i].mechanism >= first_val).collect();
+        out.extend(idx.chunks(batch_size.max(1)).map(|c| (policy, c.to_vec())));
+    }
+    out
+}
+
+fn mean_or_nan(losses: &[f64]) -> f64 {
+    if losses.is_empty() { f64::NAN } else { losses.iter().sum::<f64>() / losses.len() as f64 }
+}
+
+/// Mean of per-batch MSEs over the validation mechanisms ([`validation_batches`]), and the
+/// images the encoder ran on. A batch whose images are the previous batch's (a mechanism's
+/// interactions span several batches) reuses that batch's embedding instead of encoding them
+/// again: the same input through the same network, so the same bits
 /// (`validation_reuses_embeddings_to_the_bit`); a batch spanning two mechanisms encodes both.
 fn validation_loss_with(net: &PriorNet, ds: &Dataset, t: &Tensors, first_val: usize, batch_size: usize, device: Device) -> (f64, usize) {
     let (mut losses, mut encodes) = (vec![], 0);
+    let mut last: Option<(Vec<usize>, Tensor)> = None;
     tch::no_grad(|| {
-        for policy in [PolicyType::Prismatic, PolicyType::Revolute] {
-            let idx: Vec<usize> = t.index[policy.index()].iter().copied().filter(|&i| ds.samples[i].mechanism >= first_val).collect();
-            let mut last: Option<(Vec<usize>, Tensor)> = None;
-            for chunk in idx.chunks(batch_size.max(1)) {
-                let inputs = BatchInputs::new(ds, t, policy, chunk, device, None);
-                let z = match &last {
-                    Some((mechanisms, z)) if *mechanisms == inputs.mechanisms => z.shallow_clone(),
-                    _ => {
-                        encodes += inputs.encodes(true);
-                        let z = net.encode_images(&inputs.imgs).0;
-                        last = Some((inputs.mechanisms.clone(), z.shallow_clone()));
-                        z
-                    }
-                };
-                losses.push(inputs.reward_loss(net, &z.index_select(0, &inputs.local)).0.double_value(&[]));
-            }
+        for (policy, batch) in validation_batches(ds, t, first_val, batch_size) {
+            let inputs = BatchInputs::new(ds, t, policy, &batch, device, None);
+            let z = match &last {
+                Some((mechanisms, z)) if *mechanisms == inputs.mechanisms => z.shallow_clone(),
+                _ => {
+                    encodes += inputs.encodes(true);
+                    let z = net.encode_images(&inputs.imgs).0;
+                    last = Some((inputs.mechanisms.clone(), z.shallow_clone()));
+                    z
+                }
+            };
+            losses.push(inputs.reward_loss(net, &z.index_select(0, &inputs.local)).0.double_value(&[]));
         }
     });
-    (if losses.is_empty() { f64::NAN } else { losses.iter().sum::<f64>() / losses.len() as f64 }, encodes)
+    (mean_or_nan(&losses), encodes)
 }
 
 /// The validation loss as it is (embeddings reused) and as it was computed before (every batch
@@ -442,23 +454,17 @@ fn validation_loss_with(net: &PriorNet, ds: &Dataset, t: &Tensors, first_val: us
 pub(crate) fn validation_losses_for_test(net: &PriorNet, ds: &Dataset, config: &Config, first_val: usize) -> (f64, f64, usize) {
     let t = tensors(ds, config, Device::Cpu);
     let batch_size = config.training.batch_size;
-    let (once, encodes) = validation_loss_with(net, ds, &t, first_val, batch_size, Device::Cpu);
-    (once, validation_loss_per_batch(net, ds, &t, first_val, batch_size), encodes)
-}
-
-#[cfg(test)]
-fn validation_loss_per_batch(net: &PriorNet, ds: &Dataset, t: &Tensors, first_val: usize, batch_size: usize) -> f64 {
-    let mut losses = vec![];
-    tch::no_grad(|| {
-        for policy in [PolicyType::Prismatic, PolicyType::Revolute] {
-            let idx: Vec<usize> = t.index[policy.index()].iter().copied().filter(|&i| ds.samples[i].mechanism >= first_val).collect();
-            for chunk in idx.chunks(batch_size.max(1)) {
-                let inputs = BatchInputs::new(ds, t, policy, chunk, Device::Cpu, None);
-                losses.push(inputs.loss(net, ds, chunk, true, None, None).0.double_value(&[]));
-            }
-        }
+    let (reused, encodes) = validation_loss_with(net, ds, &t, first_val, batch_size, Device::Cpu);
+    let per_batch: Vec<f64> = tch::no_grad(|| {
+        validation_batches(ds, &t, first_val, batch_size)
+            .iter()
+            .map(|(policy, batch)| {
+                let inputs = BatchInputs::new(ds, &t, *policy, batch, Device::Cpu, None);
+                inputs.loss(net, ds, batch, true, None, None).0.double_value(&[])
+            })
+            .collect()
     });
-    losses.iter().sum::<f64>() / losses.len() as f64
+    (reused, mean_or_nan(&per_batch), encodes)
 }
 
 /// `training.device` as a libtorch device; asking for CUDA without one is an error, not a
