@@ -772,8 +772,23 @@ fn warm_start_chain_and_domain_recipes_reach_the_checkpoints() {
         assert_eq!(second.training.expect("recorded").optimum_weight, weight, "{tag}");
         assert_eq!(second.interactions, Some(3 * per_mechanism), "{tag}");
     }
+    // The pre-trained GP: a blind chain of its own (same data and recipe), and at each L the
+    // blind checkpoint with a kernel fitted across its L mechanisms.
+    for tag in ["slider-gp-ucb-model0", "door-gp-ucb-random-model0"] {
+        let blind = |l: usize| dir.join("models").join(format!("{tag}-blind-L{l}.safetensors"));
+        let (net, info) = articulate::prior::load_checkpoint(&blind(3), None, &c, tch::Device::Cpu).unwrap();
+        assert!(net.blind && net.pretrained_kernel.is_none(), "{tag}: the chain's link is the plain no-image network");
+        assert!(info.provenance.initialised_from.expect("a warm start").ends_with(&format!("{tag}-blind-L2.safetensors")));
+        let pretrained = dir.join("models").join(format!("{tag}-pretrained-gp-L3.safetensors"));
+        let (net, _) = articulate::prior::load_checkpoint(&pretrained, None, &c, tch::Device::Cpu).unwrap();
+        let k = net.pretrained_kernel.expect("the fitted kernel");
+        let dim = if tag.starts_with("slider") { 2 } else { 3 };
+        assert!(k.length_scales.len() == dim && k.signal_variance > 0.0 && k.noise_variance > 0.0, "{tag}: {k:?}");
+    }
     let results = std::fs::read_to_string(dir.join("results.csv")).unwrap();
     assert!(results.contains("door") && results.contains("gp-ucb-random"), "{results}");
+    let rows = results.lines().filter(|l| l.contains(",pretrained-gp,")).count();
+    assert_eq!(rows, 8, "two domains x two L x two mechanisms: {results}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -236,9 +236,6 @@ pub struct PretrainKernelArgs {
 
 impl PretrainKernelArgs {
     pub fn run(self, config: &Config) -> Result<()> {
-        use articulate::action::PolicyType;
-        use articulate::gp::hyper::{self, FitData, MeanModel};
-        use articulate::gp::{Kernel, PriorMean};
         let ds = Dataset::load(&self.data).with_context(|| format!("loading {}", self.data.display()))?;
         let (mut net, info) = articulate::prior::load_checkpoint(&self.prior, Some(ds.domain), config, tch::Device::Cpu)
             .with_context(|| format!("loading the prior {}", self.prior.display()))?;
@@ -248,50 +245,27 @@ impl PretrainKernelArgs {
                 self.prior.display()
             );
         }
-        let policy = PolicyType::matched(ds.domain);
-        let reference = Kernel::for_policy(policy, &config.gp);
-        let ranges: Vec<f64> = policy.bounds(&config.actions).iter().map(|b| b[1] - b[0]).collect();
-        // Per mechanism: its matched interactions' inputs and residuals under the prior.
-        let priors = ds
-            .images
-            .iter()
-            .map(|image| articulate::prior::NetworkPrior::new(&net, policy, image, config))
-            .collect::<Result<Vec<_>, _>>()?;
-        let mut tasks: Vec<(Vec<f64>, Vec<f64>)> = vec![(vec![], vec![]); ds.mechanisms.len()];
-        for s in ds.samples.iter().filter(|s| s.policy == policy) {
-            let task = &mut tasks[s.mechanism];
-            task.0.extend(&s.params);
-            task.1.push(s.net_motion - priors[s.mechanism].mean(&s.params));
-        }
-        tasks.retain(|t| !t.1.is_empty());
-        let data: Vec<FitData> = tasks
-            .iter()
-            .map(|(x, r)| FitData { x, targets: r, ranges: &ranges, seam: reference.seam, mean: MeanModel::Zero, prior: &[] })
-            .collect();
         let t0 = std::time::Instant::now();
-        let fitted = hyper::fit_shared(&data, &config.gp.fit, &reference).context("the shared kernel fit")?;
+        let fitted = articulate::experiment::pretrain::fit_shared_kernel(&ds, &net, config)?;
         let k = &fitted.kernel;
         if self.out.extension().is_none_or(|e| e != "toml") {
-            net.pretrained_kernel = Some(articulate::gp::PretrainedKernel {
-                signal_variance: k.signal_variance,
-                length_scales: k.length_scales.clone(),
-                noise_variance: k.noise_variance,
-            });
+            net.pretrained_kernel = Some(k.clone());
             articulate::prior::save_checkpoint(&net, &self.out, ds.domain, &info.provenance)
                 .with_context(|| format!("writing {}", self.out.display()))?;
             tracing::info!("wrote {} in {:.1} s: {:?}", self.out.display(), t0.elapsed().as_secs_f64(), k);
             return Ok(());
         }
-        let scales = if policy == PolicyType::Prismatic { "prismatic_length_scales" } else { "revolute_length_scales" };
+        let prismatic = articulate::action::PolicyType::matched(ds.domain) == articulate::action::PolicyType::Prismatic;
+        let scales = if prismatic { "prismatic_length_scales" } else { "revolute_length_scales" };
         let text = format!(
             "# The pre-trained GP's kernel: `articulate pretrain-kernel --data {} --prior {}`\n\
              # ({} mechanisms, {} interactions, summed marginal likelihood per point {:.4}).\n\
              [gp]\nsignal_variance = {:e}\n{scales} = {:?}\nnoise_variance = {:e}\n",
             self.data.display(),
             self.prior.display(),
-            data.len(),
-            data.iter().map(|d| d.targets.len()).sum::<usize>(),
-            -fitted.loss,
+            fitted.mechanisms,
+            fitted.interactions,
+            fitted.log_likelihood_per_point,
             k.signal_variance,
             k.length_scales,
             k.noise_variance,

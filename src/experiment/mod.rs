@@ -41,6 +41,8 @@ pub enum ExperimentError {
     Invalid { path: String, why: &'static str },
     #[error("{path}: {why}")]
     Recipe { path: String, why: String },
+    #[error("the pre-trained kernel's fit: {0}")]
+    KernelFit(#[from] crate::gp::GpError),
     #[error("merge: {0} is missing (run every shard first)")]
     MissingUnit(String),
 }
@@ -363,6 +365,7 @@ pub mod continual;
 pub mod diagnose;
 pub mod domain_recipe;
 pub mod plots;
+pub mod pretrain;
 pub mod protocol;
 
 #[cfg(test)]

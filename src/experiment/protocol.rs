@@ -104,11 +104,10 @@ impl ExperimentConfig {
                 why: "warm_start_min_epochs needs warm_start = true and at least 1 epoch",
             });
         }
-        if c.agents.contains(&AgentKind::PretrainedGp) || c.baselines.contains(&AgentKind::PretrainedGp) {
+        if c.baselines.contains(&AgentKind::PretrainedGp) {
             return Err(ExperimentError::Invalid {
                 path: shown,
-                why: "the protocol trains image priors only, which carry no pre-trained kernel: evaluate pretrained-gp with \
-                      `articulate evaluate --agent pretrained-gp --prior FILE` (train --no-image, then pretrain-kernel)",
+                why: "pretrained-gp learns its mean and kernel from each model's training data: list it in `agents`, not `baselines`",
             });
         }
         for &domain in &c.domains {
@@ -242,6 +241,14 @@ impl Layout {
     pub fn checkpoint(&self, tag: &str, l: usize) -> PathBuf {
         self.out.join("models").join(format!("{tag}-L{l}.safetensors"))
     }
+    /// The no-image twin of [`Layout::checkpoint`] (`pretrained-gp`'s mean, trained alike).
+    pub fn blind_checkpoint(&self, tag: &str, l: usize) -> PathBuf {
+        self.out.join("models").join(format!("{tag}-blind-L{l}.safetensors"))
+    }
+    /// The blind checkpoint with the kernel fitted across its L training mechanisms.
+    pub fn pretrained_prior(&self, tag: &str, l: usize) -> PathBuf {
+        self.out.join("models").join(format!("{tag}-pretrained-gp-L{l}.safetensors"))
+    }
     pub fn units(&self) -> PathBuf {
         self.out.join("units")
     }
@@ -336,23 +343,31 @@ impl Runner<'_> {
         let tag = Layout::tag(domain, strategy, model);
         let layout = self.layout.clone();
         let ckpt_of = |l: usize| layout.checkpoint(&tag, l);
+        let blind_of = |l: usize| layout.blind_checkpoint(&tag, l);
         let unit_paths = |l: usize| exp.agents.iter().map(|a| (*a, layout.prior_unit(&tag, l, *a))).collect::<Vec<_>>();
-        let all_done = exp.ls.iter().all(|&l| unit_paths(l).iter().all(|(_, p)| read_unit(p).is_some()));
-        if !all_done && !self.read_only {
+        let missing = |wanted: &dyn Fn(AgentKind) -> bool| {
+            !self.read_only && exp.ls.iter().any(|&l| unit_paths(l).iter().any(|(a, p)| wanted(*a) && read_unit(p).is_none()))
+        };
+        let (seeing, blind) = (missing(&|a| a != AgentKind::PretrainedGp), missing(&|a| a == AgentKind::PretrainedGp));
+        if seeing || blind {
             let dataset = self.dataset(domain, strategy, model, &tag, log)?;
             let config = exp.config_for(domain)?;
             let ds = TrainingData { dataset: &dataset, per_mechanism: exp.m * strategy.passes().len(), config: &config };
-            if exp.warm_start {
-                train_chain(exp, ds, &tag, model, &ckpt_of, log)?;
-            } else {
-                let mut missing: Vec<usize> = exp.ls.iter().copied().filter(|&l| !ckpt_of(l).exists()).collect();
-                missing.sort_unstable_by(|a, b| b.cmp(a));
-                train_all(exp, ds, &tag, model, &missing, &ckpt_of, log)?;
+            if seeing {
+                train_models(exp, ds, &tag, model, &ckpt_of, log)?;
+            }
+            if blind {
+                let mut config = config.clone();
+                config.network.blind = true;
+                let ds = TrainingData { config: &config, ..ds };
+                train_models(exp, ds, &format!("{tag}-blind"), model, &blind_of, log)?;
+                pretrain_kernels(exp, ds, &tag, &layout, log)?;
             }
         }
         let mut units = vec![];
         for &l in &exp.ls {
             self.evaluate_prior_agents(domain, &tag, l, &ckpt_of(l), strategy, model)?;
+            self.evaluate_pretrained_gp(domain, &tag, l, strategy, model)?;
             for (agent, path) in unit_paths(l) {
                 let unit = self.cached(&path, || {
                     let t0 = std::time::Instant::now();
@@ -421,7 +436,7 @@ impl Runner<'_> {
         model: usize,
     ) -> Result<(), ExperimentError> {
         let (exp, config) = (self.exp, &self.exp.config);
-        let family: Vec<AgentKind> = exp.agents.iter().copied().filter(|a| a.uses_prior()).collect();
+        let family: Vec<AgentKind> = exp.agents.iter().copied().filter(|&a| a.uses_prior() && a != AgentKind::PretrainedGp).collect();
         let layout = self.layout.clone();
         let path = |agent: AgentKind| layout.prior_unit(tag, l, agent);
         if self.read_only || family.iter().all(|&a| read_unit(&path(a)).is_some()) {
@@ -468,6 +483,35 @@ impl Runner<'_> {
         Ok(())
     }
 
+    /// `pretrained-gp` at one L: GP-UCB on the no-image mean and the kernel its prior file carries.
+    fn evaluate_pretrained_gp(
+        &mut self,
+        domain: MechanismKind,
+        tag: &str,
+        l: usize,
+        strategy: Strategy,
+        model: usize,
+    ) -> Result<(), ExperimentError> {
+        let (exp, config) = (self.exp, &self.exp.config);
+        let path = self.layout.prior_unit(tag, l, AgentKind::PretrainedGp);
+        if self.read_only || !exp.agents.contains(&AgentKind::PretrainedGp) || read_unit(&path).is_some() {
+            return Ok(());
+        }
+        let t0 = std::time::Instant::now();
+        let images = self.eval_images(domain)?;
+        let (net, _) = load_checkpoint(&self.layout.pretrained_prior(tag, l), Some(domain), config, tch::Device::Cpu)?;
+        let priors = super::network_priors(&net, domain, &images, config)?;
+        let agent = AgentKind::PretrainedGp;
+        let spec = EvaluateSpec { domain, agent, seed_start: exp.eval_seed_start, count: exp.n, t: None, prior: None };
+        let outcomes = evaluate(&spec, config, Some(&priors), &|_| {})?;
+        let seconds = t0.elapsed().as_secs_f64();
+        note_time_with(&self.layout.out, "evaluate-prior-agents", tag, Some(l), seconds, Some(images.len()))?;
+        let (strategy, model, l) = (Some(strategy), Some(model), Some(l));
+        let unit = Unit { domain, agent, strategy, model, l, outcomes, seconds, shared_session: false };
+        write_atomic(&path, &serde_json::to_string(&unit)?)?;
+        Ok(())
+    }
+
     /// The domain's evaluation context images, rendered once per process.
     fn eval_images(&mut self, domain: MechanismKind) -> Result<Vec<RgbImage>, ExperimentError> {
         if let Some(images) = self.eval_images.get(&domain) {
@@ -497,6 +541,54 @@ struct TrainingData<'a> {
     dataset: &'a Dataset,
     per_mechanism: usize,
     config: &'a Config,
+}
+
+/// The models of every L: the warm-start chain, or each L from scratch (those not written yet).
+fn train_models(
+    exp: &ExperimentConfig,
+    data: TrainingData<'_>,
+    tag: &str,
+    model: usize,
+    ckpt_of: &(dyn Fn(usize) -> PathBuf + Sync),
+    log: &mut dyn FnMut(&str),
+) -> Result<(), ExperimentError> {
+    if exp.warm_start {
+        return train_chain(exp, data, tag, model, ckpt_of, log);
+    }
+    let mut missing: Vec<usize> = exp.ls.iter().copied().filter(|&l| !ckpt_of(l).exists()).collect();
+    missing.sort_unstable_by(|a, b| b.cmp(a));
+    train_all(exp, data, tag, model, &missing, ckpt_of, log)
+}
+
+/// The pre-trained GP of each L: the blind checkpoint with one kernel fitted across its L
+/// training mechanisms (`pretrain::fit_shared_kernel`), written beside it.
+fn pretrain_kernels(
+    exp: &ExperimentConfig,
+    data: TrainingData<'_>,
+    tag: &str,
+    layout: &Layout,
+    log: &mut dyn FnMut(&str),
+) -> Result<(), ExperimentError> {
+    let domain = data.dataset.domain;
+    for &l in &exp.ls {
+        let out = layout.pretrained_prior(tag, l);
+        if out.exists() {
+            continue;
+        }
+        let t0 = std::time::Instant::now();
+        let (mut net, info) = load_checkpoint(&layout.blind_checkpoint(tag, l), Some(domain), data.config, tch::Device::Cpu)?;
+        let fitted = super::pretrain::fit_shared_kernel(&data.dataset.prefix(l, data.per_mechanism), &net, data.config)?;
+        net.pretrained_kernel = Some(fitted.kernel.clone());
+        crate::prior::save_checkpoint(&net, &out, domain, &info.provenance)?;
+        let seconds = t0.elapsed().as_secs_f64();
+        note_time(&exp.out_dir(), "pretrain-kernel", tag, Some(l), seconds)?;
+        let k = &fitted.kernel;
+        log(&format!(
+            "{tag} L={l}: pre-trained kernel σ_f² {:.3e}, ℓ {:.3?}, σₙ² {:.1e} in {seconds:.1} s",
+            k.signal_variance, k.length_scales, k.noise_variance
+        ));
+    }
+    Ok(())
 }
 
 /// The warm-start chain (`warm_start`): the model of each L in increasing order, each starting

@@ -218,8 +218,25 @@ impl PriorNet {
     /// normalised by log(H·W): 1 is a uniform attention map, 0 a single pixel.
     pub fn encode_images_with_entropy(&self, images: &Tensor) -> (Tensor, Tensor, Tensor) {
         let x = images.narrow(2, 1, IMAGE_ROWS - 1).narrow(3, 1, IMAGE_COLS - 1);
-        // The no-image control: the same encoder on a blank (normalised-zero) image.
+        // The no-image control: the same encoder on a blank (normalised-zero) image. Every
+        // row's embedding is the same function of the weights, so one blank image is encoded
+        // and shared by the batch (the gradient is the same sum, up to rounding order).
+        let rows = x.size()[0];
+        if self.blind && rows > 1 {
+            let (z, keypoints, entropy) = self.encode_pixels(x.narrow(0, 0, 1).zeros_like());
+            let widen = |t: Tensor| {
+                let mut shape = t.size();
+                shape[0] = rows;
+                t.expand(&shape, false)
+            };
+            return (widen(z), widen(keypoints), widen(entropy));
+        }
         let x = if self.blind { x.zeros_like() } else { x };
+        self.encode_pixels(x)
+    }
+
+    /// The encoder on the interior pixels (B × 3 × (H−1) × (W−1)).
+    fn encode_pixels(&self, x: Tensor) -> (Tensor, Tensor, Tensor) {
         let x = match self.image_pool {
             1 => x,
             k => x.avg_pool2d([k, k], [k, k], [0, 0], true, true, None::<i64>),
@@ -537,5 +554,40 @@ impl ImageHead {
             }
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A blind network encodes one blank image for the whole batch: the same embedding, and the
+    /// same loss gradient (up to rounding order) as encoding a blank image per row.
+    #[test]
+    fn a_blind_batch_shares_one_blank_encoding() {
+        let mut c = crate::config::Config::default();
+        c.network.blind = true;
+        tch::manual_seed(3);
+        let net = PriorNet::build(Device::Cpu, &Architecture::from_config(&c.network), &c.actions);
+        let images = Tensor::rand([3, 3, IMAGE_ROWS, IMAGE_COLS], (Kind::Float, Device::Cpu));
+        let actions = Tensor::rand([3, 2], (Kind::Float, Device::Cpu));
+        let per_row = |shared: bool| {
+            let z = if shared {
+                net.encode_images(&images).0
+            } else {
+                let x = images.narrow(2, 1, IMAGE_ROWS - 1).narrow(3, 1, IMAGE_COLS - 1).zeros_like();
+                net.encode_pixels(x).0
+            };
+            let loss = net.head(PolicyType::Prismatic, &actions, &z).square().sum(Kind::Float);
+            let grads = Tensor::run_backward(&[loss], &net.vs.trainable_variables(), false, false);
+            let grads: Vec<f64> = grads.iter().filter(|g| g.defined()).flat_map(|g| to_f64_vec(g).unwrap()).collect();
+            (to_f64_vec(&z).unwrap(), grads)
+        };
+        let ((z_shared, g_shared), (z_rows, g_rows)) = (per_row(true), per_row(false));
+        assert_eq!(z_shared.len(), z_rows.len(), "one embedding per row");
+        assert!(!g_rows.is_empty() && g_shared.len() == g_rows.len(), "the encoder has gradients");
+        assert!(z_shared.iter().zip(&z_rows).all(|(a, b)| (a - b).abs() < 1e-6), "the same embedding");
+        let scale = g_rows.iter().fold(0.0f64, |m, g| m.max(g.abs()));
+        assert!(g_shared.iter().zip(&g_rows).all(|(a, b)| (a - b).abs() <= 1e-5 * scale), "the same gradient");
     }
 }
