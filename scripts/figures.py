@@ -488,6 +488,34 @@ def image_pairs(reference, randomised, out, name="randomised-images", per_domain
     save(fig, out, name, dpi=200)
 
 
+def contact_sheet(folders, out, name, before=None):
+    """Every image of `articulate render --count` folders with its least colour contrast (ΔE*ab,
+    from the folder's contrast.csv); with `before` (folders of the same seeds rendered without
+    the floor) each title also gives the contrast the image had there, and redrawn images are
+    marked."""
+    from matplotlib.image import imread
+    def rows(folder):
+        with open(os.path.join(folder, "contrast.csv")) as f:
+            return {r["file"]: r for r in csv.DictReader(f)}
+    cells = [(folder, r) for folder in folders for r in rows(folder).values()]
+    old = {}
+    for folder in before or []:
+        old.update(rows(folder))
+    cols = 8
+    fig, axes = plt.subplots(math.ceil(len(cells) / cols), cols, figsize=(cols * 1.25, math.ceil(len(cells) / cols) * 1.55))
+    for ax in axes.flat:
+        ax.axis("off")
+    for ax, (folder, r) in zip(axes.flat, cells):
+        ax.imshow(imread(os.path.join(folder, r["file"])), interpolation="nearest")
+        title = f"{r['kind']} {r['seed']}\nΔE {float(r['delta_e']):.0f}"
+        if r["file"] in old:
+            was = float(old[r["file"]]["delta_e"])
+            title += f" (was {was:.0f})" if abs(was - float(r["delta_e"])) > 0.01 else ""
+        ax.set_title(title, fontsize=6)
+    fig.tight_layout(pad=0.3)
+    save(fig, out, name, dpi=200)
+
+
 FITTED_TIERS = [("best", "best"), ("paper-plus-L100", "paper-plus\nL = 100"), ("faithful-L100", "faithful\nL = 100"),
                 ("realistic-L100", "realistic\nL = 100")]
 FITTED_AGENTS = [("cpp", "CPP (reference)", "sky"), ("cpp-fitted", "cpp-fitted", "orange"),
@@ -640,6 +668,11 @@ def main():
     r.add_argument("reference", help="folder of articulate render --count (reference style)")
     r.add_argument("randomised", help="the same seeds rendered with [render] randomise")
     r.add_argument("--out", default="docs/results/figures")
+    k = sub.add_parser("contact", help="render --count folders as one sheet, each image with its colour contrast")
+    k.add_argument("folders", nargs="+")
+    k.add_argument("--before", nargs="*", default=None, help="the same seeds without the contrast floor")
+    k.add_argument("--name", default="randomised-visible")
+    k.add_argument("--out", default="docs/results/figures")
     f = sub.add_parser("fitted", help="the shipped prior tiers under each agent against the fitted GP (fitted-gp.md)")
     f.add_argument("--runs", default="docs/results/runs/fitted-gp-portable")
     f.add_argument("--out", default="docs/results/figures")
@@ -681,6 +714,8 @@ def main():
         coverage(args.domain, args.stream, args.collect_log, args.count)
     elif args.what == "fitted":
         fitted(args.runs, args.out)
+    elif args.what == "contact":
+        contact_sheet(args.folders, args.out, args.name, args.before)
     elif args.what == "images":
         image_pairs(args.reference, args.randomised, args.out)
     elif args.what == "scaling":

@@ -5,6 +5,7 @@ use articulate::action::{Action, PolicyType, parse_action_list};
 use articulate::config::Config;
 use articulate::mechanism::{Mechanism, MechanismKind, rng_for, streams};
 use articulate::render::ContextRenderer;
+use articulate::render::look::Look;
 use articulate::sim;
 use clap::Args;
 use std::path::PathBuf;
@@ -77,17 +78,38 @@ impl RenderArgs {
             let m = Mechanism::from_seed(domain, seed, config);
             let img = if self.full { renderer.render_full(&m)? } else { renderer.render_context(&m)? };
             img.save_png(&out)?;
-            tracing::info!("wrote {} ({}×{}, {} style)", out.display(), img.width, img.height, config.render.style.name());
+            let contrast = Look::of(&m, config).contrast(domain);
+            tracing::info!(
+                "wrote {} ({}×{}, {} style, least colour contrast ΔE {contrast:.1})",
+                out.display(),
+                img.width,
+                img.height,
+                config.render.style.name()
+            );
             return Ok(());
         };
         let end = seed.checked_add(count).with_context(|| format!("--seed {seed} --count {count} runs past the last seed"))?;
         let mechs: Vec<Mechanism> = (seed..end).map(|s| Mechanism::from_seed(domain, s, config)).collect();
         let images = if self.full { renderer.render_full_batch(&mechs)? } else { renderer.render_context_batch(&mechs)? };
         std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+        let mut csv = String::from("file,seed,kind,least_pair,delta_e\n");
         for (m, img) in mechs.iter().zip(&images) {
-            img.save_png(&out.join(format!("{domain}-{}.png", m.seed)))?;
+            let file = format!("{domain}-{}.png", m.seed);
+            img.save_png(&out.join(&file))?;
+            let look = Look::of(m, config);
+            let (a, b, least) = look
+                .pair_contrasts()
+                .filter(|(a, _, _)| a.belongs_to(domain))
+                .min_by(|x, y| x.2.total_cmp(&y.2))
+                .context("every kind has visible pairs")?;
+            csv += &format!("{file},{},{domain},{a:?}-{b:?},{least:.2}\n", m.seed);
         }
-        tracing::info!("wrote {count} images to {} ({} style)", out.display(), config.render.style.name());
+        articulate::fsutil::write_atomic(&out.join("contrast.csv"), csv).context("writing contrast.csv")?;
+        tracing::info!(
+            "wrote {count} images and contrast.csv (each image's least colour contrast, ΔE*ab) to {} ({} style)",
+            out.display(),
+            config.render.style.name()
+        );
         Ok(())
     }
 }

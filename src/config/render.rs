@@ -74,6 +74,18 @@ pub struct Randomise {
     pub background: bool,
     /// How many static distractor objects sit on the board, [min, max].
     pub distractors: [u32; 2],
+    /// Visible by construction (#34): the least CIE76 colour difference ΔE*ab (CIELAB, D65) of
+    /// the drawn base colours between each moving part and the board and between a handle and
+    /// what is behind it (`look::VISIBLE_PAIRS`, every kind's pairs on every look, so colours
+    /// stay kind-free); a colour below it is drawn again. 0: no floor, the looks before #34.
+    pub min_delta_e: f64,
+}
+
+impl Randomise {
+    /// The ranges of #28 exactly: no contrast floor (checkpoints from before #34 were drawn so).
+    pub fn without_contrast_floor() -> Self {
+        Self { min_delta_e: 0.0, ..Self::default() }
+    }
 }
 
 impl Default for Randomise {
@@ -90,6 +102,7 @@ impl Default for Randomise {
             colours: true,
             background: true,
             distractors: [0, 2],
+            min_delta_e: 25.0,
         }
     }
 }
@@ -102,6 +115,9 @@ impl RenderConfig {
             (RenderStyle::Reference, _) => "reference".into(),
             (RenderStyle::Realistic, None) => "realistic".into(),
             (RenderStyle::Realistic, Some(r)) if *r == Randomise::default() => "realistic-randomised".into(),
+            (RenderStyle::Realistic, Some(r)) if *r == Randomise::without_contrast_floor() => {
+                "realistic-randomised-no-contrast-floor".into()
+            }
             (RenderStyle::Realistic, Some(_)) => "realistic-randomised-custom".into(),
         }
     }
@@ -146,6 +162,9 @@ impl RenderConfig {
         }
         if !(r.camera_turn_deg.is_finite() && (0.0..=10.0).contains(&r.camera_turn_deg)) {
             return Err(invalid("render.randomise.camera_turn_deg", r.camera_turn_deg, "must be 0 … 10 degrees"));
+        }
+        if !(r.min_delta_e.is_finite() && (0.0..=50.0).contains(&r.min_delta_e)) {
+            return Err(invalid("render.randomise.min_delta_e", r.min_delta_e, "must be 0 … 50 (CIE76 ΔE*ab; 0: no floor)"));
         }
         if r.distractors[0] > r.distractors[1] || r.distractors[1] > 4 {
             return Err(invalid("render.randomise.distractors", format!("{:?}", r.distractors), "must be [min, max] with min ≤ max ≤ 4"));

@@ -141,9 +141,20 @@ impl Provenance {
             best_validation_mse: all.get(Self::BEST_MSE).map(|t| t.parse::<f64>().map_err(|_| bad(Self::BEST_MSE))).transpose()?,
             git_hash: all.get(Self::GIT_HASH).cloned(),
             initialised_from: all.get(Self::INITIALISED_FROM).cloned(),
-            render: optional(all, p, Self::RENDER)?,
+            render: Self::read_render(all, p)?,
             host: optional(all, p, Self::HOST)?,
         })
+    }
+
+    /// The render section; a randomised one written before #34 has no `min_delta_e` and was
+    /// drawn without a contrast floor (not the floor today's default would read into it).
+    fn read_render(all: &HashMap<String, String>, p: &str) -> Result<Option<crate::config::RenderConfig>, PriorError> {
+        let Some(mut v) = optional::<serde_json::Value>(all, p, Self::RENDER)? else { return Ok(None) };
+        if let Some(r) = v.get_mut("randomise").and_then(|r| r.as_object_mut()) {
+            r.entry("min_delta_e").or_insert(serde_json::json!(0.0));
+        }
+        let bad = || -> PriorError { StoreError::Metadata { path: p.into(), key: Self::RENDER.into() }.into() };
+        serde_json::from_value(v).map(Some).map_err(|_| bad())
     }
 
     /// Checkpoints written before `TrainOptions` was folded into the config (the shipped priors
@@ -645,6 +656,17 @@ mod tests {
         let legacy = Provenance::default();
         assert_eq!(legacy.render_for(&RenderConfig::default()), RenderConfig::default(), "before #28: the reference");
         assert_eq!(legacy.trained_render().label(), "reference");
+    }
+
+    /// The shipped realistic priors were drawn before the contrast floor (#34): their checkpoints
+    /// read back as such, so they are shown and evaluated on the images they were trained on.
+    #[test]
+    fn a_randomised_checkpoint_from_before_the_floor_reads_without_it() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/priors/realistic-L100/slider.safetensors");
+        let (_, info) = load_checkpoint(&path, None, &Config::default(), Device::Cpu).unwrap();
+        let render = info.provenance.trained_render();
+        assert_eq!(render.randomise, Some(crate::config::Randomise::without_contrast_floor()));
+        assert_eq!(render.label(), "realistic-randomised-no-contrast-floor");
     }
 
     #[test]

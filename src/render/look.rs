@@ -5,7 +5,7 @@
 
 use super::scene::{Role, Shape};
 use crate::config::{Config, Randomise};
-use crate::mechanism::{BoardBox, Mechanism, geometry, rng_for};
+use crate::mechanism::{BoardBox, Mechanism, MechanismKind, geometry, rng_for};
 use bevy::math::{DQuat, DVec3};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -145,8 +145,8 @@ impl Look {
         let (eye, rotation) = jittered_pose(config, r, &mut rng);
         let mut look = Look { eye, rotation, light, ambient, ..fixed };
         if r.colours {
-            for (role, s) in look.surfaces.iter_mut() {
-                *s = random_surface(&mut rng, *role);
+            for k in 0..look.surfaces.len() {
+                look.surfaces[k].1 = visible_surface(&mut rng, look.surfaces[k].0, &look.surfaces[..k], r.min_delta_e);
             }
         }
         if r.background {
@@ -225,6 +225,79 @@ pub fn hsv(h: f64, s: f64, v: f64) -> [f64; 3] {
         4 => [t, p, v],
         _ => [v, p, q],
     }
+}
+
+/// The colour pairs a person needs to tell apart to see the mechanism and its handle: the
+/// slider's track (its axis) and handle against the board, the handle against the track; the
+/// door's plate against the board, its handle against the plate and the board. Every look
+/// keeps every pair (whatever its kind), so the floor gives the kind away no more than the
+/// colours do. Each role's partners come before it in the look's order of roles.
+pub const VISIBLE_PAIRS: [(Role, Role); 6] = [
+    (Role::Track, Role::Board),
+    (Role::SliderHandle, Role::Track),
+    (Role::SliderHandle, Role::Board),
+    (Role::DoorPlate, Role::Board),
+    (Role::DoorHandle, Role::DoorPlate),
+    (Role::DoorHandle, Role::Board),
+];
+
+/// Draws past this many tries keep the best so far (never reached at the floors validation allows:
+/// the floor test draws 1,000 looks).
+const MAX_DRAWS: usize = 256;
+
+impl Look {
+    /// The least ΔE*ab over the pairs that show `kind`'s mechanism (its track or plate against
+    /// the board, its handle against what is behind it): how visible this look leaves it.
+    pub fn contrast(&self, kind: MechanismKind) -> f64 {
+        self.pair_contrasts().filter(|(a, _, _)| a.belongs_to(kind)).map(|(_, _, e)| e).fold(f64::INFINITY, f64::min)
+    }
+
+    /// Every pair of [`VISIBLE_PAIRS`] with its ΔE*ab.
+    pub fn pair_contrasts(&self) -> impl Iterator<Item = (Role, Role, f64)> + '_ {
+        VISIBLE_PAIRS.iter().map(|&(a, b)| (a, b, delta_e(self.surface(a).colour, self.surface(b).colour)))
+    }
+}
+
+/// `role`'s surface, drawn again until its colour is `min_delta_e` from each partner already
+/// drawn (`drawn`); at 0 the first draw, as before the floor existed.
+fn visible_surface(rng: &mut ChaCha8Rng, role: Role, drawn: &[(Role, Surface)], min_delta_e: f64) -> Surface {
+    let partners: Vec<[f64; 3]> = VISIBLE_PAIRS
+        .iter()
+        .filter(|(a, _)| *a == role)
+        .filter_map(|(_, b)| drawn.iter().find(|(r, _)| r == b).map(|(_, s)| s.colour))
+        .collect();
+    let least = |s: &Surface| partners.iter().map(|&p| delta_e(s.colour, p)).fold(f64::INFINITY, f64::min);
+    let mut best = random_surface(rng, role);
+    for _ in 1..MAX_DRAWS {
+        if least(&best) >= min_delta_e {
+            break;
+        }
+        let next = random_surface(rng, role);
+        if least(&next) > least(&best) {
+            best = next;
+        }
+    }
+    best
+}
+
+/// CIE76 colour difference ΔE*ab of two sRGB colours in [0, 1] (CIELAB, D65 white): about 2.3
+/// is just noticeable, 25 a plainly different colour; black to white is 100.
+pub fn delta_e(a: [f64; 3], b: [f64; 3]) -> f64 {
+    let (p, q) = (lab(a), lab(b));
+    ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
+}
+
+/// sRGB (gamma-encoded, [0, 1]) to CIELAB under D65 (the white point as the matrix's row sums,
+/// so sRGB white is exactly neutral).
+pub fn lab(c: [f64; 3]) -> [f64; 3] {
+    let lin = c.map(|v| if v <= 0.04045 { v / 12.92 } else { ((v + 0.055) / 1.055).powf(2.4) });
+    let xyz = [
+        (0.4124 * lin[0] + 0.3576 * lin[1] + 0.1805 * lin[2]) / 0.9505,
+        0.2126 * lin[0] + 0.7152 * lin[1] + 0.0722 * lin[2],
+        (0.0193 * lin[0] + 0.1192 * lin[1] + 0.9505 * lin[2]) / 1.089,
+    ];
+    let f = xyz.map(|t| if t > 216.0 / 24389.0 { t.cbrt() } else { (24389.0 / 27.0 * t + 16.0) / 116.0 });
+    [116.0 * f[1] - 16.0, 500.0 * (f[0] - f[1]), 200.0 * (f[1] - f[2])]
 }
 
 /// A surface drawn with no regard to the mechanism's kind: the board and base are wood or
@@ -308,6 +381,56 @@ mod tests {
         for k in 0..3 {
             assert!((s[k] - d[k]).abs() < 0.06, "channel {k}: slider handles {s:?}, door handles {d:?}");
         }
+    }
+
+    /// A digest of the looks of 40 mechanisms, for checking that a change draws the same ones.
+    fn digest_of_looks(c: &Config) -> u64 {
+        let text: String = (0..20u64)
+            .flat_map(|s| {
+                [MechanismKind::Slider, MechanismKind::Door].map(|k| format!("{:?}", Look::of(&Mechanism::from_seed(k, s, c), c)))
+            })
+            .collect();
+        text.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
+    }
+
+    /// At `min_delta_e = 0` every look is the one drawn before the floor existed (the digest
+    /// of 40 looks at commit 46ea0fd), so the priors trained then keep their images.
+    #[test]
+    fn without_the_floor_the_looks_are_those_of_before() {
+        let mut c = randomised();
+        c.render.randomise = Some(Randomise::without_contrast_floor());
+        assert_eq!(digest_of_looks(&c), 18_147_508_233_160_402_012);
+        assert_ne!(digest_of_looks(&randomised()), 18_147_508_233_160_402_012, "the floor redraws some colours");
+    }
+
+    /// Visible by construction: 0 of 1,000 randomised looks (500 per kind) has a pair of
+    /// `VISIBLE_PAIRS` below the floor; without it a third (332) have their own kind's pairs below it.
+    #[test]
+    fn every_randomised_look_keeps_its_mechanism_visible() {
+        let c = randomised();
+        let floor = c.render.randomise.as_ref().unwrap().min_delta_e;
+        let mut without = randomised();
+        without.render.randomise = Some(Randomise::without_contrast_floor());
+        let (mut below, mut below_before) = (0, 0);
+        for seed in 1_000_000..1_000_500 {
+            for kind in [MechanismKind::Slider, MechanismKind::Door] {
+                let m = Mechanism::from_seed(kind, seed, &c);
+                below += Look::of(&m, &c).pair_contrasts().any(|(_, _, e)| e < floor) as usize;
+                below_before += (Look::of(&m, &without).contrast(kind) < floor) as usize;
+            }
+        }
+        assert_eq!(below, 0, "looks with an invisible pair");
+        assert!(below_before > 250, "the floor matters: {below_before} of 1,000 below it without it");
+    }
+
+    #[test]
+    fn delta_e_matches_cielab() {
+        let white = lab([1.0; 3]);
+        assert!((white[0] - 100.0).abs() < 1e-9 && white[1].abs() < 1e-9 && white[2].abs() < 1e-9, "{white:?}");
+        assert!((delta_e([0.0; 3], [1.0; 3]) - 100.0).abs() < 1e-3);
+        // sRGB red in CIELAB (D65): (53.24, 80.09, 67.20).
+        let red = lab([1.0, 0.0, 0.0]);
+        assert!((red[0] - 53.24).abs() < 0.05 && (red[1] - 80.09).abs() < 0.1 && (red[2] - 67.20).abs() < 0.1, "{red:?}");
     }
 
     #[test]

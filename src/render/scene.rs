@@ -24,6 +24,16 @@ pub enum Role {
 }
 
 impl Role {
+    /// Whether a mechanism of `kind` has this part (the board and base: every one).
+    pub fn belongs_to(self, kind: crate::mechanism::MechanismKind) -> bool {
+        use crate::mechanism::MechanismKind;
+        match self {
+            Role::Board | Role::Base => true,
+            Role::Track | Role::SliderHandle => kind == MechanismKind::Slider,
+            Role::DoorPlate | Role::DoorHandle => kind == MechanismKind::Door,
+        }
+    }
+
     /// Material colour (RGB in [0, 1]) from the config.
     pub fn colour(self, config: &Config) -> [f64; 3] {
         match self {
