@@ -595,6 +595,14 @@ pub struct TrainingConfig {
     /// A door option: a slider opens either way along its track, so its best observed action's
     /// sign is arbitrary and the loss only disturbs the embedding (docs/results/studies/slider-scaling.md).
     pub optimum_weight: f64,
+    /// Named improvement (0 = off, the reference): each training image is shifted by up to this
+    /// many pixels in x and y (edges replicated; DrQ's random shift), after its board symmetry,
+    /// its actions unchanged (`prior::image_jitter`).
+    pub shift_px: u32,
+    /// Named improvement (0 = off, the reference): colour jitter (RAD's) of each training image,
+    /// per channel a gain in [1 − j, 1 + j] and an offset in [−j, j] (in units of the
+    /// normalised image's channel spread).
+    pub colour_jitter: f64,
 }
 
 /// `training.batching`.
@@ -635,6 +643,8 @@ impl Default for TrainingConfig {
             device: ComputeDevice::Auto,
             displacement_weight: 0.0,
             optimum_weight: 0.0,
+            shift_px: 0,
+            colour_jitter: 0.0,
         }
     }
 }
@@ -927,6 +937,12 @@ impl TrainingConfig {
             if !(w.is_finite() && w >= 0.0) {
                 return Err(invalid(field, w, "must be a finite number ≥ 0 (0: off)"));
             }
+        }
+        if self.shift_px > 8 {
+            return Err(invalid("training.shift_px", self.shift_px, "must be 0 … 8 pixels (0: off)"));
+        }
+        if !(self.colour_jitter.is_finite() && (0.0..=0.5).contains(&self.colour_jitter)) {
+            return Err(invalid("training.colour_jitter", self.colour_jitter, "must be 0 … 0.5 (0: off)"));
         }
         if self.displacement_weight > 0.0 && self.optimum_weight > 0.0 {
             return Err(invalid(

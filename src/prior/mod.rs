@@ -10,6 +10,7 @@ pub mod dataset;
 pub mod encoder;
 pub mod ensemble;
 pub mod features;
+pub mod image_jitter;
 pub mod manifest;
 pub mod network;
 pub mod store;

@@ -9,6 +9,7 @@
 use super::PriorError;
 use super::augment::{Augment, BoardSymmetry};
 use super::dataset::Dataset;
+use super::image_jitter::ImageJitter;
 use super::network::{PriorNet, image_tensor};
 use crate::action::PolicyType;
 use crate::config::{ComputeDevice, Config, Schedule, TrainingConfig};
@@ -518,6 +519,8 @@ struct Run<'a> {
     auxiliary: Option<Auxiliary>,
     rng: ChaCha8Rng,
     augment_rng: ChaCha8Rng,
+    /// `training.shift_px` / `colour_jitter`, with a stream of its own (off: never drawn).
+    jitter: Option<(ImageJitter, ChaCha8Rng)>,
     t: Tensors,
     /// Mechanisms `first_val..` are the validation split (none when it would be all of them).
     first_val: usize,
@@ -535,6 +538,7 @@ impl<'a> Run<'a> {
         let rng = ChaCha8Rng::seed_from_u64(opts.seed);
         // Its own stream, so that `augment = none` draws exactly the batches it always drew.
         let augment_rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0xA06_0E47);
+        let jitter = ImageJitter::of(opts).map(|j| (j, ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5817_F7ED)));
         let (mut net, mut best) = initial_networks(config, device);
         if config.network.normalise_actions {
             net.set_action_normalisation(&config.actions);
@@ -549,7 +553,7 @@ impl<'a> Run<'a> {
         let n_val = ((l as f64) * opts.validation_fraction).round() as usize;
         let first_val = l - n_val.min(l.saturating_sub(1));
         let t = tensors(ds, config, device);
-        Ok(Run { ds, config, device, net, best, best_loss: f64::INFINITY, opt, auxiliary, rng, augment_rng, t, first_val })
+        Ok(Run { ds, config, device, net, best, best_loss: f64::INFINITY, opt, auxiliary, rng, augment_rng, jitter, t, first_val })
     }
 
     /// One pass over the training batches, then the validation loss when it is due.
@@ -574,7 +578,10 @@ impl<'a> Run<'a> {
                 Augment::Symmetry => Some(draw_symmetries(ds, batch, config, &mut self.augment_rng)),
             };
             let augment = symmetries.as_ref().map(|g| (g, config));
-            let inputs = BatchInputs::new(ds, &self.t, *policy, batch, device, augment);
+            let mut inputs = BatchInputs::new(ds, &self.t, *policy, batch, device, augment);
+            if let Some((j, rng)) = self.jitter.as_mut() {
+                inputs.imgs = j.apply(&inputs.imgs, rng);
+            }
             profile.data_s += t1.elapsed().as_secs_f64();
             profile.train_encodes += inputs.encodes(grouped);
             let t2 = std::time::Instant::now();
