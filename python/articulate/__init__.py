@@ -6,19 +6,22 @@ the Rust library — the same simulator, renderer, GP-UCB and network, no second
     obs, info = env.reset(seed=1_000_003)          # the CLI's mechanism 1,000,003
     obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
 
-Errors of the library (a bad action, a missing prior file, a corrupt checkpoint) raise
-``ValueError`` with articulate's message.
+Errors of the library raise ``articulate.Error`` (a ``ValueError``) with articulate's message;
+its subclasses say which kind: ``ConfigError`` (a bad config, domain or agent name),
+``PriorError`` (a missing, corrupt or mismatched prior file) and ``InputError`` (an action,
+reward, image or count of the wrong shape or value).
 """
 
 import json as _json
 
 from . import _articulate
-from ._articulate import Busybox, Renderer, GIT_HASH, SUCCESS_REGRET, TEST_SEED_START, __version__
+from ._articulate import (Busybox, ConfigError, Error, InputError, PriorError, Renderer, GIT_HASH, SUCCESS_REGRET,
+                          TEST_SEED_START, __version__)
 from .env import BusyboxEnv, config_text
 from .prior import Agent, Prior
 
-__all__ = ["Agent", "Busybox", "BusyboxEnv", "GIT_HASH", "Prior", "Renderer", "SUCCESS_REGRET", "TEST_SEED_START", "evaluate",
-           "__version__"]
+__all__ = ["Agent", "Busybox", "BusyboxEnv", "ConfigError", "Error", "GIT_HASH", "InputError", "Prior", "PriorError", "Renderer",
+           "SUCCESS_REGRET", "TEST_SEED_START", "evaluate", "__version__"]
 
 
 def evaluate(domain, agent, seed_start=_articulate.TEST_SEED_START, count=20, prior=None, t=None, config=None):

@@ -8,6 +8,18 @@ GIT_HASH: str
 SUCCESS_REGRET: float
 TEST_SEED_START: int
 
+class Error(ValueError):
+    """An error of the articulate library, with its message (a ValueError, as every error was before)."""
+
+class ConfigError(Error):
+    """A bad config (TOML text or path), domain or agent name."""
+
+class PriorError(Error):
+    """A prior file that is missing, corrupt or does not fit the mechanism or agent."""
+
+class InputError(Error):
+    """An action, reward, image or count of the wrong shape or value."""
+
 class Busybox:
     """One busybox with one mechanism, drawn from its seed exactly as the CLI draws it."""
     def __init__(self, domain: str, seed: int, config: str | None = None) -> None: ...

@@ -51,22 +51,29 @@ class BusyboxEnv(gym.Env):
     ``protocol.success_regret`` (0.05); truncated after `max_steps` interactions.
     ``reset(seed=S)`` draws mechanism S exactly as the CLI does; without a seed, a novel mechanism
     from seed 1,000,000 + a draw of the env's generator. ``config``: what ``--config`` takes (a
-    TOML path or text), e.g. ``[render] style = "realistic"`` for the realistic images."""
+    TOML path or text), e.g. ``[render] style = "realistic"`` for the realistic images.
+    ``normalize_actions=True``: the action space is [-1, 1] per parameter, mapped affinely onto
+    the action bounds (``action_bounds``) before execution, as Gymnasium's ``check_env`` and
+    most RL libraries expect; ``info["action"]`` holds the executed parameters."""
 
     # One frame per interaction: the scene is at rest before each.
     metadata = {"render_modes": ["rgb_array"], "render_fps": 1}
 
     def __init__(self, domain="slider", seed=None, max_steps=100, ground_truth_info=False, render_mode="rgb_array",
-                 config=None):
+                 config=None, normalize_actions=False):
         if domain not in ("slider", "door"):
-            raise ValueError(f"`{domain}` is not slider or door")
+            raise _articulate.ConfigError(f"`{domain}` is not slider or door")
         self.domain, self.max_steps, self.ground_truth_info = domain, int(max_steps), ground_truth_info
         self.render_mode = render_mode
         self.config = config_text(config)
         self.success_regret = _articulate.success_regret(self.config)
         probe = _articulate.Busybox(domain, 0, self.config)
         low, high = (np.asarray(b, dtype=np.float64) for b in probe.action_bounds())
-        self.action_space = spaces.Box(low=low, high=high, dtype=np.float64)
+        self.action_bounds, self.normalize_actions = (low, high), bool(normalize_actions)
+        if self.normalize_actions:
+            self.action_space = spaces.Box(low=-1.0, high=1.0, shape=low.shape, dtype=np.float64)
+        else:
+            self.action_space = spaces.Box(low=low, high=high, dtype=np.float64)
         h, w = _articulate.context_shape(self.config)
         self.observation_space = spaces.Dict({
             "image": spaces.Box(0, 255, shape=(h, w, 3), dtype=np.uint8),
@@ -93,16 +100,21 @@ class BusyboxEnv(gym.Env):
 
     def step(self, action):
         if self.busybox is None:
-            raise ValueError("call reset() before step()")
+            raise _articulate.Error("call reset() before step()")
         action = np.asarray(action, dtype=np.float64)
         if action.shape != self.action_space.shape:
-            raise ValueError(f"a {self.domain} action has shape {self.action_space.shape}, not {action.shape}")
+            raise _articulate.InputError(f"a {self.domain} action has shape {self.action_space.shape}, not {action.shape}")
+        if self.normalize_actions:
+            if not np.all(np.isfinite(action)) or np.any(np.abs(action) > 1.0):
+                raise _articulate.InputError(f"a normalised action lies in [-1, 1], not {action.tolist()}")
+            low, high = self.action_bounds
+            action = low + (action + 1.0) * 0.5 * (high - low)
         result = self.busybox.execute([float(a) for a in action])
         self._steps += 1
         terminated = bool(result["regret"] < self.success_regret)
         truncated = bool(not terminated and self._steps >= self.max_steps)
         info = {"regret": result["regret"], "motion": result["net_motion"], "end": result["end"],
-                "final_joint_position": result["final_joint_position"]}
+                "final_joint_position": result["final_joint_position"], "action": action}
         if self.ground_truth_info:
             info["ground_truth"] = np.asarray(self.busybox.ground_truth())
         # The scene is at rest again before every interaction: the same image, as a copy
@@ -125,7 +137,7 @@ class BusyboxEnv(gym.Env):
     def export_urdf(self, path):
         """Writes the current busybox as URDF (PyBullet, MuJoCo; a link named ``handle``)."""
         if self.busybox is None:
-            raise ValueError("call reset() before export_urdf()")
+            raise _articulate.Error("call reset() before export_urdf()")
         with open(path, "w") as f:
             f.write(self.busybox.urdf())
 

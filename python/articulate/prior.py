@@ -50,7 +50,7 @@ class Agent:
         image = getattr(env, "_image", None)  # an env after reset has rendered it already
         busybox = getattr(env, "busybox", busybox)
         if busybox is None:
-            raise ValueError("the env has no busybox yet: call env.reset() first")
+            raise _articulate.Error("the env has no busybox yet: call env.reset() first")
         if self.prior is not None and image is None:
             from .env import _renderer
 
@@ -70,5 +70,5 @@ class Agent:
 
     def _session(self):
         if self._native is None:
-            raise ValueError("the agent has no busybox yet: Agent(kind, busybox) or agent.reset(busybox)")
+            raise _articulate.Error("the agent has no busybox yet: Agent(kind, busybox) or agent.reset(busybox)")
         return self._native

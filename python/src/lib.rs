@@ -1,7 +1,8 @@
 //! `articulate` for Python: the library's own mechanisms, simulator, renderer, agents and prior
 //! behind a thin PyO3 layer — no second implementation. The Gymnasium environment and the
 //! friendly names are pure Python on top (`python/articulate/`). Every error of the library
-//! reaches Python as a `ValueError` carrying articulate's message, never a crash.
+//! reaches Python as an `articulate.Error` (a `ValueError`; `ConfigError`, `PriorError` and
+//! `InputError` say which kind) carrying articulate's message, never a crash.
 
 use articulate::action::{Action, PolicyType};
 use articulate::agent::{AgentKind, Session};
@@ -17,24 +18,43 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use std::sync::Arc;
 
-fn value_error(e: impl std::fmt::Display) -> PyErr {
-    PyValueError::new_err(e.to_string())
+pyo3::create_exception!(
+    _articulate,
+    Error,
+    PyValueError,
+    "An error of the articulate library, with its message (a ValueError, as every error was before)."
+);
+pyo3::create_exception!(_articulate, ConfigError, Error, "A bad config (TOML text or path), domain or agent name.");
+pyo3::create_exception!(_articulate, PriorError, Error, "A prior file that is missing, corrupt or does not fit the mechanism or agent.");
+pyo3::create_exception!(_articulate, InputError, Error, "An action, reward, image or count of the wrong shape or value.");
+
+fn error(e: impl std::fmt::Display) -> PyErr {
+    Error::new_err(e.to_string())
+}
+fn config_error(e: impl std::fmt::Display) -> PyErr {
+    ConfigError::new_err(e.to_string())
+}
+fn prior_error(e: impl std::fmt::Display) -> PyErr {
+    PriorError::new_err(e.to_string())
+}
+fn input_error(e: impl std::fmt::Display) -> PyErr {
+    InputError::new_err(e.to_string())
 }
 
 /// The library's defaults, or a `--config`-style TOML text over them.
 fn config_from(toml: Option<&str>) -> PyResult<Config> {
     match toml {
-        Some(text) => Config::from_toml_str(text, "config").map_err(value_error),
+        Some(text) => Config::from_toml_str(text, "config").map_err(config_error),
         None => Ok(Config::default()),
     }
 }
 
 fn domain_from(name: &str) -> PyResult<MechanismKind> {
-    name.parse::<MechanismKind>().map_err(value_error)
+    name.parse::<MechanismKind>().map_err(config_error)
 }
 
 fn agent_from(name: &str) -> PyResult<AgentKind> {
-    name.parse::<AgentKind>().map_err(value_error)
+    name.parse::<AgentKind>().map_err(config_error)
 }
 
 /// One busybox with one mechanism, drawn from its seed exactly as the CLI draws it.
@@ -99,13 +119,13 @@ impl Busybox {
     /// wrong number of parameters raise ValueError.
     fn execute<'py>(&self, py: Python<'py>, action: Vec<f64>) -> PyResult<Bound<'py, PyDict>> {
         let policy = PolicyType::matched(self.mechanism.kind());
-        let action = Action::new(policy, action, &self.config.actions).map_err(value_error)?;
-        let r = py.detach(|| articulate::sim::execute(&self.mechanism, &action, &self.config)).map_err(value_error)?;
+        let action = Action::new(policy, action, &self.config.actions).map_err(input_error)?;
+        let r = py.detach(|| articulate::sim::execute(&self.mechanism, &action, &self.config)).map_err(error)?;
         let d = PyDict::new(py);
         d.set_item("net_motion", r.net_motion)?;
         d.set_item("regret", r.regret)?;
         d.set_item("steps", r.steps)?;
-        d.set_item("end", serde_json::to_value(r.end).map_err(value_error)?.as_str().unwrap_or("unknown"))?;
+        d.set_item("end", serde_json::to_value(r.end).map_err(error)?.as_str().unwrap_or("unknown"))?;
         d.set_item("final_joint_position", r.final_joint_position)?;
         d.set_item("displacement", r.displacement.to_vec())?;
         Ok(d)
@@ -129,19 +149,19 @@ impl Renderer {
     #[pyo3(signature = (config=None))]
     fn new(config: Option<&str>) -> PyResult<Self> {
         let config = config_from(config)?;
-        Ok(Renderer { inner: ContextRenderer::new(&config).map_err(value_error)? })
+        Ok(Renderer { inner: ContextRenderer::new(&config).map_err(error)? })
     }
 
     /// The network's context image, uint8 H × W × 3 (the bytes handed over, not copied).
     fn context_image<'py>(&mut self, py: Python<'py>, busybox: &Busybox) -> PyResult<Bound<'py, PyArray3<u8>>> {
-        let img = self.inner.render_context(&busybox.mechanism).map_err(value_error)?;
+        let img = self.inner.render_context(&busybox.mechanism).map_err(error)?;
         to_numpy(py, img)
     }
 
     /// Several context images in one pipelined pass (a few ms each instead of tens).
     fn context_images<'py>(&mut self, py: Python<'py>, busyboxes: Vec<PyRef<'py, Busybox>>) -> PyResult<Vec<Bound<'py, PyArray3<u8>>>> {
         let mechs: Vec<Mechanism> = busyboxes.iter().map(|b| b.mechanism).collect();
-        let images = self.inner.render_context_batch(&mechs).map_err(value_error)?;
+        let images = self.inner.render_context_batch(&mechs).map_err(error)?;
         images.into_iter().map(|img| to_numpy(py, img)).collect()
     }
 }
@@ -168,9 +188,9 @@ impl Prior {
     fn encode(&self, image: &PyReadonlyArray3<'_, u8>) -> PyResult<Arc<dyn PriorMean>> {
         let shape = image.shape();
         if shape[2] != 3 {
-            return Err(value_error(format!("the image must be H × W × 3 uint8, not {shape:?}")));
+            return Err(input_error(format!("the image must be H × W × 3 uint8, not {shape:?}")));
         }
-        let bytes = image.as_slice().map_err(value_error)?;
+        let bytes = image.as_slice().map_err(input_error)?;
         let size = [shape[0], shape[1]];
         if let Some((b, s, mean)) = self.last.borrow().as_ref()
             && *s == size
@@ -180,7 +200,7 @@ impl Prior {
         }
         let img = articulate::raster::RgbImage { width: shape[1] as u32, height: shape[0] as u32, data: bytes.to_vec() };
         let policy = PolicyType::matched(self.domain_kind());
-        let mean = self.model.encode(policy, &img, &self.config).map_err(value_error)?.mean;
+        let mean = self.model.encode(policy, &img, &self.config).map_err(prior_error)?.mean;
         *self.last.borrow_mut() = Some((img.data, size, mean.clone()));
         Ok(mean)
     }
@@ -196,7 +216,7 @@ impl Prior {
     #[pyo3(signature = (path, config=None))]
     fn new(path: &str, config: Option<&str>) -> PyResult<Self> {
         let config = config_from(config)?;
-        let model = PriorModel::load(std::path::Path::new(path), None, &config, tch::Device::Cpu).map_err(value_error)?;
+        let model = PriorModel::load(std::path::Path::new(path), None, &config, tch::Device::Cpu).map_err(prior_error)?;
         Ok(Prior { model, config, last: std::cell::RefCell::new(None) })
     }
 
@@ -223,9 +243,9 @@ impl Prior {
         let (n, d) = (actions.shape()[0], actions.shape()[1]);
         let want = PolicyType::matched(self.domain_kind()).dim();
         if d != want {
-            return Err(value_error(format!("a {} action has {want} parameters, not {d}", self.domain())));
+            return Err(input_error(format!("a {} action has {want} parameters, not {d}", self.domain())));
         }
-        let xs = actions.as_slice().map_err(value_error)?.to_vec();
+        let xs = actions.as_slice().map_err(input_error)?.to_vec();
         let mut out = vec![0.0; n];
         py.detach(|| mean.mean_batch(&xs, d, &mut out));
         Ok(PyArray1::from_vec(py, out))
@@ -252,14 +272,14 @@ impl Agent {
         let mean = match (kind.uses_prior(), prior, image) {
             (true, Some(p), Some(image)) => {
                 if p.domain_kind() != busybox.mechanism.kind() {
-                    return Err(value_error(format!("a {} prior cannot guide a {} agent", p.domain(), busybox.domain())));
+                    return Err(prior_error(format!("a {} prior cannot guide a {} agent", p.domain(), busybox.domain())));
                 }
                 Some(p.encode(&image)?)
             }
-            (true, _, _) => return Err(value_error(format!("the {} agent needs a prior and the context image", kind.name()))),
+            (true, _, _) => return Err(prior_error(format!("the {} agent needs a prior and the context image", kind.name()))),
             (false, _, _) => None,
         };
-        let session = Session::new(kind, busybox.mechanism, &config, mean, config.search.candidates_evaluate).map_err(value_error)?;
+        let session = Session::new(kind, busybox.mechanism, &config, mean, config.search.candidates_evaluate).map_err(error)?;
         Ok(Agent { session, busybox: busybox.mechanism, last: None })
     }
 
@@ -274,9 +294,9 @@ impl Agent {
     /// Records an executed action and its reward (net motion, m); the GP learns it.
     fn observe(&mut self, action: Vec<f64>, reward: f64) -> PyResult<()> {
         let config = self.session.config().clone();
-        let action = Action::new(self.session.policy(), action, &config.actions).map_err(value_error)?;
+        let action = Action::new(self.session.policy(), action, &config.actions).map_err(input_error)?;
         if !reward.is_finite() {
-            return Err(value_error("the reward must be a finite number (net motion in m)"));
+            return Err(input_error("the reward must be a finite number (net motion in m)"));
         }
         let decision = self.last.take().filter(|(a, _)| *a == action).and_then(|(_, d)| d);
         let r_star = self.busybox.max_net_motion(&config);
@@ -289,7 +309,7 @@ impl Agent {
             final_joint_position: f64::NAN,
             displacement: [0.0; 3],
         };
-        self.session.observe(result, decision.as_ref()).map_err(value_error)
+        self.session.observe(result, decision.as_ref()).map_err(error)
     }
 
     /// The best estimate (β = 0 on prior + GP mean; Random: the best action tried).
@@ -320,20 +340,20 @@ fn evaluate_json(
 ) -> PyResult<String> {
     let (domain, agent, config) = (domain_from(domain)?, agent_from(agent)?, config_from(config)?);
     if count == 0 {
-        return Err(value_error("count = 0 evaluates no mechanism: give at least 1"));
+        return Err(input_error("count = 0 evaluates no mechanism: give at least 1"));
     }
     let path = prior.map(str::to_string).unwrap_or_else(|| articulate::prior::manifest::default_prior_path(domain).display().to_string());
     let priors = match agent.uses_prior() {
         true => {
-            let model = PriorModel::load(std::path::Path::new(&path), Some(domain), &config, tch::Device::Cpu).map_err(value_error)?;
+            let model = PriorModel::load(std::path::Path::new(&path), Some(domain), &config, tch::Device::Cpu).map_err(prior_error)?;
             let nets: Vec<_> = model.members().iter().map(|(net, _)| net).collect();
-            Some(articulate::experiment::mechanism_priors(&nets, domain, seed_start, count, &config).map_err(value_error)?)
+            Some(articulate::experiment::mechanism_priors(&nets, domain, seed_start, count, &config).map_err(prior_error)?)
         }
         false => None,
     };
     let spec = articulate::experiment::EvaluateSpec { domain, agent, seed_start, count, t, prior: agent.uses_prior().then_some(path) };
-    let outcomes = py.detach(|| articulate::experiment::evaluate(&spec, &config, priors.as_deref(), &|_| {})).map_err(value_error)?;
-    serde_json::to_string_pretty(&articulate::experiment::evaluation_json(&spec, &config, &outcomes)).map_err(value_error)
+    let outcomes = py.detach(|| articulate::experiment::evaluate(&spec, &config, priors.as_deref(), &|_| {})).map_err(error)?;
+    serde_json::to_string_pretty(&articulate::experiment::evaluation_json(&spec, &config, &outcomes)).map_err(error)
 }
 
 /// (height, width) of the context image the network reads (the camera's crop).
@@ -359,6 +379,10 @@ fn _articulate(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("SUCCESS_REGRET", Config::default().protocol.success_regret)?;
     m.add("TEST_SEED_START", articulate::mechanism::EVAL_SEED_START)?;
     m.add_function(wrap_pyfunction!(success_regret, m)?)?;
+    m.add("Error", m.py().get_type::<Error>())?;
+    m.add("ConfigError", m.py().get_type::<ConfigError>())?;
+    m.add("PriorError", m.py().get_type::<PriorError>())?;
+    m.add("InputError", m.py().get_type::<InputError>())?;
     m.add_class::<Busybox>()?;
     m.add_class::<Renderer>()?;
     m.add_class::<Prior>()?;

@@ -28,6 +28,24 @@ def test_check_env_passes(domain):
 
 
 @pytest.mark.parametrize("domain", ["slider", "door"])
+def test_normalised_actions_check_without_warnings_and_map_onto_the_bounds(domain, recwarn):
+    env = gymnasium.make("articulate/Busybox-v0", domain=domain, normalize_actions=True)
+    check_env(env.unwrapped, skip_render_check=False)
+    assert not [w for w in recwarn if "action space" in str(w.message)], [str(w.message) for w in recwarn]
+    plain = articulate.BusyboxEnv(domain)
+    low, high = plain.action_bounds
+    env, plain = env.unwrapped, plain
+    env.reset(seed=1_000_003)
+    plain.reset(seed=1_000_003)
+    u = np.linspace(-0.8, 0.6, low.size)
+    _, reward, _, _, info = env.step(u)
+    assert np.allclose(info["action"], low + (u + 1) / 2 * (high - low))
+    assert reward == plain.step(info["action"])[1], "the same motion as the raw action"
+    with pytest.raises(articulate.InputError, match="lies in"):
+        env.step(np.full(low.size, 1.5))
+
+
+@pytest.mark.parametrize("domain", ["slider", "door"])
 def test_same_seed_same_mechanism_and_reward_to_the_bit_as_the_cli(domain):
     env = articulate.BusyboxEnv(domain)
     for seed in (3, 1_000_003):
@@ -57,20 +75,24 @@ def test_an_episode_ends_at_success_or_after_max_steps():
 def test_bad_actions_raise_value_error_with_articulates_message(bad):
     env = articulate.BusyboxEnv("door")
     env.reset(seed=1)
-    with pytest.raises(ValueError):
+    with pytest.raises(articulate.InputError):
         env.step(np.array(bad))
 
 
-def test_bad_domains_priors_and_agents_raise_value_error():
-    with pytest.raises(ValueError, match="not slider or door"):
+def test_bad_domains_priors_and_agents_raise_typed_errors():
+    assert issubclass(articulate.Error, ValueError), "callers that catch ValueError still do"
+    assert all(issubclass(e, articulate.Error) for e in (articulate.ConfigError, articulate.PriorError, articulate.InputError))
+    with pytest.raises(articulate.ConfigError, match="not slider or door"):
         articulate.BusyboxEnv("drawer")
-    with pytest.raises(ValueError, match="nonexistent"):
+    with pytest.raises(articulate.PriorError, match="nonexistent"):
         articulate.Prior.load("/nonexistent.safetensors")
-    with pytest.raises(ValueError, match="not an agent"):
+    with pytest.raises(articulate.ConfigError, match="not an agent"):
         articulate.Agent("ucb", articulate.Busybox("door", 1))
-    with pytest.raises(ValueError, match="needs a prior"):
+    with pytest.raises(articulate.PriorError, match="needs a prior"):
         articulate.Agent("cpp", articulate.Busybox("door", 1))
-    with pytest.raises(ValueError, match="slider prior cannot guide a door"):
+    with pytest.raises(articulate.ConfigError, match="success_regret"):
+        articulate.Busybox("slider", 1, config="[protocol]\nsuccess_regret = -1\n")
+    with pytest.raises(articulate.PriorError, match="slider prior cannot guide a door"):
         articulate.Agent("cpp", articulate.Busybox("door", 1), prior=articulate.Prior.load(PRIORS / "slider.safetensors"))
 
 
