@@ -5,9 +5,10 @@
 //! `ensemble_members = K`; member k's tensors and metadata are those of its own checkpoint
 //! with the prefix `member{k}.`. A one-network checkpoint is unchanged.
 
+use super::checkpoint::{key, load_network};
 use super::network::PriorNet;
 use super::store::{self, Loaded, StoreError};
-use super::{CHECKPOINT_VERSION, CheckpointInfo, NetworkPrior, PriorError, load_network};
+use super::{CHECKPOINT_VERSION, CheckpointInfo, NetworkPrior, PriorError};
 use crate::action::PolicyType;
 use crate::config::Config;
 use crate::gp::{EnsemblePrior, PriorMean};
@@ -18,7 +19,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use tch::Device;
 
-const MEMBERS: &str = "ensemble_members";
+const MEMBERS: &str = super::checkpoint::key::ENSEMBLE_MEMBERS;
 
 fn prefix(k: usize) -> String {
     format!("member{k}.")
@@ -163,8 +164,8 @@ pub fn write_ensemble(inputs: &[PathBuf], out: &Path, config: &Config) -> Result
         }
     }
     let domain = domain.ok_or_else(|| PriorError::EnsembleInput("give at least one prior".into()))?;
-    meta.insert("format_version".into(), CHECKPOINT_VERSION.into());
-    meta.insert("domain".into(), domain.name().into());
+    meta.insert(key::FORMAT_VERSION.into(), CHECKPOINT_VERSION.into());
+    meta.insert(key::DOMAIN.into(), domain.name().into());
     meta.insert(MEMBERS.into(), k.to_string());
     let views = arrays.iter().map(|(n, v, s)| (n.clone(), store::Array::F32(v, s.clone()))).collect();
     store::write(out, views, meta)?;
