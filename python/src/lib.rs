@@ -346,8 +346,7 @@ fn evaluate_json(
     let priors = match agent.uses_prior() {
         true => {
             let model = PriorModel::load(std::path::Path::new(&path), Some(domain), &config, tch::Device::Cpu).map_err(prior_error)?;
-            let nets: Vec<_> = model.members().iter().map(|(net, _)| net).collect();
-            Some(articulate::experiment::mechanism_priors(&nets, domain, seed_start, count, &config).map_err(prior_error)?)
+            Some(articulate::experiment::mechanism_priors(&model, domain, seed_start, count, &config).map_err(prior_error)?)
         }
         false => None,
     };

@@ -170,12 +170,9 @@ pub(crate) fn ensemble_priors(
     count: usize,
 ) -> Result<Vec<Arc<dyn PriorMean>>> {
     // Checkpoints first: a bad --prior is reported before any rendering starts.
-    let mut nets = vec![];
-    for p in paths {
-        nets.extend(load_model(config, domain, p)?.into_members().into_iter().map(|(net, _)| net));
-    }
-    let nets: Vec<&articulate::prior::network::PriorNet> = nets.iter().collect();
-    articulate::experiment::mechanism_priors(&nets, domain, seed_start, count, config).context("encoding the context images")
+    let models = paths.iter().map(|p| load_model(config, domain, p)).collect::<Result<Vec<_>>>()?;
+    let model = PriorModel::pooled(models).context("pooling the prior files")?;
+    articulate::experiment::mechanism_priors(&model, domain, seed_start, count, config).context("encoding the context images")
 }
 
 /// A prior file for `domain`: one network or an ensemble.

@@ -95,8 +95,7 @@ impl PriorsArgs {
 fn measure(config: &Config, e: &Entry, model: &PriorModel, (seed_start, count): (u64, usize)) -> Result<TestScores> {
     anyhow::ensure!(count > 0, "--count 0 evaluates no mechanism: give at least 1");
     let path = e.file.display().to_string();
-    let nets: Vec<_> = model.members().iter().map(|(net, _)| net).collect();
-    let priors = articulate::experiment::mechanism_priors(&nets, e.domain, seed_start, count, config)
+    let priors = articulate::experiment::mechanism_priors(model, e.domain, seed_start, count, config)
         .with_context(|| format!("encoding {path}'s test mechanisms"))?;
     let t = config.protocol.cpp_t_steps;
     tracing::info!("evaluating {path} on {count} {} from {seed_start}", e.domain);

@@ -22,9 +22,8 @@ use crate::fsutil::write_atomic;
 use crate::gp::PriorMean;
 use crate::mechanism::{Mechanism, MechanismKind, rng_for, streams};
 use crate::prior::dataset::Dataset;
-use crate::prior::load_checkpoint;
-use crate::prior::network::PriorNet;
 use crate::prior::train::EpochLog;
+use crate::prior::{PriorModel, load_checkpoint};
 use crate::render::{ContextRenderer, RgbImage};
 use crate::sim::InteractionResult;
 use rayon::prelude::*;
@@ -317,14 +316,13 @@ impl Loop {
         Ok(self.renderer()?.render_context_batch(&[m])?.remove(0))
     }
 
-    /// The network trained on the first `mechanisms` stream mechanisms (None for 0).
-    pub fn network(&self, mechanisms: usize) -> Result<Option<PriorNet>, ExperimentError> {
+    /// The prior trained on the first `mechanisms` stream mechanisms (None for 0).
+    pub fn prior_model(&self, mechanisms: usize) -> Result<Option<PriorModel>, ExperimentError> {
         if mechanisms == 0 {
             return Ok(None);
         }
-        let (net, _) =
-            load_checkpoint(&self.layout.checkpoint(self.domain, mechanisms), Some(self.domain), &self.config, tch::Device::Cpu)?;
-        Ok(Some(net))
+        let path = self.layout.checkpoint(self.domain, mechanisms);
+        Ok(Some(PriorModel::load(&path, Some(self.domain), &self.config, tch::Device::Cpu)?))
     }
 
     /// What a stream mechanism's episode is (shared with the explorer, which animates it).
@@ -340,14 +338,14 @@ impl Loop {
         if todo.is_empty() {
             return Ok(());
         }
-        let net = self.network(start)?;
+        let model = self.prior_model(start)?;
         let mechs: Vec<Mechanism> = todo.iter().map(|&i| self.mechanism(i)).collect();
         // Before the first retrain there is no prior (GP-UCB), and nothing to render.
-        let priors: Vec<Option<Arc<dyn PriorMean>>> = match &net {
+        let priors: Vec<Option<Arc<dyn PriorMean>>> = match &model {
             None => vec![None; todo.len()],
-            Some(net) => {
+            Some(model) => {
                 let images = self.renderer()?.render_context_batch(&mechs)?;
-                super::network_priors(net, self.domain, &images, &self.config)?.into_iter().map(Some).collect()
+                super::image_priors(model, self.domain, &images, &self.config)?.into_iter().map(Some).collect()
             }
         };
         let rules = self.rules();
@@ -445,9 +443,9 @@ impl Loop {
         let path = self.evaluation_path(mechanisms);
         let t0 = std::time::Instant::now();
         let ckpt = self.layout.checkpoint(self.domain, mechanisms);
-        let (net, info) = load_checkpoint(&ckpt, Some(self.domain), &self.config, tch::Device::Cpu)?;
+        let model = PriorModel::load(&ckpt, Some(self.domain), &self.config, tch::Device::Cpu)?;
         let images = self.eval_images()?;
-        let priors = super::network_priors(&net, self.domain, &images, &self.config)?;
+        let priors = super::image_priors(&model, self.domain, &images, &self.config)?;
         let spent = self.stream[..mechanisms].iter().map(|s| s.results.len()).sum();
         Ok(Err(EvaluationJob {
             priors,
@@ -458,7 +456,7 @@ impl Loop {
             mechanisms,
             interactions_spent: spent,
             train_seconds,
-            best_validation_mse: info.provenance.best_validation_mse,
+            best_validation_mse: model.members().first().and_then(|(_, info)| info.provenance.best_validation_mse),
             path,
             started: t0,
         }))

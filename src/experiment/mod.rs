@@ -6,6 +6,7 @@ use crate::config::Config;
 use crate::episode::{CppFamilyOutcome, EvalOutcome, evaluate_mechanism};
 use crate::gp::PriorMean;
 use crate::mechanism::{Mechanism, MechanismKind};
+use crate::prior::PriorModel;
 use crate::stats::quantile;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -106,11 +107,11 @@ pub fn evaluate(
         .collect()
 }
 
-/// The prior of each of `count` mechanisms from `seed_start`, as [`evaluate`] takes them: the
-/// context images rendered in one batch, each encoded by every network in `nets` (their mean
-/// when there are several: an ensemble).
+/// Each evaluated mechanism's prior from `model` (one network, or the mean of an ensemble's):
+/// the context images of `count` mechanisms from `seed_start` rendered in one batch, then
+/// [`image_priors`].
 pub fn mechanism_priors(
-    nets: &[&crate::prior::network::PriorNet],
+    model: &PriorModel,
     domain: MechanismKind,
     seed_start: u64,
     count: usize,
@@ -118,20 +119,19 @@ pub fn mechanism_priors(
 ) -> Result<Vec<Arc<dyn PriorMean>>, ExperimentError> {
     let mechs: Vec<Mechanism> = (0..count as u64).map(|i| Mechanism::from_seed(domain, seed_start + i, config)).collect();
     let images = crate::render::ContextRenderer::new(config)?.render_context_batch(&mechs)?;
-    let policy = crate::action::PolicyType::matched(domain);
-    let encode = |img| crate::prior::ensemble::encode_with(nets.iter().copied(), policy, img, config).map(|e| e.mean);
-    Ok(images.iter().map(encode).collect::<Result<_, _>>()?)
+    Ok(image_priors(model, domain, &images, config)?)
 }
 
-/// Each image's prior from one network (the protocol's and the closed loop's evaluations).
-pub fn network_priors(
-    net: &crate::prior::network::PriorNet,
+/// Each image's prior from `model`: the one way every consumer (CLI, Python, protocol, closed
+/// loop) turns a prior file into GP means. One network's prior is its own `NetworkPrior`.
+pub fn image_priors(
+    model: &PriorModel,
     domain: MechanismKind,
     images: &[crate::render::RgbImage],
     config: &Config,
 ) -> Result<Vec<Arc<dyn PriorMean>>, crate::prior::PriorError> {
     let policy = crate::action::PolicyType::matched(domain);
-    images.iter().map(|img| Ok(Arc::new(crate::prior::NetworkPrior::new(net, policy, img, config)?) as Arc<dyn PriorMean>)).collect()
+    images.iter().map(|img| model.encode(policy, img, config).map(|e| e.mean)).collect()
 }
 
 /// CPP, NN-only and CPP-T on the same mechanisms from one CPP session each

@@ -13,7 +13,7 @@ use crate::episode::{CppFamilyOutcome, EvalOutcome};
 use crate::fsutil::write_atomic;
 use crate::mechanism::{Mechanism, MechanismKind};
 use crate::prior::dataset::Dataset;
-use crate::prior::load_checkpoint;
+use crate::prior::{PriorModel, load_checkpoint};
 use crate::render::{ContextRenderer, RgbImage};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -444,8 +444,8 @@ impl Runner<'_> {
         }
         let t0 = std::time::Instant::now();
         let images = self.eval_images(domain)?;
-        let (net, _) = load_checkpoint(ckpt, Some(domain), config, tch::Device::Cpu)?;
-        let priors = super::network_priors(&net, domain, &images, config)?;
+        let prior = PriorModel::load(ckpt, Some(domain), config, tch::Device::Cpu)?;
+        let priors = super::image_priors(&prior, domain, &images, config)?;
         let in_family = |a: AgentKind| matches!(a, AgentKind::Cpp | AgentKind::NnOnly | AgentKind::CppT);
         let shared = if family.iter().any(|&a| in_family(a)) {
             super::evaluate_cpp_family(domain, exp.eval_seed_start, exp.n, config.protocol.cpp_t_steps, config, &priors)?
@@ -499,8 +499,8 @@ impl Runner<'_> {
         }
         let t0 = std::time::Instant::now();
         let images = self.eval_images(domain)?;
-        let (net, _) = load_checkpoint(&self.layout.pretrained_prior(tag, l), Some(domain), config, tch::Device::Cpu)?;
-        let priors = super::network_priors(&net, domain, &images, config)?;
+        let prior = PriorModel::load(&self.layout.pretrained_prior(tag, l), Some(domain), config, tch::Device::Cpu)?;
+        let priors = super::image_priors(&prior, domain, &images, config)?;
         let agent = AgentKind::PretrainedGp;
         let spec = EvaluateSpec { domain, agent, seed_start: exp.eval_seed_start, count: exp.n, t: None, prior: None };
         let outcomes = evaluate(&spec, config, Some(&priors), &|_| {})?;

@@ -8,11 +8,9 @@
 use super::requests::Requests;
 use super::state::{ExplorerState, LoadedPrior};
 use crate::experiment::continual::{CurvePoint, Evaluation, Loop};
-use crate::prior::NetworkPrior;
-use crate::prior::network::PriorNet;
+use crate::prior::PriorModel;
 use bevy::prelude::*;
 use bevy_egui::egui;
-use std::sync::Arc;
 use std::sync::mpsc::{Receiver, channel};
 
 /// What the loop is doing.
@@ -45,7 +43,7 @@ enum Message {
 pub struct ContinualDriver {
     lp: Loop,
     phase: Phase,
-    net: Option<PriorNet>,
+    net: Option<PriorModel>,
 }
 
 /// What the panel shows (the driver writes it every frame).
@@ -77,7 +75,7 @@ impl ContinualDriver {
         let (phase, net) = match (missing, done >= n) {
             (true, _) => (Phase::Retrain(needed), None),
             (false, true) => (Phase::Done, None),
-            (false, false) => (Phase::Stream { index: done, installed: false }, lp.network(needed)?),
+            (false, false) => (Phase::Stream { index: done, installed: false }, lp.prior_model(needed)?),
         };
         Ok((ContinualDriver { lp, phase, net }, view))
     }
@@ -87,11 +85,10 @@ impl ContinualDriver {
         let policy = crate::action::PolicyType::matched(self.lp.domain);
         let loaded = match &self.net {
             None => None,
-            Some(net) => {
-                let p = Arc::new(NetworkPrior::new(net, policy, &image, &self.lp.config).map_err(|e| e.to_string())?);
-                let top = super::state::top_actions(p.as_ref(), policy, &self.lp.config, 3);
+            Some(model) => {
+                let encoded = model.encode(policy, &image, &self.lp.config).map_err(|e| e.to_string())?;
                 let provenance = format!("closed loop: trained on stream mechanisms 0-{}", self.lp.prior_from(index).saturating_sub(1));
-                Some(LoadedPrior { mean: p.clone(), keypoints: p.keypoints.clone(), top, provenance, members: 1 })
+                Some(LoadedPrior::new(encoded, provenance, policy, &self.lp.config))
             }
         };
         let episode = self.lp.rules().episode(index, loaded.as_ref().map(|l| l.mean.clone())).map_err(|e| e.to_string())?;
@@ -164,7 +161,7 @@ impl ContinualDriver {
                         Message::Evaluated(Ok(e)) => {
                             let cap = self.lp.config.protocol.max_interactions;
                             view.curve.push(e.point(&self.lp.stream, k, cap));
-                            self.net = self.lp.network(m).map_err(|e| e.to_string())?;
+                            self.net = self.lp.prior_model(m).map_err(|e| e.to_string())?;
                             self.phase = if m >= n { Phase::Done } else { Phase::Stream { index: m, installed: false } };
                         }
                         Message::Evaluated(Err(e)) | Message::Trained(Err(e)) => return Err(e),

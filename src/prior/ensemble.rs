@@ -85,6 +85,15 @@ impl PriorModel {
         Ok(PriorModel { members: load_members(&file, &sources, expect_domain, config, device)? })
     }
 
+    /// Several files' networks as one model (their prior is the mean over all of them).
+    pub fn pooled(models: impl IntoIterator<Item = PriorModel>) -> Result<Self, PriorError> {
+        let members: Vec<_> = models.into_iter().flat_map(|m| m.members).collect();
+        if members.is_empty() {
+            return Err(PriorError::EnsembleInput("no networks".into()));
+        }
+        Ok(PriorModel { members })
+    }
+
     pub fn members(&self) -> &[(PriorNet, CheckpointInfo)] {
         &self.members
     }
@@ -122,7 +131,7 @@ impl PriorModel {
 }
 
 /// The mean prior of `nets` for one image (one net: its own prior, unwrapped).
-pub fn encode_with<'a>(
+fn encode_with<'a>(
     nets: impl IntoIterator<Item = &'a PriorNet>,
     policy: PolicyType,
     image: &RgbImage,

@@ -20,13 +20,11 @@ pub mod train;
 use crate::action::PolicyType;
 use crate::config::Config;
 use crate::gp::PriorMean;
-use crate::mechanism::MechanismKind;
 use crate::raster::RgbImage;
 pub use checkpoint::{CHECKPOINT_VERSION, CheckpointInfo, Provenance, load_checkpoint, save_checkpoint};
 pub use ensemble::{EncodedPrior, PriorModel, write_ensemble};
 use network::{ImageHead, PriorNet};
 use store::StoreError;
-use tch::{Device, Tensor};
 
 #[derive(Debug, thiserror::Error)]
 pub enum PriorError {
@@ -114,9 +112,10 @@ mod tests {
     use super::network::image_tensor;
     use super::train::{Batching, batch_loss_for_test, train};
     use super::*;
-    use crate::mechanism::{Mechanism, MechanismParams, SliderParams};
+    use crate::mechanism::{Mechanism, MechanismKind, MechanismParams, SliderParams};
     use rand::Rng;
     use store::Loaded;
+    use tch::{Device, Tensor};
 
     /// Mechanisms whose image is a board with a red square at a position that sets the reward.
     fn synthetic(l: usize, m: usize) -> Dataset {
