@@ -115,7 +115,7 @@ fn diagnose(
     let mut renderer = ContextRenderer::new(config)?;
     let policy = PolicyType::matched(domain);
     let mut run = |(start, count): (u64, usize)| -> Result<(Vec<Mechanism>, Vec<d::MechanismDiagnosis>)> {
-        let mechs: Vec<Mechanism> = (0..count as u64).map(|i| Mechanism::from_seed(domain, start + i, config)).collect();
+        let mechs = articulate::experiment::EvaluationSet { domain, seed_start: start, count }.mechanisms(config);
         let images = renderer.render_context_batch(&mechs)?;
         let priors = images.iter().map(|img| model.encode(policy, img, config)).collect::<Result<Vec<_>, _>>()?;
         let diagnoses = d::diagnose(&mechs, &priors, config).context("executing the diagnosed actions")?;

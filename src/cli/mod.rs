@@ -13,7 +13,7 @@ use act::{ActArgs, ExportUrdfArgs, RenderArgs};
 use anyhow::{Context, Result};
 use articulate::config::Config;
 use articulate::gp::PriorMean;
-use articulate::mechanism::{Mechanism, MechanismKind};
+use articulate::mechanism::MechanismKind;
 use articulate::prior::PriorModel;
 use articulate::render::{ContextRenderer, RgbImage};
 use clap::{Args, Parser, Subcommand};
@@ -194,8 +194,8 @@ pub(crate) fn load_model(config: &Config, domain: MechanismKind, path: &Path) ->
 
 /// The context images of mechanisms seed_start...
 pub(crate) fn context_images(config: &Config, domain: MechanismKind, seed_start: u64, count: usize) -> Result<Vec<RgbImage>> {
-    let mechs: Vec<Mechanism> = (0..count as u64).map(|i| Mechanism::from_seed(domain, seed_start + i, config)).collect();
-    Ok(ContextRenderer::new(config)?.render_context_batch(&mechs)?)
+    let set = articulate::experiment::EvaluationSet { domain, seed_start, count };
+    Ok(set.images(&mut ContextRenderer::new(config)?, config)?)
 }
 
 /// A progress bar on a terminal, plain lines otherwise.

@@ -12,7 +12,7 @@
 //! drives the same [`Loop`] one stream mechanism at a time.
 
 use super::domain_recipe::DomainRecipe;
-use super::protocol::Shard;
+use super::run_folder::{EvaluationSet, Shard, write_resolved};
 use super::{ExperimentError, Summary};
 use crate::action::{Action, PolicyType};
 use crate::agent::{AgentKind, Session};
@@ -497,9 +497,9 @@ impl Loop {
 
     fn eval_images(&mut self) -> Result<Vec<RgbImage>, ExperimentError> {
         if self.eval_images.is_none() {
-            let (d, s, c) = (self.domain, self.exp.eval_seed_start, self.config.clone());
-            let mechs: Vec<Mechanism> = (0..self.exp.n as u64).map(|i| Mechanism::from_seed(d, s + i, &c)).collect();
-            self.eval_images = Some(self.renderer()?.render_context_batch(&mechs)?);
+            let set = EvaluationSet { domain: self.domain, seed_start: self.exp.eval_seed_start, count: self.exp.n };
+            let config = self.config.clone();
+            self.eval_images = Some(set.images(self.renderer()?, &config)?);
         }
         Ok(self.eval_images.clone().expect("just set"))
     }
@@ -664,12 +664,11 @@ pub fn run(
     let out = exp.out_dir();
     std::fs::create_dir_all(&out)?;
     if !merge {
-        let resolved = serde_json::json!({"continual": exp, "git_hash": crate::GIT_HASH, "counting": super::COUNTING});
-        write_atomic(&out.join("resolved.json"), &serde_json::to_string_pretty(&resolved)?)?;
+        write_resolved(&out, serde_json::json!({"continual": exp}))?;
     }
     let mut report = vec![];
     for (k, &domain) in exp.domains.iter().enumerate() {
-        if shard.is_some_and(|s| k % s.count != s.index) {
+        if shard.is_some_and(|s| !s.runs(k)) {
             continue;
         }
         let mut lp = Loop::open(exp, domain)?;

@@ -9,6 +9,7 @@ use crate::mechanism::{Mechanism, MechanismKind};
 use crate::prior::PriorModel;
 use crate::stats::quantile;
 use rayon::prelude::*;
+pub use run_folder::EvaluationSet;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 use std::sync::Arc;
@@ -117,8 +118,7 @@ pub fn mechanism_priors(
     count: usize,
     config: &Config,
 ) -> Result<Vec<Arc<dyn PriorMean>>, ExperimentError> {
-    let mechs: Vec<Mechanism> = (0..count as u64).map(|i| Mechanism::from_seed(domain, seed_start + i, config)).collect();
-    let images = crate::render::ContextRenderer::new(config)?.render_context_batch(&mechs)?;
+    let images = EvaluationSet { domain, seed_start, count }.images(&mut crate::render::ContextRenderer::new(config)?, config)?;
     Ok(image_priors(model, domain, &images, config)?)
 }
 
@@ -367,6 +367,7 @@ pub mod domain_recipe;
 pub mod plots;
 pub mod pretrain;
 pub mod protocol;
+pub mod run_folder;
 
 #[cfg(test)]
 mod tests {

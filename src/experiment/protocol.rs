@@ -21,6 +21,8 @@ use std::path::{Path, PathBuf};
 
 use super::ExperimentError;
 use super::domain_recipe::DomainRecipe;
+pub use super::run_folder::Shard;
+use super::run_folder::{EvaluationSet, write_resolved};
 
 fn d_agents() -> Vec<AgentKind> {
     vec![AgentKind::Cpp, AgentKind::NnOnly, AgentKind::CppT]
@@ -181,27 +183,6 @@ enum Job {
     Model { domain: MechanismKind, strategy: Strategy, model: usize },
 }
 
-/// Which jobs this process runs: job k belongs to shard k mod count.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Shard {
-    pub index: usize,
-    pub count: usize,
-}
-
-impl std::str::FromStr for Shard {
-    type Err = String;
-    /// "i/n", 0 ≤ i < n.
-    fn from_str(text: &str) -> Result<Self, String> {
-        let (i, n) = text.split_once('/').ok_or_else(|| format!("`{text}`: a shard is INDEX/COUNT, e.g. 0/3"))?;
-        let parse = |v: &str| v.trim().parse::<usize>().map_err(|e| format!("`{text}`: {e}"));
-        let (index, count) = (parse(i)?, parse(n)?);
-        if count == 0 || index >= count {
-            return Err(format!("`{text}`: need 0 ≤ INDEX < COUNT"));
-        }
-        Ok(Shard { index, count })
-    }
-}
-
 /// What a run does with the jobs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Mode {
@@ -279,16 +260,16 @@ pub fn run(exp: &ExperimentConfig, mode: Mode, log: &mut dyn FnMut(&str)) -> Res
     let out = exp.out_dir();
     std::fs::create_dir_all(Layout { out: out.clone() }.units())?;
     if mode != Mode::Merge {
-        let resolved = serde_json::json!({"experiment": exp, "git_hash": crate::GIT_HASH, "counting": super::COUNTING, "host": crate::host::describe(),
-            "seeds": {"training_data": "model k: k*100000 + i", "training": "model k: seed k", "evaluation": exp.eval_seed_start}});
-        write_atomic(&out.join("resolved.json"), &serde_json::to_string_pretty(&resolved)?)?;
+        let seeds =
+            serde_json::json!({"training_data": "model k: k*100000 + i", "training": "model k: seed k", "evaluation": exp.eval_seed_start});
+        write_resolved(&out, serde_json::json!({"experiment": exp, "seeds": seeds}))?;
     }
     let mut runner =
         Runner { exp, layout: Layout { out: out.clone() }, renderer: None, eval_images: HashMap::new(), read_only: mode == Mode::Merge };
     let mut units = vec![];
     for (k, job) in jobs(exp).into_iter().enumerate() {
         if let Mode::Shard(s) = mode
-            && k % s.count != s.index
+            && !s.runs(k)
         {
             continue;
         }
@@ -518,9 +499,8 @@ impl Runner<'_> {
             return Ok(images.clone());
         }
         let config = &self.exp.config;
-        let mechs: Vec<Mechanism> =
-            (0..self.exp.n as u64).map(|i| Mechanism::from_seed(domain, self.exp.eval_seed_start + i, config)).collect();
-        let images = renderer_in(&mut self.renderer, config)?.render_context_batch(&mechs)?;
+        let set = EvaluationSet { domain, seed_start: self.exp.eval_seed_start, count: self.exp.n };
+        let images = set.images(renderer_in(&mut self.renderer, config)?, config)?;
         self.eval_images.insert(domain, images.clone());
         Ok(images)
     }
