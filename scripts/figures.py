@@ -516,6 +516,32 @@ def contact_sheet(folders, out, name, before=None):
     save(fig, out, name, dpi=200)
 
 
+def image_worth(images, blind, out, name="image-worth"):
+    """How much of CPP's gain is the image: CPP, πBO and the fitted CPP of an experiment with
+    images (pooled.csv) against the pre-trained GP of the same data without them (another
+    run's pooled.csv, `pretrained-gp`) and the fitted GP with no prior, per L and domain."""
+    a, b = read_pooled(images), read_pooled(blind)
+    fig, axes = plt.subplots(1, 2, figsize=(9.0, 3.2))
+    for ax, domain in zip(axes, ("slider", "door")):
+        strategy = next(k[2] for k in a if k[0] == domain and k[1] == "cpp")
+        fitted = (b.get((domain, "gp-ucb-fitted", "-")) or a.get((domain, "gp-ucb-fitted", "-")))["-"]
+        ax.axhline(fitted["median"], color=OKABE["vermillion"], lw=1.2, label="GP-UCB, fitted kernel (no prior)")
+        ax.axhspan(fitted["q25"], fitted["q75"], color=OKABE["vermillion"], alpha=0.12, lw=0)
+        for k, (rows, agent, label, colour) in enumerate(((b, "pretrained-gp", "pre-trained GP (no image)", "black"),
+                                                          (a, "cpp", "CPP", "sky"), (a, "cpp-fitted", "cpp-fitted", "orange"),
+                                                          (a, "pibo", "πBO", "green"))):
+            ls, m, lo, hi = series(rows, (domain, agent, strategy), "interactions")
+            if len(ls):
+                ax.errorbar(ls + (k - 1.5) * 1.2, m, yerr=[m - lo, hi - m], fmt="o-", ms=3.5, lw=1.0, capsize=2,
+                            elinewidth=0.8, color=OKABE[colour], label=label)
+        ax.set_xlabel("training mechanisms L")
+        ax.set_ylabel("interactions to success")
+        ax.set_title(f"{NOUN[domain]}: 5 models × 50 test mechanisms")
+    axes[1].legend(fontsize=7, frameon=False, loc="upper right")
+    fig.tight_layout()
+    save(fig, out, name)
+
+
 FITTED_TIERS = [("best", "best"), ("paper-plus-L100", "paper-plus\nL = 100"), ("faithful-L100", "faithful\nL = 100"),
                 ("realistic-L100", "realistic\nL = 100")]
 FITTED_AGENTS = [("cpp", "CPP (reference)", "sky"), ("cpp-fitted", "cpp-fitted", "orange"),
@@ -601,10 +627,12 @@ def protocol_paired(folder, baseline, agents, resamples=2000, seed=0):
             print(f"| {domain} | {agent} | " + " | ".join(cells) + " |")
 
 
-def protocol_compare(folder_a, folder_b, agents, resamples=2000, seed=0):
+def protocol_compare(folder_a, folder_b, agents, resamples=2000, seed=0, b_agent=None):
     """Two experiment folders on the same evaluation seeds (e.g. two recipes): per domain, agent
     and L, the median interactions of A minus B (each pooled over its models, mechanisms
-    resampled with replacement for the bootstrap 95 % CI) and each side's success rate."""
+    resampled with replacement for the bootstrap 95 % CI) and each side's success rate. With
+    `b_agent`, every agent of A is set against that one agent of B (e.g. CPP against the
+    pre-trained GP of a run without images)."""
     import random
     def load(folder):
         runs = {}
@@ -623,7 +651,7 @@ def protocol_compare(folder_a, folder_b, agents, resamples=2000, seed=0):
         for agent in agents:
             cells = []
             for l in ls:
-                ma, mb = list(a[(domain, agent, str(l))].values()), list(b[(domain, agent, str(l))].values())
+                ma, mb = list(a[(domain, agent, str(l))].values()), list(b[(domain, b_agent or agent, str(l))].values())
                 seeds = sorted(ma[0])
                 if any(sorted(m) != seeds for m in ma + mb):
                     sys.exit(f"{domain} {agent} L={l}: the folders are not the same mechanisms")
@@ -673,6 +701,11 @@ def main():
     k.add_argument("--before", nargs="*", default=None, help="the same seeds without the contrast floor")
     k.add_argument("--name", default="randomised-visible")
     k.add_argument("--out", default="docs/results/figures")
+    w = sub.add_parser("image-worth", help="CPP and πBO against the pre-trained GP without the image, per L")
+    w.add_argument("images", help="pooled.csv of the run with images (e.g. paper-plus-fitted)")
+    w.add_argument("blind", help="pooled.csv of the same protocol's pretrained-gp run")
+    w.add_argument("--name", default="image-worth")
+    w.add_argument("--out", default="docs/results/figures")
     f = sub.add_parser("fitted", help="the shipped prior tiers under each agent against the fitted GP (fitted-gp.md)")
     f.add_argument("--runs", default="docs/results/runs/fitted-gp-portable")
     f.add_argument("--out", default="docs/results/figures")
@@ -690,13 +723,14 @@ def main():
     g.add_argument("a")
     g.add_argument("b")
     g.add_argument("--agents", default="cpp,nn-only,cpp-t")
+    g.add_argument("--b-agent", default=None, help="set every agent of A against this agent of B")
     args = p.parse_args()
     if args.what == "paired":
         return paired(args.a, args.b, args.resamples)
     if args.what == "protocol-paired":
         return protocol_paired(args.folder, args.baseline, args.agents.split(","))
     if args.what == "protocol-compare":
-        return protocol_compare(args.a, args.b, args.agents.split(","))
+        return protocol_compare(args.a, args.b, args.agents.split(","), b_agent=args.b_agent)
     if args.what not in ("table", "coverage"):
         _plotting()
     if args.what == "paper":
@@ -714,6 +748,8 @@ def main():
         coverage(args.domain, args.stream, args.collect_log, args.count)
     elif args.what == "fitted":
         fitted(args.runs, args.out)
+    elif args.what == "image-worth":
+        image_worth(args.images, args.blind, args.out, args.name)
     elif args.what == "contact":
         contact_sheet(args.folders, args.out, args.name, args.before)
     elif args.what == "images":
