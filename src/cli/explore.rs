@@ -107,19 +107,7 @@ impl ExploreArgs {
             width,
             height,
         } = self;
-        let continual = match continual {
-            None => None,
-            Some(path) => {
-                let mut exp = articulate::experiment::continual::ContinualConfig::load(&path).context("loading the continual file")?;
-                if !exp.domains.contains(&domain) {
-                    anyhow::bail!("{} has no {domain} stream: pick one of its domains with --domain", path.display());
-                }
-                if continual_out.is_some() {
-                    exp.out = continual_out;
-                }
-                Some(exp)
-            }
-        };
+        let continual = continual.map(|path| continual_stream(&path, domain, continual_out)).transpose()?;
         if gif.is_some() && !headless {
             anyhow::bail!("--gif records a headless session: add --headless (in a window: --record FILE, or R)");
         }
@@ -152,25 +140,46 @@ impl ExploreArgs {
         }
         let dir = screenshots.unwrap_or_else(|| PathBuf::from("screenshots"));
         let report = explorer::run_headless(options, steps, every, &dir)?;
-        for p in &report.screenshots {
-            tracing::info!("wrote {}", p.display());
-        }
-        match &report.session.outcome {
-            Some(o) => {
-                let what = if o.success { "success" } else { "no success" };
-                tracing::info!("episode: {what} after {} (final regret {:.3})", o.interactions, o.final_regret);
-            }
-            None => tracing::info!("episode: still running after {} exploration actions", report.session.steps.len()),
-        }
-        tracing::info!("wrote {}", dir.join("session.json").display());
-        let refreshes: Vec<f64> = report.heatmap_update_ms.iter().map(|v| (v * 10.0).round() / 10.0).collect();
-        tracing::info!(
-            "{} frames, mean {:.1} ms per frame (offscreen, screenshots included); heatmap refreshes (state change to upload): {refreshes:?} ms",
-            report.frames,
-            report.mean_frame_ms,
-        );
+        log_headless(&report, &dir);
         Ok(())
     }
+}
+
+/// The closed loop `--continual FILE` plays: its `domain` stream, written to `out` if given.
+fn continual_stream(
+    path: &std::path::Path,
+    domain: MechanismKind,
+    out: Option<PathBuf>,
+) -> Result<articulate::experiment::continual::ContinualConfig> {
+    let mut exp = articulate::experiment::continual::ContinualConfig::load(path).context("loading the continual file")?;
+    if !exp.domains.contains(&domain) {
+        anyhow::bail!("{} has no {domain} stream: pick one of its domains with --domain", path.display());
+    }
+    if out.is_some() {
+        exp.out = out;
+    }
+    Ok(exp)
+}
+
+/// What a headless session wrote and how it went, in the log.
+fn log_headless(report: &explorer::HeadlessReport, dir: &std::path::Path) {
+    for p in &report.screenshots {
+        tracing::info!("wrote {}", p.display());
+    }
+    match &report.session.outcome {
+        Some(o) => {
+            let what = if o.success { "success" } else { "no success" };
+            tracing::info!("episode: {what} after {} (final regret {:.3})", o.interactions, o.final_regret);
+        }
+        None => tracing::info!("episode: still running after {} exploration actions", report.session.steps.len()),
+    }
+    tracing::info!("wrote {}", dir.join("session.json").display());
+    let refreshes: Vec<f64> = report.heatmap_update_ms.iter().map(|v| (v * 10.0).round() / 10.0).collect();
+    tracing::info!(
+        "{} frames, mean {:.1} ms per frame (offscreen, screenshots included); heatmap refreshes (state change to upload): {refreshes:?} ms",
+        report.frames,
+        report.mean_frame_ms,
+    );
 }
 
 /// The context image shows what the prior saw: a prior trained on realistic images (its

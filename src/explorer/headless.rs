@@ -31,43 +31,14 @@ pub struct HeadlessReport {
 /// `session.json` beside them.
 pub fn run_headless(options: ExplorerOptions, steps: usize, every: usize, dir: &std::path::Path) -> Result<HeadlessReport, ExplorerError> {
     std::fs::create_dir_all(dir).map_err(|cause| ExplorerError::Screenshots { path: dir.display().to_string(), cause })?;
-    let (w, h) = (options.width, options.height);
-    let mut app = crate::render::guard_adapter(|| {
-        let mut app = App::new();
-        app.add_plugins(crate::render::headless_plugins());
-        app
-    })?;
-    let target = crate::render::new_target_image(&mut app.world_mut().resource_mut::<Assets<Image>>(), w, h);
-    app.insert_resource(HeadlessTarget(target.clone()));
-    app.add_plugins(EguiPlugin::default()).add_plugins(ExplorerPlugin { options: options.clone() });
-    crate::render::finish_app(&mut app)?;
+    let (mut app, target) = headless_app(&options)?;
     let mut frames = 0usize;
     let t_all = std::time::Instant::now();
-    let mut update = |app: &mut App, frames: &mut usize| {
-        app.update();
-        crate::render::wait_for_gpu(app.world());
-        *frames += 1;
-    };
-    let settle = |app: &mut App, frames: &mut usize, update: &mut dyn FnMut(&mut App, &mut usize)| {
-        // Until the prior is encoded (if needed) and the heatmaps are up to date.
-        for _ in 0..200 {
-            update(app, frames);
-            let s = app.world().resource::<ExplorerState>();
-            let waiting_prior = s.waiting_for_prior() && s.error.is_none();
-            let comparing = app.world().resource::<Comparison>().task.is_some() || app.world().resource::<PanelMaps>().truth.computing();
-            let busy = s.view.heatmap_dirty || app.world().resource::<HeatmapTask>().0.is_some() || waiting_prior || comparing;
-            if !busy {
-                break;
-            }
-        }
-    };
     for _ in 0..5 {
         update(&mut app, &mut frames);
     }
-    settle(&mut app, &mut frames, &mut update);
-    if let Some(e) = &app.world().resource::<ExplorerState>().error {
-        return Err(ExplorerError::Session(e.clone()));
-    }
+    settle(&mut app, &mut frames);
+    session_error(&app)?;
     if options.continual.is_some() {
         return run_continual(&mut app, &target, &options, steps, dir, &mut |app| update(app, &mut frames));
     }
@@ -78,7 +49,7 @@ pub fn run_headless(options: ExplorerOptions, steps: usize, every: usize, dir: &
             (s.mechanism, s.config.clone(), s.prior_b.as_ref().map(|b| b.mean.clone()))
         };
         app.world_mut().resource_mut::<Comparison>().start(m, &config, b);
-        settle(&mut app, &mut frames, &mut update);
+        settle(&mut app, &mut frames);
     }
     if let Some(path) = options.gif.clone() {
         record_session(&mut app, &target, steps, &path, &mut |app| update(app, &mut frames))?;
@@ -86,35 +57,94 @@ pub fn run_headless(options: ExplorerOptions, steps: usize, every: usize, dir: &
     let mut shots = vec![];
     for step in 1..=steps {
         let more = app.world_mut().resource_mut::<ExplorerState>().run_exploration_step();
-        if let Some(e) = &app.world().resource::<ExplorerState>().error {
-            return Err(ExplorerError::Session(e.clone()));
-        }
+        session_error(&app)?;
         let last = !more || step == steps;
         if last || (every > 0 && step % every == 0) {
-            settle(&mut app, &mut frames, &mut update);
-            // Two more frames so egui shows the new state, then capture.
-            update(&mut app, &mut frames);
-            update(&mut app, &mut frames);
-            let slot = crate::render::request_capture(app.world_mut(), target.clone());
-            let img = crate::render::wait_for_capture(&mut app, &slot, 16)?;
-            let (domain, seed, agent) = (options.domain, options.seed, options.agent);
-            let done = app.world().resource::<ExplorerState>().steps().len();
-            let path = dir.join(format!("explorer-{domain}-{seed}-{}-step{done:03}.png", agent.name()));
-            img.save_png(&path)?;
-            shots.push(path);
+            shots.push(capture_step(&mut app, &target, &options, dir, &mut frames)?);
         }
         if !more {
             break;
         }
     }
+    let session = write_session(&app, dir)?;
+    let mean_frame_ms = t_all.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;
+    let latency = app.world().resource::<heatmap::HeatmapLatency>().0.clone();
+    Ok(HeadlessReport { screenshots: shots, frames, mean_frame_ms, heatmap_update_ms: latency, session })
+}
+
+/// The explorer's app drawing into an offscreen target of the options' size.
+fn headless_app(options: &ExplorerOptions) -> Result<(App, Handle<Image>), ExplorerError> {
+    let mut app = crate::render::guard_adapter(|| {
+        let mut app = App::new();
+        app.add_plugins(crate::render::headless_plugins());
+        app
+    })?;
+    let target = crate::render::new_target_image(&mut app.world_mut().resource_mut::<Assets<Image>>(), options.width, options.height);
+    app.insert_resource(HeadlessTarget(target.clone()));
+    app.add_plugins(EguiPlugin::default()).add_plugins(ExplorerPlugin { options: options.clone() });
+    crate::render::finish_app(&mut app)?;
+    Ok((app, target))
+}
+
+/// One frame, its GPU work waited for, counted.
+fn update(app: &mut App, frames: &mut usize) {
+    app.update();
+    crate::render::wait_for_gpu(app.world());
+    *frames += 1;
+}
+
+/// Frames until the prior is encoded (if needed), the heatmaps are up to date and no
+/// comparison or truth map is computing (at most 200).
+fn settle(app: &mut App, frames: &mut usize) {
+    for _ in 0..200 {
+        update(app, frames);
+        let s = app.world().resource::<ExplorerState>();
+        let waiting_prior = s.waiting_for_prior() && s.error.is_none();
+        let comparing = app.world().resource::<Comparison>().task.is_some() || app.world().resource::<PanelMaps>().truth.computing();
+        let busy = s.view.heatmap_dirty || app.world().resource::<HeatmapTask>().0.is_some() || waiting_prior || comparing;
+        if !busy {
+            break;
+        }
+    }
+}
+
+/// The session's fault, if it has one, as the run's error.
+fn session_error(app: &App) -> Result<(), ExplorerError> {
+    match &app.world().resource::<ExplorerState>().error {
+        Some(e) => Err(ExplorerError::Session(e.clone())),
+        None => Ok(()),
+    }
+}
+
+/// The whole UI after the settled step, as `explorer-DOMAIN-SEED-AGENT-stepNNN.png` in `dir`.
+fn capture_step(
+    app: &mut App,
+    target: &Handle<Image>,
+    options: &ExplorerOptions,
+    dir: &std::path::Path,
+    frames: &mut usize,
+) -> Result<std::path::PathBuf, ExplorerError> {
+    settle(app, frames);
+    // Two more frames so egui shows the new state, then capture.
+    update(app, frames);
+    update(app, frames);
+    let slot = crate::render::request_capture(app.world_mut(), target.clone());
+    let img = crate::render::wait_for_capture(app, &slot, 16)?;
+    let (domain, seed, agent) = (options.domain, options.seed, options.agent);
+    let done = app.world().resource::<ExplorerState>().steps().len();
+    let path = dir.join(format!("explorer-{domain}-{seed}-{}-step{done:03}.png", agent.name()));
+    img.save_png(&path)?;
+    Ok(path)
+}
+
+/// `dir/session.json`: the session as `evaluate --json` records it.
+fn write_session(app: &App, dir: &std::path::Path) -> Result<session::SessionRecord, ExplorerError> {
     let session = session::SessionRecord::of(app.world().resource::<ExplorerState>());
     let path = dir.join("session.json");
     let text = serde_json::to_string_pretty(&session).map_err(ExplorerError::SessionJson)?;
     crate::fsutil::write_atomic(&path, text.as_bytes())
         .map_err(|cause| ExplorerError::Screenshots { path: path.display().to_string(), cause })?;
-    let mean_frame_ms = t_all.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;
-    let latency = app.world().resource::<heatmap::HeatmapLatency>().0.clone();
-    Ok(HeadlessReport { screenshots: shots, frames, mean_frame_ms, heatmap_update_ms: latency, session })
+    Ok(session)
 }
 
 /// Plays the episode (up to `steps` exploration actions) physics chunk by chunk, capturing
