@@ -148,3 +148,19 @@ fn the_table_reader_reads_the_three_forms() {
     let names = ["v", "w", "x", "z"].map(String::from);
     assert_eq!(named, BTreeSet::from(names), "a test-only item counts, the test module does not");
 }
+
+/// The explorer's rule (ARCHITECTURE.md, "The explorer"): the panels and the input systems
+/// observe the state and push requests; none of them takes the state mutably.
+#[test]
+fn panels_and_input_systems_never_take_the_state_mutably() {
+    let explorer = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/explorer");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(explorer.join("ui")).unwrap().map(|e| e.unwrap().path()).collect();
+    files.extend(["keys.rs", "camera.rs"].map(|f| explorer.join(f)));
+    assert!(files.len() > 4, "the panels and the input systems: {files:?}");
+    for f in &files {
+        let text = std::fs::read_to_string(f).unwrap();
+        // `ResMut<ExplorerState>` by any path (`state::…`, `crate::explorer::state::…`).
+        let mutable = text.split("ResMut<").skip(1).filter_map(|rest| rest.split('>').next()).any(|t| t.ends_with("ExplorerState"));
+        assert!(!mutable, "{} takes ResMut<ExplorerState>: push a Request instead", f.display());
+    }
+}
