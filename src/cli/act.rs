@@ -97,11 +97,7 @@ impl RenderArgs {
             let file = format!("{domain}-{}.png", m.seed);
             img.save_png(&out.join(&file))?;
             let look = Look::of(m, config);
-            let (a, b, least) = look
-                .pair_contrasts()
-                .filter(|(a, _, _)| a.belongs_to(domain))
-                .min_by(|x, y| x.2.total_cmp(&y.2))
-                .context("every kind has visible pairs")?;
+            let (a, b, least) = look.least_pair(domain).context("every kind has visible pairs")?;
             csv += &format!("{file},{},{domain},{a:?}-{b:?},{least:.2}\n", m.seed);
         }
         articulate::fsutil::write_atomic(&out.join("contrast.csv"), csv).context("writing contrast.csv")?;

@@ -19,18 +19,16 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use tch::Device;
 
-const MEMBERS: &str = super::checkpoint::key::ENSEMBLE_MEMBERS;
-
 fn prefix(k: usize) -> String {
     format!("member{k}.")
 }
 
 /// How many members the file's metadata says it holds (None: a one-network checkpoint).
 pub(super) fn member_count(all: &HashMap<String, String>, path: &str) -> Result<Option<usize>, PriorError> {
-    let Some(text) = all.get(MEMBERS) else { return Ok(None) };
+    let Some(text) = all.get(key::ENSEMBLE_MEMBERS) else { return Ok(None) };
     match text.parse::<usize>() {
         Ok(k) if k > 0 => Ok(Some(k)),
-        _ => Err(StoreError::Metadata { path: path.into(), key: MEMBERS.into() }.into()),
+        _ => Err(StoreError::Metadata { path: path.into(), key: key::ENSEMBLE_MEMBERS.into() }.into()),
     }
 }
 
@@ -175,7 +173,7 @@ pub fn write_ensemble(inputs: &[PathBuf], out: &Path, config: &Config) -> Result
     let domain = domain.ok_or_else(|| PriorError::EnsembleInput("give at least one prior".into()))?;
     meta.insert(key::FORMAT_VERSION.into(), CHECKPOINT_VERSION.into());
     meta.insert(key::DOMAIN.into(), domain.name().into());
-    meta.insert(MEMBERS.into(), k.to_string());
+    meta.insert(key::ENSEMBLE_MEMBERS.into(), k.to_string());
     let views = arrays.iter().map(|(n, v, s)| (n.clone(), store::Array::F32(v, s.clone()))).collect();
     store::write(out, views, meta)?;
     Ok(k)
@@ -233,7 +231,7 @@ mod tests {
         assert!(!dir.join("mixed.safetensors").exists(), "a refused ensemble writes nothing");
         let file = Loaded::open(&pair).unwrap();
         let mut meta = file.metadata().unwrap();
-        meta.insert(MEMBERS.into(), "3".into());
+        meta.insert(key::ENSEMBLE_MEMBERS.into(), "3".into());
         let data: Vec<(String, Vec<f32>, Vec<usize>)> = file
             .names()
             .unwrap()

@@ -249,7 +249,12 @@ impl Look {
     /// The least ΔE*ab over the pairs that show `kind`'s mechanism (its track or plate against
     /// the board, its handle against what is behind it): how visible this look leaves it.
     pub fn contrast(&self, kind: MechanismKind) -> f64 {
-        self.pair_contrasts().filter(|(a, _, _)| a.belongs_to(kind)).map(|(_, _, e)| e).fold(f64::INFINITY, f64::min)
+        self.least_pair(kind).map_or(f64::INFINITY, |(_, _, e)| e)
+    }
+
+    /// The pair of `kind`'s mechanism with the least ΔE*ab, and that ΔE (what `render` reports).
+    pub fn least_pair(&self, kind: MechanismKind) -> Option<(Role, Role, f64)> {
+        self.pair_contrasts().filter(|(a, _, _)| a.belongs_to(kind)).min_by(|x, y| x.2.total_cmp(&y.2))
     }
 
     /// Every pair of [`VISIBLE_PAIRS`] with its ΔE*ab.
@@ -268,13 +273,15 @@ fn visible_surface(rng: &mut ChaCha8Rng, role: Role, drawn: &[(Role, Surface)], 
         .collect();
     let least = |s: &Surface| partners.iter().map(|&p| delta_e(s.colour, p)).fold(f64::INFINITY, f64::min);
     let mut best = random_surface(rng, role);
+    let mut best_contrast = least(&best);
     for _ in 1..MAX_DRAWS {
-        if least(&best) >= min_delta_e {
+        if best_contrast >= min_delta_e {
             break;
         }
         let next = random_surface(rng, role);
-        if least(&next) > least(&best) {
-            best = next;
+        let contrast = least(&next);
+        if contrast > best_contrast {
+            (best, best_contrast) = (next, contrast);
         }
     }
     best
