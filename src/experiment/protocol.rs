@@ -918,8 +918,14 @@ fn regret_figure(exp: &ExperimentConfig, units: &[Unit], domain: MechanismKind, 
                 constant: false,
             });
         }
-        // The other placements of the same prior (issue #33), when the experiment runs them.
-        for (agent, colour) in [(AgentKind::CppFitted, RGBColor(230, 159, 0)), (AgentKind::Pibo, RGBColor(0, 158, 115))] {
+        // The other placements of the same prior and the no-image control (issue #33), when
+        // the experiment runs them.
+        let others = [
+            (AgentKind::CppFitted, RGBColor(230, 159, 0)),
+            (AgentKind::Pibo, RGBColor(0, 158, 115)),
+            (AgentKind::PretrainedGp, RGBColor(0, 0, 0)),
+        ];
+        for (agent, colour) in others {
             let points = band_vs_l(exp, units, domain, agent, s, |o| o.interactions as f64);
             if exp.agents.contains(&agent) && !points.is_empty() {
                 let label = format!("{}, trained on {} data", agent.name(), strategy_name(s));
@@ -972,6 +978,10 @@ fn nn_vs_cpp_figure(exp: &ExperimentConfig, units: &[Unit], domain: MechanismKin
                 });
             }
         }
+    }
+    // A run without NN-only and CPP-T (e.g. the pre-trained GP alone) has nothing to draw here.
+    if series.is_empty() {
+        return Ok(());
     }
     super::plots::bands(
         &layout.plot("nn-vs-cpp", domain),
