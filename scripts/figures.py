@@ -488,15 +488,19 @@ def image_pairs(reference, randomised, out, name="randomised-images", per_domain
     save(fig, out, name, dpi=200)
 
 
-def contact_sheet(folders, out, name, before=None):
+def contact_sheet(folders, out, name, before=None, keypoints=False):
     """Every image of `articulate render --count` folders with its least colour contrast (ΔE*ab,
     from the folder's contrast.csv); with `before` (folders of the same seeds rendered without
     the floor) each title also gives the contrast the image had there, and redrawn images are
-    marked."""
+    marked; with `keypoints` the simulator's supervised points of each image (keypoints.csv: the
+    handle as a cross, the axis's ends joined by a line) are drawn on it."""
     from matplotlib.image import imread
-    def rows(folder):
-        with open(os.path.join(folder, "contrast.csv")) as f:
+    def rows(folder, table="contrast.csv"):
+        with open(os.path.join(folder, table)) as f:
             return {r["file"]: r for r in csv.DictReader(f)}
+    points = {}
+    for folder in folders if keypoints else []:
+        points.update({(folder, k): v for k, v in rows(folder, "keypoints.csv").items()})
     cells = [(folder, r) for folder in folders for r in rows(folder).values()]
     old = {}
     for folder in before or []:
@@ -507,6 +511,10 @@ def contact_sheet(folders, out, name, before=None):
         ax.axis("off")
     for ax, (folder, r) in zip(axes.flat, cells):
         ax.imshow(imread(os.path.join(folder, r["file"])), interpolation="nearest")
+        if (folder, r["file"]) in points:
+            k = {key: float(v) for key, v in points[(folder, r["file"])].items() if key.endswith(("_col", "_row"))}
+            ax.plot([k["axis_a_col"], k["axis_b_col"]], [k["axis_a_row"], k["axis_b_row"]], "-o", color="#00e5ff", ms=2, lw=0.8)
+            ax.plot([k["handle_col"]], [k["handle_row"]], "x", color="#ff2bd6", ms=5, mew=1.2)
         title = f"{r['kind']} {r['seed']}\nΔE {float(r['delta_e']):.0f}"
         if r["file"] in old:
             was = float(old[r["file"]]["delta_e"])
@@ -700,6 +708,7 @@ def main():
     k.add_argument("folders", nargs="+")
     k.add_argument("--before", nargs="*", default=None, help="the same seeds without the contrast floor")
     k.add_argument("--name", default="randomised-visible")
+    k.add_argument("--keypoints", action="store_true", help="draw each image's keypoints.csv (the supervised points)")
     k.add_argument("--out", default="docs/results/figures")
     w = sub.add_parser("image-worth", help="CPP and πBO against the pre-trained GP without the image, per L")
     w.add_argument("images", help="pooled.csv of the run with images (e.g. paper-plus-fitted)")
@@ -751,7 +760,7 @@ def main():
     elif args.what == "image-worth":
         image_worth(args.images, args.blind, args.out, args.name)
     elif args.what == "contact":
-        contact_sheet(args.folders, args.out, args.name, args.before)
+        contact_sheet(args.folders, args.out, args.name, args.before, args.keypoints)
     elif args.what == "images":
         image_pairs(args.reference, args.randomised, args.out)
     elif args.what == "scaling":

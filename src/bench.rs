@@ -441,11 +441,10 @@ fn training(config: &Config, out: &mut Map<String, Value>) -> Result<()> {
         (net.head(PolicyType::Prismatic, &actions, &z.index_select(0, &owner1)) - &target).square().mean(Kind::Float).backward();
         opt.step();
     });
-    // The encoder's multiply-adds: two k × k convolutions over the (pooled) crop, same-padded.
+    // The encoder's multiply-adds: its convolutions over the (pooled) crop, same-padded.
     let pool = arch.image_pool.max(1);
     let (h, w) = ((IMAGE_ROWS - 1 + pool - 1) / pool, (IMAGE_COLS - 1 + pool - 1) / pool);
-    let (c, k) = (arch.hidden, arch.kernel);
-    let conv_flop = 2.0 * (h * w * k * k * (3 * c + c * c)) as f64 * images as f64;
+    let conv_flop = 2.0 * (h * w * arch.encoder_macs_per_pixel()) as f64 * images as f64;
     let a = Tensor::rand([1024, 1024], (Kind::Float, Device::Cpu));
     let gemm = time(&mut || {
         let _ = std::hint::black_box(a.matmul(&a));

@@ -532,7 +532,26 @@ pub struct NetworkConfig {
     /// training mechanisms — the same data, recipe and budget as the image prior, the image
     /// removed (`train --no-image`). Recorded in the checkpoint.
     pub blind: bool,
+    /// Named improvement (0 = the reference's two convolutions): residual blocks between the
+    /// encoder's first and last convolution — each two 3 × 3 convolutions with group
+    /// normalisation and a skip — with the first convolution normalised too: a deeper encoder for
+    /// images the reference's cannot fit (randomised ones). Recorded in the checkpoint; such a
+    /// network is encoded by libtorch at inference, not the plain-Rust encoder.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub residual_blocks: usize,
+    /// Named improvement (unset = `hidden`, the reference): channels of the encoder's trunk
+    /// (the first convolution's outputs and the residual blocks'); the last convolution still
+    /// gives `hidden` keypoint maps. Recorded in the checkpoint.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub encoder_width: Option<i64>,
 }
+
+fn is_zero(v: &usize) -> bool {
+    *v == 0
+}
+
+/// `network.residual_blocks` a config and a checkpoint may hold.
+pub const RESIDUAL_BLOCKS_MAX: usize = 8;
 
 /// The `network.image_pool` factors this build accepts, in a config and in a checkpoint alike.
 pub const IMAGE_POOL_RANGE: std::ops::RangeInclusive<i64> = 1..=8;
@@ -548,6 +567,8 @@ impl Default for NetworkConfig {
             conditioning: Conditioning::Concat,
             image_pool: 1,
             blind: false,
+            residual_blocks: 0,
+            encoder_width: None,
         }
     }
 }
@@ -603,6 +624,12 @@ pub struct TrainingConfig {
     /// per channel a gain in [1 − j, 1 + j] and an offset in [−j, j] (in units of the
     /// normalised image's channel spread).
     pub colour_jitter: f64,
+    /// Named improvement (0 = off, the reference): privileged supervision of the spatial
+    /// softmax. Keypoint 0 is pulled onto the handle's projected centre and keypoints 1 and 2
+    /// onto the ends of the mechanism's axis (a slider's track, a door's hinge line; either
+    /// order), with this weight against the reward loss — the simulator knows where they are,
+    /// the robot at test time does not (`prior::keypoint_targets`). Training-only.
+    pub keypoint_weight: f64,
 }
 
 /// `training.batching`.
@@ -645,6 +672,7 @@ impl Default for TrainingConfig {
             optimum_weight: 0.0,
             shift_px: 0,
             colour_jitter: 0.0,
+            keypoint_weight: 0.0,
         }
     }
 }
@@ -784,7 +812,20 @@ impl Config {
         self.network.validate()?;
         self.camera.validate()?;
         self.training.validate()?;
+        self.validate_keypoint_supervision()?;
         check_positive("protocol.success_regret", self.protocol.success_regret)
+    }
+
+    /// `training.keypoint_weight` needs an image and three keypoints to supervise.
+    fn validate_keypoint_supervision(&self) -> Result<(), ConfigError> {
+        let w = self.training.keypoint_weight;
+        if w > 0.0 && self.network.blind {
+            return Err(invalid("training.keypoint_weight", w, "needs an image: the blind network has no keypoints to supervise"));
+        }
+        if w > 0.0 && self.network.hidden < 3 {
+            return Err(invalid("training.keypoint_weight", w, "needs network.hidden ≥ 3 keypoints (handle and the axis's two ends)"));
+        }
+        Ok(())
     }
 
     /// The busybox, its physics and the mechanisms' ranges.
@@ -893,6 +934,14 @@ impl NetworkConfig {
         if self.hidden < 1 {
             return Err(invalid("network.hidden", self.hidden, "must be at least 1"));
         }
+        if self.residual_blocks > RESIDUAL_BLOCKS_MAX {
+            return Err(invalid("network.residual_blocks", self.residual_blocks, "must be 0 (the reference) … 8"));
+        }
+        if let Some(w) = self.encoder_width
+            && !(1..=512).contains(&w)
+        {
+            return Err(invalid("network.encoder_width", w, "must be 1 … 512 channels (unset: network.hidden)"));
+        }
         Ok(())
     }
 }
@@ -933,7 +982,11 @@ impl TrainingConfig {
         if !(self.validation_fraction >= 0.0 && self.validation_fraction < 1.0) {
             return Err(invalid("training.validation_fraction", self.validation_fraction, "must be in [0, 1)"));
         }
-        for (field, w) in [("training.displacement_weight", self.displacement_weight), ("training.optimum_weight", self.optimum_weight)] {
+        for (field, w) in [
+            ("training.displacement_weight", self.displacement_weight),
+            ("training.optimum_weight", self.optimum_weight),
+            ("training.keypoint_weight", self.keypoint_weight),
+        ] {
             if !(w.is_finite() && w >= 0.0) {
                 return Err(invalid(field, w, "must be a finite number ≥ 0 (0: off)"));
             }

@@ -325,6 +325,24 @@ pub mod geometry {
         DVec3::new(-d.dir() * d.radius(config), config.door.handle_length / 2.0, d.handle_offset_z)
     }
 
+    /// The three points privileged keypoint supervision pulls keypoints onto, at rest: the
+    /// handle's centre, then the two ends of the mechanism's axis — a slider's track along its
+    /// length, a door's hinge line from the plate's bottom to its top.
+    pub fn supervised_points(config: &Config, m: &Mechanism) -> [DVec3; 3] {
+        match &m.params {
+            MechanismParams::Slider(s) => {
+                let track = slider_track(config, s);
+                let half = DVec3::new(s.angle.cos(), 0.0, s.angle.sin()) * (s.range / 2.0);
+                [slider_handle_centre(config, s), track.centre - half, track.centre + half]
+            }
+            MechanismParams::Door(d) => {
+                let hinge = door_hinge(config, d);
+                let half = DVec3::new(0.0, 0.0, d.height / 2.0);
+                [hinge + door_handle_offset(config, d), hinge - half, hinge + half]
+            }
+        }
+    }
+
     /// World position of the handle-base point at rest (where the handle meets the surface).
     pub fn handle_base_at_rest(config: &Config, m: &Mechanism) -> DVec3 {
         match &m.params {

@@ -93,16 +93,23 @@ impl RenderArgs {
         let images = if self.full { renderer.render_full_batch(&mechs)? } else { renderer.render_context_batch(&mechs)? };
         std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
         let mut csv = String::from("file,seed,kind,least_pair,delta_e\n");
+        let mut keypoints = String::from("file,seed,handle_col,handle_row,axis_a_col,axis_a_row,axis_b_col,axis_b_row\n");
         for (m, img) in mechs.iter().zip(&images) {
             let file = format!("{domain}-{}.png", m.seed);
             img.save_png(&out.join(&file))?;
             let look = Look::of(m, config);
             let (a, b, least) = look.least_pair(domain).context("every kind has visible pairs")?;
             csv += &format!("{file},{},{domain},{a:?}-{b:?},{least:.2}\n", m.seed);
+            let px = articulate::render::look::supervised_pixels(m, config);
+            keypoints += &format!("{file},{},{}\n", m.seed, px.iter().flatten().map(|v| format!("{v:.2}")).collect::<Vec<_>>().join(","));
         }
         articulate::fsutil::write_atomic(&out.join("contrast.csv"), csv).context("writing contrast.csv")?;
+        if !self.full {
+            articulate::fsutil::write_atomic(&out.join("keypoints.csv"), keypoints).context("writing keypoints.csv")?;
+        }
         tracing::info!(
-            "wrote {count} images and contrast.csv (each image's least colour contrast, ΔE*ab) to {} ({} style)",
+            "wrote {count} images, contrast.csv (each image's least colour contrast, ΔE*ab){} to {} ({} style)",
+            if self.full { "" } else { " and keypoints.csv (the simulator's handle and axis ends, crop pixels)" },
             out.display(),
             config.render.style.name()
         );

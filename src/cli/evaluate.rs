@@ -114,6 +114,10 @@ fn diagnose(
     };
     let mut renderer = ContextRenderer::new(config)?;
     let policy = PolicyType::matched(domain);
+    // The keypoints' landing is measured on the grid of the network's own pooling.
+    let mut pooled = config.clone();
+    pooled.network.image_pool = encoder.image_pool;
+    let config = &pooled;
     let mut run = |(start, count): (u64, usize)| -> Result<(Vec<Mechanism>, Vec<d::MechanismDiagnosis>)> {
         let mechs = articulate::experiment::EvaluationSet { domain, seed_start: start, count }.mechanisms(config);
         let images = renderer.render_context_batch(&mechs)?;

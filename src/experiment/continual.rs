@@ -117,6 +117,12 @@ impl ContinualConfig {
             if c.recipe(domain).is_some_and(|r| r.strategies.is_some()) {
                 return Err(ExperimentError::Invalid { path: shown, why: "a continual run collects with its own agent: no `strategies`" });
             }
+            if c.recipe(domain).is_some_and(|r| r.warm_start_from.is_some()) {
+                return Err(ExperimentError::Invalid {
+                    path: shown,
+                    why: "warm_start_from starts a protocol's warm-start chain; the closed loop has none",
+                });
+            }
             c.config_for(domain)?;
         }
         Ok(c)

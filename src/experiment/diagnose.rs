@@ -37,6 +37,10 @@ pub struct MechanismDiagnosis {
     pub keypoint_entropy: Vec<f64>,
     /// The handle at rest in keypoint units ([−1, 1] over the encoder's input).
     pub handle: [f64; 2],
+    /// How far (crop pixels) keypoint 0 lands from the handle's centre and keypoints 1, 2 from
+    /// the axis's ends (their mean, better assignment): what `training.keypoint_weight`
+    /// supervises, measured on every network (an unsupervised one's keypoints are wherever).
+    pub supervised_landing_px: Option<[f64; 2]>,
     /// Doors: the prior's best value with the hinge on the true side, and on the other side.
     pub hinge_sides: Option<[f64; 2]>,
     /// Doors: (radius, prior) at the ground truth's pitch and angle, across the radius bounds —
@@ -64,6 +68,10 @@ pub struct DiagnosisSummary {
     pub handle_spread: f64,
     /// Largest |correlation| between one keypoint coordinate and the handle's x or y.
     pub best_keypoint_handle_correlation: f64,
+    /// Medians over the mechanisms of [`MechanismDiagnosis::supervised_landing_px`]: keypoint 0
+    /// to the handle, keypoints 1–2 to the axis's ends (crop pixels; None without 3 keypoints).
+    pub median_handle_landing_px: Option<f64>,
+    pub median_axis_landing_px: Option<f64>,
     /// Doors: mechanisms where the prior rates the wrong hinge side at least as high as the
     /// true one, and the median of (wrong-side best) / (true-side best).
     pub wrong_side_preferred: Option<usize>,
@@ -111,6 +119,7 @@ fn diagnose_one(m: &Mechanism, diagnosed: &EncodedPrior, config: &Config) -> Res
         keypoints: diagnosed.first.keypoints.clone(),
         keypoint_entropy: diagnosed.first.keypoint_entropy.clone(),
         handle: handle_in_keypoint_units(m, config),
+        supervised_landing_px: landing_px(&diagnosed.first.keypoints, m, config),
         hinge_sides: hinge_sides(prior.as_ref(), m, config),
         radius_profile: radius_profile(prior.as_ref(), m, config),
     })
@@ -172,6 +181,13 @@ fn grid_values(prior: &dyn PriorMean, policy: PolicyType, config: &Config) -> (V
     (xs, dim, values)
 }
 
+/// [`crate::prior::keypoint_targets::landing_px`] against the points the simulator projects into
+/// this mechanism's image (under `config.render`, for `config.network.image_pool`).
+fn landing_px(keypoints: &[[f64; 2]], m: &Mechanism, config: &Config) -> Option<[f64; 2]> {
+    let targets = crate::render::look::supervised_pixels(m, config);
+    crate::prior::keypoint_targets::landing_px(keypoints, &targets, config.network.image_pool).map(|(h, a)| [h, a])
+}
+
 /// The handle base at rest in the keypoints' coordinates: [−1, 1] over the encoder's input,
 /// which is the crop without its first row and column.
 fn handle_in_keypoint_units(m: &Mechanism, config: &Config) -> [f64; 2] {
@@ -213,10 +229,17 @@ pub fn summarise(
         keypoint_spread_max: columns.iter().map(|c| std_dev(c)).fold(0.0, f64::max),
         handle_spread: std_dev(&handle_x).max(std_dev(&handle_y)),
         best_keypoint_handle_correlation: best_corr,
+        median_handle_landing_px: landing_median(eval, 0),
+        median_axis_landing_px: landing_median(eval, 1),
         wrong_side_preferred: sides(eval).map(|s| s.iter().filter(|[r, w]| w >= r).count()),
         wrong_to_true_side_ratio: sides(eval).map(|s| crate::stats::median(&mut s.iter().map(|[r, w]| w / r).collect::<Vec<_>>())),
         probe: probe(eval, probe_fit, mechanisms, fit_mechanisms, coords),
     }
+}
+
+fn landing_median(eval: &[MechanismDiagnosis], which: usize) -> Option<f64> {
+    let mut v: Vec<f64> = eval.iter().map(|d| d.supervised_landing_px.map(|l| l[which])).collect::<Option<_>>()?;
+    (!v.is_empty()).then(|| crate::stats::median(&mut v))
 }
 
 fn sides(eval: &[MechanismDiagnosis]) -> Option<Vec<[f64; 2]>> {

@@ -18,6 +18,14 @@ pub struct DomainRecipe {
     /// Keys of `[config.training]` set for this domain only (`[door.training]`).
     #[serde(default)]
     pub training: toml::Table,
+    /// Named option (a curriculum; unset: the chain's first link trains from scratch): the
+    /// warm-start chain's first link starts from this checkpoint — e.g. a prior trained on flat
+    /// images, carried on to realistic ones. Its network section must be this config's. The
+    /// chain's L then counts only this run's mechanisms; the checkpoint's own are in its
+    /// provenance (`initialised_from`). Needs `warm_start`; the no-image twin ignores it (an
+    /// image network cannot start a blind one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub warm_start_from: Option<std::path::PathBuf>,
 }
 
 impl DomainRecipe {

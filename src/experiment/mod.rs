@@ -261,6 +261,30 @@ pub fn train_to_checkpoint(
     train_to_checkpoint_from(ds, config, None, None, path, dataset, on_epoch)
 }
 
+/// The training log as CSV; the keypoint loss's column only when `training.keypoint_weight` is on
+/// (the columns of every other training are those they always were).
+fn epoch_csv(logs: &[crate::prior::train::EpochLog], keypoints: bool) -> String {
+    let header = "epoch,train_loss,validation_loss,seconds,samples,auxiliary_loss";
+    let mut csv = format!("{header}{}\n", if keypoints { ",keypoint_loss" } else { "" });
+    for e in logs {
+        csv += &format!("{},{},{},{},{},{}", e.epoch, e.train_loss, e.validation_loss, e.seconds, e.samples, e.auxiliary_loss);
+        csv += &if keypoints { format!(",{}\n", e.keypoint_loss) } else { "\n".into() };
+    }
+    csv
+}
+
+/// Where the simulator puts each mechanism's handle and axis ends in the dataset's images, drawn
+/// as `render` (the dataset's own record of how its images were made) says.
+pub fn keypoint_targets(
+    ds: &crate::prior::dataset::Dataset,
+    render: &crate::config::RenderConfig,
+    config: &Config,
+) -> crate::prior::keypoint_targets::KeypointTargets {
+    let drawn = Config { render: render.clone(), ..config.clone() };
+    let crop_px = ds.mechanisms.iter().map(|m| crate::render::look::supervised_pixels(m, &drawn)).collect();
+    crate::prior::keypoint_targets::KeypointTargets { crop_px }
+}
+
 /// [`train_to_checkpoint`] from `init`'s weights (a warm start; `from` names its file in the
 /// checkpoint's provenance).
 pub fn train_to_checkpoint_from(
@@ -274,7 +298,9 @@ pub fn train_to_checkpoint_from(
 ) -> Result<Vec<crate::prior::train::EpochLog>, ExperimentError> {
     // How its images were drawn, read before the training so that a bad record fails at once.
     let drawn = ds.render().map_err(|e| crate::prior::PriorError::Dataset { path: dataset.into(), detail: format!("info.render: {e}") })?;
-    let (net, logs) = crate::prior::train::train_from(ds, config, init, on_epoch)?;
+    let drawn_with = drawn.clone().unwrap_or_else(|| config.render.clone());
+    let keypoints = (config.training.keypoint_weight > 0.0).then(|| keypoint_targets(ds, &drawn_with, config));
+    let (net, logs) = crate::prior::train::train_supervised(ds, config, init, keypoints.as_ref(), on_epoch)?;
     // The recipe as it ran: the training section and the network's (hidden size, inputs).
     let best = logs.iter().map(|e| e.validation_loss).filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
     let provenance = crate::prior::Provenance {
@@ -290,13 +316,7 @@ pub fn train_to_checkpoint_from(
         host: None,
     };
     crate::prior::save_checkpoint(&net, path, ds.domain, &provenance)?;
-    let csv: String = std::iter::once("epoch,train_loss,validation_loss,seconds,samples,auxiliary_loss\n".to_string())
-        .chain(
-            logs.iter()
-                .map(|e| format!("{},{},{},{},{},{}\n", e.epoch, e.train_loss, e.validation_loss, e.seconds, e.samples, e.auxiliary_loss)),
-        )
-        .collect();
-    crate::fsutil::write_atomic(&path.with_extension("csv"), &csv)?;
+    crate::fsutil::write_atomic(&path.with_extension("csv"), epoch_csv(&logs, keypoints.is_some()))?;
     Ok(logs)
 }
 

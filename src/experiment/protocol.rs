@@ -115,6 +115,12 @@ impl ExperimentConfig {
         for &domain in &c.domains {
             if let Some(r) = c.recipe(domain) {
                 r.config(&c.config, domain).map_err(|why| ExperimentError::Recipe { path: shown.clone(), why })?;
+                if r.warm_start_from.is_some() && !c.warm_start {
+                    return Err(ExperimentError::Invalid {
+                        path: shown,
+                        why: "warm_start_from starts the warm-start chain: it needs warm_start = true",
+                    });
+                }
             }
             if c.strategies_for(domain).is_empty() {
                 return Err(ExperimentError::Invalid { path: shown, why: "every domain needs at least one data strategy" });
@@ -125,6 +131,11 @@ impl ExperimentConfig {
 
     fn recipe(&self, domain: MechanismKind) -> Option<&DomainRecipe> {
         super::domain_recipe::pick(&self.slider, &self.door, domain)
+    }
+
+    /// The checkpoint `domain`'s warm-start chain starts from (`[domain] warm_start_from`).
+    fn warm_start_from(&self, domain: MechanismKind) -> Option<&Path> {
+        self.recipe(domain).and_then(|r| r.warm_start_from.as_deref())
     }
 
     /// The data strategies of `domain`: its `[domain]` list, else the experiment's.
@@ -588,7 +599,9 @@ fn train_chain(
     let mut config = data.config.clone();
     config.training.seed = model as u64;
     let device = crate::prior::train::tch_device(config.training.device)?;
-    let mut previous: Option<PathBuf> = None;
+    // A curriculum's starting checkpoint; the no-image twin starts from scratch.
+    let start = exp.warm_start_from(data.dataset.domain).filter(|_| !config.network.blind);
+    let mut previous: Option<PathBuf> = start.map(Path::to_path_buf);
     let mut previous_l = 0;
     let epochs = config.training.epochs;
     for l in ls {
@@ -1054,12 +1067,34 @@ mod tests {
 
     /// Every experiment file in the repository loads and validates (a renamed or removed key
     /// fails here, not an hour into a run).
+    /// A curriculum's starting checkpoint starts the warm-start chain, so it needs one.
+    #[test]
+    fn a_curriculum_needs_the_warm_start_chain() {
+        let dir = std::env::temp_dir().join(format!("articulate-curriculum-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("e.toml");
+        let body = |chain: bool| {
+            format!(
+                "name = \"c\"\ndomains = [\"slider\"]\nstrategies = [\"gp-ucb\"]\nls = [10]\nm = 10\nn = 2\nmodels = 1\n\
+                 eval_seed_start = 1000000\nwarm_start = {chain}\n[slider]\nwarm_start_from = \"flat.safetensors\"\n"
+            )
+        };
+        std::fs::write(&file, body(false)).unwrap();
+        let e = ExperimentConfig::load(&file).unwrap_err().to_string();
+        assert!(e.contains("needs warm_start = true"), "{e}");
+        std::fs::write(&file, body(true)).unwrap();
+        let c = ExperimentConfig::load(&file).unwrap();
+        assert_eq!(c.warm_start_from(MechanismKind::Slider), Some(Path::new("flat.safetensors")));
+        assert_eq!(c.warm_start_from(MechanismKind::Door), None);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     #[test]
     fn every_shipped_experiment_file_loads() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments");
         let mut files: Vec<PathBuf> =
             std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|x| x == "toml")).collect();
-        for sub in ["recipes", "validation", "studies", "continual"] {
+        for sub in ["recipes", "validation", "studies", "continual", "realistic"] {
             files.extend(std::fs::read_dir(dir.join(sub)).into_iter().flatten().map(|e| e.unwrap().path()));
         }
         let files: Vec<PathBuf> = files.into_iter().filter(|p| p.extension().is_some_and(|x| x == "toml")).collect();

@@ -104,6 +104,13 @@ impl BoardSymmetry {
         RgbImage { width: img.width, height: img.height, data }
     }
 
+    /// Where crop pixel (col, row) of the original image lands in [`Self::apply_image`]'s.
+    pub fn apply_pixel(&self, [c, r]: [f64; 2], config: &Config) -> [f64; 2] {
+        let centre = CropFrame::new(config).centre;
+        let (dc, dr) = self.image_forward((c - centre.0, r - centre.1));
+        [centre.0 + dc, centre.1 + dr]
+    }
+
     /// The action that does to the transformed mechanism what `params` did to the original.
     /// Prismatic pitch p has motion direction at world angle −p, revolute pitch p a hinge axis
     /// at π/2 − p: the rotation subtracts β from both; the mirror maps a prismatic p to −π − p

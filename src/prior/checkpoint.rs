@@ -27,6 +27,9 @@ pub mod key {
     pub const CONDITIONING: &str = "conditioning";
     pub const IMAGE_POOL: &str = "image_pool";
     pub const BLIND: &str = "blind";
+    /// The deeper encoder (`network.residual_blocks`, `network.encoder_width`).
+    pub const RESIDUAL_BLOCKS: &str = "residual_blocks";
+    pub const ENCODER_WIDTH: &str = "encoder_width";
     /// The pre-trained GP's kernel (`pretrain-kernel`).
     pub const PRETRAINED_KERNEL: &str = "pretrained_kernel";
     // Provenance.
@@ -245,6 +248,12 @@ pub fn save_checkpoint(net: &PriorNet, path: &Path, domain: MechanismKind, prove
     if net.blind {
         meta.insert(key::BLIND.into(), "true".into());
     }
+    if net.residual_blocks() > 0 {
+        meta.insert(key::RESIDUAL_BLOCKS.into(), net.residual_blocks().to_string());
+    }
+    if net.encoder_width() != net.hidden {
+        meta.insert(key::ENCODER_WIDTH.into(), net.encoder_width().to_string());
+    }
     if let Some(k) = &net.pretrained_kernel {
         meta.insert(key::PRETRAINED_KERNEL.into(), meta_json(k, path)?);
     }
@@ -314,6 +323,11 @@ pub(super) fn load_network(
     if !crate::config::IMAGE_POOL_RANGE.contains(&image_pool) {
         return Err(StoreError::Metadata { path: p, key: format!("{prefix}image_pool") }.into());
     }
+    let residual_blocks: usize = optional(all, &p, key::RESIDUAL_BLOCKS)?.unwrap_or(0);
+    let width: i64 = optional(all, &p, key::ENCODER_WIDTH)?.unwrap_or(hidden);
+    if residual_blocks > crate::config::RESIDUAL_BLOCKS_MAX || !(1..=512).contains(&width) {
+        return Err(StoreError::Metadata { path: p, key: format!("{prefix}residual_blocks/encoder_width") }.into());
+    }
     let arch = network::Architecture {
         hidden,
         kernel: config.network.kernel_size,
@@ -322,6 +336,8 @@ pub(super) fn load_network(
         conditioning,
         image_pool,
         blind,
+        residual_blocks,
+        width,
     };
     let mut net = PriorNet::build(device, &arch, &bounds);
     let mut vars = net.vs.variables();

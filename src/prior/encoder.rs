@@ -210,7 +210,14 @@ pub struct ImageEncoder {
 }
 
 impl ImageEncoder {
+    /// The reference's encoder (any pooling and width); refused for `network.residual_blocks`,
+    /// which [`NetworkPrior::new`](super::NetworkPrior::new) encodes with libtorch instead.
     pub fn new(net: &PriorNet) -> Result<Self, tch::TchError> {
+        if net.residual_blocks() > 0 {
+            return Err(tch::TchError::Kind(
+                "the plain-Rust encoder implements the reference's two convolutions, not network.residual_blocks".into(),
+            ));
+        }
         let parts = net.image_module();
         Ok(ImageEncoder {
             conv1: Conv::from_tch(parts.conv1)?,
@@ -348,6 +355,8 @@ mod tests {
             conditioning: Conditioning::Concat,
             image_pool: pool,
             blind,
+            residual_blocks: 0,
+            width: 16,
         };
         PriorNet::build(Device::Cpu, &arch, &ActionBounds::default())
     }

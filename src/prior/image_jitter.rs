@@ -23,12 +23,21 @@ impl ImageJitter {
 
     /// `images` (B × 3 × H × W, normalised) with each image shifted and jittered on its own.
     pub fn apply(&self, images: &Tensor, rng: &mut ChaCha8Rng) -> Tensor {
+        self.apply_with_shifts(images, rng).0
+    }
+
+    /// [`Self::apply`] and how far each image's content moved, (Δcol, Δrow) pixels (what the
+    /// keypoint targets must follow).
+    pub fn apply_with_shifts(&self, images: &Tensor, rng: &mut ChaCha8Rng) -> (Tensor, Vec<(i64, i64)>) {
         let (b, _, h, w) = images.size4().expect("a batch of images");
         let k = self.shift_px;
         let padded = if k > 0 { images.replication_pad2d([k, k, k, k]) } else { images.shallow_clone() };
+        let mut shifts = Vec::with_capacity(b as usize);
         let out: Vec<Tensor> = (0..b)
             .map(|i| {
                 let (dy, dx) = (rng.random_range(0..=2 * k), rng.random_range(0..=2 * k));
+                // Output pixel (r, c) is input pixel (r + dy − k, c + dx − k).
+                shifts.push((k - dx, k - dy));
                 let img = padded.get(i).narrow(1, dy, h).narrow(2, dx, w);
                 if self.colour == 0.0 {
                     return img;
@@ -41,7 +50,7 @@ impl ImageJitter {
                 img * column(gain) + column(offset)
             })
             .collect();
-        Tensor::stack(&out, 0)
+        (Tensor::stack(&out, 0), shifts)
     }
 }
 
@@ -53,6 +62,20 @@ mod tests {
 
     fn jitter(shift_px: u32, colour_jitter: f64) -> Option<ImageJitter> {
         ImageJitter::of(&TrainingConfig { shift_px, colour_jitter, ..Default::default() })
+    }
+
+    /// The reported shift is where the content went: a lone bright pixel moves by it.
+    #[test]
+    fn the_reported_shift_is_the_contents_motion() {
+        let images = Tensor::zeros([3, 3, 12, 10], (Kind::Float, Device::Cpu));
+        let _ = images.narrow(2, 6, 1).narrow(3, 5, 1).fill_(1.0);
+        let (shifted, shifts) = jitter(2, 0.0).unwrap().apply_with_shifts(&images, &mut ChaCha8Rng::seed_from_u64(3));
+        assert_eq!(shifts.len(), 3);
+        assert!(shifts.iter().any(|&s| s != (0, 0)), "some image moved: {shifts:?}");
+        for (i, &(dc, dr)) in shifts.iter().enumerate() {
+            let at = shifted.get(i as i64).get(0).argmax(None, false).int64_value(&[]);
+            assert_eq!((at / 10, at % 10), (6 + dr, 5 + dc), "image {i}, shift {:?}", (dc, dr));
+        }
     }
 
     /// Off by default; a shift moves the content by at most k pixels (a shifted interior pixel

@@ -12,6 +12,7 @@ pub mod encoder;
 pub mod ensemble;
 pub mod features;
 pub mod image_jitter;
+pub mod keypoint_targets;
 pub mod manifest;
 pub mod network;
 pub mod store;
@@ -71,13 +72,20 @@ pub struct NetworkPrior {
 
 impl NetworkPrior {
     /// Encodes the image with [`encoder::ImageEncoder`] (plain Rust, the same bytes on every
-    /// host) and specialises the head to it.
+    /// host; libtorch for the deeper encoder of `network.residual_blocks`, which it does not
+    /// implement) and specialises the head to it.
     pub fn new(net: &PriorNet, policy: PolicyType, image: &RgbImage, config: &Config) -> Result<Self, PriorError> {
         let input = network::normalised_image(image, &config.camera);
         let (rows, cols) = (image.height as usize, image.width as usize);
-        let encoded = encoder::ImageEncoder::new(net)?
-            .encode(&input, rows, cols)
-            .ok_or(PriorError::ImageSize { got: (rows, cols), expected: (network::IMAGE_ROWS as usize, network::IMAGE_COLS as usize) })?;
+        let too_small = PriorError::ImageSize { got: (rows, cols), expected: (network::IMAGE_ROWS as usize, network::IMAGE_COLS as usize) };
+        let encoded = if net.residual_blocks() > 0 {
+            if rows < network::IMAGE_ROWS as usize || cols < network::IMAGE_COLS as usize {
+                return Err(too_small);
+            }
+            libtorch_encoding(net, &input, rows, cols)?
+        } else {
+            encoder::ImageEncoder::new(net)?.encode(&input, rows, cols).ok_or(too_small)?
+        };
         let head = net.head_weights()?.for_image(policy, &encoded.z);
         Ok(NetworkPrior {
             policy,
@@ -88,6 +96,18 @@ impl NetworkPrior {
             pretrained_kernel: net.pretrained_kernel.clone(),
         })
     }
+}
+
+/// One normalised image (3 × rows × cols) through the network's own (libtorch) encoder.
+fn libtorch_encoding(net: &PriorNet, input: &[f32], rows: usize, cols: usize) -> Result<encoder::Encoding, PriorError> {
+    let image = tch::Tensor::from_slice(input).reshape([1, 3, rows as i64, cols as i64]).to_device(net.vs.device());
+    let (z, keypoints, entropy) = tch::no_grad(|| net.encode_images_with_entropy(&image));
+    let keypoints = network::to_f64_vec(&keypoints)?;
+    Ok(encoder::Encoding {
+        z: network::to_f64_vec(&z)?,
+        keypoints: keypoints.chunks_exact(2).map(|k| [k[0], k[1]]).collect(),
+        entropy: network::to_f64_vec(&entropy)?,
+    })
 }
 
 impl PriorMean for NetworkPrior {
@@ -315,6 +335,47 @@ mod tests {
         assert!(last < 0.5 * first, "optimum loss {first} -> {last}");
     }
 
+    /// Privileged keypoint supervision: refused without targets, its loss falls when the targets
+    /// follow each image through its board symmetry (the square's centre and two points beside
+    /// it), keypoint 0 ends near the square, and the checkpoint holds the same variables.
+    #[test]
+    fn keypoint_supervision_pulls_the_keypoints_onto_their_targets() {
+        use super::keypoint_targets::{KeypointTargets, landing_px};
+        let mut c = cpu_config(60);
+        c.training.learning_rate = 3e-3;
+        c.training.augment = crate::config::Augment::Symmetry;
+        let ds = synthetic(4, 16);
+        let square = |img: &RgbImage| -> [f64; 2] {
+            let red: Vec<(f64, f64)> = (0..img.height)
+                .flat_map(|r| (0..img.width).map(move |c| (c, r)))
+                .filter(|&(c, r)| img.pixel(c, r)[1] == 0)
+                .map(|(c, r)| (c as f64, r as f64))
+                .collect();
+            let n = red.len() as f64;
+            [red.iter().map(|p| p.0).sum::<f64>() / n, red.iter().map(|p| p.1).sum::<f64>() / n]
+        };
+        let crop_px = ds.images.iter().map(square).map(|[x, y]| [[x, y], [x - 6.0, y], [x + 6.0, y]]).collect();
+        let targets = KeypointTargets { crop_px };
+        c.training.keypoint_weight = 1.0;
+        let refused = train(&ds, &c, &mut |_| {}).unwrap_err().to_string();
+        assert!(refused.contains("keypoint targets"), "{refused}");
+        let (with, logs) = train::train_supervised(&ds, &c, None, Some(&targets), &mut |_| {}).unwrap();
+        let (first, last) = (logs[0].keypoint_loss, logs.last().unwrap().keypoint_loss);
+        assert!(last < 0.3 * first, "keypoint loss {first} -> {last}");
+        let keypoints = with.encode_images(&image_tensor(&ds.images[0], &c.camera).unsqueeze(0)).1;
+        let keypoints: Vec<[f64; 2]> = (0..3).map(|k| [keypoints.double_value(&[0, k, 0]), keypoints.double_value(&[0, k, 1])]).collect();
+        let (handle, _) = landing_px(&keypoints, &targets.crop_px[0], 1).unwrap();
+        assert!(handle < 8.0, "keypoint 0 lands {handle:.1} px from the square");
+        c.training.keypoint_weight = 0.0;
+        let (without, plain) = train(&ds, &c, &mut |_| {}).unwrap();
+        assert_eq!(variable_names(&with), variable_names(&without));
+        assert!(plain.iter().all(|e| e.keypoint_loss.is_nan()));
+        let wrong = KeypointTargets { crop_px: targets.crop_px[..2].to_vec() };
+        c.training.keypoint_weight = 1.0;
+        let e = train::train_supervised(&ds, &c, None, Some(&wrong), &mut |_| {}).unwrap_err().to_string();
+        assert!(e.contains("2 keypoint targets for 4 mechanisms"), "{e}");
+    }
+
     #[test]
     fn datasets_of_the_same_mechanisms_merge_and_others_are_refused() {
         let a = synthetic(3, 4);
@@ -527,6 +588,45 @@ mod tests {
         assert_eq!(priors[0], priors[1], "one prior for every image");
         let e = train::train_from(&synthetic(2, 4), &cpu_config(1), Some(&back), &mut |_| {}).unwrap_err();
         assert!(e.to_string().contains("image use"), "blind into seeing is refused: {e}");
+    }
+
+    /// The deeper encoder (`network.residual_blocks`, `encoder_width`): its checkpoint records
+    /// it and reads back to the same prior (encoded by libtorch: the plain-Rust encoder refuses
+    /// it), a reference checkpoint carries neither key, its multiply-adds are counted, a warm
+    /// start across encoders is refused, and it trains (loss falls on the synthetic boards).
+    #[test]
+    fn a_residual_encoder_survives_a_checkpoint_and_trains() {
+        use network::Architecture;
+        let mut c = cpu_config(60);
+        (c.network.residual_blocks, c.network.encoder_width) = (2, Some(24));
+        let arch = Architecture::from_config(&c.network);
+        assert_eq!(Architecture::from_config(&Config::default().network).encoder_macs_per_pixel(), 3 * 16 * 49 + 16 * 16 * 49);
+        assert_eq!(arch.encoder_macs_per_pixel(), 3 * 24 * 49 + 2 * 2 * 9 * 24 * 24 + 24 * 16 * 49);
+        tch::manual_seed(3);
+        let net = PriorNet::build(Device::Cpu, &arch, &c.actions);
+        assert_eq!((net.residual_blocks(), net.encoder_width()), (2, 24));
+        assert!(encoder::ImageEncoder::new(&net).is_err(), "the plain-Rust encoder does not implement it");
+        let path = std::env::temp_dir().join(format!("articulate-residual-{}.safetensors", std::process::id()));
+        save_checkpoint(&net, &path, MechanismKind::Slider, &Provenance::default()).unwrap();
+        let meta = Loaded::open(&path).unwrap().metadata().unwrap();
+        assert_eq!((meta[checkpoint::key::RESIDUAL_BLOCKS].as_str(), meta[checkpoint::key::ENCODER_WIDTH].as_str()), ("2", "24"));
+        let (back, _) = load_checkpoint(&path, None, &Config::default(), Device::Cpu).unwrap();
+        let _ = std::fs::remove_file(&path);
+        let images = synthetic(2, 1).images;
+        let prior = |n: &PriorNet, img: &RgbImage| NetworkPrior::new(n, PolicyType::Prismatic, img, &c).unwrap();
+        let (a, b) = (prior(&net, &images[0]), prior(&back, &images[0]));
+        assert_eq!((a.z_im.clone(), a.mean(&[-1.0, 0.1])), (b.z_im.clone(), b.mean(&[-1.0, 0.1])), "the same prior after the round trip");
+        assert_ne!(a.z_im, prior(&net, &images[1]).z_im, "it reads the image");
+        let reference = PriorNet::new(Device::Cpu, 16, 7, 1.0);
+        save_checkpoint(&reference, &path, MechanismKind::Slider, &Provenance::default()).unwrap();
+        let meta = Loaded::open(&path).unwrap().metadata().unwrap();
+        let _ = std::fs::remove_file(&path);
+        assert!(!meta.contains_key(checkpoint::key::RESIDUAL_BLOCKS) && !meta.contains_key(checkpoint::key::ENCODER_WIDTH));
+        let e = train::train_from(&synthetic(2, 4), &c, Some(&reference), &mut |_| {}).unwrap_err();
+        assert!(e.to_string().contains("encoder"), "{e}");
+        let (_, logs) = train(&synthetic(3, 16), &c, &mut |_| {}).unwrap();
+        let (first, last) = (logs[0].train_loss, logs.last().unwrap().train_loss);
+        assert!(last * 5.0 < first, "loss {first} -> {last}");
     }
 
     #[test]

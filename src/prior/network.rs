@@ -38,6 +38,42 @@ pub struct PriorNet {
     pub blind: bool,
     /// The kernel `pretrain-kernel` fitted with this network as the mean (the pre-trained GP).
     pub pretrained_kernel: Option<crate::gp::PretrainedKernel>,
+    /// `network.residual_blocks` > 0: the first convolution's normalisation and the blocks.
+    trunk: Option<ResidualTrunk>,
+}
+
+/// The deeper encoder's middle (`network.residual_blocks`): group-normalise conv1's output,
+/// then blocks of x + GN(conv(ReLU(GN(conv(x))))), each followed by a ReLU.
+struct ResidualTrunk {
+    stem_norm: nn::GroupNorm,
+    blocks: Vec<[(nn::Conv2D, nn::GroupNorm); 2]>,
+}
+
+impl ResidualTrunk {
+    fn new(img: &nn::Path, width: i64, blocks: usize) -> Self {
+        // Groups of 4 channels where the width allows (GroupNorm needs a divisor).
+        let groups = if width % 4 == 0 { width / 4 } else { 1 };
+        let norm = |p: nn::Path| nn::group_norm(p, groups, width, Default::default());
+        let conv = nn::ConvConfig { padding: 0, ..Default::default() };
+        let blocks = (0..blocks)
+            .map(|b| {
+                let p = img / format!("block{b}");
+                [0, 1].map(|k| (nn::conv2d(&p / format!("conv{k}"), width, width, 3, conv), norm(&p / format!("norm{k}"))))
+            })
+            .collect();
+        ResidualTrunk { stem_norm: norm(img / "norm1"), blocks }
+    }
+
+    /// The trunk on conv1's output (before its ReLU).
+    fn forward(&self, x: &Tensor) -> Tensor {
+        let mut x = self.stem_norm.forward(x).relu();
+        for [(c0, n0), (c1, n1)] in &self.blocks {
+            let y = n0.forward(&c0.forward(&x.replication_pad2d([1, 1, 1, 1]))).relu();
+            let y = n1.forward(&c1.forward(&y.replication_pad2d([1, 1, 1, 1])));
+            x = (x + y).relu();
+        }
+        x
+    }
 }
 
 /// Borrowed layers of the image encoder (§9.1).
@@ -60,6 +96,10 @@ pub struct Architecture {
     pub image_pool: i64,
     /// `network.blind`: every image replaced by a constant one.
     pub blind: bool,
+    /// `network.residual_blocks` (0: the reference).
+    pub residual_blocks: usize,
+    /// The trunk's channels (`network.encoder_width`; the reference: `hidden`).
+    pub width: i64,
 }
 
 impl Architecture {
@@ -72,7 +112,18 @@ impl Architecture {
             conditioning: n.conditioning,
             image_pool: n.image_pool,
             blind: n.blind,
+            residual_blocks: n.residual_blocks,
+            width: n.encoder_width.unwrap_or(n.hidden),
         }
+    }
+}
+
+impl Architecture {
+    /// The encoder's convolution multiply-adds per (pooled) pixel: conv1 (3 → width, k × k),
+    /// the residual blocks (two 3 × 3, width → width, each) and conv2 (width → hidden, k × k).
+    pub fn encoder_macs_per_pixel(&self) -> i64 {
+        let k2 = self.kernel * self.kernel;
+        3 * self.width * k2 + 2 * 9 * self.width * self.width * self.residual_blocks as i64 + self.width * self.hidden * k2
     }
 }
 
@@ -97,6 +148,8 @@ impl PriorNet {
             conditioning: Conditioning::Concat,
             image_pool: 1,
             blind: false,
+            residual_blocks: 0,
+            width: hidden,
         };
         Self::build(device, &arch, &ActionBounds::default())
     }
@@ -108,8 +161,9 @@ impl PriorNet {
         let root = vs.root();
         let img = &root / "image_module";
         let conv = nn::ConvConfig { padding: 0, ..Default::default() };
-        let conv1 = nn::conv2d(&img / "conv1", 3, hidden, kernel, conv);
-        let conv2 = nn::conv2d(&img / "conv2", hidden, hidden, kernel, conv);
+        let width = arch.width;
+        let conv1 = nn::conv2d(&img / "conv1", 3, width, kernel, conv);
+        let conv2 = nn::conv2d(&img / "conv2", width, hidden, kernel, conv);
         let temperature = img.var("temp", &[1], nn::Init::Const(initial_temperature));
         let scale = nn::linear(&img / "scale", 2, 2, Default::default());
         let image_fc = nn::linear(&img / "fc2", 2 * hidden, 2 * hidden, Default::default());
@@ -127,6 +181,8 @@ impl PriorNet {
         let fc5 = nn::linear(&root / "fc5", 2 * hidden, 1, Default::default());
         let film =
             (arch.conditioning == Conditioning::Film).then(|| nn::linear(&root / "film", 2 * hidden, 4 * hidden, Default::default()));
+        // Created last, so that the reference's parameters draw their initial values as before.
+        let trunk = (arch.residual_blocks > 0).then(|| ResidualTrunk::new(&img, width, arch.residual_blocks));
         PriorNet {
             vs,
             hidden,
@@ -146,7 +202,18 @@ impl PriorNet {
             image_pool: arch.image_pool.max(1),
             blind: arch.blind,
             pretrained_kernel: None,
+            trunk,
         }
+    }
+
+    /// `network.residual_blocks` of this network (0: the reference's encoder).
+    pub fn residual_blocks(&self) -> usize {
+        self.trunk.as_ref().map_or(0, |t| t.blocks.len())
+    }
+
+    /// The encoder trunk's channels (conv1's outputs).
+    pub fn encoder_width(&self) -> i64 {
+        self.conv1.ws.size()[0]
     }
 
     pub fn conditioning(&self) -> Conditioning {
@@ -242,7 +309,11 @@ impl PriorNet {
             k => x.avg_pool2d([k, k], [k, k], [0, 0], true, true, None::<i64>),
         };
         let pad = (self.conv1.ws.size()[2] - 1) / 2;
-        let x = self.conv1.forward(&x.replication_pad2d([pad, pad, pad, pad])).relu();
+        let x = self.conv1.forward(&x.replication_pad2d([pad, pad, pad, pad]));
+        let x = match &self.trunk {
+            Some(trunk) => trunk.forward(&x),
+            None => x.relu(),
+        };
         let x = self.conv2.forward(&x.replication_pad2d([pad, pad, pad, pad]));
         let (b, c, h, w) = x.size4().expect("4-d features");
         let p = (x.reshape([b, c, h * w]) / &self.temperature).softmax(-1, Kind::Float);

@@ -10,6 +10,7 @@ use super::PriorError;
 use super::augment::{Augment, BoardSymmetry};
 use super::dataset::Dataset;
 use super::image_jitter::ImageJitter;
+use super::keypoint_targets::{KeypointTargets, keypoint_loss};
 use super::network::{PriorNet, image_tensor};
 use crate::action::PolicyType;
 use crate::config::{ComputeDevice, Config, Schedule, TrainingConfig};
@@ -34,9 +35,16 @@ pub struct EpochLog {
     /// Named `displacement_loss` in the CSV of older runs.
     #[serde(alias = "displacement_loss")]
     pub auxiliary_loss: f64,
+    /// Mean batch keypoint loss (`training.keypoint_weight`; keypoint units², NaN when off).
+    #[serde(default = "not_measured")]
+    pub keypoint_loss: f64,
     /// Where the epoch's seconds went and how many images the encoder ran on (not in the CSV).
     #[serde(default)]
     pub profile: EpochProfile,
+}
+
+fn not_measured() -> f64 {
+    f64::NAN
 }
 
 /// One epoch by phase: `seconds` of [`EpochLog`] is their sum plus the batch draw.
@@ -107,7 +115,7 @@ pub(crate) fn batch_loss_for_test(
     grouped: bool,
 ) -> Tensor {
     let t = tensors(ds, config, Device::Cpu);
-    BatchInputs::new(ds, &t, policy, batch, Device::Cpu, None).loss(net, ds, batch, grouped, None, None).0
+    BatchInputs::new(ds, &t, policy, batch, Device::Cpu, None).loss(net, ds, batch, grouped, None, None, None).reward
 }
 
 /// One batch's symmetry per mechanism (`training.augment`).
@@ -320,7 +328,9 @@ impl BatchInputs {
         if grouped { self.imgs.size()[0] as usize } else { self.y.size()[0] as usize }
     }
 
-    /// The reward loss, the auxiliary loss when one is set, and the seconds the encoder took.
+    /// The reward loss, the auxiliary loss when one is set, the keypoint loss when targets
+    /// (one row per distinct image, [`KeypointTargets::batch`]) are given, and the encoder's seconds.
+    #[allow(clippy::too_many_arguments)]
     fn loss(
         &self,
         net: &PriorNet,
@@ -329,17 +339,23 @@ impl BatchInputs {
         grouped: bool,
         symmetries: Option<&BatchSymmetries>,
         auxiliary: Option<&Auxiliary>,
-    ) -> (Tensor, Option<Tensor>, f64) {
+        keypoint_targets: Option<&Tensor>,
+    ) -> BatchLoss {
         let t0 = std::time::Instant::now();
-        let z = if grouped {
-            net.encode_images(&self.imgs).0.index_select(0, &self.local)
+        let (z, keypoints) = if grouped {
+            let (z, keypoints) = net.encode_images(&self.imgs);
+            (z.index_select(0, &self.local), keypoints)
         } else {
-            net.encode_images(&self.imgs.index_select(0, &self.local)).0
+            net.encode_images(&self.imgs.index_select(0, &self.local))
         };
         let encoder_s = t0.elapsed().as_secs_f64();
-        let (reward_loss, hidden) = self.reward_loss(net, &z);
-        let auxiliary_loss = auxiliary.map(|a| a.loss(ds, batch, symmetries, &hidden, &z, self.y.device()));
-        (reward_loss, auxiliary_loss, encoder_s)
+        let (reward, hidden) = self.reward_loss(net, &z);
+        let auxiliary = auxiliary.map(|a| a.loss(ds, batch, symmetries, &hidden, &z, self.y.device()));
+        let keypoint = keypoint_targets.map(|t| match grouped {
+            true => keypoint_loss(&keypoints, t),
+            false => keypoint_loss(&keypoints, &t.index_select(0, &self.local)),
+        });
+        BatchLoss { reward, auxiliary, keypoint, encoder_s }
     }
 
     /// The reward loss given each sample's embedding `z`, and the head's last hidden layer.
@@ -348,6 +364,15 @@ impl BatchInputs {
         let pred = net.reward_layer(&hidden);
         ((pred - &self.y).square().mean(Kind::Float), hidden)
     }
+}
+
+/// One batch's losses (reward, and the optional auxiliary and keypoint losses) and the seconds
+/// its encoder pass took.
+struct BatchLoss {
+    reward: Tensor,
+    auxiliary: Option<Tensor>,
+    keypoint: Option<Tensor>,
+    encoder_s: f64,
 }
 
 /// A random symmetry for each mechanism of the batch, from the augmentation's own stream.
@@ -461,7 +486,7 @@ pub(crate) fn validation_losses_for_test(net: &PriorNet, ds: &Dataset, config: &
             .iter()
             .map(|(policy, batch)| {
                 let inputs = BatchInputs::new(ds, &t, *policy, batch, Device::Cpu, None);
-                inputs.loss(net, ds, batch, true, None, None).0.double_value(&[])
+                inputs.loss(net, ds, batch, true, None, None, None).reward.double_value(&[])
             })
             .collect()
     });
@@ -495,7 +520,20 @@ pub fn train_from(
     init: Option<&PriorNet>,
     on_epoch: &mut dyn FnMut(&EpochLog),
 ) -> Result<(PriorNet, Vec<EpochLog>), PriorError> {
-    let mut run = Run::set_up(ds, config, init)?;
+    train_supervised(ds, config, init, None, on_epoch)
+}
+
+/// [`train_from`] with the simulator's keypoint targets of the dataset's images, which
+/// `training.keypoint_weight` needs (`experiment::train_to_checkpoint_from` computes them from
+/// the camera that drew the images).
+pub fn train_supervised(
+    ds: &Dataset,
+    config: &Config,
+    init: Option<&PriorNet>,
+    keypoints: Option<&KeypointTargets>,
+    on_epoch: &mut dyn FnMut(&EpochLog),
+) -> Result<(PriorNet, Vec<EpochLog>), PriorError> {
+    let mut run = Run::set_up(ds, config, init, keypoints)?;
     let mut logs = vec![];
     for epoch in 1..=config.training.epochs {
         let log = run.epoch(epoch)?;
@@ -521,16 +559,24 @@ struct Run<'a> {
     augment_rng: ChaCha8Rng,
     /// `training.shift_px` / `colour_jitter`, with a stream of its own (off: never drawn).
     jitter: Option<(ImageJitter, ChaCha8Rng)>,
+    /// `training.keypoint_weight`'s targets, when it is on.
+    keypoints: Option<&'a KeypointTargets>,
     t: Tensors,
     /// Mechanisms `first_val..` are the validation split (none when it would be all of them).
     first_val: usize,
 }
 
 impl<'a> Run<'a> {
-    fn set_up(ds: &'a Dataset, config: &'a Config, init: Option<&PriorNet>) -> Result<Self, PriorError> {
+    fn set_up(
+        ds: &'a Dataset,
+        config: &'a Config,
+        init: Option<&PriorNet>,
+        keypoints: Option<&'a KeypointTargets>,
+    ) -> Result<Self, PriorError> {
         if ds.samples.is_empty() {
             return Err(PriorError::Dataset { path: "(in memory)".into(), detail: "no interactions to train on".into() });
         }
+        let keypoints = supervised_keypoints(ds, config, keypoints)?;
         let opts = &config.training;
         let device = tch_device(opts.device)?;
         // libtorch's intra-op thread count is per calling thread (OpenMP), so set it here.
@@ -553,12 +599,27 @@ impl<'a> Run<'a> {
         let n_val = ((l as f64) * opts.validation_fraction).round() as usize;
         let first_val = l - n_val.min(l.saturating_sub(1));
         let t = tensors(ds, config, device);
-        Ok(Run { ds, config, device, net, best, best_loss: f64::INFINITY, opt, auxiliary, rng, augment_rng, jitter, t, first_val })
+        Ok(Run {
+            ds,
+            config,
+            device,
+            net,
+            best,
+            best_loss: f64::INFINITY,
+            opt,
+            auxiliary,
+            rng,
+            augment_rng,
+            jitter,
+            keypoints,
+            t,
+            first_val,
+        })
     }
 
     /// One pass over the training batches, then the validation loss when it is due.
     fn epoch(&mut self, epoch: usize) -> Result<EpochLog, PriorError> {
-        let (opts, ds, config, device) = (&self.config.training, self.ds, self.config, self.device);
+        let (opts, ds, device) = (&self.config.training, self.ds, self.device);
         let t0 = std::time::Instant::now();
         if opts.schedule != Schedule::Constant {
             let rate = opts.schedule.rate(opts.learning_rate, epoch, opts.epochs);
@@ -568,42 +629,19 @@ impl<'a> Run<'a> {
             }
         }
         let batches = epoch_batches(ds, &self.t, self.first_val, opts, &mut self.rng);
-        let (mut sum, mut auxiliary_sum, mut samples) = (0.0, 0.0, 0);
+        let (mut sum, mut auxiliary_sum, mut keypoint_sum, mut samples) = (0.0, 0.0, 0.0, 0);
         let mut profile = EpochProfile::default();
-        let grouped = opts.batching == Batching::Grouped;
         for (policy, batch) in &batches {
-            let t1 = std::time::Instant::now();
-            let symmetries = match opts.augment {
-                Augment::None => None,
-                Augment::Symmetry => Some(draw_symmetries(ds, batch, config, &mut self.augment_rng)),
-            };
-            let augment = symmetries.as_ref().map(|g| (g, config));
-            let mut inputs = BatchInputs::new(ds, &self.t, *policy, batch, device, augment);
-            if let Some((j, rng)) = self.jitter.as_mut() {
-                inputs.imgs = j.apply(&inputs.imgs, rng);
-            }
-            profile.data_s += t1.elapsed().as_secs_f64();
-            profile.train_encodes += inputs.encodes(grouped);
-            let t2 = std::time::Instant::now();
-            let (loss, aux, encoder_s) = inputs.loss(&self.net, ds, batch, grouped, symmetries.as_ref(), self.auxiliary.as_ref());
-            profile.encoder_s += encoder_s;
-            profile.head_s += t2.elapsed().as_secs_f64() - encoder_s;
-            let t3 = std::time::Instant::now();
-            match (aux, self.auxiliary.as_mut()) {
-                (Some(aux), Some(d)) => {
-                    self.opt.zero_grad();
-                    d.opt.zero_grad();
-                    (&loss + &aux * d.weight).backward();
-                    self.opt.step();
-                    d.opt.step();
-                    auxiliary_sum += aux.double_value(&[]);
-                }
-                _ => self.opt.backward_step(&loss),
-            }
-            sum += loss.double_value(&[]);
-            profile.backward_s += t3.elapsed().as_secs_f64();
+            let (loss, aux, keypoint) = self.step(*policy, batch, &mut profile);
+            sum += loss;
+            auxiliary_sum += aux.unwrap_or(0.0);
+            keypoint_sum += keypoint.unwrap_or(0.0);
             samples += batch.len();
         }
+        let keypoint_loss = match self.keypoints {
+            Some(_) => keypoint_sum / batches.len().max(1) as f64,
+            None => f64::NAN,
+        };
         let auxiliary_loss = match self.auxiliary {
             Some(_) => auxiliary_sum / batches.len().max(1) as f64,
             None => f64::NAN,
@@ -624,7 +662,61 @@ impl<'a> Run<'a> {
             (true, false) => train_loss,
         };
         profile.validation_s = t4.elapsed().as_secs_f64();
-        Ok(EpochLog { epoch, train_loss, validation_loss, seconds: t0.elapsed().as_secs_f64(), samples, auxiliary_loss, profile })
+        let seconds = t0.elapsed().as_secs_f64();
+        Ok(EpochLog { epoch, train_loss, validation_loss, seconds, samples, auxiliary_loss, keypoint_loss, profile })
+    }
+
+    /// One optimiser step on one batch: its reward loss, and its auxiliary and keypoint losses
+    /// when they are on.
+    fn step(&mut self, policy: PolicyType, batch: &[usize], profile: &mut EpochProfile) -> (f64, Option<f64>, Option<f64>) {
+        let (opts, ds, config, device) = (&self.config.training, self.ds, self.config, self.device);
+        let grouped = opts.batching == Batching::Grouped;
+        let t1 = std::time::Instant::now();
+        let symmetries = match opts.augment {
+            Augment::None => None,
+            Augment::Symmetry => Some(draw_symmetries(ds, batch, config, &mut self.augment_rng)),
+        };
+        let augment = symmetries.as_ref().map(|g| (g, config));
+        let mut inputs = BatchInputs::new(ds, &self.t, policy, batch, device, augment);
+        let mut shifts = None;
+        if let Some((j, rng)) = self.jitter.as_mut() {
+            let (imgs, moved) = j.apply_with_shifts(&inputs.imgs, rng);
+            (inputs.imgs, shifts) = (imgs, Some(moved));
+        }
+        let targets = self.keypoints.map(|k| {
+            let of = |m: &usize| symmetries.as_ref().and_then(|g| g.get(m)).copied().unwrap_or(BoardSymmetry::IDENTITY);
+            let each: Vec<BoardSymmetry> = inputs.mechanisms.iter().map(of).collect();
+            k.batch(&inputs.mechanisms, &each, shifts.as_deref(), config, device)
+        });
+        profile.data_s += t1.elapsed().as_secs_f64();
+        profile.train_encodes += inputs.encodes(grouped);
+        let t2 = std::time::Instant::now();
+        let losses = inputs.loss(&self.net, ds, batch, grouped, symmetries.as_ref(), self.auxiliary.as_ref(), targets.as_ref());
+        profile.encoder_s += losses.encoder_s;
+        profile.head_s += t2.elapsed().as_secs_f64() - losses.encoder_s;
+        let t3 = std::time::Instant::now();
+        let BatchLoss { reward: loss, auxiliary: aux, keypoint, .. } = losses;
+        let keypoint_term = keypoint.as_ref().map(|k| k * opts.keypoint_weight);
+        let aux_value = match (&aux, self.auxiliary.as_mut()) {
+            (Some(aux), Some(d)) => {
+                self.opt.zero_grad();
+                d.opt.zero_grad();
+                let total = &loss + aux * d.weight;
+                keypoint_term.map_or(total.shallow_clone(), |k| total + k).backward();
+                self.opt.step();
+                d.opt.step();
+                Some(aux.double_value(&[]))
+            }
+            _ => {
+                match &keypoint_term {
+                    Some(k) => self.opt.backward_step(&(&loss + k)),
+                    None => self.opt.backward_step(&loss),
+                }
+                None
+            }
+        };
+        profile.backward_s += t3.elapsed().as_secs_f64();
+        (loss.double_value(&[]), aux_value, keypoint.map(|k| k.double_value(&[])))
     }
 
     /// Checkpoint selection: the weights of the epoch with the lowest validation loss so far.
@@ -656,12 +748,32 @@ fn warm_start(net: &mut PriorNet, init: &PriorNet) -> Result<(), PriorError> {
         || init.conditioning() != net.conditioning()
         || init.image_pool != net.image_pool
         || init.blind != net.blind
+        || (init.residual_blocks(), init.encoder_width()) != (net.residual_blocks(), net.encoder_width())
     {
         return Err(PriorError::WarmStart(
-            "the initial network's action inputs, image pooling or image use differ from this config's network section".into(),
+            "the initial network's action inputs, image pooling, image use or encoder differ from this config's network section".into(),
         ));
     }
     net.vs.copy(&init.vs).map_err(|e| PriorError::WarmStart(format!("the initial network's architecture differs: {e}")))
+}
+
+/// `training.keypoint_weight`'s targets when it is on: one set per mechanism of the dataset.
+fn supervised_keypoints<'a>(
+    ds: &Dataset,
+    config: &Config,
+    keypoints: Option<&'a KeypointTargets>,
+) -> Result<Option<&'a KeypointTargets>, PriorError> {
+    let err = |detail: String| PriorError::Dataset { path: "(training data)".into(), detail };
+    match (config.training.keypoint_weight > 0.0, keypoints) {
+        (false, _) => Ok(None),
+        (true, None) => Err(err("training.keypoint_weight needs the simulator's keypoint targets of the training images, \
+                                 which this training was not given (train through `articulate train` or an experiment)"
+            .into())),
+        (true, Some(k)) if k.crop_px.len() != ds.mechanisms.len() => {
+            Err(err(format!("{} keypoint targets for {} mechanisms", k.crop_px.len(), ds.mechanisms.len())))
+        }
+        (true, Some(k)) => Ok(Some(k)),
+    }
 }
 
 /// The auxiliary loss the training section names (at most one), checked against the data.

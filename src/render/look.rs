@@ -100,6 +100,15 @@ impl Look {
         }
     }
 
+    /// Where world point `p` lands in the full image (u right, v down, pixels), through this
+    /// look's camera: the reference's pinhole (`camera.project`) posed at `eye`, `rotation`.
+    pub fn project(&self, config: &Config, p: DVec3) -> (f64, f64) {
+        let cam = &config.camera;
+        let q = self.rotation.inverse() * (p - self.eye);
+        let f = (cam.height as f64 / 2.0) / (cam.vertical_fov_deg.to_radians() / 2.0).tan();
+        (cam.width as f64 / 2.0 + f * q.x / -q.z, cam.height as f64 / 2.0 - f * q.y / -q.z)
+    }
+
     /// The surface of a role.
     pub fn surface(&self, role: Role) -> Surface {
         self.surfaces.iter().find(|(r, _)| *r == role).map(|(_, s)| *s).unwrap_or(self.surfaces[0].1)
@@ -161,6 +170,21 @@ impl Look {
         look.distractors = distractors(m, config, count, &mut rng);
         look
     }
+}
+
+/// The crop pixel index (col, row) of each of `geometry::supervised_points` in `m`'s context
+/// image under `config.render` (the look's own camera in the realistic style), on the pixel
+/// convention of the symmetry augmentation: pixel (c, r) samples (c + ½ + offset_x, r + ½ + offset_y).
+pub fn supervised_pixels(m: &Mechanism, config: &Config) -> [[f64; 2]; 3] {
+    let cam = &config.camera;
+    let look = (config.render.style == crate::config::RenderStyle::Realistic).then(|| Look::of(m, config));
+    geometry::supervised_points(config, m).map(|p| {
+        let (u, v) = match &look {
+            Some(look) => look.project(config, p),
+            None => cam.project(p.to_array()),
+        };
+        [u - 0.5 - cam.sample_offset_px[0] - cam.crop_cols[0] as f64, v - 0.5 - cam.sample_offset_px[1] - cam.crop_rows[0] as f64]
+    })
 }
 
 /// The reference camera: at `camera.eye`, looking at `camera.target`, +z up.
@@ -370,6 +394,41 @@ mod tests {
     fn randomised() -> Config {
         let render = RenderConfig { style: RenderStyle::Realistic, randomise: Some(Randomise::default()), ..RenderConfig::default() };
         Config { render, ..Config::default() }
+    }
+
+    /// The reference look projects as `camera.project` does; a jittered look as bevy's own
+    /// camera (its transform and perspective matrix, as the realistic renderer poses it) does.
+    #[test]
+    fn a_look_projects_as_the_camera_that_renders_it() {
+        use bevy::camera::{CameraProjection, PerspectiveProjection};
+        let (flat, jittered) = (Config::default(), randomised());
+        for seed in 0..20 {
+            for kind in [MechanismKind::Slider, MechanismKind::Door] {
+                let m = Mechanism::from_seed(kind, seed, &flat);
+                for p in geometry::supervised_points(&flat, &m) {
+                    let (u, v) = Look::of(&m, &flat).project(&flat, p);
+                    let (u0, v0) = flat.camera.project(p.to_array());
+                    assert!((u - u0).abs() < 1e-9 && (v - v0).abs() < 1e-9, "{kind:?} {seed}: ({u}, {v}) vs ({u0}, {v0})");
+                }
+                let m = Mechanism::from_seed(kind, seed, &jittered);
+                let look = Look::of(&m, &jittered);
+                let cam = &jittered.camera;
+                let projection = PerspectiveProjection {
+                    fov: (cam.vertical_fov_deg as f32).to_radians(),
+                    aspect_ratio: cam.width as f32 / cam.height as f32,
+                    near: 0.01,
+                    far: 100.0,
+                    ..Default::default()
+                };
+                let view = bevy::math::Mat4::from_rotation_translation(look.rotation.as_quat(), look.eye.as_vec3()).inverse();
+                for p in geometry::supervised_points(&jittered, &m) {
+                    let ndc = (projection.get_clip_from_view() * view).project_point3(p.as_vec3());
+                    let (ub, vb) = ((ndc.x as f64 + 1.0) / 2.0 * cam.width as f64, (1.0 - ndc.y as f64) / 2.0 * cam.height as f64);
+                    let (u, v) = look.project(&jittered, p);
+                    assert!((u - ub).abs() < 0.02 && (v - vb).abs() < 0.02, "{kind:?} {seed}: ({u}, {v}) vs bevy's ({ub}, {vb})");
+                }
+            }
+        }
     }
 
     #[test]
