@@ -630,6 +630,21 @@ pub struct TrainingConfig {
     /// order), with this weight against the reward loss — the simulator knows where they are,
     /// the robot at test time does not (`prior::keypoint_targets`). Training-only.
     pub keypoint_weight: f64,
+    /// Named improvement (0 = off, the reference): privileged supervision of the image
+    /// embedding. A readout of z_im (one hidden layer, as the head's) is asked for the mechanism's image-plane geometry —
+    /// the handle's offset from the axis's middle, the axis's orientation as (cos 2φ, sin 2φ)
+    /// (sign-free: a track has no first end) and its length — from the same simulator points as
+    /// `keypoint_weight`, so the embedding must carry what the reward depends on (a slider's
+    /// direction, a door's hinge side and radius) in a form the head can read. Training-only.
+    pub geometry_weight: f64,
+}
+
+impl TrainingConfig {
+    /// Whether a privileged loss (`keypoint_weight`, `geometry_weight`) needs the simulator's
+    /// keypoint targets of the training images.
+    pub fn privileged(&self) -> bool {
+        self.keypoint_weight > 0.0 || self.geometry_weight > 0.0
+    }
 }
 
 /// `training.batching`.
@@ -673,6 +688,7 @@ impl Default for TrainingConfig {
             shift_px: 0,
             colour_jitter: 0.0,
             keypoint_weight: 0.0,
+            geometry_weight: 0.0,
         }
     }
 }
@@ -818,9 +834,12 @@ impl Config {
 
     /// `training.keypoint_weight` needs an image and three keypoints to supervise.
     fn validate_keypoint_supervision(&self) -> Result<(), ConfigError> {
-        let w = self.training.keypoint_weight;
+        let (w, g) = (self.training.keypoint_weight, self.training.geometry_weight);
         if w > 0.0 && self.network.blind {
             return Err(invalid("training.keypoint_weight", w, "needs an image: the blind network has no keypoints to supervise"));
+        }
+        if g > 0.0 && self.network.blind {
+            return Err(invalid("training.geometry_weight", g, "needs an image: the blind network's embedding sees none"));
         }
         if w > 0.0 && self.network.hidden < 3 {
             return Err(invalid("training.keypoint_weight", w, "needs network.hidden ≥ 3 keypoints (handle and the axis's two ends)"));
@@ -986,6 +1005,7 @@ impl TrainingConfig {
             ("training.displacement_weight", self.displacement_weight),
             ("training.optimum_weight", self.optimum_weight),
             ("training.keypoint_weight", self.keypoint_weight),
+            ("training.geometry_weight", self.geometry_weight),
         ] {
             if !(w.is_finite() && w >= 0.0) {
                 return Err(invalid(field, w, "must be a finite number ≥ 0 (0: off)"));

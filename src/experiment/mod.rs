@@ -261,14 +261,19 @@ pub fn train_to_checkpoint(
     train_to_checkpoint_from(ds, config, None, None, path, dataset, on_epoch)
 }
 
-/// The training log as CSV; the keypoint loss's column only when `training.keypoint_weight` is on
-/// (the columns of every other training are those they always were).
-fn epoch_csv(logs: &[crate::prior::train::EpochLog], keypoints: bool) -> String {
-    let header = "epoch,train_loss,validation_loss,seconds,samples,auxiliary_loss";
-    let mut csv = format!("{header}{}\n", if keypoints { ",keypoint_loss" } else { "" });
+/// The training log as CSV; the privileged losses' columns only when they are on (the columns
+/// of every other training are those they always were).
+fn epoch_csv(logs: &[crate::prior::train::EpochLog], t: &crate::config::TrainingConfig) -> String {
+    let (keypoints, geometry) = (t.keypoint_weight > 0.0, t.geometry_weight > 0.0);
+    let mut csv = String::from("epoch,train_loss,validation_loss,seconds,samples,auxiliary_loss");
+    csv += if keypoints { ",keypoint_loss" } else { "" };
+    csv += if geometry { ",geometry_loss\n" } else { "\n" };
     for e in logs {
         csv += &format!("{},{},{},{},{},{}", e.epoch, e.train_loss, e.validation_loss, e.seconds, e.samples, e.auxiliary_loss);
-        csv += &if keypoints { format!(",{}\n", e.keypoint_loss) } else { "\n".into() };
+        if keypoints {
+            csv += &format!(",{}", e.keypoint_loss);
+        }
+        csv += &if geometry { format!(",{}\n", e.geometry_loss) } else { "\n".into() };
     }
     csv
 }
@@ -299,7 +304,7 @@ pub fn train_to_checkpoint_from(
     // How its images were drawn, read before the training so that a bad record fails at once.
     let drawn = ds.render().map_err(|e| crate::prior::PriorError::Dataset { path: dataset.into(), detail: format!("info.render: {e}") })?;
     let drawn_with = drawn.clone().unwrap_or_else(|| config.render.clone());
-    let keypoints = (config.training.keypoint_weight > 0.0).then(|| keypoint_targets(ds, &drawn_with, config));
+    let keypoints = config.training.privileged().then(|| keypoint_targets(ds, &drawn_with, config));
     let (net, logs) = crate::prior::train::train_supervised(ds, config, init, keypoints.as_ref(), on_epoch)?;
     // The recipe as it ran: the training section and the network's (hidden size, inputs).
     let best = logs.iter().map(|e| e.validation_loss).filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
@@ -316,7 +321,7 @@ pub fn train_to_checkpoint_from(
         host: None,
     };
     crate::prior::save_checkpoint(&net, path, ds.domain, &provenance)?;
-    crate::fsutil::write_atomic(&path.with_extension("csv"), epoch_csv(&logs, keypoints.is_some()))?;
+    crate::fsutil::write_atomic(&path.with_extension("csv"), epoch_csv(&logs, &config.training))?;
     Ok(logs)
 }
 

@@ -8,6 +8,7 @@
 use super::augment::BoardSymmetry;
 use super::network::{IMAGE_COLS, IMAGE_ROWS};
 use crate::config::Config;
+use tch::nn::{Module, OptimizerConfig};
 use tch::{Device, Kind, Tensor};
 
 /// How many keypoints are supervised: the handle and the axis's two ends.
@@ -73,6 +74,53 @@ pub fn keypoint_loss(keypoints: &Tensor, targets: &Tensor) -> Tensor {
     ((handle + axis) / SUPERVISED as f64).mean(Kind::Float)
 }
 
+/// The image-plane geometry `training.geometry_weight` asks the embedding for, from the
+/// supervised points (U × 3 × 2, keypoint units): the handle's offset from the axis's middle (2),
+/// the axis's orientation as (cos 2φ, sin 2φ) (2; the same for either order of the ends) and
+/// its length (1). U × 5.
+pub fn geometry(targets: &Tensor) -> Tensor {
+    let (h, a, b) = (targets.select(1, 0), targets.select(1, 1), targets.select(1, 2));
+    let offset = &h - (&a + &b) / 2.0;
+    let u = &b - &a;
+    let (ux, uy) = (u.select(1, 0), u.select(1, 1));
+    let length2 = &ux * &ux + &uy * &uy + 1e-12;
+    // cos 2φ = (x² − y²) / |u|², sin 2φ = 2xy / |u|².
+    let cos2 = (&ux * &ux - &uy * &uy) / &length2;
+    let sin2 = (&ux * &uy * 2.0) / &length2;
+    Tensor::cat(&[offset, Tensor::stack(&[cos2, sin2, length2.sqrt()], 1)], 1)
+}
+
+/// The readout of z_im that `training.geometry_weight` trains with the network — one hidden
+/// layer, as the head reads z_im (the orientation is not linear in keypoint coordinates) — in
+/// its own variable store so that the checkpoint holds only the prior.
+pub struct GeometryReadout {
+    layers: (tch::nn::Linear, tch::nn::Linear),
+    pub opt: tch::nn::Optimizer,
+    pub weight: f64,
+    /// Keeps the layer's variables alive (the optimiser refers to them).
+    _vs: tch::nn::VarStore,
+}
+
+impl GeometryReadout {
+    pub fn new(hidden: i64, weight: f64, learning_rate: f64, device: Device) -> Result<Self, tch::TchError> {
+        let vs = tch::nn::VarStore::new(device);
+        let root = vs.root() / "geometry";
+        let layers = (
+            tch::nn::linear(&root / "0", 2 * hidden, 2 * hidden, Default::default()),
+            tch::nn::linear(&root / "2", 2 * hidden, 5, Default::default()),
+        );
+        let opt = tch::nn::Adam::default().build(&vs, learning_rate)?;
+        Ok(GeometryReadout { layers, opt, weight, _vs: vs })
+    }
+
+    /// The mean squared error of the readout of `z` (one row per image) against `targets`'
+    /// geometry (the same rows).
+    pub fn loss(&self, z: &Tensor, targets: &Tensor) -> Tensor {
+        let predicted = self.layers.1.forward(&self.layers.0.forward(z).relu());
+        (predicted - geometry(targets)).square().mean(Kind::Float)
+    }
+}
+
 /// Pixel distance between a network's keypoints (keypoint units) and the supervised points
 /// (crop pixels) on one image, as `diagnose` reports it: the handle's, and the axis ends' mean
 /// under their better assignment. Pixels are the crop's (for `pool` > 1, of the unpooled image).
@@ -129,6 +177,22 @@ mod tests {
                 assert!(ends, "{kind:?} {seed} {g:?}: ends {moved:?} vs {direct:?}");
             }
         }
+    }
+
+    /// The geometry of a horizontal axis with the handle above its middle, and the same with the
+    /// ends swapped: the orientation is sign-free.
+    #[test]
+    fn the_geometry_reads_offset_orientation_and_length_whatever_the_ends_order() {
+        let t = Tensor::from_slice(&[0.0f32, -0.2, -0.3, 0.0, 0.3, 0.0, 0.0, -0.2, 0.3, 0.0, -0.3, 0.0]).reshape([2, 3, 2]);
+        let g = geometry(&t);
+        for row in 0..2 {
+            let v: Vec<f64> = (0..5).map(|j| g.double_value(&[row, j])).collect();
+            let want = [0.0, -0.2, 1.0, 0.0, 0.6];
+            assert!(v.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-6), "row {row}: {v:?}");
+        }
+        let vertical = Tensor::from_slice(&[0.1f32, 0.0, 0.0, -0.5, 0.0, 0.5]).reshape([1, 3, 2]);
+        let v = geometry(&vertical);
+        assert!((v.double_value(&[0, 2]) + 1.0).abs() < 1e-6 && v.double_value(&[0, 3]).abs() < 1e-6, "vertical: cos 2φ = −1");
     }
 
     /// The loss is zero on the targets, blind to the order of the axis ends, and counts the

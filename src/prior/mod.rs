@@ -354,7 +354,9 @@ mod tests {
             let n = red.len() as f64;
             [red.iter().map(|p| p.0).sum::<f64>() / n, red.iter().map(|p| p.1).sum::<f64>() / n]
         };
-        let crop_px = ds.images.iter().map(square).map(|[x, y]| [[x, y], [x - 6.0, y], [x + 6.0, y]]).collect();
+        // The axis's slope follows the square's column, so its geometry is a function of the image.
+        let axis = |[x, y]: [f64; 2]| [[x, y], [x - 6.0, y - (x - 58.0) / 8.0], [x + 6.0, y + (x - 58.0) / 8.0]];
+        let crop_px = ds.images.iter().map(square).map(axis).collect();
         let targets = KeypointTargets { crop_px };
         c.training.keypoint_weight = 1.0;
         let refused = train(&ds, &c, &mut |_| {}).unwrap_err().to_string();
@@ -370,6 +372,13 @@ mod tests {
         let (without, plain) = train(&ds, &c, &mut |_| {}).unwrap();
         assert_eq!(variable_names(&with), variable_names(&without));
         assert!(plain.iter().all(|e| e.keypoint_loss.is_nan()));
+        // The geometry readout alone: its own loss falls, the keypoint loss is not measured.
+        c.training.geometry_weight = 1.0;
+        let (geo, glogs) = train::train_supervised(&ds, &c, None, Some(&targets), &mut |_| {}).unwrap();
+        let (first, last) = (glogs[0].geometry_loss, glogs.last().unwrap().geometry_loss);
+        assert!(last < 0.7 * first && glogs.iter().all(|e| e.keypoint_loss.is_nan()), "geometry loss {first} -> {last}");
+        assert_eq!(variable_names(&geo), variable_names(&without), "the readout is not in the checkpoint");
+        c.training.geometry_weight = 0.0;
         let wrong = KeypointTargets { crop_px: targets.crop_px[..2].to_vec() };
         c.training.keypoint_weight = 1.0;
         let e = train::train_supervised(&ds, &c, None, Some(&wrong), &mut |_| {}).unwrap_err().to_string();

@@ -10,7 +10,7 @@ use super::PriorError;
 use super::augment::{Augment, BoardSymmetry};
 use super::dataset::Dataset;
 use super::image_jitter::ImageJitter;
-use super::keypoint_targets::{KeypointTargets, keypoint_loss};
+use super::keypoint_targets::{GeometryReadout, KeypointTargets, keypoint_loss};
 use super::network::{PriorNet, image_tensor};
 use crate::action::PolicyType;
 use crate::config::{ComputeDevice, Config, Schedule, TrainingConfig};
@@ -38,6 +38,9 @@ pub struct EpochLog {
     /// Mean batch keypoint loss (`training.keypoint_weight`; keypoint units², NaN when off).
     #[serde(default = "not_measured")]
     pub keypoint_loss: f64,
+    /// Mean batch geometry loss (`training.geometry_weight`; NaN when off).
+    #[serde(default = "not_measured")]
+    pub geometry_loss: f64,
     /// Where the epoch's seconds went and how many images the encoder ran on (not in the CSV).
     #[serde(default)]
     pub profile: EpochProfile,
@@ -339,23 +342,25 @@ impl BatchInputs {
         grouped: bool,
         symmetries: Option<&BatchSymmetries>,
         auxiliary: Option<&Auxiliary>,
-        keypoint_targets: Option<&Tensor>,
+        privileged: Option<Privileged<'_>>,
     ) -> BatchLoss {
         let t0 = std::time::Instant::now();
-        let (z, keypoints) = if grouped {
-            let (z, keypoints) = net.encode_images(&self.imgs);
-            (z.index_select(0, &self.local), keypoints)
-        } else {
-            net.encode_images(&self.imgs.index_select(0, &self.local))
+        // The encoded rows: one per distinct image when grouped, one per sample otherwise.
+        let (z_rows, keypoints) = match grouped {
+            true => net.encode_images(&self.imgs),
+            false => net.encode_images(&self.imgs.index_select(0, &self.local)),
         };
+        let z = if grouped { z_rows.index_select(0, &self.local) } else { z_rows.shallow_clone() };
         let encoder_s = t0.elapsed().as_secs_f64();
         let (reward, hidden) = self.reward_loss(net, &z);
         let auxiliary = auxiliary.map(|a| a.loss(ds, batch, symmetries, &hidden, &z, self.y.device()));
-        let keypoint = keypoint_targets.map(|t| match grouped {
-            true => keypoint_loss(&keypoints, t),
-            false => keypoint_loss(&keypoints, &t.index_select(0, &self.local)),
-        });
-        BatchLoss { reward, auxiliary, keypoint, encoder_s }
+        let (mut keypoint, mut geometry) = (None, None);
+        if let Some(p) = privileged {
+            let rows = if grouped { p.targets.shallow_clone() } else { p.targets.index_select(0, &self.local) };
+            keypoint = p.keypoints.then(|| keypoint_loss(&keypoints, &rows));
+            geometry = p.geometry.map(|g| g.loss(&z_rows, &rows));
+        }
+        BatchLoss { reward, auxiliary, keypoint, geometry, encoder_s }
     }
 
     /// The reward loss given each sample's embedding `z`, and the head's last hidden layer.
@@ -366,13 +371,24 @@ impl BatchInputs {
     }
 }
 
-/// One batch's losses (reward, and the optional auxiliary and keypoint losses) and the seconds
-/// its encoder pass took.
+/// One batch's losses (reward, and the optional auxiliary, keypoint and geometry losses) and
+/// the seconds its encoder pass took.
 struct BatchLoss {
     reward: Tensor,
     auxiliary: Option<Tensor>,
     keypoint: Option<Tensor>,
+    geometry: Option<Tensor>,
     encoder_s: f64,
+}
+
+/// The privileged losses of a batch: its images' supervised points (one row per distinct image,
+/// [`KeypointTargets::batch`]), whether the keypoints are pulled onto them, and the geometry
+/// readout when `training.geometry_weight` is on.
+#[derive(Clone, Copy)]
+struct Privileged<'a> {
+    targets: &'a Tensor,
+    keypoints: bool,
+    geometry: Option<&'a GeometryReadout>,
 }
 
 /// A random symmetry for each mechanism of the batch, from the augmentation's own stream.
@@ -559,8 +575,10 @@ struct Run<'a> {
     augment_rng: ChaCha8Rng,
     /// `training.shift_px` / `colour_jitter`, with a stream of its own (off: never drawn).
     jitter: Option<(ImageJitter, ChaCha8Rng)>,
-    /// `training.keypoint_weight`'s targets, when it is on.
+    /// The privileged losses' targets, when `training.keypoint_weight` or `geometry_weight` is on.
     keypoints: Option<&'a KeypointTargets>,
+    /// `training.geometry_weight`'s readout of z_im, when it is on.
+    geometry: Option<GeometryReadout>,
     t: Tensors,
     /// Mechanisms `first_val..` are the validation split (none when it would be all of them).
     first_val: usize,
@@ -595,6 +613,9 @@ impl<'a> Run<'a> {
         }
         let opt = tch::nn::Adam::default().build(&net.vs, opts.learning_rate)?;
         let auxiliary = auxiliary_loss(ds, config, &net, device)?;
+        let geometry = (opts.geometry_weight > 0.0)
+            .then(|| GeometryReadout::new(net.hidden, opts.geometry_weight, opts.learning_rate, device))
+            .transpose()?;
         let l = ds.mechanisms.len();
         let n_val = ((l as f64) * opts.validation_fraction).round() as usize;
         let first_val = l - n_val.min(l.saturating_sub(1));
@@ -612,6 +633,7 @@ impl<'a> Run<'a> {
             augment_rng,
             jitter,
             keypoints,
+            geometry,
             t,
             first_val,
         })
@@ -627,26 +649,25 @@ impl<'a> Run<'a> {
             if let Some(d) = self.auxiliary.as_mut() {
                 d.opt.set_lr(rate);
             }
+            if let Some(g) = self.geometry.as_mut() {
+                g.opt.set_lr(rate);
+            }
         }
         let batches = epoch_batches(ds, &self.t, self.first_val, opts, &mut self.rng);
-        let (mut sum, mut auxiliary_sum, mut keypoint_sum, mut samples) = (0.0, 0.0, 0.0, 0);
-        let mut profile = EpochProfile::default();
+        let mut sums = [0.0; 4];
+        let (mut samples, mut profile) = (0, EpochProfile::default());
         for (policy, batch) in &batches {
-            let (loss, aux, keypoint) = self.step(*policy, batch, &mut profile);
-            sum += loss;
-            auxiliary_sum += aux.unwrap_or(0.0);
-            keypoint_sum += keypoint.unwrap_or(0.0);
+            let losses = self.step(*policy, batch, &mut profile);
+            for (sum, v) in sums.iter_mut().zip(losses) {
+                *sum += v.unwrap_or(0.0);
+            }
             samples += batch.len();
         }
-        let keypoint_loss = match self.keypoints {
-            Some(_) => keypoint_sum / batches.len().max(1) as f64,
-            None => f64::NAN,
-        };
-        let auxiliary_loss = match self.auxiliary {
-            Some(_) => auxiliary_sum / batches.len().max(1) as f64,
-            None => f64::NAN,
-        };
-        let train_loss = sum / batches.len().max(1) as f64;
+        let mean = |on: bool, sum: f64| if on { sum / batches.len().max(1) as f64 } else { f64::NAN };
+        let train_loss = mean(true, sums[0]);
+        let auxiliary_loss = mean(self.auxiliary.is_some(), sums[1]);
+        let keypoint_loss = mean(opts.keypoint_weight > 0.0, sums[2]);
+        let geometry_loss = mean(self.geometry.is_some(), sums[3]);
         if !train_loss.is_finite() {
             return Err(PriorError::Diverged { epoch });
         }
@@ -663,12 +684,12 @@ impl<'a> Run<'a> {
         };
         profile.validation_s = t4.elapsed().as_secs_f64();
         let seconds = t0.elapsed().as_secs_f64();
-        Ok(EpochLog { epoch, train_loss, validation_loss, seconds, samples, auxiliary_loss, keypoint_loss, profile })
+        Ok(EpochLog { epoch, train_loss, validation_loss, seconds, samples, auxiliary_loss, keypoint_loss, geometry_loss, profile })
     }
 
-    /// One optimiser step on one batch: its reward loss, and its auxiliary and keypoint losses
-    /// when they are on.
-    fn step(&mut self, policy: PolicyType, batch: &[usize], profile: &mut EpochProfile) -> (f64, Option<f64>, Option<f64>) {
+    /// One optimiser step on one batch: its reward loss, and its auxiliary, keypoint and
+    /// geometry losses when they are on.
+    fn step(&mut self, policy: PolicyType, batch: &[usize], profile: &mut EpochProfile) -> [Option<f64>; 4] {
         let (opts, ds, config, device) = (&self.config.training, self.ds, self.config, self.device);
         let grouped = opts.batching == Batching::Grouped;
         let t1 = std::time::Instant::now();
@@ -691,32 +712,51 @@ impl<'a> Run<'a> {
         profile.data_s += t1.elapsed().as_secs_f64();
         profile.train_encodes += inputs.encodes(grouped);
         let t2 = std::time::Instant::now();
-        let losses = inputs.loss(&self.net, ds, batch, grouped, symmetries.as_ref(), self.auxiliary.as_ref(), targets.as_ref());
+        let privileged =
+            targets.as_ref().map(|t| Privileged { targets: t, keypoints: opts.keypoint_weight > 0.0, geometry: self.geometry.as_ref() });
+        let losses = inputs.loss(&self.net, ds, batch, grouped, symmetries.as_ref(), self.auxiliary.as_ref(), privileged);
         profile.encoder_s += losses.encoder_s;
         profile.head_s += t2.elapsed().as_secs_f64() - losses.encoder_s;
         let t3 = std::time::Instant::now();
-        let BatchLoss { reward: loss, auxiliary: aux, keypoint, .. } = losses;
-        let keypoint_term = keypoint.as_ref().map(|k| k * opts.keypoint_weight);
-        let aux_value = match (&aux, self.auxiliary.as_mut()) {
-            (Some(aux), Some(d)) => {
-                self.opt.zero_grad();
-                d.opt.zero_grad();
-                let total = &loss + aux * d.weight;
-                keypoint_term.map_or(total.shallow_clone(), |k| total + k).backward();
-                self.opt.step();
-                d.opt.step();
-                Some(aux.double_value(&[]))
-            }
-            _ => {
-                match &keypoint_term {
-                    Some(k) => self.opt.backward_step(&(&loss + k)),
-                    None => self.opt.backward_step(&loss),
-                }
-                None
-            }
-        };
+        let values = self.backward_step(&losses);
         profile.backward_s += t3.elapsed().as_secs_f64();
-        (loss.double_value(&[]), aux_value, keypoint.map(|k| k.double_value(&[])))
+        values
+    }
+
+    /// The weighted sum of a batch's losses, backward, and a step of every optimiser in it; the
+    /// losses' values. With every option off: the reward loss alone, as the reference.
+    fn backward_step(&mut self, losses: &BatchLoss) -> [Option<f64>; 4] {
+        let keypoint_weight = self.config.training.keypoint_weight;
+        let BatchLoss { reward, auxiliary, keypoint, geometry, .. } = losses;
+        // Summed in this order, out of place (an in-place add would change `reward` itself).
+        let mut terms = vec![];
+        if let (Some(a), Some(d)) = (auxiliary, &self.auxiliary) {
+            terms.push(a * d.weight);
+        }
+        if let Some(k) = keypoint {
+            terms.push(k * keypoint_weight);
+        }
+        if let (Some(g), Some(r)) = (geometry, &self.geometry) {
+            terms.push(g * r.weight);
+        }
+        let total = terms.iter().fold(reward.shallow_clone(), |t, x| t + x);
+        self.opt.zero_grad();
+        if let (Some(_), Some(d)) = (auxiliary, self.auxiliary.as_mut()) {
+            d.opt.zero_grad();
+        }
+        if let (Some(_), Some(r)) = (geometry, self.geometry.as_mut()) {
+            r.opt.zero_grad();
+        }
+        total.backward();
+        self.opt.step();
+        if let (Some(_), Some(d)) = (auxiliary, self.auxiliary.as_mut()) {
+            d.opt.step();
+        }
+        if let (Some(_), Some(r)) = (geometry, self.geometry.as_mut()) {
+            r.opt.step();
+        }
+        let value = |t: &Option<Tensor>| t.as_ref().map(|t| t.double_value(&[]));
+        [Some(reward.double_value(&[])), value(auxiliary), value(keypoint), value(geometry)]
     }
 
     /// Checkpoint selection: the weights of the epoch with the lowest validation loss so far.
@@ -764,11 +804,13 @@ fn supervised_keypoints<'a>(
     keypoints: Option<&'a KeypointTargets>,
 ) -> Result<Option<&'a KeypointTargets>, PriorError> {
     let err = |detail: String| PriorError::Dataset { path: "(training data)".into(), detail };
-    match (config.training.keypoint_weight > 0.0, keypoints) {
+    match (config.training.privileged(), keypoints) {
         (false, _) => Ok(None),
-        (true, None) => Err(err("training.keypoint_weight needs the simulator's keypoint targets of the training images, \
+        (true, None) => {
+            Err(err("training.keypoint_weight / geometry_weight need the simulator's keypoint targets of the training images, \
                                  which this training was not given (train through `articulate train` or an experiment)"
-            .into())),
+                .into()))
+        }
         (true, Some(k)) if k.crop_px.len() != ds.mechanisms.len() => {
             Err(err(format!("{} keypoint targets for {} mechanisms", k.crop_px.len(), ds.mechanisms.len())))
         }
