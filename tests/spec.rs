@@ -334,6 +334,44 @@ mod render {
         out
     }
 
+    /// The privileged keypoint targets (`render::look::supervised_pixels`) on real context
+    /// crops: the handle's target pixel shows the handle, and just inside each end of a slider's
+    /// axis the crop shows the track (or the handle), for 12 sliders and 12 doors.
+    #[test]
+    fn supervised_keypoint_pixels_land_on_the_rendered_mechanism() {
+        let c = Config::default();
+        let mut renderer = ContextRenderer::new(&c).expect("a GPU adapter (mesa-vulkan-drivers)");
+        let shows = |img: &RgbImage, [col, row]: [f64; 2], roles: &[Role]| {
+            let (col, row) = (col.round() as i64, row.round() as i64);
+            (-1..=1).any(|dc| {
+                (-1..=1).any(|dr| {
+                    let (x, y) = (col + dc, row + dr);
+                    x >= 0 && y >= 0 && x < img.width as i64 && y < img.height as i64 && {
+                        let px = img.pixel(x as u32, y as u32);
+                        roles.iter().any(|r| r.flat_rgb(&c) == px)
+                    }
+                })
+            })
+        };
+        for seed in 0..12u64 {
+            for kind in [MechanismKind::Slider, MechanismKind::Door] {
+                let m = Mechanism::from_seed(kind, seed, &c);
+                let img = renderer.render_context(&m).unwrap();
+                let [handle, a, b] = articulate::render::look::supervised_pixels(&m, &c);
+                let inside = |p: [f64; 2]| p[0] >= 0.0 && p[1] >= 0.0 && p[0] < img.width as f64 && p[1] < img.height as f64;
+                let handle_role = if kind == MechanismKind::Slider { Role::SliderHandle } else { Role::DoorHandle };
+                assert!(!inside(handle) || shows(&img, handle, &[handle_role]), "{kind:?} {seed}: no handle at {handle:?}");
+                if kind == MechanismKind::Slider {
+                    for (end, other) in [(a, b), (b, a)] {
+                        let near = [end[0] + (other[0] - end[0]) * 0.08, end[1] + (other[1] - end[1]) * 0.08];
+                        let ok = !inside(near) || shows(&img, near, &[Role::Track, Role::SliderHandle]);
+                        assert!(ok, "{kind:?} {seed}: no track just inside its end {end:?}");
+                    }
+                }
+            }
+        }
+    }
+
     #[test]
     fn context_images_match_the_pinhole_model() {
         let c = Config::default();
