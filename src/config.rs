@@ -630,6 +630,11 @@ pub struct TrainingConfig {
     /// order), with this weight against the reward loss — the simulator knows where they are,
     /// the robot at test time does not (`prior::keypoint_targets`). Training-only.
     pub keypoint_weight: f64,
+    /// Named improvement (0 = off: the coordinates alone): with `keypoint_weight`, also pull the
+    /// supervised keypoints' attention maps onto a Gaussian of this σ (crop pixels) at each
+    /// target — the KL divergence, DSNT's regulariser (Nibali et al. 2018) — so that a map must
+    /// peak at its point rather than only average to it.
+    pub keypoint_heatmap_px: f64,
     /// Named improvement (0 = off, the reference): privileged supervision of the image
     /// embedding. A readout of z_im (one hidden layer, as the head's) is asked for the mechanism's image-plane geometry —
     /// the handle's offset from the axis's middle, the axis's orientation as (cos 2φ, sin 2φ)
@@ -688,6 +693,7 @@ impl Default for TrainingConfig {
             shift_px: 0,
             colour_jitter: 0.0,
             keypoint_weight: 0.0,
+            keypoint_heatmap_px: 0.0,
             geometry_weight: 0.0,
         }
     }
@@ -1013,6 +1019,16 @@ impl TrainingConfig {
         }
         if self.shift_px > 8 {
             return Err(invalid("training.shift_px", self.shift_px, "must be 0 … 8 pixels (0: off)"));
+        }
+        if !(self.keypoint_heatmap_px.is_finite() && (0.0..=20.0).contains(&self.keypoint_heatmap_px)) {
+            return Err(invalid("training.keypoint_heatmap_px", self.keypoint_heatmap_px, "must be 0 (off) … 20 pixels"));
+        }
+        if self.keypoint_heatmap_px > 0.0 && self.keypoint_weight == 0.0 {
+            return Err(invalid(
+                "training.keypoint_heatmap_px",
+                self.keypoint_heatmap_px,
+                "supervises keypoints: set training.keypoint_weight too",
+            ));
         }
         if !(self.colour_jitter.is_finite() && (0.0..=0.5).contains(&self.colour_jitter)) {
             return Err(invalid("training.colour_jitter", self.colour_jitter, "must be 0 … 0.5 (0: off)"));

@@ -74,6 +74,31 @@ pub fn keypoint_loss(keypoints: &Tensor, targets: &Tensor) -> Tensor {
     ((handle + axis) / SUPERVISED as f64).mean(Kind::Float)
 }
 
+/// `training.keypoint_heatmap_px`: the KL divergence of each supervised attention map from a
+/// Gaussian of σ `sigma_px` (crop pixels) at its target, over the pooled grid — keypoint 0 to the
+/// handle, keypoints 1–2 to the axis's ends in their better assignment — averaged over the three
+/// points and the images. `attention` is U × h × H' × W' (each map sums to 1), `targets` U × 3 × 2.
+pub fn heatmap_loss(attention: &Tensor, targets: &Tensor, sigma_px: f64, pool: i64) -> Tensor {
+    let (u, _, h, w) = attention.size4().expect("U × h × H × W attention maps");
+    let dev = attention.device();
+    let xs = Tensor::linspace(-1.0, 1.0, w, (Kind::Float, dev)).reshape([1, 1, w]);
+    let ys = Tensor::linspace(-1.0, 1.0, h, (Kind::Float, dev)).reshape([1, h, 1]);
+    let (a, b) = (keypoint_units([0.0, 0.0], pool), keypoint_units([1.0, 1.0], pool));
+    let (sx, sy) = (sigma_px * (b[0] - a[0]), sigma_px * (b[1] - a[1]));
+    let gaussian = |t: &Tensor| {
+        let dx = (&xs - t.select(1, 0).reshape([-1, 1, 1])) / sx;
+        let dy = (&ys - t.select(1, 1).reshape([-1, 1, 1])) / sy;
+        (-(dx.square() + dy.square()) / 2.0).reshape([u, h * w]).softmax(-1, Kind::Float)
+    };
+    let kl = |k: i64, t: i64| {
+        let g = gaussian(&targets.select(1, t));
+        let p = attention.select(1, k).reshape([u, h * w]);
+        (&g * ((&g + 1e-12).log() - (p + 1e-12).log())).sum_dim_intlist([1i64].as_slice(), false, Kind::Float)
+    };
+    let axis = (kl(1, 1) + kl(2, 2)).minimum(&(kl(1, 2) + kl(2, 1)));
+    ((kl(0, 0) + axis) / SUPERVISED as f64).mean(Kind::Float)
+}
+
 /// The image-plane geometry `training.geometry_weight` asks the embedding for, from the
 /// supervised points (U × 3 × 2, keypoint units): the handle's offset from the axis's middle (2),
 /// the axis's orientation as (cos 2φ, sin 2φ) (2; the same for either order of the ends) and
@@ -177,6 +202,34 @@ mod tests {
                 assert!(ends, "{kind:?} {seed} {g:?}: ends {moved:?} vs {direct:?}");
             }
         }
+    }
+
+    /// The heatmap loss is least for maps that are the targets' Gaussians (either order of the
+    /// ends) and larger for a uniform map.
+    #[test]
+    fn the_heatmap_loss_is_least_on_the_targets_gaussians() {
+        let (h, w) = (20, 18);
+        let t = Tensor::from_slice(&[0.1f32, 0.2, -0.5, 0.0, 0.5, 0.3]).reshape([1, 3, 2]);
+        let (a, b) = (keypoint_units([0.0, 0.0], 1), keypoint_units([1.0, 1.0], 1));
+        let map = |x: f64, y: f64| -> Vec<f32> {
+            let (sx, sy) = (2.0 * (b[0] - a[0]), 2.0 * (b[1] - a[1]));
+            let v: Vec<f64> = (0..h)
+                .flat_map(|i| (0..w).map(move |j| (i, j)))
+                .map(|(i, j)| {
+                    let (gx, gy) = (-1.0 + 2.0 * j as f64 / (w - 1) as f64, -1.0 + 2.0 * i as f64 / (h - 1) as f64);
+                    (-((gx - x) / sx).powi(2) / 2.0 - ((gy - y) / sy).powi(2) / 2.0).exp()
+                })
+                .collect();
+            let total: f64 = v.iter().sum();
+            v.iter().map(|x| (x / total) as f32).collect()
+        };
+        let stack = |maps: Vec<Vec<f32>>| Tensor::from_slice(&maps.concat()).reshape([1, maps.len() as i64, h, w]);
+        let on = stack(vec![map(0.1, 0.2), map(-0.5, 0.0), map(0.5, 0.3)]);
+        let swapped = stack(vec![map(0.1, 0.2), map(0.5, 0.3), map(-0.5, 0.0)]);
+        let uniform = Tensor::ones([1, 3, h, w], (Kind::Float, Device::Cpu)) / (h * w) as f64;
+        let loss = |m: &Tensor| heatmap_loss(m, &t, 2.0, 1).double_value(&[]);
+        assert!(loss(&on).abs() < 1e-4 && loss(&swapped).abs() < 1e-4, "{} {}", loss(&on), loss(&swapped));
+        assert!(loss(&uniform) > 1.0, "a uniform map is far: {}", loss(&uniform));
     }
 
     /// The geometry of a horizontal axis with the handle above its middle, and the same with the

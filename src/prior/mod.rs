@@ -372,6 +372,15 @@ mod tests {
         let (without, plain) = train(&ds, &c, &mut |_| {}).unwrap();
         assert_eq!(variable_names(&with), variable_names(&without));
         assert!(plain.iter().all(|e| e.keypoint_loss.is_nan()));
+        // With the attention maps supervised too (DSNT's regulariser): the loss, now with the
+        // maps' KL divergence, falls; the option alone (no keypoint weight) is refused.
+        (c.training.keypoint_weight, c.training.keypoint_heatmap_px) = (1.0, 2.0);
+        let (_, hlogs) = train::train_supervised(&ds, &c, None, Some(&targets), &mut |_| {}).unwrap();
+        let (first, last) = (hlogs[0].keypoint_loss, hlogs.last().unwrap().keypoint_loss);
+        assert!(first > logs[0].keypoint_loss && last < 0.7 * first, "keypoint + heatmap loss {first} -> {last}");
+        c.training.keypoint_weight = 0.0;
+        assert!(c.validate().unwrap_err().to_string().contains("set training.keypoint_weight too"));
+        c.training.keypoint_heatmap_px = 0.0;
         // The geometry readout alone: its own loss falls, the keypoint loss is not measured.
         c.training.geometry_weight = 1.0;
         let (geo, glogs) = train::train_supervised(&ds, &c, None, Some(&targets), &mut |_| {}).unwrap();

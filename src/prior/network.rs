@@ -290,7 +290,7 @@ impl PriorNet {
         // and shared by the batch (the gradient is the same sum, up to rounding order).
         let rows = x.size()[0];
         if self.blind && rows > 1 {
-            let (z, keypoints, entropy) = self.encode_pixels(x.narrow(0, 0, 1).zeros_like());
+            let (z, keypoints, entropy, _) = self.encode_pixels(x.narrow(0, 0, 1).zeros_like());
             let widen = |t: Tensor| {
                 let mut shape = t.size();
                 shape[0] = rows;
@@ -299,11 +299,22 @@ impl PriorNet {
             return (widen(z), widen(keypoints), widen(entropy));
         }
         let x = if self.blind { x.zeros_like() } else { x };
-        self.encode_pixels(x)
+        let (z, keypoints, entropy, _) = self.encode_pixels(x);
+        (z, keypoints, entropy)
     }
 
-    /// The encoder on the interior pixels (B × 3 × (H−1) × (W−1)).
-    fn encode_pixels(&self, x: Tensor) -> (Tensor, Tensor, Tensor) {
+    /// [`PriorNet::encode_images`] plus the spatial softmax's attention maps (B × h × H' × W',
+    /// each summing to 1 over the pooled grid), which `training.keypoint_heatmap_px` supervises.
+    /// Not for the blind control (its maps are of a blank image).
+    pub fn encode_images_with_attention(&self, images: &Tensor) -> (Tensor, Tensor, Tensor) {
+        let x = images.narrow(2, 1, IMAGE_ROWS - 1).narrow(3, 1, IMAGE_COLS - 1);
+        let (z, keypoints, _, attention) = self.encode_pixels(if self.blind { x.zeros_like() } else { x });
+        (z, keypoints, attention)
+    }
+
+    /// The encoder on the interior pixels (B × 3 × (H−1) × (W−1)): z, keypoints, entropies and
+    /// the attention maps.
+    fn encode_pixels(&self, x: Tensor) -> (Tensor, Tensor, Tensor, Tensor) {
         let x = match self.image_pool {
             1 => x,
             k => x.avg_pool2d([k, k], [k, k], [0, 0], true, true, None::<i64>),
@@ -327,7 +338,7 @@ impl PriorNet {
         let keypoints = Tensor::stack(&[kx, ky], -1); // B × h × 2
         let z = self.scale.forward(&keypoints).reshape([b, 2 * c]);
         let entropy = -(&p * (&p + 1e-12).log()).sum_dim_intlist([-1i64].as_slice(), false, Kind::Float) / ((h * w) as f64).ln();
-        (self.image_fc.forward(&z), keypoints, entropy)
+        (self.image_fc.forward(&z), keypoints, entropy, p.reshape([b, c, h, w]))
     }
 
     /// The image module's layers, for the plain-Rust inference encoder.

@@ -10,7 +10,7 @@ use super::PriorError;
 use super::augment::{Augment, BoardSymmetry};
 use super::dataset::Dataset;
 use super::image_jitter::ImageJitter;
-use super::keypoint_targets::{GeometryReadout, KeypointTargets, keypoint_loss};
+use super::keypoint_targets::{GeometryReadout, KeypointTargets, heatmap_loss, keypoint_loss};
 use super::network::{PriorNet, image_tensor};
 use crate::action::PolicyType;
 use crate::config::{ComputeDevice, Config, Schedule, TrainingConfig};
@@ -346,9 +346,17 @@ impl BatchInputs {
     ) -> BatchLoss {
         let t0 = std::time::Instant::now();
         // The encoded rows: one per distinct image when grouped, one per sample otherwise.
-        let (z_rows, keypoints) = match grouped {
-            true => net.encode_images(&self.imgs),
-            false => net.encode_images(&self.imgs.index_select(0, &self.local)),
+        let heatmap_px = privileged.filter(|p| p.keypoints).map_or(0.0, |p| p.heatmap_px);
+        let imgs = if grouped { self.imgs.shallow_clone() } else { self.imgs.index_select(0, &self.local) };
+        let (z_rows, keypoints, attention) = match heatmap_px > 0.0 {
+            true => {
+                let (z, keypoints, attention) = net.encode_images_with_attention(&imgs);
+                (z, keypoints, Some(attention))
+            }
+            false => {
+                let (z, keypoints) = net.encode_images(&imgs);
+                (z, keypoints, None)
+            }
         };
         let z = if grouped { z_rows.index_select(0, &self.local) } else { z_rows.shallow_clone() };
         let encoder_s = t0.elapsed().as_secs_f64();
@@ -357,7 +365,10 @@ impl BatchInputs {
         let (mut keypoint, mut geometry) = (None, None);
         if let Some(p) = privileged {
             let rows = if grouped { p.targets.shallow_clone() } else { p.targets.index_select(0, &self.local) };
-            keypoint = p.keypoints.then(|| keypoint_loss(&keypoints, &rows));
+            keypoint = p.keypoints.then(|| match &attention {
+                Some(maps) => keypoint_loss(&keypoints, &rows) + heatmap_loss(maps, &rows, heatmap_px, net.image_pool),
+                None => keypoint_loss(&keypoints, &rows),
+            });
             geometry = p.geometry.map(|g| g.loss(&z_rows, &rows));
         }
         BatchLoss { reward, auxiliary, keypoint, geometry, encoder_s }
@@ -388,6 +399,8 @@ struct BatchLoss {
 struct Privileged<'a> {
     targets: &'a Tensor,
     keypoints: bool,
+    /// `training.keypoint_heatmap_px` (0: the coordinates alone).
+    heatmap_px: f64,
     geometry: Option<&'a GeometryReadout>,
 }
 
@@ -712,8 +725,12 @@ impl<'a> Run<'a> {
         profile.data_s += t1.elapsed().as_secs_f64();
         profile.train_encodes += inputs.encodes(grouped);
         let t2 = std::time::Instant::now();
-        let privileged =
-            targets.as_ref().map(|t| Privileged { targets: t, keypoints: opts.keypoint_weight > 0.0, geometry: self.geometry.as_ref() });
+        let privileged = targets.as_ref().map(|t| Privileged {
+            targets: t,
+            keypoints: opts.keypoint_weight > 0.0,
+            heatmap_px: opts.keypoint_heatmap_px,
+            geometry: self.geometry.as_ref(),
+        });
         let losses = inputs.loss(&self.net, ds, batch, grouped, symmetries.as_ref(), self.auxiliary.as_ref(), privileged);
         profile.encoder_s += losses.encoder_s;
         profile.head_s += t2.elapsed().as_secs_f64() - losses.encoder_s;
