@@ -279,6 +279,13 @@ impl CameraConfig {
         (u, v)
     }
 
+    /// The crop pixel index (col, row) whose sample point is full-image position (u, v): pixel
+    /// (c, r) samples (c + ½ + offset_x, r + ½ + offset_y) of the frame, the crop starts at
+    /// `crop_cols[0]`, `crop_rows[0]`.
+    pub fn crop_index(&self, (u, v): (f64, f64)) -> [f64; 2] {
+        [u - 0.5 - self.sample_offset_px[0] - self.crop_cols[0] as f64, v - 0.5 - self.sample_offset_px[1] - self.crop_rows[0] as f64]
+    }
+
     /// The flat context-image colour of a material: floor(ambient · 255 · RGB) (§3.1).
     pub fn flat_rgb(&self, colour: [f64; 3]) -> [u8; 3] {
         colour.map(|c| (self.ambient * 255.0 * c).floor() as u8)
@@ -549,6 +556,9 @@ pub struct NetworkConfig {
 fn is_zero(v: &usize) -> bool {
     *v == 0
 }
+
+/// `network.encoder_width` a config and a checkpoint may hold.
+pub const ENCODER_WIDTH_RANGE: std::ops::RangeInclusive<i64> = 1..=512;
 
 /// `network.residual_blocks` a config and a checkpoint may hold.
 pub const RESIDUAL_BLOCKS_MAX: usize = 8;
@@ -963,7 +973,7 @@ impl NetworkConfig {
             return Err(invalid("network.residual_blocks", self.residual_blocks, "must be 0 (the reference) … 8"));
         }
         if let Some(w) = self.encoder_width
-            && !(1..=512).contains(&w)
+            && !ENCODER_WIDTH_RANGE.contains(&w)
         {
             return Err(invalid("network.encoder_width", w, "must be 1 … 512 channels (unset: network.hidden)"));
         }

@@ -303,7 +303,7 @@ pub fn train_to_checkpoint_from(
 ) -> Result<Vec<crate::prior::train::EpochLog>, ExperimentError> {
     // How its images were drawn, read before the training so that a bad record fails at once.
     let drawn = ds.render().map_err(|e| crate::prior::PriorError::Dataset { path: dataset.into(), detail: format!("info.render: {e}") })?;
-    let drawn_with = drawn.clone().unwrap_or_else(|| config.render.clone());
+    let drawn_with = drawn.unwrap_or_else(|| config.render.clone());
     let keypoints = config.training.privileged().then(|| keypoint_targets(ds, &drawn_with, config));
     let (net, logs) = crate::prior::train::train_supervised(ds, config, init, keypoints.as_ref(), on_epoch)?;
     // The recipe as it ran: the training section and the network's (hidden size, inputs).
@@ -317,7 +317,7 @@ pub fn train_to_checkpoint_from(
         best_validation_mse: best.is_finite().then_some(best),
         git_hash: None,
         initialised_from: from,
-        render: Some(drawn.unwrap_or_else(|| config.render.clone())),
+        render: Some(drawn_with),
         host: None,
     };
     crate::prior::save_checkpoint(&net, path, ds.domain, &provenance)?;

@@ -197,8 +197,7 @@ impl CropFrame {
         let axis = DVec3::new(cam.eye[0], cam.eye[1] - 1.0, cam.eye[2]);
         let (u, v) = config.camera.project(axis.to_array());
         // Pixel (c, r) samples (c + ½ + offset_x, r + ½ + offset_y).
-        let col = u - 0.5 - cam.sample_offset_px[0] - cam.crop_cols[0] as f64;
-        let row = v - 0.5 - cam.sample_offset_px[1] - cam.crop_rows[0] as f64;
+        let [col, row] = cam.crop_index((u, v));
         CropFrame {
             centre: (col, row),
             cols: (cam.crop_cols[1] - cam.crop_cols[0]) as f64,
@@ -217,7 +216,8 @@ impl CropFrame {
         let cam = &config.camera;
         let p = crate::mechanism::geometry::world_from_board(config, x, config.busybox.thickness / 2.0, z);
         let (u, v) = config.camera.project(p.to_array());
-        (u - 0.5 - cam.sample_offset_px[0] - cam.crop_cols[0] as f64, v - 0.5 - cam.sample_offset_px[1] - cam.crop_rows[0] as f64)
+        let [col, row] = cam.crop_index((u, v));
+        (col, row)
     }
 
     /// Whether the corners of the mechanism's bounding box stay inside the crop.

@@ -325,7 +325,7 @@ pub(super) fn load_network(
     }
     let residual_blocks: usize = optional(all, &p, key::RESIDUAL_BLOCKS)?.unwrap_or(0);
     let width: i64 = optional(all, &p, key::ENCODER_WIDTH)?.unwrap_or(hidden);
-    if residual_blocks > crate::config::RESIDUAL_BLOCKS_MAX || !(1..=512).contains(&width) {
+    if residual_blocks > crate::config::RESIDUAL_BLOCKS_MAX || !crate::config::ENCODER_WIDTH_RANGE.contains(&width) {
         return Err(StoreError::Metadata { path: p, key: format!("{prefix}residual_blocks/encoder_width") }.into());
     }
     let arch = network::Architecture {

@@ -63,6 +63,12 @@ pub fn keypoint_units([c, r]: [f64; 2], pool: i64) -> [f64; 2] {
     [axis(c, IMAGE_COLS), axis(r, IMAGE_ROWS)]
 }
 
+/// Keypoint units per crop pixel along x and y (the map of [`keypoint_units`] is affine).
+fn units_per_px(pool: i64) -> [f64; 2] {
+    let (a, b) = (keypoint_units([0.0, 0.0], pool), keypoint_units([1.0, 1.0], pool));
+    [b[0] - a[0], b[1] - a[1]]
+}
+
 /// The keypoint loss of a batch: the mean over its images of the squared distance (keypoint
 /// units) of keypoint 0 to the handle plus the smaller of the two assignments of keypoints 1, 2
 /// to the axis's ends, over the three points. `keypoints` is U × h × 2, `targets` U × 3 × 2.
@@ -83,8 +89,8 @@ pub fn heatmap_loss(attention: &Tensor, targets: &Tensor, sigma_px: f64, pool: i
     let dev = attention.device();
     let xs = Tensor::linspace(-1.0, 1.0, w, (Kind::Float, dev)).reshape([1, 1, w]);
     let ys = Tensor::linspace(-1.0, 1.0, h, (Kind::Float, dev)).reshape([1, h, 1]);
-    let (a, b) = (keypoint_units([0.0, 0.0], pool), keypoint_units([1.0, 1.0], pool));
-    let (sx, sy) = (sigma_px * (b[0] - a[0]), sigma_px * (b[1] - a[1]));
+    let [ux, uy] = units_per_px(pool);
+    let (sx, sy) = (sigma_px * ux, sigma_px * uy);
     let gaussian = |t: &Tensor| {
         let dx = (&xs - t.select(1, 0).reshape([-1, 1, 1])) / sx;
         let dy = (&ys - t.select(1, 1).reshape([-1, 1, 1])) / sy;
@@ -153,9 +159,7 @@ pub fn landing_px(keypoints: &[[f64; 2]], crop_px: &[[f64; 2]; 3], pool: i64) ->
     if keypoints.len() < SUPERVISED as usize {
         return None;
     }
-    // Keypoint units per crop pixel along each axis (the map is affine).
-    let (a, b) = (keypoint_units([0.0, 0.0], pool), keypoint_units([1.0, 1.0], pool));
-    let scale = [b[0] - a[0], b[1] - a[1]];
+    let scale = units_per_px(pool);
     let dist = |k: usize, t: usize| {
         let target = keypoint_units(crop_px[t], pool);
         ((keypoints[k][0] - target[0]) / scale[0]).hypot((keypoints[k][1] - target[1]) / scale[1])

@@ -757,20 +757,22 @@ impl<'a> Run<'a> {
             terms.push(g * r.weight);
         }
         let total = terms.iter().fold(reward.shallow_clone(), |t, x| t + x);
+        // Each layer of its own has a loss in every batch (the auxiliary one always; the
+        // geometry readout's targets are on whenever it is).
         self.opt.zero_grad();
-        if let (Some(_), Some(d)) = (auxiliary, self.auxiliary.as_mut()) {
+        if let Some(d) = self.auxiliary.as_mut() {
             d.opt.zero_grad();
         }
-        if let (Some(_), Some(r)) = (geometry, self.geometry.as_mut()) {
-            r.opt.zero_grad();
+        if let Some(g) = self.geometry.as_mut() {
+            g.opt.zero_grad();
         }
         total.backward();
         self.opt.step();
-        if let (Some(_), Some(d)) = (auxiliary, self.auxiliary.as_mut()) {
+        if let Some(d) = self.auxiliary.as_mut() {
             d.opt.step();
         }
-        if let (Some(_), Some(r)) = (geometry, self.geometry.as_mut()) {
-            r.opt.step();
+        if let Some(g) = self.geometry.as_mut() {
+            g.opt.step();
         }
         let value = |t: &Option<Tensor>| t.as_ref().map(|t| t.double_value(&[]));
         [Some(reward.double_value(&[])), value(auxiliary), value(keypoint), value(geometry)]

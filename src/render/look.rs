@@ -179,11 +179,10 @@ pub fn supervised_pixels(m: &Mechanism, config: &Config) -> [[f64; 2]; 3] {
     let cam = &config.camera;
     let look = (config.render.style == crate::config::RenderStyle::Realistic).then(|| Look::of(m, config));
     geometry::supervised_points(config, m).map(|p| {
-        let (u, v) = match &look {
+        cam.crop_index(match &look {
             Some(look) => look.project(config, p),
             None => cam.project(p.to_array()),
-        };
-        [u - 0.5 - cam.sample_offset_px[0] - cam.crop_cols[0] as f64, v - 0.5 - cam.sample_offset_px[1] - cam.crop_rows[0] as f64]
+        })
     })
 }
 
