@@ -120,12 +120,12 @@ pub fn frame_mechanism_system(
     mut framed: Local<Option<crate::mechanism::Mechanism>>,
     mut cameras: Query<&mut OrbitCamera>,
 ) {
-    if *framed == Some(state.mechanism) {
+    if *framed == Some(state.mechanism()) {
         return;
     }
-    *framed = Some(state.mechanism);
-    let handle = crate::mechanism::geometry::handle_base_at_rest(&state.config, &state.mechanism).as_vec3();
-    let c = state.config.busybox.board_centre;
+    *framed = Some(state.mechanism());
+    let handle = crate::mechanism::geometry::handle_base_at_rest(state.config(), &state.mechanism()).as_vec3();
+    let c = state.config().busybox.board_centre;
     let board = Vec3::new(c[0] as f32, handle.y, c[2] as f32);
     for mut orbit in &mut cameras {
         orbit.focus = board.lerp(handle, 0.5);

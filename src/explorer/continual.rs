@@ -5,13 +5,15 @@
 //! prior in between mechanisms, never during one. Its output folder is the batch run's: the
 //! same files, byte for byte, and either can resume the other.
 
+use super::fault::Fault;
 use super::requests::Requests;
 use super::state::{ExplorerState, LoadedPrior};
+use crate::experiment::ExperimentError;
 use crate::experiment::continual::{CurvePoint, Evaluation, Loop};
 use crate::prior::PriorModel;
 use bevy::prelude::*;
 use bevy_egui::egui;
-use std::sync::mpsc::{Receiver, channel};
+use std::sync::mpsc::{Receiver, TryRecvError, channel};
 
 /// What the loop is doing.
 enum Phase {
@@ -35,8 +37,8 @@ enum Phase {
 
 enum Message {
     Epoch(usize),
-    Trained(Result<f64, String>),
-    Evaluated(Result<Evaluation, String>),
+    Trained(Result<f64, ExperimentError>),
+    Evaluated(Result<Evaluation, ExperimentError>),
 }
 
 /// The loop and its current phase (not `Send`: the loop holds its own context renderer).
@@ -54,7 +56,22 @@ pub struct ContinualView {
     pub progress: Option<f32>,
     pub curve: Vec<CurvePoint>,
     pub gp_ucb_median: Option<f64>,
-    pub error: Option<String>,
+    pub error: Option<Fault>,
+}
+
+/// Why the closed loop stopped (shown in its panel, and headless mode's error).
+#[derive(Debug, thiserror::Error)]
+pub enum ContinualFault {
+    #[error("cannot open the closed loop: {0}")]
+    Open(ExperimentError),
+    #[error("the closed loop stopped: {0}")]
+    Loop(#[from] ExperimentError),
+    #[error("the closed loop stopped: encoding a stream mechanism's image: {0}")]
+    Encode(#[from] crate::prior::PriorError),
+    #[error("the closed loop stopped: a worker thread ended without its result")]
+    WorkerLost,
+    #[error("the closed loop stopped: the stream episode vanished")]
+    EpisodeLost,
 }
 
 impl ContinualDriver {
@@ -80,29 +97,25 @@ impl ContinualDriver {
         Ok((ContinualDriver { lp, phase, net }, view))
     }
 
-    fn install(&mut self, index: usize, state: &mut ExplorerState) -> Result<(), String> {
-        let image = self.lp.context_image(index).map_err(|e| e.to_string())?;
+    fn install(&mut self, index: usize, state: &mut ExplorerState) -> Result<(), ContinualFault> {
+        let image = self.lp.context_image(index)?;
         let policy = crate::action::PolicyType::matched(self.lp.domain);
         let loaded = match &self.net {
             None => None,
             Some(model) => {
-                let encoded = model.encode(policy, &image, &self.lp.config).map_err(|e| e.to_string())?;
+                let encoded = model.encode(policy, &image, &self.lp.config)?;
                 let provenance = format!("closed loop: trained on stream mechanisms 0-{}", self.lp.prior_from(index).saturating_sub(1));
                 Some(LoadedPrior::new(encoded, provenance, policy, &self.lp.config))
             }
         };
-        let episode = self.lp.rules().episode(index, loaded.as_ref().map(|l| l.mean.clone())).map_err(|e| e.to_string())?;
-        let has_prior = loaded.is_some();
-        state.install_episode(self.lp.mechanism(index).seed, episode, loaded);
-        if has_prior {
-            // The panel shows the file the prior came from (already encoded: nothing reloads it).
-            state.prior_path = self.lp.layout.checkpoint(self.lp.domain, self.lp.prior_from(index));
-        }
+        let episode = self.lp.rules().episode(index, loaded.as_ref().map(|l| l.mean.clone()))?;
+        let path = self.lp.layout.checkpoint(self.lp.domain, self.lp.prior_from(index));
+        state.install_episode(self.lp.mechanism(index).seed, episode, loaded.map(|l| (l, path)));
         Ok(())
     }
 
     /// One frame of the loop.
-    fn tick(&mut self, state: &mut ExplorerState, view: &mut ContinualView) -> Result<(), String> {
+    fn tick(&mut self, state: &mut ExplorerState, view: &mut ContinualView) -> Result<(), ContinualFault> {
         let (k, n) = (self.lp.exp.retrain_every, self.lp.exp.mechanisms);
         match &mut self.phase {
             Phase::Retrain(m) => {
@@ -111,24 +124,24 @@ impl ContinualDriver {
             }
             Phase::Stream { index, installed } => {
                 let i = *index;
-                if !*installed || state.episode.is_none() {
+                if !*installed || state.episode().is_none() {
                     self.install(i, state)?;
                     self.phase = Phase::Stream { index: i, installed: true };
                 }
-                if state.view.fast_forward {
-                    while state.error.is_none() && state.outcome().is_none() {
+                if state.view().fast_forward {
+                    while state.error().is_none() && state.outcome().is_none() {
                         state.start_move();
                         state.complete_animation();
                     }
                 }
-                view.line = format!("mechanism {} of {n} · prior from {} · {}", i + 1, self.lp.prior_from(i), state.agent.name());
+                view.line = format!("mechanism {} of {n} · prior from {} · {}", i + 1, self.lp.prior_from(i), state.agent().name());
                 view.progress = None;
                 if state.outcome().is_none() || state.is_animating() {
                     return Ok(());
                 }
-                let episode = state.episode.take().ok_or("the stream episode vanished")?;
-                let record = self.lp.rules().finish(i, episode).map_err(|e| e.to_string())?;
-                self.lp.record(record).map_err(|e| e.to_string())?;
+                let episode = state.take_episode().ok_or(ContinualFault::EpisodeLost)?;
+                let record = self.lp.rules().finish(i, episode)?;
+                self.lp.record(record)?;
                 let next = i + 1;
                 if self.lp.exp.retrains_after(next) {
                     self.start_training(next)?;
@@ -139,7 +152,7 @@ impl ContinualDriver {
             Phase::Training { mechanisms, rx } => {
                 let m = *mechanisms;
                 let epochs = self.lp.config.training.epochs;
-                for msg in rx.try_iter() {
+                while let Some(msg) = next_message(rx)? {
                     match msg {
                         Message::Epoch(e) => {
                             view.line =
@@ -147,7 +160,7 @@ impl ContinualDriver {
                             view.progress = Some(e as f32 / epochs.max(1) as f32);
                         }
                         Message::Trained(Ok(seconds)) => return self.start_evaluation(m, seconds),
-                        Message::Trained(Err(e)) | Message::Evaluated(Err(e)) => return Err(e),
+                        Message::Trained(Err(e)) | Message::Evaluated(Err(e)) => return Err(e.into()),
                         Message::Evaluated(Ok(_)) => {}
                     }
                 }
@@ -156,15 +169,15 @@ impl ContinualDriver {
                 let m = *mechanisms;
                 view.line = format!("prior of {m} mechanisms: evaluating on {} novel ones", self.lp.exp.n);
                 view.progress = None;
-                if let Some(msg) = rx.try_iter().next() {
+                if let Some(msg) = next_message(rx)? {
                     match msg {
                         Message::Evaluated(Ok(e)) => {
                             let cap = self.lp.config.protocol.max_interactions;
                             view.curve.push(e.point(&self.lp.stream, k, cap));
-                            self.net = self.lp.prior_model(m).map_err(|e| e.to_string())?;
+                            self.net = self.lp.prior_model(m)?;
                             self.phase = if m >= n { Phase::Done } else { Phase::Stream { index: m, installed: false } };
                         }
-                        Message::Evaluated(Err(e)) | Message::Trained(Err(e)) => return Err(e),
+                        Message::Evaluated(Err(e)) | Message::Trained(Err(e)) => return Err(e.into()),
                         _ => {}
                     }
                 }
@@ -175,17 +188,17 @@ impl ContinualDriver {
     }
 
     /// Prepares the retrain here (the dataset's images need the renderer) and runs it on a thread.
-    fn start_training(&mut self, mechanisms: usize) -> Result<(), String> {
+    fn start_training(&mut self, mechanisms: usize) -> Result<(), ContinualFault> {
         let (tx, rx) = channel();
-        match self.lp.retrain_job(mechanisms).map_err(|e| e.to_string())? {
-            None => tx.send(Message::Trained(Ok(0.0))).map_err(|e| e.to_string())?,
+        match self.lp.retrain_job(mechanisms)? {
+            None => tx.send(Message::Trained(Ok(0.0))).map_err(|_| ContinualFault::WorkerLost)?,
             Some(job) => {
                 std::thread::spawn(move || {
                     let progress = tx.clone();
                     let done = job.run(&mut |e| {
                         let _ = progress.send(Message::Epoch(e.epoch));
                     });
-                    let _ = tx.send(Message::Trained(done.map_err(|e| e.to_string())));
+                    let _ = tx.send(Message::Trained(done));
                 });
             }
         }
@@ -193,13 +206,13 @@ impl ContinualDriver {
         Ok(())
     }
 
-    fn start_evaluation(&mut self, mechanisms: usize, train_seconds: f64) -> Result<(), String> {
+    fn start_evaluation(&mut self, mechanisms: usize, train_seconds: f64) -> Result<(), ContinualFault> {
         let (tx, rx) = channel();
-        match self.lp.evaluation_job(mechanisms, train_seconds).map_err(|e| e.to_string())? {
-            Ok(e) => tx.send(Message::Evaluated(Ok(e))).map_err(|e| e.to_string())?,
+        match self.lp.evaluation_job(mechanisms, train_seconds)? {
+            Ok(e) => tx.send(Message::Evaluated(Ok(e))).map_err(|_| ContinualFault::WorkerLost)?,
             Err(job) => {
                 std::thread::spawn(move || {
-                    let _ = tx.send(Message::Evaluated(job.run().map_err(|e| e.to_string())));
+                    let _ = tx.send(Message::Evaluated(job.run()));
                 });
             }
         }
@@ -216,12 +229,21 @@ impl ContinualDriver {
     }
 }
 
+/// The worker's next message, if one came; a worker gone without its result is a fault.
+fn next_message(rx: &Receiver<Message>) -> Result<Option<Message>, ContinualFault> {
+    match rx.try_recv() {
+        Ok(msg) => Ok(Some(msg)),
+        Err(TryRecvError::Empty) => Ok(None),
+        Err(TryRecvError::Disconnected) => Err(ContinualFault::WorkerLost),
+    }
+}
+
 /// Advances the loop after the frame's simulation; a failure stops it and is shown.
 pub fn continual_system(driver: Option<NonSendMut<ContinualDriver>>, mut state: ResMut<ExplorerState>, mut view: ResMut<ContinualView>) {
     let Some(mut driver) = driver.filter(|_| view.error.is_none()) else { return };
     if let Err(e) = driver.tick(&mut state, &mut view) {
-        tracing::error!("closed loop stopped: {e}");
-        view.error = Some(e);
+        tracing::error!("{e}");
+        view.error = Some(Fault::Continual(std::sync::Arc::new(e)));
     }
 }
 
@@ -240,7 +262,7 @@ pub fn continual_panel(ctx: &egui::Context, view: &ContinualView, fast_forward: 
             requests.push(super::requests::Request::SetFastForward(ff));
         }
         if let Some(e) = &view.error {
-            ui.colored_label(egui::Color32::from_rgb(230, 80, 80), e);
+            ui.colored_label(egui::Color32::from_rgb(230, 80, 80), e.to_string());
         }
         curve_plot(ui, view);
     });

@@ -91,7 +91,7 @@ pub fn colour(agent: Option<AgentKind>) -> egui::Color32 {
 
 /// Draws the plot (regret on [0, 1] against exploration actions) into `ui`.
 pub fn plot(ui: &mut egui::Ui, state: &ExplorerState, comparison: &Comparison) {
-    ui.small(format!("regret against exploration actions · line: {}'s best estimate · dots: executed actions", state.agent.name()));
+    ui.small(format!("regret against exploration actions · line: {}'s best estimate · dots: executed actions", state.agent().name()));
     let size = egui::vec2(ui.available_width().min(400.0), 110.0);
     let (rect, _) = ui.allocate_exact_size(size, egui::Sense::hover());
     let painter = ui.painter_at(rect);
@@ -109,7 +109,7 @@ pub fn plot(ui: &mut egui::Ui, state: &ExplorerState, comparison: &Comparison) {
     for r in [0.0, 0.5, 1.0] {
         painter.text(to_screen(0.0, r) - egui::vec2(4.0, 0.0), egui::Align2::RIGHT_CENTER, format!("{r}"), font.clone(), faint);
     }
-    let success = state.config.protocol.success_regret;
+    let success = state.config().protocol.success_regret;
     painter
         .line_segment([to_screen(0.0, success), to_screen(x_max, success)], egui::Stroke::new(1.0, egui::Color32::from_rgb(0, 158, 115)));
     painter.text(to_screen(x_max, success), egui::Align2::RIGHT_BOTTOM, "success", font.clone(), egui::Color32::from_rgb(0, 158, 115));

@@ -28,8 +28,8 @@ pub enum Fault {
     Screenshots(Arc<std::io::Error>),
     #[error("capturing the context image: {0}")]
     Capture(Arc<crate::render::RenderError>),
-    #[error("the closed loop stopped: {0}")]
-    Continual(String),
+    #[error(transparent)]
+    Continual(Arc<super::continual::ContinualFault>),
 }
 
 /// Which prior failed, and where.

@@ -42,15 +42,15 @@ pub fn setup_gripper(mut commands: Commands, assets: Res<ViewAssets>, mut materi
 /// Where the gripper is: the handle-base point, the handle's outward axis, and whether it holds.
 fn grasp(state: &ExplorerState) -> (DVec3, DVec3, bool) {
     let axis_of = |r: DQuat| r * DVec3::Y;
-    match &state.animation {
+    match &state.animation() {
         Some(Animation { interaction: i, .. }) => {
-            let k = state.view.physics_step.map_or(i.path().len() - 1, |k| k.min(i.path().len() - 1));
+            let k = state.view().physics_step.map_or(i.path().len() - 1, |k| k.min(i.path().len() - 1));
             let frame = i.frames()[k.min(i.frames().len() - 1)];
             (i.path()[k], axis_of(frame.rotation), true)
         }
         None => {
-            let (_, r) = crate::sim::rest_pose(&state.mechanism, &state.config);
-            let base = crate::mechanism::geometry::handle_base_at_rest(&state.config, &state.mechanism);
+            let (_, r) = crate::sim::rest_pose(&state.mechanism(), state.config());
+            let base = crate::mechanism::geometry::handle_base_at_rest(state.config(), &state.mechanism());
             (base, axis_of(r.as_dquat()), false)
         }
     }
@@ -62,9 +62,9 @@ pub fn sync_gripper(
     mut root: Query<&mut Transform, (With<Gripper>, Without<Jaw>)>,
     mut jaws: Query<(&mut Transform, &Jaw)>,
 ) {
-    let (length, radius) = match state.domain {
-        MechanismKind::Slider => (state.config.slider.handle_length, state.config.slider.handle_radius),
-        MechanismKind::Door => (state.config.door.handle_length, state.config.door.handle_radius),
+    let (length, radius) = match state.domain() {
+        MechanismKind::Slider => (state.config().slider.handle_length, state.config().slider.handle_radius),
+        MechanismKind::Door => (state.config().door.handle_length, state.config().door.handle_radius),
     };
     let (base, axis, holding) = grasp(&state);
     let back = if holding { 0.0 } else { 0.05 };

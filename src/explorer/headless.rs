@@ -6,8 +6,9 @@ use super::convergence::Comparison;
 use super::heatmap::{self, HeatmapTask};
 use super::launch::{ExplorerError, ExplorerOptions};
 use super::plugin::ExplorerPlugin;
+use super::requests::{Request, Requests};
 use super::state::ExplorerState;
-use super::ui::PanelMaps;
+use super::truth::TruthMap;
 use super::{record, session};
 use bevy::prelude::*;
 use bevy_egui::EguiPlugin;
@@ -44,24 +45,25 @@ pub fn run_headless(options: ExplorerOptions, steps: usize, every: usize, dir: &
     }
     if options.compare {
         // After the priors are encoded, so that prior B's CPP run can join.
-        let (m, config, b) = {
-            let s = app.world().resource::<ExplorerState>();
-            (s.mechanism, s.config.clone(), s.prior_b.as_ref().map(|b| b.mean.clone()))
-        };
-        app.world_mut().resource_mut::<Comparison>().start(m, &config, b);
+        app.world_mut().resource_mut::<Requests>().push(Request::Compare);
         settle(&mut app, &mut frames);
     }
     if let Some(path) = options.gif.clone() {
         record_session(&mut app, &target, steps, &path, &mut |app| update(app, &mut frames))?;
     }
+    // The window's N key, `every` presses a frame (or all of them): a press after the end does nothing.
     let mut shots = vec![];
-    for step in 1..=steps {
-        let more = app.world_mut().resource_mut::<ExplorerState>().run_exploration_step();
-        session_error(&app)?;
-        let last = !more || step == steps;
-        if last || (every > 0 && step % every == 0) {
-            shots.push(capture_step(&mut app, &target, &options, dir, &mut frames)?);
+    let mut pressed = 0;
+    while pressed < steps {
+        let presses = if every > 0 { every.min(steps - pressed) } else { steps - pressed };
+        for _ in 0..presses {
+            app.world_mut().resource_mut::<Requests>().push(Request::NextStep);
         }
+        pressed += presses;
+        update(&mut app, &mut frames);
+        session_error(&app)?;
+        let more = app.world().resource::<ExplorerState>().goes_on();
+        shots.push(capture_step(&mut app, &target, &options, dir, &mut frames)?);
         if !more {
             break;
         }
@@ -99,9 +101,9 @@ fn settle(app: &mut App, frames: &mut usize) {
     for _ in 0..200 {
         update(app, frames);
         let s = app.world().resource::<ExplorerState>();
-        let waiting_prior = s.waiting_for_prior() && s.error.is_none();
-        let comparing = app.world().resource::<Comparison>().task.is_some() || app.world().resource::<PanelMaps>().truth.computing();
-        let busy = s.view.heatmap_dirty || app.world().resource::<HeatmapTask>().0.is_some() || waiting_prior || comparing;
+        let waiting_prior = s.waiting_for_prior() && s.error().is_none();
+        let comparing = app.world().resource::<Comparison>().task.is_some() || app.world().resource::<TruthMap>().computing();
+        let busy = s.view().heatmap_dirty || app.world().resource::<HeatmapTask>().0.is_some() || waiting_prior || comparing;
         if !busy {
             break;
         }
@@ -110,7 +112,7 @@ fn settle(app: &mut App, frames: &mut usize) {
 
 /// The session's fault, if it has one, as the run's error.
 fn session_error(app: &App) -> Result<(), ExplorerError> {
-    match &app.world().resource::<ExplorerState>().error {
+    match app.world().resource::<ExplorerState>().error() {
         Some(e) => Err(ExplorerError::Session(e.clone())),
         None => Ok(()),
     }
@@ -160,20 +162,23 @@ fn record_session(
     const MAX_FRAMES: usize = 600;
     let mut rec = record::Recording::default();
     while rec.len() < MAX_FRAMES {
-        let more = {
-            let mut s = app.world_mut().resource_mut::<ExplorerState>();
-            if s.steps().len() >= steps && !s.is_animating() { false } else { s.play_physics(CHUNK) }
-        };
-        if let Some(e) = &app.world().resource::<ExplorerState>().error {
-            return Err(ExplorerError::Session(e.clone()));
+        let s = app.world().resource::<ExplorerState>();
+        let wanted = s.steps().len() < steps || s.is_animating();
+        if wanted {
+            app.world_mut().resource_mut::<Requests>().push(Request::PlayPhysics(CHUNK));
         }
-        // Let a finished move's maps arrive before the frame is taken.
+        // The first frame plays the chunk; let a finished move's maps arrive before the frame is taken.
         for _ in 0..4 {
             update(app);
-            if app.world().resource::<HeatmapTask>().0.is_none() && !app.world().resource::<ExplorerState>().view.heatmap_dirty {
+            if app.world().resource::<HeatmapTask>().0.is_none() && !app.world().resource::<ExplorerState>().view().heatmap_dirty {
                 break;
             }
         }
+        let s = app.world().resource::<ExplorerState>();
+        if let Some(e) = s.error() {
+            return Err(ExplorerError::Session(e.clone()));
+        }
+        let more = wanted && s.error().is_none() && (s.outcome().is_none() || s.is_animating());
         let slot = crate::render::request_capture(app.world_mut(), target.clone());
         rec.push(&crate::render::wait_for_capture(app, &slot, 16)?);
         if !more {
@@ -200,8 +205,8 @@ fn run_continual(
     use super::continual::{ContinualDriver, ContinualView};
     let done = |app: &App| app.world().get_non_send::<ContinualDriver>().map(|d| (d.mechanisms_done(), d.is_done()));
     let Some((start, _)) = done(app) else {
-        let why = app.world().get_resource::<ContinualView>().and_then(|v| v.error.clone()).unwrap_or_default();
-        return Err(ExplorerError::Session(super::fault::Fault::Continual(why)));
+        let why = app.world().get_resource::<ContinualView>().and_then(|v| v.error.clone());
+        return Err(ExplorerError::Session(why.expect("the continual plugin records why it has no driver")));
     };
     let mut rec = record::Recording::default();
     let (mut frames, mut updating) = (0usize, std::time::Duration::ZERO);
@@ -211,11 +216,11 @@ fn run_continual(
         updating += t0.elapsed();
         frames += 1;
         // Headless frames have no real-time clock worth animating by: each frame runs a move.
-        if !app.world().resource::<ExplorerState>().view.fast_forward {
-            app.world_mut().resource_mut::<ExplorerState>().complete_animation();
+        if !app.world().resource::<ExplorerState>().view().fast_forward {
+            app.world_mut().resource_mut::<Requests>().push(Request::FinishMove);
         }
         if let Some(e) = app.world().get_resource::<ContinualView>().and_then(|v| v.error.clone()) {
-            return Err(ExplorerError::Session(super::fault::Fault::Continual(e)));
+            return Err(ExplorerError::Session(e));
         }
         let (now, finished) = done(app).unwrap_or((start, true));
         if options.gif.is_some() && frames.is_multiple_of(8) && rec.len() < 300 {

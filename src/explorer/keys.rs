@@ -8,9 +8,11 @@ use bevy::prelude::*;
 use bevy::render::view::screenshot::{Screenshot, save_to_disk};
 
 /// Every key the explorer understands (the F1 overlay lists them).
-pub const KEYS: [(&str, &str); 14] = [
+pub const KEYS: [(&str, &str); 16] = [
     ("Space", "play / pause the agent"),
     ("Right arrow", "one move (test or exploration), then pause"),
+    ("N", "the next exploration action at once (its tests too), no animation"),
+    ("End", "finish the animated move at once"),
     ("Left arrow", "back one step in history (heatmaps as they were)"),
     ("- / =", "slower / faster playback"),
     ("Backspace", "reset the session"),
@@ -36,7 +38,7 @@ pub fn record_system(
     mut commands: Commands,
 ) {
     let typing = wants.is_some_and(|w| w.wants_keyboard_input());
-    let default_path = std::path::PathBuf::from(format!("screenshots/session-{}-{}.gif", state.domain, state.seed));
+    let default_path = std::path::PathBuf::from(format!("screenshots/session-{}-{}.gif", state.domain(), state.seed()));
     let episode_over = state.outcome().is_some() && !state.is_animating();
     let stop = recorder.active && ((!typing && keys.just_pressed(KeyCode::KeyR)) || (recorder.until_episode_end && episode_over));
     if stop {
@@ -79,6 +81,8 @@ pub fn keyboard_system(
     let bindings = [
         (KeyCode::Space, Request::TogglePlay),
         (KeyCode::ArrowRight, Request::Step),
+        (KeyCode::KeyN, Request::NextStep),
+        (KeyCode::End, Request::FinishMove),
         (KeyCode::ArrowLeft, Request::ScrubBack),
         (KeyCode::Minus, Request::Slower),
         (KeyCode::Equal, Request::Faster),
@@ -93,10 +97,10 @@ pub fn keyboard_system(
         requests.push(Request::TogglePanels);
     }
     if pressed(KeyCode::KeyG) {
-        requests.push(Request::ShowTruth(!state.view.show_truth));
+        requests.push(Request::ShowTruth(!state.view().show_truth));
     }
     if pressed(KeyCode::KeyV) {
-        requests.push(Request::SetRealistic(!state.view.realistic));
+        requests.push(Request::SetRealistic(!state.view().realistic));
     }
     if pressed(KeyCode::F1) {
         requests.push(Request::ToggleHelp);
@@ -107,7 +111,7 @@ pub fn keyboard_system(
             requests.push(Request::Report(Fault::Screenshots(std::sync::Arc::new(e))));
             return;
         }
-        let name = format!("screenshots/explorer-{}-{}-{}.png", state.domain, state.seed, state.steps().len());
+        let name = format!("screenshots/explorer-{}-{}-{}.png", state.domain(), state.seed(), state.steps().len());
         commands.spawn(Screenshot::primary_window()).observe(save_to_disk(name));
     }
 }

@@ -21,7 +21,7 @@ pub fn heatmap_system(world: &mut World) {
         if let Some(t0) = world.resource_mut::<HeatmapTask>().1.take() {
             world.resource_mut::<heatmap::HeatmapLatency>().0.push(t0.elapsed().as_secs_f64() * 1e3);
         }
-        let door = world.resource::<ExplorerState>().domain == MechanismKind::Door;
+        let door = world.resource::<ExplorerState>().domain() == MechanismKind::Door;
         heatmap::upload(world, &values, door);
         let cam = world.resource::<heatmap::HeatmapView>().camera;
         request_render(world, cam);
@@ -30,36 +30,24 @@ pub fn heatmap_system(world: &mut World) {
     // The maps wait for the prior the agent believes in (`set_prior` marks them dirty again):
     // before it, the pre-trained GP has no kernel and CPP's maps would be GP-UCB's.
     let state = world.resource::<ExplorerState>();
-    if world.resource::<HeatmapTask>().0.is_some() || !state.view.heatmap_dirty || state.waiting_for_prior() {
+    if world.resource::<HeatmapTask>().0.is_some() || !state.view().heatmap_dirty || state.waiting_for_prior() {
         return;
     }
     let job = {
         let mut s = world.resource_mut::<ExplorerState>();
-        s.view.heatmap_dirty = false;
-        if s.view.slice_follows_best && s.domain == MechanismKind::Door {
-            let best = s.shown_test().map(|t| t.result.action.params.clone());
-            if let Some(p) = best {
-                s.view.slice.fixed = match s.view.slice.radial {
-                    heatmap::DoorRadial::Radius => p[2],
-                    heatmap::DoorRadial::Q => p[1],
-                };
-            }
-        }
+        s.maps_started();
         let view = match s.shown_view() {
             Ok(view) => view,
-            Err(e) => {
-                s.error = Some(Fault::Maps(Arc::new(e)));
-                return;
-            }
+            Err(e) => return s.report(Fault::Maps(Arc::new(e))),
         };
         heatmap::HeatmapJob {
             gp: view.gp,
             network: s.prior_mean(),
             prior: view.prior,
-            slice: s.view.slice,
-            bounds: s.config.actions.clone(),
+            slice: s.view().slice,
+            bounds: s.config().actions.clone(),
             acq: view.acquisition,
-            r_star: s.mechanism.max_net_motion(&s.config),
+            r_star: s.mechanism().max_net_motion(s.config()),
         }
     };
     let t0 = std::time::Instant::now();

@@ -4,9 +4,9 @@
 use super::camera::{self, PointerOverUi};
 use super::heatmap::{self, HeatmapMaterial, HeatmapTask};
 use super::launch::ExplorerOptions;
-use super::requests::Requests;
-use super::state::{self, ExplorerState};
-use super::{continual, convergence, frame_time, gripper, keys, maps, on_demand, prior_cache, record, ui, view};
+use super::requests::{Request, Requests};
+use super::state::ExplorerState;
+use super::{continual, convergence, fault, frame_time, gripper, keys, maps, on_demand, prior_cache, record, truth, ui, view};
 use bevy::prelude::*;
 use bevy_egui::EguiPrimaryContextPass;
 
@@ -31,17 +31,10 @@ impl Plugin for ExplorerPlugin {
     fn build(&self, app: &mut App) {
         let o = &self.options;
         let mut state = ExplorerState::new(o.config.clone(), o.domain, o.seed, o.agent);
-        if let Some(p) = &o.prior {
-            state.prior_path = p.clone();
+        // The launch options are the requests the window's controls send.
+        for request in launch_requests(o) {
+            state.apply(request);
         }
-        if o.play {
-            state.playback = state::Playback::Running;
-        }
-        state.view.show_help = o.help;
-        state.prior_b_path = o.prior_b.clone();
-        state.view.show_true_map = o.true_map;
-        state.view.realistic = o.realistic;
-        state.view.fast_forward = o.fast;
         // The primary egui context goes on the main camera explicitly: the explorer has
         // several cameras (context image, heatmaps) and egui's auto-attach picks any of them.
         app.insert_resource(bevy_egui::EguiGlobalSettings { auto_create_primary_context: false, ..default() });
@@ -53,7 +46,10 @@ impl Plugin for ExplorerPlugin {
                 Startup,
                 (view::setup_view, gripper::setup_gripper, camera::spawn_camera, view::setup_context_view, heatmap::setup_heatmaps).chain(),
             )
-            .add_systems(Update, advance_simulation.in_set(Simulate))
+            .init_resource::<convergence::Comparison>()
+            .init_resource::<truth::TruthMap>()
+            // The background jobs the panels ask for are started and picked up here, not in the panels.
+            .add_systems(Update, (advance_simulation, poll_comparison, truth::truth_system).chain().in_set(Simulate))
             .add_plugins((ScenePlugin, PriorPlugin, MapsPlugin, InputPlugin, PanelsPlugin));
         if let Some(exp) = &o.continual {
             app.add_plugins(ContinualPlugin { exp: exp.clone(), domain: o.domain });
@@ -76,7 +72,8 @@ impl Plugin for ContinualPlugin {
                 app.insert_non_send(driver).insert_resource(view);
             }
             Err(e) => {
-                app.insert_resource(ContinualView { error: Some(format!("cannot open the closed loop: {e}")), ..default() });
+                let fault = fault::Fault::Continual(std::sync::Arc::new(continual::ContinualFault::Open(e)));
+                app.insert_resource(ContinualView { error: Some(fault), ..default() });
             }
         }
         app.add_systems(Update, continual::continual_system.after(advance_simulation).in_set(ExplorerSet::Simulate))
@@ -91,7 +88,7 @@ fn continual_panel_system(
     mut requests: ResMut<Requests>,
 ) -> Result {
     let ctx = contexts.ctx_mut()?.clone();
-    continual::continual_panel(&ctx, &view, state.view.fast_forward, &mut requests);
+    continual::continual_panel(&ctx, &view, state.view().fast_forward, &mut requests);
     Ok(())
 }
 
@@ -160,17 +157,80 @@ impl Plugin for PanelsPlugin {
             include_str!("../../shaders/egui.wgsl"),
             "shaders/egui.wgsl",
         );
-        app.init_resource::<convergence::Comparison>()
-            .init_resource::<ui::PanelMaps>()
+        app.init_resource::<ui::PanelMaps>()
             .add_systems(Update, frame_time::frame_time_system.in_set(ExplorerSet::Frame))
             .add_systems(EguiPrimaryContextPass, ui::panel_system);
     }
 }
 
-/// Applies the GUI's requests in order, then advances physics and the episode.
-fn advance_simulation(time: Res<Time>, mut requests: ResMut<Requests>, mut state: ResMut<ExplorerState>) {
+/// What the command line's options ask for, as the requests the window's controls send.
+fn launch_requests(o: &ExplorerOptions) -> Vec<Request> {
+    let mut requests: Vec<Request> = o.prior.iter().map(|p| Request::SetPriorPath(p.clone())).collect();
+    requests.push(Request::SetPriorB(o.prior_b.clone()));
+    requests.extend([Request::ShowTrueMap(o.true_map), Request::SetRealistic(o.realistic), Request::SetFastForward(o.fast)]);
+    requests.extend(o.help.then_some(Request::ToggleHelp));
+    requests.extend(o.play.then_some(Request::TogglePlay));
+    requests
+}
+
+/// Applies the GUI's requests in order (a comparison starts its job), then advances physics
+/// and the episode.
+fn advance_simulation(
+    time: Res<Time>,
+    mut requests: ResMut<Requests>,
+    mut state: ResMut<ExplorerState>,
+    mut comparison: ResMut<convergence::Comparison>,
+) {
     for request in requests.take() {
-        state.apply(request);
+        match request {
+            Request::Compare => comparison.start(state.mechanism(), state.config(), state.prior_b().map(|b| b.mean.clone())),
+            request => state.apply(request),
+        }
     }
     state.advance(time.delta_secs());
+}
+
+/// Picks up the comparison's curves (dropped when the mechanism changed); a failure is shown.
+fn poll_comparison(mut comparison: ResMut<convergence::Comparison>, mut state: ResMut<ExplorerState>) {
+    if let Some(e) = comparison.poll(state.mechanism()) {
+        state.report(e);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agent::AgentKind;
+    use crate::mechanism::MechanismKind;
+
+    /// The panel's button only sends `Request::Compare`: the simulate system starts the job and
+    /// picks up its curves, and a new mechanism drops them.
+    #[test]
+    fn a_compare_request_starts_the_job_and_its_curves_arrive() {
+        bevy::tasks::AsyncComputeTaskPool::get_or_init(bevy::tasks::TaskPool::default);
+        let mut config = crate::config::Config::default();
+        config.protocol.max_interactions = 4;
+        let mut app = App::new();
+        app.init_resource::<Time>()
+            .init_resource::<Requests>()
+            .init_resource::<convergence::Comparison>()
+            .insert_resource(ExplorerState::new(config, MechanismKind::Slider, 1_000_001, AgentKind::GpUcb))
+            .add_systems(Update, (advance_simulation, poll_comparison).chain());
+        app.world_mut().resource_mut::<Requests>().push(Request::Compare);
+        app.update();
+        assert!(app.world().resource::<convergence::Comparison>().task.is_some(), "started by the system");
+        for _ in 0..2_000 {
+            if app.world().resource::<convergence::Comparison>().task.is_none() {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(5));
+            app.update();
+        }
+        let agents: Vec<_> = app.world().resource::<convergence::Comparison>().curves.iter().map(|c| c.agent).collect();
+        assert_eq!(agents, [AgentKind::GpUcb, AgentKind::GpUcbFitted, AgentKind::Random]);
+        assert!(app.world().resource::<ExplorerState>().error().is_none());
+        app.world_mut().resource_mut::<Requests>().push(Request::Load(MechanismKind::Slider, 1_000_002));
+        app.update();
+        assert!(app.world().resource::<convergence::Comparison>().curves.is_empty(), "another mechanism's curves are dropped");
+    }
 }

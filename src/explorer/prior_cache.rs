@@ -66,7 +66,7 @@ pub struct PriorCapture {
 pub fn prior_system(world: &mut World) {
     let (needed, mechanism, path, config) = {
         let s = world.resource::<ExplorerState>();
-        (s.waiting_for_prior() && s.prior_error.is_none(), s.mechanism, s.prior_path.clone(), s.config.clone())
+        (s.waiting_for_prior() && s.prior_error().is_none(), s.mechanism(), s.prior_path().to_path_buf(), s.config().clone())
     };
     if !needed {
         return;
@@ -77,9 +77,7 @@ pub fn prior_system(world: &mut World) {
         // Shown until dismissed; not tried again until the user retries (or picks a path).
         let e = Fault::Prior { stage: PriorStage::Load, path: path.clone(), cause: e };
         world.non_send_mut::<PriorFiles>().forget(&path);
-        let mut s = world.resource_mut::<ExplorerState>();
-        s.error = Some(e.clone());
-        s.prior_error = Some(e);
+        world.resource_mut::<ExplorerState>().prior_failed(e);
         return;
     }
     let target = world.resource::<view::ContextView>().target.clone();
@@ -96,7 +94,7 @@ pub fn prior_system(world: &mut World) {
     let full = match crate::render::rgba_to_rgb(img) {
         Ok(full) => full,
         Err(e) => {
-            world.resource_mut::<ExplorerState>().error = Some(Fault::Capture(Arc::new(e)));
+            world.resource_mut::<ExplorerState>().report(Fault::Capture(Arc::new(e)));
             return;
         }
     };
@@ -116,15 +114,11 @@ pub fn prior_system(world: &mut World) {
     let mut s = world.resource_mut::<ExplorerState>();
     let loaded = match encoded {
         Ok(p) => p,
-        Err(e) => {
-            s.error = Some(e.clone());
-            s.prior_error = Some(e);
-            return;
-        }
+        Err(e) => return s.prior_failed(e),
     };
-    if s.mechanism == mechanism {
+    if s.mechanism() == mechanism {
         s.set_prior(loaded);
-        if let Some(path_b) = s.prior_b_path.clone() {
+        if let Some(path_b) = s.prior_b_path().map(std::path::Path::to_path_buf) {
             encode_prior_b(world, &path_b, &crop, mechanism, &config);
         }
     }
@@ -135,10 +129,9 @@ fn encode_prior_b(world: &mut World, path: &std::path::Path, crop: &crate::raste
     let encoded = world.non_send_mut::<PriorFiles>().encode(path, crop, mechanism, config, true);
     let mut s = world.resource_mut::<ExplorerState>();
     match encoded {
-        Ok(p) => s.prior_b = Some(p),
+        Ok(p) => s.set_prior_b(p),
         Err(e) => {
-            s.error = Some(e);
-            s.prior_b_path = None;
+            s.prior_b_failed(e);
             world.non_send_mut::<PriorFiles>().forget(path);
         }
     }

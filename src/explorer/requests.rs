@@ -23,6 +23,14 @@ pub enum Request {
     RetryPrior,
     TogglePlay,
     Step,
+    /// Runs moves at once (no animation) until one more exploration action is done or the
+    /// episode ends: the N key, and headless mode's step.
+    NextStep,
+    /// Runs the animated move to its end at once (the End key; headless closed loop).
+    FinishMove,
+    /// `n` more physics steps of the animated move, or the next move when none animates (the
+    /// headless recorder's frame: a fixed stretch of simulated time).
+    PlayPhysics(usize),
     Reset,
     /// Replays the k-th exploration action (0-based) in the 3D view.
     Replay(usize),
@@ -54,6 +62,9 @@ pub enum Request {
     ToggleHelp,
     /// Closes the error window.
     DismissError,
+    /// Runs GP-UCB (fixed and fitted), Random and, with prior B, CPP on the shown mechanism in
+    /// the background, for the convergence plot.
+    Compare,
     /// Something the panels or the input ran into (a recording, a screenshot, a comparison run).
     Report(Fault),
 }

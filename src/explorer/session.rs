@@ -63,9 +63,9 @@ impl SessionRecord {
             })
             .collect();
         SessionRecord {
-            mechanism: state.mechanism,
-            agent: state.agent,
-            prior: state.agent.uses_prior().then(|| state.prior_path.display().to_string()),
+            mechanism: state.mechanism(),
+            agent: state.agent(),
+            prior: state.agent().uses_prior().then(|| state.prior_path().display().to_string()),
             zero_shot_regret: test_after(0),
             steps,
             outcome: state.outcome().cloned(),

@@ -159,24 +159,24 @@ pub struct ViewState {
 
 #[derive(Resource)]
 pub struct ExplorerState {
-    pub config: Config,
-    pub domain: MechanismKind,
-    pub seed: u64,
-    pub mechanism: Mechanism,
-    pub agent: AgentKind,
-    pub episode: Option<Episode>,
-    pub prior: Option<LoadedPrior>,
+    config: Config,
+    domain: MechanismKind,
+    seed: u64,
+    mechanism: Mechanism,
+    agent: AgentKind,
+    episode: Option<Episode>,
+    prior: Option<LoadedPrior>,
     /// Why the prior could not be loaded (not retried until [`Request::RetryPrior`]).
-    pub prior_error: Option<Fault>,
+    prior_error: Option<Fault>,
     /// A second prior to compare with on the same mechanism (its map and its CPP curve).
-    pub prior_b_path: Option<PathBuf>,
-    pub prior_b: Option<LoadedPrior>,
+    prior_b_path: Option<PathBuf>,
+    prior_b: Option<LoadedPrior>,
     /// Path of the prior model for the current domain.
-    pub prior_path: PathBuf,
-    pub animation: Option<Animation>,
-    pub playback: Playback,
-    pub view: ViewState,
-    pub error: Option<Fault>,
+    prior_path: PathBuf,
+    animation: Option<Animation>,
+    playback: Playback,
+    view: ViewState,
+    error: Option<Fault>,
     step_budget: f32,
 }
 
@@ -219,6 +219,117 @@ impl ExplorerState {
         }
     }
 
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    pub fn domain(&self) -> MechanismKind {
+        self.domain
+    }
+
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    pub fn mechanism(&self) -> Mechanism {
+        self.mechanism
+    }
+
+    pub fn agent(&self) -> AgentKind {
+        self.agent
+    }
+
+    pub fn episode(&self) -> Option<&Episode> {
+        self.episode.as_ref()
+    }
+
+    pub fn prior(&self) -> Option<&LoadedPrior> {
+        self.prior.as_ref()
+    }
+
+    /// Why the prior could not be loaded (not retried until [`Request::RetryPrior`]).
+    pub fn prior_error(&self) -> Option<&Fault> {
+        self.prior_error.as_ref()
+    }
+
+    /// The second prior's file, if one is compared.
+    pub fn prior_b_path(&self) -> Option<&std::path::Path> {
+        self.prior_b_path.as_deref()
+    }
+
+    pub fn prior_b(&self) -> Option<&LoadedPrior> {
+        self.prior_b.as_ref()
+    }
+
+    /// The prior model's file for the current domain.
+    pub fn prior_path(&self) -> &std::path::Path {
+        &self.prior_path
+    }
+
+    pub fn animation(&self) -> Option<&Animation> {
+        self.animation.as_ref()
+    }
+
+    pub fn playback(&self) -> Playback {
+        self.playback
+    }
+
+    pub fn view(&self) -> &ViewState {
+        &self.view
+    }
+
+    /// The fault shown until dismissed.
+    pub fn error(&self) -> Option<&Fault> {
+        self.error.as_ref()
+    }
+
+    /// Shows a fault; playback goes on.
+    pub fn report(&mut self, fault: Fault) {
+        self.error = Some(fault);
+    }
+
+    /// The prior could not be loaded or encoded: shown, and not retried until the user asks.
+    pub fn prior_failed(&mut self, fault: Fault) {
+        self.error = Some(fault.clone());
+        self.prior_error = Some(fault);
+    }
+
+    /// Prior B, encoded from the same capture as the first.
+    pub fn set_prior_b(&mut self, prior: LoadedPrior) {
+        self.prior_b = Some(prior);
+    }
+
+    /// Prior B could not be loaded or encoded: shown, and the comparison dropped.
+    pub fn prior_b_failed(&mut self, fault: Fault) {
+        self.error = Some(fault);
+        self.prior_b_path = None;
+    }
+
+    /// The scene entities now show the mechanism and style.
+    pub fn scene_rebuilt(&mut self) {
+        self.view.scene_dirty = false;
+    }
+
+    /// The maps' job for the current state is starting: a door slice that follows the best
+    /// estimate moves to the shown test's radius (or angle) first.
+    pub fn maps_started(&mut self) {
+        self.view.heatmap_dirty = false;
+        if self.view.slice_follows_best && self.domain == MechanismKind::Door {
+            let best = self.shown_test().map(|t| t.result.action.params.clone());
+            if let Some(p) = best {
+                self.view.slice.fixed = match self.view.slice.radial {
+                    super::heatmap::DoorRadial::Radius => p[2],
+                    super::heatmap::DoorRadial::Q => p[1],
+                };
+            }
+        }
+    }
+
+    /// The closed loop hands its finished stream episode on (the panel shows none meanwhile).
+    pub fn take_episode(&mut self) -> Option<Episode> {
+        self.episode.take()
+    }
+
     pub fn speed(&self) -> f32 {
         SPEEDS[self.view.speed_index]
     }
@@ -248,6 +359,13 @@ impl ExplorerState {
             Request::Step => {
                 self.playback = Playback::Step;
                 self.view.step = None;
+            }
+            Request::NextStep => {
+                self.run_exploration_step();
+            }
+            Request::FinishMove => self.complete_animation(),
+            Request::PlayPhysics(n) => {
+                self.play_physics(n);
             }
             Request::Reset => self.reset(),
             Request::Replay(k) => self.replay(k),
@@ -289,6 +407,8 @@ impl ExplorerState {
             }
             Request::TogglePanels => self.view.show_panels = !self.view.show_panels,
             Request::ToggleHelp => self.view.show_help = !self.view.show_help,
+            // A background job, not a state change: the simulate system starts it.
+            Request::Compare => {}
             Request::DismissError => self.error = None,
             // Shown like the episode's own errors; playback goes on (a failed screenshot is no reason to stop).
             Request::Report(fault) => self.error = Some(fault),
@@ -354,11 +474,15 @@ impl ExplorerState {
 
     /// Shows an episode someone else built (the closed loop's stream mechanism): its mechanism,
     /// agent and prior, playing.
-    pub fn install_episode(&mut self, seed: u64, episode: Episode, prior: Option<LoadedPrior>) {
+    /// `prior` comes with the file it was read from (the panel shows it; nothing reloads it).
+    pub fn install_episode(&mut self, seed: u64, episode: Episode, prior: Option<(LoadedPrior, PathBuf)>) {
         let (domain, agent) = (episode.session().mechanism.kind(), episode.session().kind);
         self.load(domain, seed);
         self.agent = agent;
-        self.prior = prior;
+        if let Some((_, path)) = &prior {
+            self.prior_path = path.clone();
+        }
+        self.prior = prior.map(|(p, _)| p);
         self.episode = Some(episode);
         self.playback = Playback::Running;
     }
@@ -579,6 +703,11 @@ impl ExplorerState {
         self.error.is_none() && self.outcome().is_none()
     }
 
+    /// Whether the episode can go on: no fault and no outcome yet.
+    pub fn goes_on(&self) -> bool {
+        self.error.is_none() && self.outcome().is_none()
+    }
+
     /// The exploration actions executed so far.
     pub fn steps(&self) -> &[StepRecord] {
         self.episode.as_ref().map(|e| e.session().steps.as_slice()).unwrap_or(&[])
@@ -762,6 +891,37 @@ mod tests {
         assert!(s.episode.is_none() && s.steps().is_empty(), "no request here touches the episode");
         s.apply(Request::DismissError);
         assert!(s.error.is_none());
+    }
+
+    /// Headless mode presses N (`NextStep`) and, in the closed loop, End (`FinishMove`): the
+    /// same episode as `evaluate`'s, one exploration action per press.
+    #[test]
+    fn the_next_step_and_finish_requests_run_the_episode_at_once() {
+        let mut c = Config::default();
+        c.protocol.max_interactions = 8;
+        let (domain, seed) = (MechanismKind::Door, 1_000_003);
+        let mut s = ExplorerState::new(c.clone(), domain, seed, AgentKind::GpUcb);
+        s.apply(Request::NextStep);
+        assert_eq!(s.steps().len(), 1, "one exploration action (and the zero-shot test before it)");
+        assert!(!s.is_animating() && s.goes_on());
+        for _ in 0..20 {
+            s.apply(Request::NextStep);
+        }
+        assert!(!s.goes_on(), "the episode ended; further presses do nothing");
+        let session =
+            Session::new(AgentKind::GpUcb, Mechanism::from_seed(domain, seed, &c), &c, None, c.search.candidates_evaluate).unwrap();
+        assert_eq!(s.outcome(), Some(&evaluate_mechanism(session, c.protocol.cpp_t_steps).unwrap()));
+        s.apply(Request::Reset);
+        s.apply(Request::Step);
+        s.advance(0.01);
+        assert!(s.is_animating());
+        s.apply(Request::FinishMove);
+        assert!(!s.is_animating() && s.tests().len() == 1, "the animated move ran to its end and was handed on");
+        s.apply(Request::PlayPhysics(5));
+        let frames = s.animation.as_ref().map(|a| a.interaction.frames().len());
+        assert!(s.is_animating() && frames == Some(1), "the next move starts; its physics waits for the next chunk");
+        s.apply(Request::PlayPhysics(5));
+        assert_eq!(s.animation.as_ref().map(|a| a.interaction.frames().len()), Some(6), "five physics steps");
     }
 
     #[test]

@@ -6,50 +6,66 @@ use super::heatmap::{ANGLES, RADII, Slice};
 use crate::action::{Action, Motion, PolicyType};
 use crate::config::{ActionBounds, Config};
 use crate::mechanism::Mechanism;
+use bevy::prelude::*;
 use bevy::tasks::{AsyncComputeTaskPool, Task};
 use bevy_egui::egui;
 
-/// The true reward on a slice's grid (row-major as `Slice::points`), or the job computing it.
-#[derive(Default)]
+/// The true reward on a slice's grid (row-major as `Slice::points`), or the job computing it:
+/// started and picked up by [`truth_system`] while the map is shown; the panel draws the values.
+#[derive(Resource, Default)]
 pub struct TruthMap {
-    key: Option<(Mechanism, u64, bool)>,
+    key: Option<TruthKey>,
     task: Option<Task<Result<Vec<f64>, crate::sim::SimError>>>,
-    texture: Option<egui::TextureHandle>,
+    values: Option<std::sync::Arc<Vec<f64>>>,
+    /// The slice the values are on (the key holds only its fixed value and radial axis).
+    slice: Option<Slice>,
+}
+
+/// What a map shows: the mechanism, the slice's fixed value, and whether a door's radial axis is q.
+type TruthKey = (Mechanism, u64, bool);
+
+/// The map of `values` for `slice` on `m`, as an image (0 … r*).
+pub fn image(values: &[f64], m: &Mechanism, slice: &Slice, config: &Config) -> egui::ColorImage {
+    let b = &config.actions;
+    super::heatmap::polar_disc(slice, b, m.max_net_motion(config), |a| values[grid_index(a, slice, b)])
 }
 
 impl TruthMap {
-    /// Starts the simulations when the mechanism or slice changed, picks up finished ones, and
-    /// returns the map's texture once it exists (or why the simulations failed).
-    pub fn update(
-        &mut self,
-        ctx: &egui::Context,
-        m: Mechanism,
-        slice: Slice,
-        config: &Config,
-    ) -> Result<Option<egui::TextureId>, super::fault::Fault> {
+    /// Starts the simulations when the mechanism or slice changed and picks up finished ones
+    /// (or says why they failed).
+    pub fn update(&mut self, m: Mechanism, slice: Slice, config: &Config) -> Result<(), super::fault::Fault> {
         let key = (m, slice.fixed.to_bits(), slice.radial == super::heatmap::DoorRadial::Q);
         if self.key != Some(key) {
             self.key = Some(key);
-            self.texture = None;
+            self.values = None;
+            self.slice = Some(slice);
             let config = config.clone();
             self.task = Some(AsyncComputeTaskPool::get().spawn(async move { simulate(&m, &slice, &config) }));
         }
         if let Some(done) = self.task.as_mut().and_then(bevy::tasks::futures::check_ready) {
             self.task = None;
-            match done {
-                Ok(values) => {
-                    let b = &config.actions;
-                    let image = super::heatmap::polar_disc(&slice, b, m.max_net_motion(config), |a| values[grid_index(a, &slice, b)]);
-                    self.texture = Some(ctx.load_texture("true-reward", image, egui::TextureOptions::LINEAR));
-                }
-                Err(e) => return Err(super::fault::Fault::TrueMap(std::sync::Arc::new(e))),
-            }
+            self.values = Some(std::sync::Arc::new(done.map_err(|e| super::fault::Fault::TrueMap(std::sync::Arc::new(e)))?));
         }
-        Ok(self.texture.as_ref().map(|t| t.id()))
+        Ok(())
+    }
+
+    /// The values once simulated, with the mechanism and slice they were asked for.
+    pub fn values(&self) -> Option<(&std::sync::Arc<Vec<f64>>, Mechanism, Slice)> {
+        Some((self.values.as_ref()?, self.key?.0, self.slice?))
     }
 
     pub fn computing(&self) -> bool {
         self.task.is_some()
+    }
+}
+
+/// Keeps the true map current while it is shown; a failed simulation is reported.
+pub fn truth_system(state: Res<super::state::ExplorerState>, mut truth: ResMut<TruthMap>, mut requests: ResMut<super::requests::Requests>) {
+    if !state.view().show_true_map {
+        return;
+    }
+    if let Err(e) = truth.update(state.mechanism(), state.view().slice, state.config()) {
+        requests.push(super::requests::Request::Report(e));
     }
 }
 

@@ -73,24 +73,24 @@ pub fn rebuild_scene(
     old: Query<Entity, With<MechanismEntity>>,
     mut floor: Query<&mut Visibility, With<ReferenceFloor>>,
 ) {
-    if !state.view.scene_dirty {
+    if !state.view().scene_dirty {
         return;
     }
-    state.view.scene_dirty = false;
+    state.scene_rebuilt();
     for e in &old {
         commands.entity(e).despawn();
     }
-    let config = &state.config;
-    let (t, r) = crate::sim::rest_pose(&state.mechanism, config);
+    let config = state.config();
+    let (t, r) = crate::sim::rest_pose(&state.mechanism(), config);
     let moving = commands
         .spawn((MovingPart, MechanismEntity, Transform::from_translation(t.as_vec3()).with_rotation(r), Visibility::default()))
         .id();
-    let look = state.view.realistic.then(|| crate::render::look::Look::of(&state.mechanism, config));
+    let look = state.view().realistic.then(|| crate::render::look::Look::of(&state.mechanism(), config));
     for mut v in &mut floor {
         *v = if look.is_some() { Visibility::Hidden } else { Visibility::Inherited };
     }
     let mut lit_material = |surface: &crate::render::look::Surface| super::realistic_view::material(surface, config, &mut lit, &mut images);
-    for p in busybox_scene(&state.mechanism, config) {
+    for p in busybox_scene(&state.mechanism(), config) {
         let mesh = match p.shape {
             Shape::Box { .. } => assets.cube.clone(),
             Shape::Cylinder { .. } => assets.cylinder.clone(),
@@ -119,18 +119,18 @@ pub fn rebuild_scene(
 
 /// Poses the moving part from the running interaction (or at rest).
 pub fn sync_moving_part(state: Res<ExplorerState>, mut q: Query<&mut Transform, With<MovingPart>>) {
-    let (t, r) = match &state.animation {
+    let (t, r) = match &state.animation() {
         // Scrubbed: the recorded pose of that physics step.
-        Some(super::state::Animation { interaction: i, .. }) if state.view.physics_step.is_some() => {
+        Some(super::state::Animation { interaction: i, .. }) if state.view().physics_step.is_some() => {
             let frames = i.frames();
-            let f = frames[state.view.physics_step.unwrap_or(0).min(frames.len() - 1)];
+            let f = frames[state.view().physics_step.unwrap_or(0).min(frames.len() - 1)];
             (f.translation, f.rotation.as_quat())
         }
         Some(super::state::Animation { interaction: i, .. }) => {
             let (t, r) = i.world().world_from_moving();
             (t, r.as_quat())
         }
-        None => crate::sim::rest_pose(&state.mechanism, &state.config),
+        None => crate::sim::rest_pose(&state.mechanism(), state.config()),
     };
     for mut tf in &mut q {
         tf.translation = t.as_vec3();
@@ -141,16 +141,16 @@ pub fn sync_moving_part(state: Res<ExplorerState>, mut q: Query<&mut Transform, 
 /// Ghost path (commanded waypoints), actual handle path, and the best estimate as an arrow
 /// (sliders) or an arc (doors) from the handle at rest.
 pub fn draw_paths(state: Res<ExplorerState>, mut gizmos: Gizmos) {
-    if let Some(i) = state.animation.as_ref().map(|a| &a.interaction) {
+    if let Some(i) = state.animation().map(|a| &a.interaction) {
         let ghost: Vec<Vec3> = i.waypoints().iter().map(|p| p.as_vec3() + Vec3::Y * 0.002).collect();
         gizmos.linestrip(ghost, Color::srgba(0.3, 0.8, 1.0, 0.7));
-        let shown = state.view.physics_step.map_or(i.path().len(), |k| (k + 1).min(i.path().len()));
+        let shown = state.view().physics_step.map_or(i.path().len(), |k| (k + 1).min(i.path().len()));
         let path: Vec<Vec3> = i.path()[..shown].iter().map(|p| p.as_vec3() + Vec3::Y * 0.003).collect();
         gizmos.linestrip(path, Color::srgb(1.0, 0.85, 0.1));
     }
     // The prior's top guesses, in orange (brightest first), where the user looks.
-    if let Some(p) = state.prior.as_ref().filter(|_| state.agent.uses_prior()) {
-        let origin = crate::mechanism::geometry::handle_base_at_rest(&state.config, &state.mechanism);
+    if let Some(p) = state.prior().filter(|_| state.agent().uses_prior()) {
+        let origin = crate::mechanism::geometry::handle_base_at_rest(state.config(), &state.mechanism());
         for (i, (a, _)) in p.top.iter().enumerate() {
             let pts: Vec<Vec3> = a.trajectory(origin, 0.02).iter().map(|p| p.as_vec3() + Vec3::Y * 0.005).collect();
             let alpha = 1.0 - 0.3 * i as f32;
@@ -162,9 +162,9 @@ pub fn draw_paths(state: Res<ExplorerState>, mut gizmos: Gizmos) {
             }
         }
     }
-    if state.view.show_truth {
-        let origin = crate::mechanism::geometry::handle_base_at_rest(&state.config, &state.mechanism);
-        let truth = crate::action::Action::ground_truth(&state.mechanism, &state.config);
+    if state.view().show_truth {
+        let origin = crate::mechanism::geometry::handle_base_at_rest(state.config(), &state.mechanism());
+        let truth = crate::action::Action::ground_truth(&state.mechanism(), state.config());
         let pts: Vec<Vec3> = truth.trajectory(origin, 0.02).iter().map(|p| p.as_vec3() + Vec3::Y * 0.006).collect();
         if let [.., a, b] = pts[..] {
             gizmos.linestrip(pts[..pts.len() - 1].iter().copied(), Color::srgb(0.0, 0.8, 0.45));
@@ -172,7 +172,7 @@ pub fn draw_paths(state: Res<ExplorerState>, mut gizmos: Gizmos) {
         }
     }
     if let Some(best) = state.shown_test().map(|t| &t.result.action) {
-        let origin = crate::mechanism::geometry::handle_base_at_rest(&state.config, &state.mechanism);
+        let origin = crate::mechanism::geometry::handle_base_at_rest(state.config(), &state.mechanism());
         let pts: Vec<Vec3> = best.trajectory(origin, 0.02).iter().map(|p| p.as_vec3() + Vec3::Y * 0.004).collect();
         let red = Color::srgb(1.0, 0.25, 0.25);
         if pts.len() >= 2 {
@@ -197,7 +197,7 @@ pub struct ContextView {
 }
 
 pub fn setup_context_view(world: &mut World) {
-    let config = world.resource::<ExplorerState>().config.clone();
+    let config = world.resource::<ExplorerState>().config().clone();
     crate::render::insert_scene_assets(world, &config);
     let target = crate::render::new_target_image(&mut world.resource_mut::<Assets<Image>>(), config.camera.width, config.camera.height);
     let cam = crate::render::spawn_context_camera(world, &config, target.clone(), 0);
@@ -212,7 +212,7 @@ pub fn setup_context_view(world: &mut World) {
 pub fn sync_context_view(world: &mut World) {
     let (m, config) = {
         let s = world.resource::<ExplorerState>();
-        (s.mechanism, s.config.clone())
+        (s.mechanism(), s.config().clone())
     };
     if world.resource::<ContextView>().shown == Some(m) {
         return;

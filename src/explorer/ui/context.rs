@@ -2,17 +2,18 @@
 //! and beside it prior B's map or the simulated true reward map.
 
 use crate::explorer::heatmap::viridis;
-use crate::explorer::requests::{Request, Requests};
 use crate::explorer::state::ExplorerState;
 use crate::explorer::truth::TruthMap;
 use bevy::prelude::*;
 use bevy_egui::egui;
+use std::sync::Arc;
 
-/// The left panel's maps, kept between frames (a resource: headless mode waits for them).
+/// The left panel's map textures, kept between frames.
 #[derive(Resource, Default)]
 pub struct PanelMaps {
     prior_b: PriorBMap,
-    pub truth: TruthMap,
+    /// The true map's texture and the values it was drawn from.
+    truth: Option<(std::sync::Arc<Vec<f64>>, egui::TextureHandle)>,
 }
 
 /// The cached polar map of prior B on the current slice (recomputed when either changes).
@@ -27,12 +28,12 @@ pub struct PriorBMap {
 pub fn what_the_network_sees(
     ui: &mut egui::Ui,
     state: &ExplorerState,
-    requests: &mut Requests,
     context_tex: egui::TextureId,
     maps: &mut PanelMaps,
+    truth: &TruthMap,
 ) {
     // A second prior's map, or else the true reward map, sits beside the context image.
-    let (with_b, with_truth) = (state.prior_b.is_some() && state.agent.uses_prior(), state.view.show_true_map);
+    let (with_b, with_truth) = (state.prior_b().is_some() && state.agent().uses_prior(), state.view().show_true_map);
     let scale = if with_b || with_truth { 1.2 } else { 2.0 };
     ui.label(match (with_b, with_truth) {
         (true, _) => "What the network sees · prior B's map",
@@ -43,13 +44,13 @@ pub fn what_the_network_sees(
         context_image(ui, state, context_tex, scale);
         prior_b_map(ui, state, &mut maps.prior_b, 126.0);
         if !with_b {
-            true_reward_map(ui, state, requests, &mut maps.truth);
+            true_reward_map(ui, state, truth, &mut maps.truth);
         }
     });
     if with_b {
-        true_reward_map(ui, state, requests, &mut maps.truth);
+        true_reward_map(ui, state, truth, &mut maps.truth);
     }
-    if let Some(p) = &state.prior {
+    if let Some(p) = &state.prior() {
         // An ensemble's keypoints are its first member's; the caption stays one line either way.
         let what = match p.members {
             1 => "spatial-softmax keypoints".to_string(),
@@ -57,7 +58,7 @@ pub fn what_the_network_sees(
         };
         ui.small(format!("{} {what} · orange: the prior's top {} actions", p.keypoints.len(), p.top.len()));
     }
-    let render = &state.config.render;
+    let render = &state.config().render;
     if render.style != crate::config::RenderStyle::Reference {
         let how = if render.randomise.is_some() { "randomised per mechanism" } else { "one fixed look" };
         ui.small(format!("{} images, {how} ([render])", render.style.name()));
@@ -66,7 +67,7 @@ pub fn what_the_network_sees(
 
 /// The context image the network encodes, with its keypoints and the prior's top actions.
 fn context_image(ui: &mut egui::Ui, state: &ExplorerState, context_tex: egui::TextureId, scale: f32) {
-    let cam = state.config.camera.clone();
+    let cam = state.config().camera.clone();
     let (w, h) = (cam.width as f32, cam.height as f32);
     let uv = egui::Rect::from_min_max(
         egui::pos2(cam.crop_cols[0] as f32 / w, cam.crop_rows[0] as f32 / h),
@@ -76,7 +77,7 @@ fn context_image(ui: &mut egui::Ui, state: &ExplorerState, context_tex: egui::Te
     let resp = ui.add(egui::Image::new(egui::load::SizedTexture::new(context_tex, size)).uv(uv));
     // Spatial-softmax keypoints: (x, y) in [−1, 1] over the encoder's input, which drops the
     // crop's first row and column.
-    if let Some(p) = &state.prior {
+    if let Some(p) = &state.prior() {
         let r = resp.rect;
         let painter = ui.painter_at(r);
         for (k, kp) in p.keypoints.iter().enumerate() {
@@ -87,9 +88,9 @@ fn context_image(ui: &mut egui::Ui, state: &ExplorerState, context_tex: egui::Te
             painter.circle_stroke(egui::pos2(x, y), 3.5, egui::Stroke::new(1.5, egui::Color32::from_rgb(c[0], c[1], c[2])));
         }
         // The prior's top guesses as arrows from the handle, projected through the same camera.
-        let origin = crate::mechanism::geometry::handle_base_at_rest(&state.config, &state.mechanism);
+        let origin = crate::mechanism::geometry::handle_base_at_rest(state.config(), &state.mechanism());
         let to_image = |w: bevy::math::DVec3| {
-            let (u, v) = state.config.camera.project(w.to_array());
+            let (u, v) = state.config().camera.project(w.to_array());
             let (c, rr) = (&cam.crop_cols, &cam.crop_rows);
             egui::pos2(
                 r.left() + r.width() * ((u - c[0] as f64) / (c[1] - c[0]) as f64) as f32,
@@ -110,21 +111,26 @@ fn context_image(ui: &mut egui::Ui, state: &ExplorerState, context_tex: egui::Te
 }
 
 /// The true reward on the maps' slice, simulated in the background when asked for.
-fn true_reward_map(ui: &mut egui::Ui, state: &ExplorerState, requests: &mut Requests, cache: &mut TruthMap) {
-    if !state.view.show_true_map {
+fn true_reward_map(ui: &mut egui::Ui, state: &ExplorerState, truth: &TruthMap, cache: &mut Option<(Arc<Vec<f64>>, egui::TextureHandle)>) {
+    if !state.view().show_true_map {
         return;
     }
-    let (m, slice, config) = (state.mechanism, state.view.slice, state.config.clone());
-    let texture = cache.update(ui.ctx(), m, slice, &config).unwrap_or_else(|e| {
-        requests.push(Request::Report(e));
-        None
+    let texture = truth.values().map(|(values, m, slice)| match cache {
+        Some((drawn, t)) if Arc::ptr_eq(drawn, values) => t.id(),
+        _ => {
+            let image = crate::explorer::truth::image(values, &m, &slice, state.config());
+            let t = ui.ctx().load_texture("true-reward", image, egui::TextureOptions::LINEAR);
+            let id = t.id();
+            *cache = Some((values.clone(), t));
+            id
+        }
     });
     match texture {
         Some(t) => {
             ui.image((t, egui::vec2(126.0, 126.0)))
                 .on_hover_text("the true reward on the maps' slice: every grid point simulated (0 … r*)");
         }
-        None if cache.computing() => {
+        None if truth.computing() => {
             ui.small("simulating 800 interactions…");
             ui.ctx().request_repaint();
         }
@@ -134,12 +140,12 @@ fn true_reward_map(ui: &mut egui::Ui, state: &ExplorerState, requests: &mut Requ
 
 /// Prior B's NN-prior map on the current slice and on the same scale (0 … r*) as the first.
 fn prior_b_map(ui: &mut egui::Ui, state: &ExplorerState, cache: &mut PriorBMap, size: f32) {
-    let Some(b) = state.prior_b.as_ref().filter(|_| state.agent.uses_prior()) else { return };
-    let slice = state.view.slice;
-    let key = (state.mechanism, slice.fixed.to_bits(), slice.radial, std::sync::Arc::as_ptr(&b.mean) as *const () as usize);
+    let Some(b) = state.prior_b().filter(|_| state.agent().uses_prior()) else { return };
+    let slice = state.view().slice;
+    let key = (state.mechanism(), slice.fixed.to_bits(), slice.radial, std::sync::Arc::as_ptr(&b.mean) as *const () as usize);
     if cache.key.as_ref() != Some(&key) || cache.texture.is_none() {
         let image =
-            crate::explorer::heatmap::polar_disc(&slice, &state.config.actions, state.mechanism.max_net_motion(&state.config), |a| {
+            crate::explorer::heatmap::polar_disc(&slice, &state.config().actions, state.mechanism().max_net_motion(state.config()), |a| {
                 b.mean.mean(&a.params)
             });
         cache.texture = Some(ui.ctx().load_texture("prior-b", image, egui::TextureOptions::LINEAR));

@@ -7,17 +7,13 @@ use crate::explorer::state::ExplorerState;
 use bevy_egui::egui;
 
 /// The convergence plot, and the button that runs GP-UCB and Random on the same mechanism.
-pub fn convergence(ui: &mut egui::Ui, state: &ExplorerState, requests: &mut Requests, comparison: &mut Comparison) {
-    if let Some(e) = comparison.poll(state.mechanism) {
-        requests.push(Request::Report(e));
-    }
+pub fn convergence(ui: &mut egui::Ui, state: &ExplorerState, requests: &mut Requests, comparison: &Comparison) {
     ui.horizontal(|ui| {
         ui.strong("Convergence");
         if comparison.task.is_some() {
             ui.small("running the comparison…");
         } else if comparison.curves.is_empty() && ui.small_button("compare with GP-UCB and Random").clicked() {
-            let b = state.prior_b.as_ref().map(|b| b.mean.clone());
-            comparison.start(state.mechanism, &state.config, b);
+            requests.push(Request::Compare);
         }
         for c in &comparison.curves {
             let ends = c.points.last().map(|p| p.0).unwrap_or(0);
@@ -36,11 +32,11 @@ pub fn history(ui: &mut egui::Ui, state: &ExplorerState, requests: &mut Requests
         if n > 0 && ui.add(egui::Slider::new(&mut k, 0..=n).text("after step")).changed() {
             requests.push(Request::Scrub(Some(k)));
         }
-        if state.view.step.is_some() && ui.button("live").clicked() {
+        if state.view().step.is_some() && ui.button("live").clicked() {
             requests.push(Request::Scrub(None));
         }
     });
-    let r_star = state.mechanism.max_net_motion(&state.config);
+    let r_star = state.mechanism().max_net_motion(state.config());
     let test_after = |k: usize| state.test_after(k).map(|t| t.result.regret);
     // Newest first; only the rows in view are laid out (a capped door session has 100).
     let zero_shot = test_after(0);
@@ -62,7 +58,7 @@ pub fn history(ui: &mut egui::Ui, state: &ExplorerState, requests: &mut Requests
                 let params: Vec<String> = h.result.action.params.iter().map(|v| format!("{v:+.2}")).collect();
                 let best = test_after(i + 1).map(|r| format!(" · best e {r:.2}")).unwrap_or_default();
                 let text = format!("{:>3} [{}] {:.0}%{best}", i + 1, params.join(","), 100.0 * h.result.net_motion / r_star);
-                let selected = state.view.step == Some(i + 1);
+                let selected = state.view().step == Some(i + 1);
                 if ui.selectable_label(selected, egui::RichText::new(text).monospace().size(11.0)).clicked() {
                     requests.push(Request::Scrub(Some(i + 1)));
                 }

@@ -21,13 +21,13 @@ pub fn heatmaps(ui: &mut egui::Ui, state: &ExplorerState, requests: &mut Request
         painter.text(
             layout.cell(m).min + egui::vec2(2.0, 0.0),
             egui::Align2::LEFT_TOP,
-            map.title_for(state.agent.guided()),
+            map.title_for(state.agent().guided()),
             egui::FontId::proportional(11.0),
             egui::Color32::WHITE,
         );
         markers.draw(&painter, disc);
         if let Some(vals) = values {
-            let unit = if *map == Map::Ucb && state.agent.guided() { "" } else { " m" };
+            let unit = if *map == Map::Ucb && state.agent().guided() { "" } else { " m" };
             colour_bar(&painter, layout.bar(m), vals.ranges[m], vals.clipped[m], unit);
         }
         // Angle ticks outside the disc: the map's angle is the direction seen on screen.
@@ -50,10 +50,10 @@ pub fn heatmaps(ui: &mut egui::Ui, state: &ExplorerState, requests: &mut Request
 
 /// The header over the maps: truth toggles and, for doors, the slice through the third parameter.
 fn heatmap_header(ui: &mut egui::Ui, state: &ExplorerState, requests: &mut Requests) {
-    let door = state.domain == MechanismKind::Door;
+    let door = state.domain() == MechanismKind::Door;
     ui.horizontal(|ui| {
         ui.strong("Action space");
-        let (mut truth, mut true_map) = (state.view.show_truth, state.view.show_true_map);
+        let (mut truth, mut true_map) = (state.view().show_truth, state.view().show_true_map);
         if ui.checkbox(&mut truth, "truth").on_hover_text("the ground-truth action (green), which no agent sees").changed() {
             requests.push(Request::ShowTruth(truth));
         }
@@ -63,38 +63,38 @@ fn heatmap_header(ui: &mut egui::Ui, state: &ExplorerState, requests: &mut Reque
         }
         if door {
             ui.label("radius:");
-            let mut r = state.view.slice.radial;
+            let mut r = state.view().slice.radial;
             ui.selectable_value(&mut r, DoorRadial::Radius, "r");
             ui.selectable_value(&mut r, DoorRadial::Q, "q");
-            if r != state.view.slice.radial {
+            if r != state.view().slice.radial {
                 // The slice starts at the best estimate's value (or mid-range): never the truth.
-                let b = &state.config.actions;
+                let b = &state.config().actions;
                 let best = state.shown_test().map(|t| t.result.action.params.clone());
                 let fixed = match r {
                     DoorRadial::Radius => best.map_or(b.revolute_q[0], |p| p[2]),
                     DoorRadial::Q => best.map_or(0.5 * (b.revolute_radius[0] + b.revolute_radius[1]), |p| p[1]),
                 };
-                let slice = Slice { radial: r, fixed, ..state.view.slice };
-                requests.push(Request::SetSlice { slice, follows_best: state.view.slice_follows_best });
+                let slice = Slice { radial: r, fixed, ..state.view().slice };
+                requests.push(Request::SetSlice { slice, follows_best: state.view().slice_follows_best });
             }
         }
     });
     if door {
         ui.horizontal(|ui| {
-            let b = &state.config.actions;
-            let (label, range) = match state.view.slice.radial {
+            let b = &state.config().actions;
+            let (label, range) = match state.view().slice.radial {
                 DoorRadial::Radius => ("q", b.revolute_q),
                 DoorRadial::Q => ("radius", b.revolute_radius),
             };
             ui.label(format!("slice {label} ="));
-            let mut v = state.view.slice.fixed;
+            let mut v = state.view().slice.fixed;
             let resp = ui.add(egui::Slider::new(&mut v, range[0]..=range[1]).fixed_decimals(3));
             if resp.changed() && (resp.dragged() || resp.clicked() || resp.has_focus()) {
-                requests.push(Request::SetSlice { slice: Slice { fixed: v, ..state.view.slice }, follows_best: false });
+                requests.push(Request::SetSlice { slice: Slice { fixed: v, ..state.view().slice }, follows_best: false });
             }
-            let mut follows = state.view.slice_follows_best;
+            let mut follows = state.view().slice_follows_best;
             if ui.checkbox(&mut follows, "best").changed() {
-                requests.push(Request::SetSlice { slice: state.view.slice, follows_best: follows });
+                requests.push(Request::SetSlice { slice: state.view().slice, follows_best: follows });
             }
         });
     } else {
@@ -115,12 +115,12 @@ struct Markers {
 
 impl Markers {
     fn of(state: &ExplorerState) -> Self {
-        let (slice, bounds) = (&state.view.slice, &state.config.actions);
+        let (slice, bounds) = (&state.view().slice, &state.config().actions);
         let at = |a: &crate::action::Action| slice.uv(a, bounds);
-        let r_star = state.mechanism.max_net_motion(&state.config) as f32;
+        let r_star = state.mechanism().max_net_motion(state.config()) as f32;
         let k = state.shown_steps();
         let next = if k == state.steps().len() {
-            state.animation.as_ref().filter(|a| !a.interaction.is_done()).and_then(|a| at(a.interaction.action()))
+            state.animation().filter(|a| !a.interaction.is_done()).and_then(|a| at(a.interaction.action()))
         } else {
             state.steps().get(k).and_then(|s| at(&s.result.action))
         };
@@ -133,7 +133,11 @@ impl Markers {
                 .collect(),
             next,
             best: state.shown_test().and_then(|t| at(&t.result.action)),
-            truth: state.view.show_truth.then(|| crate::action::Action::ground_truth(&state.mechanism, &state.config)).and_then(|a| at(&a)),
+            truth: state
+                .view()
+                .show_truth
+                .then(|| crate::action::Action::ground_truth(&state.mechanism(), state.config()))
+                .and_then(|a| at(&a)),
         }
     }
 
@@ -230,7 +234,7 @@ fn colour_bar(painter: &egui::Painter, bar: egui::Rect, (lo, hi): (f32, f32), (b
 /// executes that action on the mechanism (it becomes data, marked as the user's).
 fn probe(ui: &mut egui::Ui, state: &ExplorerState, requests: &mut Requests, resp: &egui::Response, layout: &MapLayout) {
     let Some((u, v)) = resp.hover_pos().and_then(|pos| layout.hit(pos)) else { return };
-    let Some(action) = state.view.slice.action_at(u, v, &state.config.actions) else { return };
+    let Some(action) = state.view().slice.action_at(u, v, &state.config().actions) else { return };
     let text = match state.shown_view() {
         Ok(view) => {
             let network = state.prior_mean();

@@ -46,7 +46,8 @@ pub struct Drafts {
 pub struct Memory<'w, 's> {
     drafts: Local<'s, Drafts>,
     maps: ResMut<'w, PanelMaps>,
-    comparison: ResMut<'w, Comparison>,
+    truth: Res<'w, super::truth::TruthMap>,
+    comparison: Res<'w, Comparison>,
 }
 
 /// The egui pass: both side panels, the help overlay and the error window; the 3D camera's
@@ -62,7 +63,7 @@ pub fn panel_system(
 ) -> Result {
     let textures = [&views.context.target, &views.heatmaps.image].map(|t| contexts.add_image(EguiTextureHandle::Strong(t.clone())));
     let ctx = contexts.ctx_mut()?.clone();
-    let (left, right) = match state.view.show_panels {
+    let (left, right) = match state.view().show_panels {
         true => side_panels(&ctx, &state, &mut requests, &mut memory, &views, textures),
         false => (0.0, 0.0),
     };
@@ -98,7 +99,8 @@ fn side_panels(
     let left = egui::Panel::left("controls").frame(panel_frame(ctx)).resizable(false).exact_size(290.0).show(&mut root, |ui| {
         egui::ScrollArea::vertical().show(ui, |ui| {
             let frame = views.frame.as_ref().map(|f| f.0);
-            controls::controls(ui, state, requests, &mut memory.drafts, context_tex, frame, &mut memory.maps);
+            controls::controls(ui, state, requests, &mut memory.drafts, frame);
+            context::what_the_network_sees(ui, state, context_tex, &mut memory.maps, &memory.truth);
             controls::prior_b_field(ui, state, requests, &mut memory.drafts);
         });
     });
@@ -106,7 +108,7 @@ fn side_panels(
         egui::Panel::right("heatmaps").frame(panel_frame(ctx)).resizable(false).exact_size(2.0 * 200.0 + 24.0).show(&mut root, |ui| {
             maps::heatmaps(ui, state, requests, heat_tex, views.shown.0.as_ref());
             ui.separator();
-            history::convergence(ui, state, requests, &mut memory.comparison);
+            history::convergence(ui, state, requests, &memory.comparison);
             ui.separator();
             history::history(ui, state, requests);
         });
@@ -115,7 +117,7 @@ fn side_panels(
 
 /// The key help (F1) and the error window.
 fn overlays(ctx: &egui::Context, state: &ExplorerState, requests: &mut Requests) {
-    if state.view.show_help {
+    if state.view().show_help {
         egui::Window::new("Keys").collapsible(false).resizable(false).anchor(egui::Align2::CENTER_CENTER, [0.0, 0.0]).show(ctx, |ui| {
             egui::Grid::new("keys").num_columns(2).spacing([24.0, 6.0]).show(ui, |ui| {
                 for (k, what) in super::keys::KEYS {
@@ -126,14 +128,14 @@ fn overlays(ctx: &egui::Context, state: &ExplorerState, requests: &mut Requests)
             });
         });
     }
-    if let Some(err) = &state.error {
+    if let Some(err) = &state.error() {
         egui::Window::new("Error").anchor(egui::Align2::CENTER_BOTTOM, [0.0, -12.0]).collapsible(false).show(ctx, |ui| {
             ui.colored_label(egui::Color32::from_rgb(255, 120, 120), err.to_string());
             ui.horizontal(|ui| {
                 if ui.button("Dismiss").clicked() {
                     requests.push(Request::DismissError);
                 }
-                if state.prior_error.is_some() && ui.button("Retry loading the prior").clicked() {
+                if state.prior_error().is_some() && ui.button("Retry loading the prior").clicked() {
                     requests.push(Request::RetryPrior);
                 }
             });
