@@ -54,7 +54,8 @@ impl ContinualArgs {
             )),
         }
         };
-        continual::run(&exp, self.shard, self.merge, &report).context("running the closed loop")?;
+        continual::run(&exp, articulate::experiment::run_folder::Mode::of(self.shard, self.merge), &report)
+            .context("running the closed loop")?;
         bar.finish_and_clear();
         tracing::info!("done in {:.1} s; results in {}", t0.elapsed().as_secs_f64(), exp.out_dir().display());
         Ok(())

@@ -135,11 +135,7 @@ fn run_experiment(config: Option<PathBuf>, args: ExperimentArgs) -> Result<()> {
     if let Some(o) = args.out {
         exp.out = Some(o);
     }
-    let mode = match (args.shard, args.merge) {
-        (Some(s), _) => protocol::Mode::Shard(s),
-        (None, true) => protocol::Mode::Merge,
-        (None, false) => protocol::Mode::All,
-    };
+    let mode = articulate::experiment::run_folder::Mode::of(args.shard, args.merge);
     let t0 = std::time::Instant::now();
     let units = protocol::run(&exp, mode, &mut |line| tracing::info!("[{:>7.1} s] {line}", t0.elapsed().as_secs_f64()))
         .context("running the experiment")?;

@@ -1,14 +1,15 @@
-//! What every run of the protocol and of the closed loop shares: the resolved record written
-//! once per run (`resolved.json`), which jobs a shard runs, and the evaluation set (a domain
-//! and a seed range → its mechanisms and their context images). `evaluate` and `priors
-//! --evaluate` draw their mechanisms through the same [`EvaluationSet`].
+//! What every run of the protocol and of the closed loop shares: its output folder
+//! ([`RunFolder`]: the file keys, the record written once per run (`resolved.json`), which jobs
+//! a shard runs, the unit cache a resumed or merged run reads, the timings), and the evaluation
+//! set (a domain and a seed range → its mechanisms and their context images). `evaluate` and
+//! `priors --evaluate` draw their mechanisms through the same [`EvaluationSet`].
 
 use super::ExperimentError;
 use crate::config::Config;
 use crate::fsutil::write_atomic;
 use crate::mechanism::{Mechanism, MechanismKind};
 use crate::render::{ContextRenderer, RgbImage};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Which jobs this process runs: job k belongs to shard k mod count.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -38,9 +39,209 @@ impl std::str::FromStr for Shard {
     }
 }
 
+/// What a run does with its jobs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Every job, then the results (one process; resumes from the output folder).
+    All,
+    /// This shard's jobs only, no results (run the shards, then `Merge`).
+    Shard(Shard),
+    /// No computing: read every job's units from the output folder and write the results.
+    Merge,
+}
+
+impl Mode {
+    /// The mode the command line's `--shard` / `--merge` ask for (a shard wins).
+    pub fn of(shard: Option<Shard>, merge: bool) -> Self {
+        match (shard, merge) {
+            (Some(s), _) => Mode::Shard(s),
+            (None, true) => Mode::Merge,
+            (None, false) => Mode::All,
+        }
+    }
+
+    /// Whether job `k` (in the run's fixed job order) is this process's.
+    pub fn runs(self, k: usize) -> bool {
+        match self {
+            Mode::Shard(s) => s.runs(k),
+            Mode::All | Mode::Merge => true,
+        }
+    }
+
+    /// Whether the run writes its results (every mode but a shard).
+    pub fn writes_results(self) -> bool {
+        !matches!(self, Mode::Shard(_))
+    }
+}
+
+/// One run's output folder, the protocol's and the closed loop's alike: the subfolders every
+/// run has, its record, its unit cache (a resumed run reads what is on disk; a merge computes
+/// nothing) and its timings (`timings.jsonl`, summed into the results).
+#[derive(Debug, Clone)]
+pub struct RunFolder {
+    out: PathBuf,
+    mode: Mode,
+}
+
+impl RunFolder {
+    /// Opens `out` for `mode`: creates `units/` and, unless merging, writes `resolved.json` with
+    /// the run's own `record`.
+    pub fn open(out: PathBuf, mode: Mode, record: serde_json::Value) -> Result<Self, ExperimentError> {
+        let folder = RunFolder { out, mode };
+        std::fs::create_dir_all(folder.units())?;
+        if mode != Mode::Merge {
+            write_resolved(&folder.out, record)?;
+        }
+        Ok(folder)
+    }
+
+    /// Joins a run another process opened (the explorer's closed loop: it computes and resumes
+    /// like the batch run, and leaves the record to it).
+    pub fn attach(out: PathBuf, mode: Mode) -> Result<Self, ExperimentError> {
+        let folder = RunFolder { out, mode };
+        std::fs::create_dir_all(folder.units())?;
+        Ok(folder)
+    }
+
+    /// The folder as a finished run left it (reading its files, computing nothing).
+    pub fn finished(out: PathBuf) -> Self {
+        RunFolder { out, mode: Mode::Merge }
+    }
+
+    pub fn out(&self) -> &Path {
+        &self.out
+    }
+
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// `out/units/NAME.json`: one cached piece of evaluation.
+    pub fn unit(&self, name: &str) -> PathBuf {
+        self.units().join(format!("{name}.json"))
+    }
+
+    pub fn units(&self) -> PathBuf {
+        self.out.join("units")
+    }
+
+    /// `out/models/NAME.safetensors`.
+    pub fn model(&self, name: &str) -> PathBuf {
+        self.out.join("models").join(format!("{name}.safetensors"))
+    }
+
+    /// `out/plots/NAME.png`.
+    pub fn plot(&self, name: &str) -> PathBuf {
+        self.out.join("plots").join(format!("{name}.png"))
+    }
+
+    /// A cached unit, or None when there is none (see `read_json`).
+    pub fn read<T: serde::de::DeserializeOwned>(&self, path: &Path) -> Option<T> {
+        super::read_json(path)
+    }
+
+    /// Whether the unit at `path` is still to be computed (never in a merge): absent, or not a `T`.
+    pub fn needs<T: serde::de::DeserializeOwned>(&self, path: &Path) -> bool {
+        self.mode != Mode::Merge && self.read::<T>(path).is_none()
+    }
+
+    /// Loads a unit, or computes and writes it; in a merge a missing unit is an error.
+    pub fn cached<T>(&self, path: &Path, compute: impl FnOnce() -> Result<T, ExperimentError>) -> Result<T, ExperimentError>
+    where
+        T: serde::Serialize + serde::de::DeserializeOwned,
+    {
+        if let Some(u) = self.read(path) {
+            return Ok(u);
+        }
+        if self.mode == Mode::Merge {
+            return Err(ExperimentError::MissingUnit(path.display().to_string()));
+        }
+        let u = compute()?;
+        self.write(path, &u)?;
+        Ok(u)
+    }
+
+    /// Writes a unit (atomically: a killed run leaves it whole or absent).
+    pub fn write<T: serde::Serialize>(&self, path: &Path, unit: &T) -> Result<(), ExperimentError> {
+        write_atomic(path, &serde_json::to_string(unit)?)?;
+        Ok(())
+    }
+
+    /// Appends one timed piece of work to `timings.jsonl` (work loaded from disk is not timed
+    /// again), with the number of images the encoder ran on when known.
+    pub fn note_time(&self, phase: &str, tag: &str, l: Option<usize>, seconds: f64, encodes: Option<usize>) -> Result<(), ExperimentError> {
+        use std::io::Write;
+        static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        let _guard = LOCK.lock().unwrap_or_else(|e| e.into_inner());
+        let mut line = serde_json::json!({"phase": phase, "tag": tag, "L": l, "seconds": seconds});
+        if let Some(n) = encodes {
+            line["encodes"] = serde_json::json!(n);
+        }
+        let mut f = std::fs::OpenOptions::new().create(true).append(true).open(self.out.join("timings.jsonl"))?;
+        writeln!(f, "{line}")?;
+        Ok(())
+    }
+}
+
+/// Seconds per phase summed over `timings.jsonl` (all sessions of a resumed run). Lines that
+/// do not parse (a run killed mid-write) are counted (the second value) and warned about.
+pub fn timing_totals(out: &Path) -> (serde_json::Map<String, serde_json::Value>, usize) {
+    let path = out.join("timings.jsonl");
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => String::new(),
+        Err(e) => {
+            tracing::warn!("cannot read {}: {e}; the summary's timing totals are left out", path.display());
+            String::new()
+        }
+    };
+    let mut totals = serde_json::Map::new();
+    let mut unreadable = 0;
+    for line in text.lines().filter(|l| !l.trim().is_empty()) {
+        let v = serde_json::from_str::<serde_json::Value>(line).unwrap_or_default();
+        match (v["phase"].as_str(), v["seconds"].as_f64()) {
+            (Some(phase), Some(s)) => {
+                add_to(&mut totals, phase, s);
+                if let Some(n) = v["encodes"].as_f64() {
+                    add_to(&mut totals, &format!("{phase}:encodes"), n);
+                }
+            }
+            _ => unreadable += 1,
+        }
+    }
+    if unreadable > 0 {
+        tracing::warn!("{}: {unreadable} unreadable lines left out of the timing totals", path.display());
+    }
+    (totals, unreadable)
+}
+
+fn add_to(totals: &mut serde_json::Map<String, serde_json::Value>, key: &str, x: f64) {
+    let t = totals.entry(key.to_string()).or_insert(serde_json::json!(0.0));
+    *t = serde_json::json!(t.as_f64().unwrap_or(0.0) + x);
+}
+
+/// Splits the totals into the phases (which sum to the run's work), the training's parts
+/// (`train.*`: where its seconds went) and the images the encoder ran on per phase.
+pub fn phase_summary(totals: serde_json::Map<String, serde_json::Value>) -> serde_json::Map<String, serde_json::Value> {
+    let (mut phases, mut parts, mut encodes) = (serde_json::Map::new(), serde_json::Map::new(), serde_json::Map::new());
+    for (k, v) in totals {
+        if let Some(phase) = k.strip_suffix(":encodes") {
+            encodes.insert(phase.to_string(), v);
+        } else if let Some(part) = k.strip_prefix("train.") {
+            parts.insert(part.to_string(), v);
+        } else {
+            phases.insert(k, v);
+        }
+    }
+    [("seconds_per_phase", phases), ("training_seconds_by_part", parts), ("encodes_per_phase", encodes)]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), serde_json::Value::Object(v)))
+        .collect()
+}
+
 /// Writes `out/resolved.json`: the run's own record (`fields`: its config under its name, its
 /// seeds) with what every run records — the git hash, the counting convention and the host.
-pub fn write_resolved(out: &Path, fields: serde_json::Value) -> Result<(), ExperimentError> {
+fn write_resolved(out: &Path, fields: serde_json::Value) -> Result<(), ExperimentError> {
     let mut resolved = serde_json::json!({"git_hash": crate::GIT_HASH, "counting": super::COUNTING, "host": crate::host::describe()});
     if let (Some(all), serde_json::Value::Object(own)) = (resolved.as_object_mut(), fields) {
         all.extend(own);
@@ -71,6 +272,28 @@ impl EvaluationSet {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Timing totals sum each phase over sessions and count, not drop, lines that do not parse.
+    #[test]
+    fn timing_totals_sum_phases_and_count_unreadable_lines() {
+        let dir = std::env::temp_dir().join(format!("articulate-timings-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        assert_eq!(timing_totals(&dir), (serde_json::Map::new(), 0), "no file yet: nothing, nothing unreadable");
+        let lines = "{\"phase\":\"train\",\"seconds\":1.5}\n{\"phase\":\"train\",\"seconds\":2}\n{\"phase\":\"collect\",\"seco\n\n";
+        std::fs::write(dir.join("timings.jsonl"), lines).unwrap();
+        let (totals, unreadable) = timing_totals(&dir);
+        assert_eq!(totals["train"].as_f64(), Some(3.5));
+        assert!(!totals.contains_key("collect"));
+        assert_eq!(unreadable, 1);
+        let parts =
+            "{\"phase\":\"train.encoder-forward\",\"seconds\":0.5,\"encodes\":40}\n{\"phase\":\"train\",\"seconds\":1,\"encodes\":48}\n";
+        std::fs::write(dir.join("timings.jsonl"), parts).unwrap();
+        let summary = phase_summary(timing_totals(&dir).0);
+        assert_eq!(summary["seconds_per_phase"], serde_json::json!({"train": 1.0}), "parts are not phases: the phases sum to the run");
+        assert_eq!(summary["training_seconds_by_part"], serde_json::json!({"encoder-forward": 0.5}));
+        assert_eq!(summary["encodes_per_phase"], serde_json::json!({"train": 48.0, "train.encoder-forward": 40.0}));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn shards_split_the_jobs_and_bad_ones_are_refused() {

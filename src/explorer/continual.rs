@@ -182,7 +182,7 @@ impl ContinualDriver {
                     }
                 }
             }
-            Phase::Done => view.line = format!("done: {n} mechanisms, results in {}", self.lp.layout.out.display()),
+            Phase::Done => view.line = format!("done: {n} mechanisms, results in {}", self.lp.layout.run.out().display()),
         }
         Ok(())
     }

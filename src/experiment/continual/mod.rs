@@ -12,7 +12,7 @@
 //! drives the same [`Loop`] one stream mechanism at a time.
 
 use super::domain_recipe::DomainRecipe;
-use super::run_folder::{EvaluationSet, Shard, write_resolved};
+use super::run_folder::{EvaluationSet, Mode, RunFolder};
 use super::{ExperimentError, Summary};
 use crate::action::{Action, PolicyType};
 use crate::agent::{AgentKind, Session};
@@ -30,6 +30,12 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+
+mod jobs;
+mod report;
+
+pub use jobs::{EvaluationJob, RetrainJob, Rules};
+use report::{DomainReport, write_results};
 
 fn d_agent() -> AgentKind {
     AgentKind::Cpp
@@ -238,26 +244,26 @@ impl Evaluation {
     }
 }
 
-/// Every file name of a continual run's output folder.
+/// The closed loop's file names in its [`RunFolder`].
 #[derive(Debug, Clone)]
-pub struct Layout {
-    pub out: PathBuf,
+pub struct LoopFolder {
+    pub run: RunFolder,
 }
 
-impl Layout {
+impl LoopFolder {
     pub fn stream(&self, domain: MechanismKind) -> PathBuf {
-        self.out.join("stream").join(format!("{domain}.jsonl"))
+        self.run.out().join("stream").join(format!("{domain}.jsonl"))
     }
     pub fn checkpoint(&self, domain: MechanismKind, mechanisms: usize) -> PathBuf {
-        self.out.join("models").join(format!("{domain}-after{mechanisms}.safetensors"))
+        self.run.model(&format!("{domain}-after{mechanisms}"))
     }
     /// Keyed by the evaluation seeds too: one run's stream and priors can be judged on validation
     /// seeds, then on test seeds, without mixing the two.
     pub fn evaluation(&self, domain: MechanismKind, mechanisms: usize, eval_seed_start: u64) -> PathBuf {
-        self.out.join("units").join(format!("{domain}-after{mechanisms}-eval{eval_seed_start}.json"))
+        self.run.unit(&format!("{domain}-after{mechanisms}-eval{eval_seed_start}"))
     }
     pub fn baseline(&self, domain: MechanismKind, eval_seed_start: u64) -> PathBuf {
-        self.out.join("units").join(format!("{domain}-baseline-gp-ucb-eval{eval_seed_start}.json"))
+        self.run.unit(&format!("{domain}-baseline-gp-ucb-eval{eval_seed_start}"))
     }
 }
 
@@ -274,16 +280,22 @@ pub struct Loop {
     pub exp: ContinualConfig,
     pub domain: MechanismKind,
     pub config: Config,
-    pub layout: Layout,
+    pub layout: LoopFolder,
     renderer: Option<ContextRenderer>,
     pub stream: Vec<StreamMechanism>,
     eval_images: Option<Vec<RgbImage>>,
 }
 
 impl Loop {
-    /// The loop of `domain`, with the stream mechanisms already on disk loaded.
+    /// The loop of `domain` in its run's folder (the explorer's: computing, writing no record),
+    /// with the stream mechanisms already on disk loaded.
     pub fn open(exp: &ContinualConfig, domain: MechanismKind) -> Result<Self, ExperimentError> {
-        let layout = Layout { out: exp.out_dir() };
+        Self::open_in(exp, domain, RunFolder::attach(exp.out_dir(), Mode::All)?)
+    }
+
+    /// [`Loop::open`] in a run folder opened for a mode (`continual::run`).
+    pub fn open_in(exp: &ContinualConfig, domain: MechanismKind, run: RunFolder) -> Result<Self, ExperimentError> {
+        let layout = LoopFolder { run };
         let config = exp.config_for(domain)?;
         let path = layout.stream(domain);
         let stream = read_stream(&path, exp.mechanisms)?;
@@ -474,31 +486,28 @@ impl Loop {
 
     /// The evaluation after `mechanisms` on this run's evaluation seeds, if it was written.
     pub fn evaluation_on_disk(&self, mechanisms: usize) -> Option<Evaluation> {
-        super::read_json(&self.evaluation_path(mechanisms))
+        self.layout.run.read(&self.evaluation_path(mechanisms))
     }
 
     /// GP-UCB on this run's evaluation seeds, if it was written.
     pub fn baseline_on_disk(&self) -> Option<Vec<EvalOutcome>> {
-        super::read_json(&self.layout.baseline(self.domain, self.exp.eval_seed_start))
+        self.layout.run.read(&self.layout.baseline(self.domain, self.exp.eval_seed_start))
     }
 
     /// GP-UCB on the evaluation mechanisms: the curve's "no prior" line.
     pub fn baseline(&self) -> Result<Vec<EvalOutcome>, ExperimentError> {
-        if let Some(o) = self.baseline_on_disk() {
-            return Ok(o);
-        }
         let path = self.layout.baseline(self.domain, self.exp.eval_seed_start);
-        let spec = super::EvaluateSpec {
-            domain: self.domain,
-            agent: AgentKind::GpUcb,
-            seed_start: self.exp.eval_seed_start,
-            count: self.exp.n,
-            t: None,
-            prior: None,
-        };
-        let o = super::evaluate(&spec, &self.config, None, &|_| {})?;
-        write_atomic(&path, &serde_json::to_string(&o)?)?;
-        Ok(o)
+        self.layout.run.cached(&path, || {
+            let spec = super::EvaluateSpec {
+                domain: self.domain,
+                agent: AgentKind::GpUcb,
+                seed_start: self.exp.eval_seed_start,
+                count: self.exp.n,
+                t: None,
+                prior: None,
+            };
+            Ok(super::evaluate(&spec, &self.config, None, &|_| {})?)
+        })
     }
 
     fn eval_images(&mut self) -> Result<Vec<RgbImage>, ExperimentError> {
@@ -527,117 +536,6 @@ impl Loop {
     }
 }
 
-/// One retrain, ready to run on any thread.
-pub struct RetrainJob {
-    ds: Dataset,
-    config: Config,
-    /// The previous retrain's checkpoint (None: the first retrain starts from scratch).
-    init: Option<PathBuf>,
-    path: PathBuf,
-    tag: String,
-    started: std::time::Instant,
-}
-
-impl RetrainJob {
-    /// Trains and writes the checkpoint; returns the seconds since the job was prepared.
-    pub fn run(self, on_epoch: &mut dyn FnMut(&EpochLog)) -> Result<f64, ExperimentError> {
-        let device = crate::prior::train::tch_device(self.config.training.device)?;
-        let init = self.init.as_ref().map(|p| load_checkpoint(p, Some(self.ds.domain), &self.config, device)).transpose()?;
-        // The file's name, not its path: a run folder moved elsewhere keeps its checkpoints' bytes.
-        let from = self.init.as_ref().map(|p| p.file_name().unwrap_or(p.as_os_str()).to_string_lossy().into_owned());
-        super::train_to_checkpoint_from(&self.ds, &self.config, init.as_ref().map(|(n, _)| n), from, &self.path, &self.tag, on_epoch)?;
-        Ok(self.started.elapsed().as_secs_f64())
-    }
-}
-
-/// One evaluation, ready to run on any thread: the evaluation mechanisms' priors, encoded.
-pub struct EvaluationJob {
-    priors: Vec<Arc<dyn PriorMean>>,
-    config: Config,
-    domain: MechanismKind,
-    seed_start: u64,
-    n: usize,
-    mechanisms: usize,
-    interactions_spent: usize,
-    train_seconds: f64,
-    best_validation_mse: Option<f64>,
-    path: PathBuf,
-    started: std::time::Instant,
-}
-
-impl EvaluationJob {
-    /// Runs the evaluation and writes its unit.
-    pub fn run(self) -> Result<Evaluation, ExperimentError> {
-        let c = &self.config;
-        let outcomes = super::evaluate_cpp_family(self.domain, self.seed_start, self.n, c.protocol.cpp_t_steps, c, &self.priors)?;
-        let e = Evaluation {
-            domain: self.domain,
-            mechanisms: self.mechanisms,
-            interactions_spent: self.interactions_spent,
-            outcomes,
-            train_seconds: self.train_seconds,
-            evaluate_seconds: self.started.elapsed().as_secs_f64(),
-            best_validation_mse: self.best_validation_mse,
-        };
-        write_atomic(&self.path, &serde_json::to_string(&e)?)?;
-        Ok(e)
-    }
-}
-
-/// How the robot treats a stream mechanism: which agent, which plan, which extras.
-#[derive(Clone, Copy)]
-pub struct Rules<'a> {
-    pub exp: &'a ContinualConfig,
-    pub domain: MechanismKind,
-    pub config: &'a Config,
-}
-
-impl Rules<'_> {
-    /// Stream mechanism `index`'s episode: `first_agent` before the first retrain (no prior),
-    /// `agent` with `prior` after it, on the agent's own plan capped at M.
-    pub fn episode(&self, index: usize, prior: Option<Arc<dyn PriorMean>>) -> Result<crate::episode::Episode, ExperimentError> {
-        let m = self.exp.mechanism(self.domain, index, self.config);
-        let kind = if prior.is_some() { self.exp.agent } else { self.exp.first_agent };
-        let session = Session::new(kind, m, self.config, prior, self.config.search.candidates_evaluate)?;
-        let plan = Plan::for_agent(kind, self.exp.m, self.config.protocol.cpp_t_steps);
-        Ok(crate::episode::Episode::new(session, plan))
-    }
-
-    /// A finished episode of stream mechanism `index` with its extras run: k more exploration
-    /// actions after a success, r random actions; every executed interaction in order.
-    pub fn finish(&self, index: usize, episode: crate::episode::Episode) -> Result<StreamMechanism, ExperimentError> {
-        let why = "a stream episode was finished before it stopped";
-        let outcome = episode.outcome().cloned().ok_or(ExperimentError::Invalid { path: self.exp.name.clone(), why })?;
-        let mut session = episode.into_session();
-        let mut results = executed_in_order(&session);
-        if outcome.success {
-            for _ in 0..self.exp.extra_after_success {
-                results.push(session.explore_step()?.result.clone());
-            }
-        }
-        let mut rng = rng_for(session.mechanism.seed, streams::CONTINUAL_RANDOM);
-        let policy = PolicyType::matched(self.domain);
-        for _ in 0..self.exp.random_per_mechanism {
-            let action = Action::random(policy, &mut rng, &self.config.actions);
-            results.push(crate::sim::execute(&session.mechanism, &action, self.config).map_err(crate::agent::AgentError::from)?);
-        }
-        let prior_from = self.exp.prior_from(index);
-        Ok(StreamMechanism { index, mechanism: session.mechanism, agent: session.kind, prior_from, outcome, results })
-    }
-}
-
-/// Tests and exploration actions of a session in the order they were executed.
-fn executed_in_order(s: &Session) -> Vec<InteractionResult> {
-    let mut out = vec![];
-    for i in 0..=s.steps.len() {
-        out.extend(s.tests.iter().filter(|t| t.after == i).map(|t| t.result.clone()));
-        if let Some(step) = s.steps.get(i) {
-            out.push(step.result.clone());
-        }
-    }
-    out
-}
-
 /// The stream file's mechanisms in order; a torn last line (a kill mid-write) is dropped and
 /// warned about, anything else unreadable is an error.
 fn read_stream(path: &Path, max: usize) -> Result<Vec<StreamMechanism>, ExperimentError> {
@@ -659,34 +557,26 @@ fn read_stream(path: &Path, max: usize) -> Result<Vec<StreamMechanism>, Experime
     Ok(out)
 }
 
-/// Runs (or resumes) the loop of every domain of `exp` (this shard's only, with `shard`), then
+/// Runs (or resumes) the loop of every domain of `exp` (in a shard, its own domains only), then
 /// writes the results unless sharded; returns each domain's curve.
 pub fn run(
     exp: &ContinualConfig,
-    shard: Option<Shard>,
-    merge: bool,
+    mode: Mode,
     progress: &(dyn Fn(MechanismKind, Progress) + Sync),
 ) -> Result<Vec<(MechanismKind, Vec<CurvePoint>)>, ExperimentError> {
-    let out = exp.out_dir();
-    std::fs::create_dir_all(&out)?;
-    if !merge {
-        write_resolved(&out, serde_json::json!({"continual": exp}))?;
-    }
+    let run = RunFolder::open(exp.out_dir(), mode, serde_json::json!({"continual": exp}))?;
     let mut report = vec![];
     for (k, &domain) in exp.domains.iter().enumerate() {
-        if shard.is_some_and(|s| !s.runs(k)) {
+        if !mode.runs(k) {
             continue;
         }
-        let mut lp = Loop::open(exp, domain)?;
-        let baseline = match merge {
-            true => lp.baseline_on_disk().ok_or_else(|| missing(&lp.layout.baseline(domain, exp.eval_seed_start)))?,
-            false => lp.baseline()?,
-        };
-        let evaluations = if merge { merged(&lp)? } else { lp.run(&|p| progress(domain, p))? };
+        let mut lp = Loop::open_in(exp, domain, run.clone())?;
+        let baseline = lp.baseline()?;
+        let evaluations = if mode == Mode::Merge { merged(&lp)? } else { lp.run(&|p| progress(domain, p))? };
         report.push(DomainReport { domain, baseline, evaluations, stream: lp.stream.clone() });
     }
-    if shard.is_none() {
-        write_results(exp, &report, &out)?;
+    if mode.writes_results() {
+        write_results(exp, &report, run.out())?;
     }
     let cap = exp.config.protocol.max_interactions;
     Ok(report.iter().map(|r| (r.domain, r.evaluations.iter().map(|e| e.point(&r.stream, exp.retrain_every, cap)).collect())).collect())
@@ -702,129 +592,6 @@ fn merged(lp: &Loop) -> Result<Vec<Evaluation>, ExperimentError> {
         return Err(missing(&lp.layout.stream(lp.domain)));
     }
     lp.exp.retrain_points().iter().map(|&e| lp.evaluation_on_disk(e).ok_or_else(|| missing(&lp.evaluation_path(e)))).collect()
-}
-
-struct DomainReport {
-    domain: MechanismKind,
-    baseline: Vec<EvalOutcome>,
-    evaluations: Vec<Evaluation>,
-    stream: Vec<StreamMechanism>,
-}
-
-/// results.json (per domain: the curve, the GP-UCB line, the stream's summary), curve.csv,
-/// stream.csv and the figures.
-fn write_results(exp: &ContinualConfig, report: &[DomainReport], out: &Path) -> Result<(), ExperimentError> {
-    let cap = exp.config.protocol.max_interactions;
-    let mut domains = serde_json::Map::new();
-    let mut curve_csv = String::from(
-        "domain,mechanisms,interactions_spent,cpp_median,cpp_q25,cpp_q75,nn_only_success_rate,cpp_t_success_rate,stream_median\n",
-    );
-    let mut stream_csv = String::from("domain,index,seed,agent,prior_from,interactions,success,executed\n");
-    for r in report {
-        let curve: Vec<CurvePoint> = r.evaluations.iter().map(|e| e.point(&r.stream, exp.retrain_every, cap)).collect();
-        for p in &curve {
-            curve_csv.push_str(&format!(
-                "{},{},{},{},{},{},{},{},{}\n",
-                r.domain,
-                p.mechanisms,
-                p.interactions_spent,
-                p.cpp_median,
-                p.cpp_q25,
-                p.cpp_q75,
-                p.nn_only_success_rate,
-                p.cpp_t_success_rate,
-                p.stream_median
-            ));
-        }
-        for s in &r.stream {
-            stream_csv.push_str(&format!(
-                "{},{},{},{},{},{},{},{}\n",
-                r.domain,
-                s.index,
-                s.mechanism.seed,
-                s.agent.name(),
-                s.prior_from,
-                s.outcome.interactions,
-                s.outcome.success,
-                s.results.len()
-            ));
-        }
-        let stream_outcomes: Vec<EvalOutcome> = r.stream.iter().map(|s| s.outcome.clone()).collect();
-        domains.insert(
-            r.domain.to_string(),
-            serde_json::json!({"curve": curve, "gp_ucb": Summary::of(&r.baseline, cap), "stream": Summary::of(&stream_outcomes, cap),
-                "interactions_spent": r.stream.iter().map(|s| s.results.len()).sum::<usize>()}),
-        );
-        figures(exp, r, &curve, out)?;
-    }
-    let seeds = serde_json::json!({"stream": exp.seed_start, "evaluation": exp.eval_seed_start, "training": "training.seed of the config, every retrain"});
-    let results =
-        serde_json::json!({"continual": exp, "git_hash": crate::GIT_HASH, "counting": super::COUNTING, "seeds": seeds, "domains": domains});
-    write_atomic(&out.join("results.json"), &serde_json::to_string_pretty(&results)?)?;
-    write_atomic(&out.join("curve.csv"), &curve_csv)?;
-    write_atomic(&out.join("stream.csv"), &stream_csv)?;
-    Ok(())
-}
-
-/// The learning curve against mechanisms met and against interactions spent.
-fn figures(exp: &ContinualConfig, r: &DomainReport, curve: &[CurvePoint], out: &Path) -> Result<(), ExperimentError> {
-    use super::plots::Series;
-    use plotters::style::RGBColor;
-    let cap = exp.config.protocol.max_interactions;
-    let gp = Summary::of(&r.baseline, cap);
-    std::fs::create_dir_all(out.join("plots"))?;
-    for (axis, x_label, x_of) in [
-        ("mechanisms", "stream mechanisms met", (|p: &CurvePoint| p.mechanisms as f64) as fn(&CurvePoint) -> f64),
-        ("interactions", "interactions spent on the stream", |p: &CurvePoint| p.interactions_spent as f64),
-    ] {
-        let series = vec![
-            Series {
-                label: "CPP (closed loop)".into(),
-                colour: RGBColor(214, 39, 40),
-                points: curve.iter().map(|p| (x_of(p), p.cpp_median, p.cpp_q25, p.cpp_q75)).collect(),
-                constant: false,
-            },
-            Series {
-                label: "GP-UCB (no prior)".into(),
-                colour: RGBColor(44, 160, 44),
-                points: vec![(0.0, gp.median, gp.q25, gp.q75)],
-                constant: true,
-            },
-        ];
-        let title = format!("{}s, closed loop: interactions to success on novel mechanisms", r.domain);
-        super::plots::bands_x(
-            &out.join("plots").join(format!("continual-{}-{axis}.png", r.domain)),
-            &title,
-            x_label,
-            "interactions (median, 25-75 %)",
-            (cap + 10) as f64,
-            &series,
-        )?;
-        let rates = vec![
-            Series {
-                label: "NN-only success".into(),
-                colour: RGBColor(148, 103, 189),
-                points: curve.iter().map(|p| (x_of(p), p.nn_only_success_rate, p.nn_only_success_rate, p.nn_only_success_rate)).collect(),
-                constant: false,
-            },
-            Series {
-                label: format!("CPP-T success (T = {})", exp.config.protocol.cpp_t_steps),
-                colour: RGBColor(31, 119, 180),
-                points: curve.iter().map(|p| (x_of(p), p.cpp_t_success_rate, p.cpp_t_success_rate, p.cpp_t_success_rate)).collect(),
-                constant: false,
-            },
-        ];
-        let title = format!("{}s, closed loop: success rate on novel mechanisms", r.domain);
-        super::plots::bands_x(
-            &out.join("plots").join(format!("continual-{}-success-{axis}.png", r.domain)),
-            &title,
-            x_label,
-            "success rate",
-            1.05,
-            &rates,
-        )?;
-    }
-    Ok(())
 }
 
 #[cfg(test)]
@@ -843,7 +610,7 @@ mod tests {
             exp: exp.clone(),
             domain: MechanismKind::Slider,
             config: Config::default(),
-            layout: Layout { out: "x".into() },
+            layout: LoopFolder { run: RunFolder::finished("x".into()) },
             renderer: None,
             stream: vec![],
             eval_images: None,
