@@ -785,6 +785,33 @@ fn tiny_experiment_runs_and_resumes_to_the_same_results() {
     let _ = std::fs::remove_dir_all(&sharded);
 }
 
+/// A finished run resumed with a larger L (its `ls` grown) collects the mechanisms it lacks: the
+/// new L trains on that many mechanisms, and the results equal a fresh run's of the grown file.
+#[test]
+fn a_run_resumed_with_a_larger_l_collects_the_mechanisms_it_lacks() {
+    let dir = std::env::temp_dir().join(format!("articulate-grown-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let ci = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/ci.toml")).unwrap();
+    assert!(ci.contains("ls = [3]"), "the test grows ci.toml's ls = [3]");
+    let (small, grown) = (dir.join("small.toml"), dir.join("grown.toml"));
+    std::fs::write(&small, ci.replace("ls = [3]", "ls = [2]")).unwrap();
+    std::fs::write(&grown, ci.replace("ls = [3]", "ls = [2, 4]")).unwrap();
+    let run = |file: &std::path::Path, out: &std::path::Path| {
+        let o = experiment_command(file, out).output().unwrap();
+        assert!(o.status.success(), "experiment failed: {}", String::from_utf8_lossy(&o.stderr));
+        std::fs::read_to_string(out.join("results.csv")).unwrap()
+    };
+    let (resumed, fresh) = (dir.join("resumed"), dir.join("fresh"));
+    run(&small, &resumed);
+    let grown_in_place = run(&grown, &resumed);
+    let dataset: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(resumed.join("data/slider-gp-ucb-model0/dataset.json")).unwrap()).unwrap();
+    assert_eq!(dataset["mechanisms"].as_array().map(Vec::len), Some(4), "L = 4 needs 4 mechanisms");
+    assert_eq!(grown_in_place, run(&grown, &fresh), "the grown run differs from a fresh one");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// A warm-start chain with a per-domain recipe (paper-plus.toml's machinery, tiny): each L's
 /// checkpoint records the previous L's as its start (the smallest none), the door models train
 /// on both passes of their data with their own training keys, the slider models without them.

@@ -370,7 +370,14 @@ impl Runner<'_> {
         let (exp, config) = (self.exp, &self.exp.config);
         let data_dir = self.layout.data(tag);
         if data_dir.join("dataset.json").exists() {
-            return Ok(Dataset::load(&data_dir)?);
+            let ds = Dataset::load(&data_dir)?;
+            if ds.mechanisms.len() >= exp.l_max() {
+                return Ok(ds);
+            }
+            // A resumed run whose largest L grew: collect the mechanisms it lacks (the collection
+            // log keeps the others; each mechanism's interactions depend on its index alone), so
+            // that L = l_max trains on l_max mechanisms, the same data a fresh run collects.
+            log(&format!("{tag}: the data holds {} mechanisms, L up to {} needs more: collecting them", ds.mechanisms.len(), exp.l_max()));
         }
         let t0 = std::time::Instant::now();
         let spec = CollectSpec { domain, strategy, mechanisms: exp.l_max(), interactions: exp.m, seed_start: data_seed(model) };
