@@ -786,7 +786,8 @@ fn tiny_experiment_runs_and_resumes_to_the_same_results() {
 }
 
 /// A finished run resumed with a larger L (its `ls` grown) collects the mechanisms it lacks: the
-/// new L trains on that many mechanisms, and the results equal a fresh run's of the grown file.
+/// new L trains on that many mechanisms, and the results equal a fresh run's of the grown file;
+/// data collected otherwise (another M) are refused.
 #[test]
 fn a_run_resumed_with_a_larger_l_collects_the_mechanisms_it_lacks() {
     let dir = std::env::temp_dir().join(format!("articulate-grown-{}", std::process::id()));
@@ -809,6 +810,12 @@ fn a_run_resumed_with_a_larger_l_collects_the_mechanisms_it_lacks() {
         serde_json::from_str(&std::fs::read_to_string(resumed.join("data/slider-gp-ucb-model0/dataset.json")).unwrap()).unwrap();
     assert_eq!(dataset["mechanisms"].as_array().map(Vec::len), Some(4), "L = 4 needs 4 mechanisms");
     assert_eq!(grown_in_place, run(&grown, &fresh), "the grown run differs from a fresh one");
+    // Other data (here M) for a new L in the same folder are refused, not trained on.
+    let other = dir.join("other.toml");
+    std::fs::write(&other, ci.replace("ls = [3]", "ls = [2, 4, 5]").replace("m = 10", "m = 8")).unwrap();
+    let o = experiment_command(&other, &resumed).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("collected otherwise") && err.contains("interactions 10 there, 8 here"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

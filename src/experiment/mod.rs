@@ -47,6 +47,8 @@ pub enum ExperimentError {
     KernelFit(#[from] crate::gp::GpError),
     #[error("merge: {0} is missing (run every shard first)")]
     MissingUnit(String),
+    #[error("{path} holds data collected otherwise than this run collects ({why}): use a fresh --out, or remove that folder")]
+    StaleData { path: String, why: String },
 }
 
 /// Median and quartiles (linear interpolation, as numpy's quantile), mean and capped count.

@@ -211,6 +211,19 @@ fn jobs(exp: &ExperimentConfig) -> Vec<Job> {
     jobs
 }
 
+/// Whether a resumed run's data were collected as `spec` collects (all but the number of
+/// mechanisms, which may grow): a changed strategy, M or seed would train on other data silently.
+fn same_collection(ds: &Dataset, spec: &CollectSpec) -> Result<(), String> {
+    let had = &ds.info["collect"];
+    let want = serde_json::to_value(spec).map_err(|e| e.to_string())?;
+    for key in ["domain", "strategy", "interactions", "seed_start"] {
+        if had[key] != want[key] {
+            return Err(format!("{key} {} there, {} here", had[key], want[key]));
+        }
+    }
+    Ok(())
+}
+
 /// The protocol's file names in its [`RunFolder`], in one place.
 #[derive(Debug, Clone)]
 pub struct ProtocolFolder {
@@ -369,8 +382,10 @@ impl Runner<'_> {
     ) -> Result<Dataset, ExperimentError> {
         let (exp, config) = (self.exp, &self.exp.config);
         let data_dir = self.layout.data(tag);
+        let spec = CollectSpec { domain, strategy, mechanisms: exp.l_max(), interactions: exp.m, seed_start: data_seed(model) };
         if data_dir.join("dataset.json").exists() {
             let ds = Dataset::load(&data_dir)?;
+            same_collection(&ds, &spec).map_err(|why| ExperimentError::StaleData { path: data_dir.display().to_string(), why })?;
             if ds.mechanisms.len() >= exp.l_max() {
                 return Ok(ds);
             }
@@ -380,7 +395,6 @@ impl Runner<'_> {
             log(&format!("{tag}: the data holds {} mechanisms, L up to {} needs more: collecting them", ds.mechanisms.len(), exp.l_max()));
         }
         let t0 = std::time::Instant::now();
-        let spec = CollectSpec { domain, strategy, mechanisms: exp.l_max(), interactions: exp.m, seed_start: data_seed(model) };
         let collected = super::collect(&spec, config, &data_dir.join("collect-log.jsonl"), &|_| {})?;
         let mechs: Vec<Mechanism> = collected.iter().map(|c| c.mechanism).collect();
         let images = renderer_in(&mut self.renderer, config)?.render_context_batch(&mechs)?;
