@@ -87,8 +87,7 @@ impl RunFolder {
     /// Opens `out` for `mode`: creates `units/` and, unless merging, writes `resolved.json` with
     /// the run's own `record`.
     pub fn open(out: PathBuf, mode: Mode, record: serde_json::Value) -> Result<Self, ExperimentError> {
-        let folder = RunFolder { out, mode };
-        std::fs::create_dir_all(folder.units())?;
+        let folder = Self::attach(out, mode)?;
         if mode != Mode::Merge {
             write_resolved(&folder.out, record)?;
         }
@@ -110,10 +109,6 @@ impl RunFolder {
 
     pub fn out(&self) -> &Path {
         &self.out
-    }
-
-    pub fn mode(&self) -> Mode {
-        self.mode
     }
 
     /// `out/units/NAME.json`: one cached piece of evaluation.
@@ -157,14 +152,8 @@ impl RunFolder {
             return Err(ExperimentError::MissingUnit(path.display().to_string()));
         }
         let u = compute()?;
-        self.write(path, &u)?;
+        write_unit(path, &u)?;
         Ok(u)
-    }
-
-    /// Writes a unit (atomically: a killed run leaves it whole or absent).
-    pub fn write<T: serde::Serialize>(&self, path: &Path, unit: &T) -> Result<(), ExperimentError> {
-        write_atomic(path, &serde_json::to_string(unit)?)?;
-        Ok(())
     }
 
     /// Appends one timed piece of work to `timings.jsonl` (work loaded from disk is not timed
@@ -181,6 +170,12 @@ impl RunFolder {
         writeln!(f, "{line}")?;
         Ok(())
     }
+}
+
+/// Writes a unit (atomically: a killed run leaves it whole or absent).
+pub fn write_unit<T: serde::Serialize>(path: &Path, unit: &T) -> Result<(), ExperimentError> {
+    write_atomic(path, &serde_json::to_string(unit)?)?;
+    Ok(())
 }
 
 /// Seconds per phase summed over `timings.jsonl` (all sessions of a resumed run). Lines that
@@ -251,7 +246,7 @@ fn write_resolved(out: &Path, fields: serde_json::Value) -> Result<(), Experimen
 }
 
 /// The mechanisms of one domain a run evaluates on: `count` from `seed_start`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct EvaluationSet {
     pub domain: MechanismKind,
     pub seed_start: u64,
@@ -266,6 +261,33 @@ impl EvaluationSet {
     /// Their context images, rendered in one pipelined batch.
     pub fn images(&self, renderer: &mut ContextRenderer, config: &Config) -> Result<Vec<RgbImage>, ExperimentError> {
         Ok(renderer.render_context_batch(&self.mechanisms(config))?)
+    }
+}
+
+/// A run's context renders: the renderer, started on first use (a bevy app: worth starting once
+/// per run), and each evaluation set's images, rendered once per process.
+#[derive(Default)]
+pub struct Renders {
+    renderer: Option<ContextRenderer>,
+    evaluation: std::collections::HashMap<EvaluationSet, Vec<RgbImage>>,
+}
+
+impl Renders {
+    pub fn renderer(&mut self, config: &Config) -> Result<&mut ContextRenderer, ExperimentError> {
+        if self.renderer.is_none() {
+            self.renderer = Some(ContextRenderer::new(config)?);
+        }
+        Ok(self.renderer.as_mut().expect("just set"))
+    }
+
+    /// The context images of `set`, drawn with `config` the first time they are asked for.
+    pub fn evaluation_images(&mut self, set: EvaluationSet, config: &Config) -> Result<Vec<RgbImage>, ExperimentError> {
+        if let Some(images) = self.evaluation.get(&set) {
+            return Ok(images.clone());
+        }
+        let images = set.images(self.renderer(config)?, config)?;
+        self.evaluation.insert(set, images.clone());
+        Ok(images)
     }
 }
 

@@ -174,11 +174,8 @@ fn record_session(
                 break;
             }
         }
-        let s = app.world().resource::<ExplorerState>();
-        if let Some(e) = s.error() {
-            return Err(ExplorerError::Session(e.clone()));
-        }
-        let more = wanted && s.error().is_none() && (s.outcome().is_none() || s.is_animating());
+        session_error(app)?;
+        let more = wanted && app.world().resource::<ExplorerState>().playing();
         let slot = crate::render::request_capture(app.world_mut(), target.clone());
         rec.push(&crate::render::wait_for_capture(app, &slot, 16)?);
         if !more {

@@ -360,13 +360,9 @@ impl ExplorerState {
                 self.playback = Playback::Step;
                 self.view.step = None;
             }
-            Request::NextStep => {
-                self.run_exploration_step();
-            }
+            Request::NextStep => self.run_exploration_step(),
             Request::FinishMove => self.complete_animation(),
-            Request::PlayPhysics(n) => {
-                self.play_physics(n);
-            }
+            Request::PlayPhysics(n) => self.play_physics(n),
             Request::Reset => self.reset(),
             Request::Replay(k) => self.replay(k),
             Request::Scrub(k) => self.scrub(k),
@@ -678,34 +674,36 @@ impl ExplorerState {
         }
     }
 
-    /// Recording: `physics_steps` more steps of the animation, or the next move when none
-    /// is animating. Returns false once the episode has ended (or failed).
-    pub fn play_physics(&mut self, physics_steps: usize) -> bool {
+    /// Recording (`Request::PlayPhysics`): `physics_steps` more steps of the animation, or the
+    /// next move when none is animating.
+    fn play_physics(&mut self, physics_steps: usize) {
         if self.is_animating() {
             self.run_physics(Some(physics_steps));
-        } else if self.error.is_none() && self.outcome().is_none() {
+        } else if self.goes_on() {
             self.start_move();
         }
-        self.error.is_none() && (self.outcome().is_none() || self.is_animating())
     }
 
-    /// Headless: moves until one more exploration action is done or the episode ends.
-    /// Returns false once the episode has ended (or failed).
-    pub fn run_exploration_step(&mut self) -> bool {
+    /// `Request::NextStep`: moves until one more exploration action is done or the episode ends.
+    fn run_exploration_step(&mut self) {
         let target = self.steps().len() + 1;
-        while self.error.is_none() && self.outcome().is_none() && self.steps().len() < target {
+        while self.goes_on() && self.steps().len() < target {
             self.start_move();
             if !self.is_animating() {
                 break;
             }
             self.complete_animation();
         }
-        self.error.is_none() && self.outcome().is_none()
     }
 
     /// Whether the episode can go on: no fault and no outcome yet.
     pub fn goes_on(&self) -> bool {
         self.error.is_none() && self.outcome().is_none()
+    }
+
+    /// Whether there is more to play: the episode goes on, or its last move is still animating.
+    pub fn playing(&self) -> bool {
+        self.error.is_none() && (self.outcome().is_none() || self.is_animating())
     }
 
     /// The exploration actions executed so far.

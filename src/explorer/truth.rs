@@ -14,15 +14,16 @@ use bevy_egui::egui;
 /// started and picked up by [`truth_system`] while the map is shown; the panel draws the values.
 #[derive(Resource, Default)]
 pub struct TruthMap {
-    key: Option<TruthKey>,
+    /// The mechanism and slice the values are (being) simulated for.
+    asked: Option<(Mechanism, Slice)>,
     task: Option<Task<Result<Vec<f64>, crate::sim::SimError>>>,
     values: Option<std::sync::Arc<Vec<f64>>>,
-    /// The slice the values are on (the key holds only its fixed value and radial axis).
-    slice: Option<Slice>,
 }
 
 /// What a map shows: the mechanism, the slice's fixed value, and whether a door's radial axis is q.
-type TruthKey = (Mechanism, u64, bool);
+fn key((m, slice): (Mechanism, Slice)) -> (Mechanism, u64, bool) {
+    (m, slice.fixed.to_bits(), slice.radial == super::heatmap::DoorRadial::Q)
+}
 
 /// The map of `values` for `slice` on `m`, as an image (0 … r*).
 pub fn image(values: &[f64], m: &Mechanism, slice: &Slice, config: &Config) -> egui::ColorImage {
@@ -34,11 +35,9 @@ impl TruthMap {
     /// Starts the simulations when the mechanism or slice changed and picks up finished ones
     /// (or says why they failed).
     pub fn update(&mut self, m: Mechanism, slice: Slice, config: &Config) -> Result<(), super::fault::Fault> {
-        let key = (m, slice.fixed.to_bits(), slice.radial == super::heatmap::DoorRadial::Q);
-        if self.key != Some(key) {
-            self.key = Some(key);
+        if self.asked.map(key) != Some(key((m, slice))) {
+            self.asked = Some((m, slice));
             self.values = None;
-            self.slice = Some(slice);
             let config = config.clone();
             self.task = Some(AsyncComputeTaskPool::get().spawn(async move { simulate(&m, &slice, &config) }));
         }
@@ -51,7 +50,8 @@ impl TruthMap {
 
     /// The values once simulated, with the mechanism and slice they were asked for.
     pub fn values(&self) -> Option<(&std::sync::Arc<Vec<f64>>, Mechanism, Slice)> {
-        Some((self.values.as_ref()?, self.key?.0, self.slice?))
+        let (m, slice) = self.asked?;
+        Some((self.values.as_ref()?, m, slice))
     }
 
     pub fn computing(&self) -> bool {
@@ -59,13 +59,14 @@ impl TruthMap {
     }
 }
 
-/// Keeps the true map current while it is shown; a failed simulation is reported.
-pub fn truth_system(state: Res<super::state::ExplorerState>, mut truth: ResMut<TruthMap>, mut requests: ResMut<super::requests::Requests>) {
+/// Keeps the true map current while it is shown; a failed simulation is shown as a fault (as
+/// `poll_comparison` shows a failed comparison).
+pub fn truth_system(mut state: ResMut<super::state::ExplorerState>, mut truth: ResMut<TruthMap>) {
     if !state.view().show_true_map {
         return;
     }
     if let Err(e) = truth.update(state.mechanism(), state.view().slice, state.config()) {
-        requests.push(super::requests::Request::Report(e));
+        state.report(e);
     }
 }
 

@@ -64,7 +64,7 @@ impl EvaluationJob {
             evaluate_seconds: self.started.elapsed().as_secs_f64(),
             best_validation_mse: self.best_validation_mse,
         };
-        write_atomic(&self.path, &serde_json::to_string(&e)?)?;
+        crate::experiment::run_folder::write_unit(&self.path, &e)?;
         Ok(e)
     }
 }

@@ -12,7 +12,7 @@
 //! drives the same [`Loop`] one stream mechanism at a time.
 
 use super::domain_recipe::DomainRecipe;
-use super::run_folder::{EvaluationSet, Mode, RunFolder};
+use super::run_folder::{EvaluationSet, Mode, Renders, RunFolder};
 use super::{ExperimentError, Summary};
 use crate::action::{Action, PolicyType};
 use crate::agent::{AgentKind, Session};
@@ -281,9 +281,8 @@ pub struct Loop {
     pub domain: MechanismKind,
     pub config: Config,
     pub layout: LoopFolder,
-    renderer: Option<ContextRenderer>,
+    renders: Renders,
     pub stream: Vec<StreamMechanism>,
-    eval_images: Option<Vec<RgbImage>>,
 }
 
 impl Loop {
@@ -304,7 +303,7 @@ impl Loop {
             // A torn or stray line (a kill mid-write): the file is rewritten to what was read.
             write_atomic(&path, &clean)?;
         }
-        Ok(Loop { exp: exp.clone(), domain, config, layout, renderer: None, stream, eval_images: None })
+        Ok(Loop { exp: exp.clone(), domain, config, layout, renders: Renders::default(), stream })
     }
 
     /// Stream mechanisms done in order from the first (a resumed run continues after them).
@@ -322,10 +321,7 @@ impl Loop {
     }
 
     fn renderer(&mut self) -> Result<&mut ContextRenderer, ExperimentError> {
-        if self.renderer.is_none() {
-            self.renderer = Some(ContextRenderer::new(&self.config)?);
-        }
-        Ok(self.renderer.as_mut().expect("just set"))
+        self.renders.renderer(&self.config)
     }
 
     /// Stream mechanism `index`'s context image (the bytes its prior and its training see).
@@ -511,12 +507,8 @@ impl Loop {
     }
 
     fn eval_images(&mut self) -> Result<Vec<RgbImage>, ExperimentError> {
-        if self.eval_images.is_none() {
-            let set = EvaluationSet { domain: self.domain, seed_start: self.exp.eval_seed_start, count: self.exp.n };
-            let config = self.config.clone();
-            self.eval_images = Some(set.images(self.renderer()?, &config)?);
-        }
-        Ok(self.eval_images.clone().expect("just set"))
+        let set = EvaluationSet { domain: self.domain, seed_start: self.exp.eval_seed_start, count: self.exp.n };
+        self.renders.evaluation_images(set, &self.config)
     }
 
     /// The whole loop, resuming from what is on disk: every block, its retrain, its evaluation.
@@ -611,9 +603,8 @@ mod tests {
             domain: MechanismKind::Slider,
             config: Config::default(),
             layout: LoopFolder { run: RunFolder::finished("x".into()) },
-            renderer: None,
+            renders: Renders::default(),
             stream: vec![],
-            eval_images: None,
         };
         assert_eq!((lp.prior_from(0), lp.prior_from(9), lp.prior_from(10), lp.prior_from(24)), (0, 0, 10, 20));
     }

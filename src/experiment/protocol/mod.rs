@@ -14,15 +14,14 @@ use crate::fsutil::write_atomic;
 use crate::mechanism::{Mechanism, MechanismKind};
 use crate::prior::dataset::Dataset;
 use crate::prior::{PriorModel, load_checkpoint};
-use crate::render::{ContextRenderer, RgbImage};
+use crate::render::RgbImage;
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use super::ExperimentError;
 use super::domain_recipe::DomainRecipe;
 pub use super::run_folder::Shard;
-use super::run_folder::{EvaluationSet, Mode, RunFolder, phase_summary, timing_totals};
+use super::run_folder::{EvaluationSet, Mode, Renders, RunFolder, phase_summary, timing_totals, write_unit};
 
 mod report;
 mod training;
@@ -264,8 +263,7 @@ impl ProtocolFolder {
 struct Runner<'a> {
     exp: &'a ExperimentConfig,
     layout: ProtocolFolder,
-    renderer: Option<ContextRenderer>,
-    eval_images: HashMap<MechanismKind, Vec<RgbImage>>,
+    renders: Renders,
 }
 
 /// Runs (or resumes) the protocol in `mode`; returns the units it holds.
@@ -274,7 +272,7 @@ pub fn run(exp: &ExperimentConfig, mode: Mode, log: &mut dyn FnMut(&str)) -> Res
     let seeds =
         serde_json::json!({"training_data": "model k: k*100000 + i", "training": "model k: seed k", "evaluation": exp.eval_seed_start});
     let run = RunFolder::open(exp.out_dir(), mode, serde_json::json!({"experiment": exp, "seeds": seeds}))?;
-    let mut runner = Runner { exp, layout: ProtocolFolder { run: run.clone() }, renderer: None, eval_images: HashMap::new() };
+    let mut runner = Runner { exp, layout: ProtocolFolder { run: run.clone() }, renders: Renders::default() };
     let mut units = vec![];
     for (k, job) in jobs(exp).into_iter().enumerate() {
         if !mode.runs(k) {
@@ -397,7 +395,7 @@ impl Runner<'_> {
         let t0 = std::time::Instant::now();
         let collected = super::collect(&spec, config, &data_dir.join("collect-log.jsonl"), &|_| {})?;
         let mechs: Vec<Mechanism> = collected.iter().map(|c| c.mechanism).collect();
-        let images = renderer_in(&mut self.renderer, config)?.render_context_batch(&mechs)?;
+        let images = self.renders.renderer(config)?.render_context_batch(&mechs)?;
         let ds = super::dataset_from(
             domain,
             serde_json::json!({"collect": spec, "git_hash": crate::GIT_HASH}),
@@ -465,7 +463,7 @@ impl Runner<'_> {
                 seconds,
                 shared_session: in_family(agent),
             };
-            write_atomic(&path(agent), &serde_json::to_string(&unit)?)?;
+            write_unit(&path(agent), &unit)?;
         }
         Ok(())
     }
@@ -495,29 +493,15 @@ impl Runner<'_> {
         self.layout.run.note_time("evaluate-prior-agents", tag, Some(l), seconds, Some(images.len()))?;
         let (strategy, model, l) = (Some(strategy), Some(model), Some(l));
         let unit = Unit { domain, agent, strategy, model, l, outcomes, seconds, shared_session: false };
-        write_atomic(&path, &serde_json::to_string(&unit)?)?;
+        write_unit(&path, &unit)?;
         Ok(())
     }
 
     /// The domain's evaluation context images, rendered once per process.
     fn eval_images(&mut self, domain: MechanismKind) -> Result<Vec<RgbImage>, ExperimentError> {
-        if let Some(images) = self.eval_images.get(&domain) {
-            return Ok(images.clone());
-        }
-        let config = &self.exp.config;
         let set = EvaluationSet { domain, seed_start: self.exp.eval_seed_start, count: self.exp.n };
-        let images = set.images(renderer_in(&mut self.renderer, config)?, config)?;
-        self.eval_images.insert(domain, images.clone());
-        Ok(images)
+        self.renders.evaluation_images(set, &self.exp.config)
     }
-}
-
-/// The renderer, started on first use (a bevy app: worth starting once per run).
-fn renderer_in<'a>(slot: &'a mut Option<ContextRenderer>, config: &Config) -> Result<&'a mut ContextRenderer, ExperimentError> {
-    if slot.is_none() {
-        *slot = Some(ContextRenderer::new(config)?);
-    }
-    Ok(slot.as_mut().expect("just set"))
 }
 
 #[cfg(test)]
