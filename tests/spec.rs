@@ -787,7 +787,7 @@ fn tiny_experiment_runs_and_resumes_to_the_same_results() {
 
 /// A finished run resumed with a larger L (its `ls` grown) collects the mechanisms it lacks: the
 /// new L trains on that many mechanisms, and the results equal a fresh run's of the grown file;
-/// data collected otherwise (another M) are refused.
+/// a run with another M or config is refused.
 #[test]
 fn a_run_resumed_with_a_larger_l_collects_the_mechanisms_it_lacks() {
     let dir = std::env::temp_dir().join(format!("articulate-grown-{}", std::process::id()));
@@ -810,12 +810,18 @@ fn a_run_resumed_with_a_larger_l_collects_the_mechanisms_it_lacks() {
         serde_json::from_str(&std::fs::read_to_string(resumed.join("data/slider-gp-ucb-model0/dataset.json")).unwrap()).unwrap();
     assert_eq!(dataset["mechanisms"].as_array().map(Vec::len), Some(4), "L = 4 needs 4 mechanisms");
     assert_eq!(grown_in_place, run(&grown, &fresh), "the grown run differs from a fresh one");
-    // Other data (here M) for a new L in the same folder are refused, not trained on.
+    // Another M, or another setting of the config, in the same folder is refused (its units
+    // and data are the first run's), and the folder is left as it was.
     let other = dir.join("other.toml");
     std::fs::write(&other, ci.replace("ls = [3]", "ls = [2, 4, 5]").replace("m = 10", "m = 8")).unwrap();
     let o = experiment_command(&other, &resumed).output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("collected otherwise") && err.contains("interactions 10 there, 8 here"), "{err}");
+    assert!(!o.status.success() && err.contains("experiment.m = 10, not 8"), "{err}");
+    std::fs::write(&other, format!("{}\n[config.gp]\nsignal_variance = 0.01\n", ci.replace("ls = [3]", "ls = [2, 4]"))).unwrap();
+    let o = experiment_command(&other, &resumed).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("experiment.config.gp.signal_variance = 0.005, not 0.01"), "{err}");
+    assert_eq!(grown_in_place, std::fs::read_to_string(resumed.join("results.csv")).unwrap(), "the refused runs changed nothing");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

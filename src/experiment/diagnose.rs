@@ -7,7 +7,7 @@ use crate::action::{Action, PolicyType};
 use crate::agent::{AgentError, AgentKind, Session};
 use crate::config::Config;
 use crate::gp::PriorMean;
-use crate::mechanism::{Mechanism, MechanismParams, geometry};
+use crate::mechanism::{Mechanism, MechanismParams};
 use crate::prior::EncodedPrior;
 use crate::stats::{correlation, std_dev};
 use nalgebra::{DMatrix, DVector};
@@ -35,7 +35,7 @@ pub struct MechanismDiagnosis {
     pub r_star: f64,
     pub keypoints: Vec<[f64; 2]>,
     pub keypoint_entropy: Vec<f64>,
-    /// The handle at rest in keypoint units ([−1, 1] over the encoder's input).
+    /// The handle's centre at rest in keypoint units ([−1, 1] over the encoder's input).
     pub handle: [f64; 2],
     /// How far (crop pixels) keypoint 0 lands from the handle's centre and keypoints 1, 2 from
     /// the axis's ends (their mean, better assignment): what `training.keypoint_weight`
@@ -188,15 +188,12 @@ fn landing_px(keypoints: &[[f64; 2]], m: &Mechanism, config: &Config) -> Option<
     crate::prior::keypoint_targets::landing_px(keypoints, &targets, config.network.image_pool).map(|(h, a)| [h, a])
 }
 
-/// The handle base at rest in the keypoints' coordinates: [−1, 1] over the encoder's input,
-/// which is the crop without its first row and column.
+/// The handle's centre at rest in the keypoints' coordinates, as the image shows it (the
+/// look's own camera in the realistic style; the encoder's pooling): the point
+/// `training.keypoint_weight` supervises keypoint 0 onto.
 fn handle_in_keypoint_units(m: &Mechanism, config: &Config) -> [f64; 2] {
-    let (u, v) = config.camera.project(geometry::handle_base_at_rest(config, m).to_array());
-    let cam = &config.camera;
-    let (w, h) = ((cam.crop_cols[1] - cam.crop_cols[0]) as f64 - 1.0, (cam.crop_rows[1] - cam.crop_rows[0]) as f64 - 1.0);
-    let x = (u - cam.crop_cols[0] as f64 - 1.0) / (w - 1.0) * 2.0 - 1.0;
-    let y = (v - cam.crop_rows[0] as f64 - 1.0) / (h - 1.0) * 2.0 - 1.0;
-    [x, y]
+    let [handle, _, _] = crate::render::look::supervised_pixels(m, config);
+    crate::prior::keypoint_targets::keypoint_units(handle, config.network.image_pool)
 }
 
 /// Summarises `eval`, with the probe fitted on `probe_fit` (other mechanisms, e.g. training seeds).

@@ -49,6 +49,8 @@ pub enum ExperimentError {
     MissingUnit(String),
     #[error("{path} holds data collected otherwise than this run collects ({why}): use a fresh --out, or remove that folder")]
     StaleData { path: String, why: String },
+    #[error("{path} was made by a run with {key} = {was}, not {now}: its units are that run's. Use a fresh --out, or remove that folder")]
+    StaleFolder { path: String, key: String, was: String, now: String },
 }
 
 /// Median and quartiles (linear interpolation, as numpy's quantile), mean and capped count.

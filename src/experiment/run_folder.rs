@@ -85,9 +85,18 @@ pub struct RunFolder {
 
 impl RunFolder {
     /// Opens `out` for `mode`: creates `units/` and, unless merging, writes `resolved.json` with
-    /// the run's own `record`.
-    pub fn open(out: PathBuf, mode: Mode, record: serde_json::Value) -> Result<Self, ExperimentError> {
+    /// the run's own `record`. A folder an earlier run left is resumed only if its record
+    /// agrees with this one outside `may_grow` (the keys of the record's run section that add
+    /// units — more L, agents, models — or only say where the run goes): its units are keyed
+    /// by name, and a run with another config must not take them for its own.
+    pub fn open(out: PathBuf, mode: Mode, record: serde_json::Value, may_grow: &[&str]) -> Result<Self, ExperimentError> {
         let folder = Self::attach(out, mode)?;
+        let resolved = folder.out.join("resolved.json");
+        if let Some(was) = folder.read::<serde_json::Value>(&resolved)
+            && let Some((key, was, now)) = changed(&was, &record, may_grow)
+        {
+            return Err(ExperimentError::StaleFolder { path: folder.out.display().to_string(), key, was, now });
+        }
         if mode != Mode::Merge {
             write_resolved(&folder.out, record)?;
         }
@@ -234,6 +243,33 @@ pub fn phase_summary(totals: serde_json::Map<String, serde_json::Value>) -> serd
         .collect()
 }
 
+/// The first value of `now` (a run's record: its run section under one key, its seeds) that
+/// differs from the folder's record `was`, as (dotted key, was, now). The run section's
+/// `may_grow` keys are skipped, and so is a key `was` lacks (an option newer than the folder,
+/// at the default that reproduces it).
+fn changed(was: &serde_json::Value, now: &serde_json::Value, may_grow: &[&str]) -> Option<(String, String, String)> {
+    let (serde_json::Value::Object(was), serde_json::Value::Object(now)) = (was, now) else { return None };
+    now.iter().find_map(|(section, value)| {
+        let old = was.get(section)?;
+        let trim = |v: &serde_json::Value| match v {
+            serde_json::Value::Object(m) => serde_json::Value::Object(m.iter().filter(|(k, _)| !may_grow.contains(&k.as_str())).map(|(k, v)| (k.clone(), v.clone())).collect()),
+            other => other.clone(),
+        };
+        first_difference(&trim(old), &trim(value), section.clone())
+    })
+}
+
+/// The first leaf where `now` differs from `was`, keys `was` lacks skipped.
+fn first_difference(was: &serde_json::Value, now: &serde_json::Value, at: String) -> Option<(String, String, String)> {
+    match (was, now) {
+        (serde_json::Value::Object(a), serde_json::Value::Object(b)) => {
+            b.iter().find_map(|(k, v)| a.get(k).and_then(|old| first_difference(old, v, format!("{at}.{k}"))))
+        }
+        _ if was == now => None,
+        _ => Some((at, was.to_string(), now.to_string())),
+    }
+}
+
 /// Writes `out/resolved.json`: the run's own record (`fields`: its config under its name, its
 /// seeds) with what every run records — the git hash, the counting convention and the host.
 fn write_resolved(out: &Path, fields: serde_json::Value) -> Result<(), ExperimentError> {
@@ -314,6 +350,34 @@ mod tests {
         assert_eq!(summary["seconds_per_phase"], serde_json::json!({"train": 1.0}), "parts are not phases: the phases sum to the run");
         assert_eq!(summary["training_seconds_by_part"], serde_json::json!({"encoder-forward": 0.5}));
         assert_eq!(summary["encodes_per_phase"], serde_json::json!({"train": 48.0, "train.encoder-forward": 40.0}));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A folder resumes under a record that only grows (more L) or names an option the folder
+    /// predates; a changed setting is refused with its key, and the folder is left as it was.
+    #[test]
+    fn a_folder_refuses_a_run_with_another_config() {
+        let dir = std::env::temp_dir().join(format!("articulate-stale-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let record = |ls: &[u32], sd: f64, extra: bool| {
+            let mut fit = serde_json::json!({"prior_weight_sd": sd});
+            if extra {
+                fit["floor_follows_weight"] = serde_json::json!(false);
+            }
+            serde_json::json!({"experiment": {"ls": ls, "n": 50, "config": {"gp": {"fit": fit}}}, "seeds": {"evaluation": 1_000_000}})
+        };
+        let grows: &[&str] = &["ls"];
+        RunFolder::open(dir.clone(), Mode::All, record(&[10], 0.5, false), grows).unwrap();
+        RunFolder::open(dir.clone(), Mode::All, record(&[10, 20], 0.5, true), grows).expect("more L and a newer option resume");
+        let refused = RunFolder::open(dir.clone(), Mode::All, record(&[10, 20], 1.0, true), grows).unwrap_err();
+        match refused {
+            ExperimentError::StaleFolder { key, was, now, .. } => {
+                assert_eq!((key.as_str(), was.as_str(), now.as_str()), ("experiment.config.gp.fit.prior_weight_sd", "0.5", "1.0"));
+            }
+            other => panic!("not StaleFolder: {other}"),
+        }
+        let kept: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("resolved.json")).unwrap()).unwrap();
+        assert_eq!(kept["experiment"]["config"]["gp"]["fit"]["prior_weight_sd"], 0.5, "the refused run wrote nothing");
         let _ = std::fs::remove_dir_all(&dir);
     }
 

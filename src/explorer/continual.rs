@@ -72,6 +72,8 @@ pub enum ContinualFault {
     WorkerLost,
     #[error("the closed loop stopped: the stream episode vanished")]
     EpisodeLost,
+    #[error("the closed loop did not start (its plugin recorded no reason)")]
+    NotStarted,
 }
 
 impl ContinualDriver {

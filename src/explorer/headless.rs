@@ -199,11 +199,11 @@ fn run_continual(
     dir: &std::path::Path,
     update: &mut dyn FnMut(&mut App),
 ) -> Result<HeadlessReport, ExplorerError> {
-    use super::continual::{ContinualDriver, ContinualView};
+    use super::continual::{ContinualDriver, ContinualFault, ContinualView};
     let done = |app: &App| app.world().get_non_send::<ContinualDriver>().map(|d| (d.mechanisms_done(), d.is_done()));
     let Some((start, _)) = done(app) else {
         let why = app.world().get_resource::<ContinualView>().and_then(|v| v.error.clone());
-        return Err(ExplorerError::Session(why.expect("the continual plugin records why it has no driver")));
+        return Err(ExplorerError::Session(why.unwrap_or_else(|| super::fault::Fault::Continual(std::sync::Arc::new(ContinualFault::NotStarted)))));
     };
     let mut rec = record::Recording::default();
     let (mut frames, mut updating) = (0usize, std::time::Duration::ZERO);

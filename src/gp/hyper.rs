@@ -346,8 +346,12 @@ pub fn fit(data: &FitData, cfg: &HyperFitConfig, reference: &Kernel, warm: Optio
     let o = objective(data, &y, &prior, &u, cfg).ok_or(GpError::HyperFit { n })?;
     // The fit is BoTorch's; under a prior mean the GP's amplitude is raised to
     // `gp.fit.min_signal_sd` afterwards (raising it inside the fit would make flat data look
-    // smooth: long length scales).
-    let floor = if data.mean == MeanModel::Constant { 0.0 } else { cfg.min_signal_sd };
+    // smooth: long length scales), or to w times it with `gp.fit.floor_follows_weight`.
+    let floor = match data.mean {
+        MeanModel::Constant => 0.0,
+        MeanModel::PriorAffine if cfg.floor_follows_weight => cfg.min_signal_sd * o.weight,
+        _ => cfg.min_signal_sd,
+    };
     let kernel = raw_kernel(&u, data, st.scale.max(floor), st.scale, reference.jitter);
     Ok(Fitted { kernel, mean: st.offset + st.scale * o.constant, weight: o.weight, u, loss })
 }
@@ -487,6 +491,15 @@ mod tests {
         assert!(good.weight > 0.9, "the truth as a prior: w = {}", good.weight);
         let bad = fit_with(&wrong);
         assert!(bad.weight < 0.05, "a contradicted prior: w = {}", bad.weight);
+        // The amplitude floor stays whole by default; with `floor_follows_weight` it goes with w.
+        let scale = Standardisation::of(&t, MeanModel::PriorAffine, 0.07).scale;
+        assert!(scale < cfg.min_signal_sd, "the sample's spread is under the floor: {scale}");
+        assert_eq!(bad.kernel.signal_variance, cfg.min_signal_sd.powi(2));
+        let follows = HyperFitConfig { floor_follows_weight: true, ..cfg.clone() };
+        let data = FitData { x: &x, targets: &t, ranges: &ranges, seam: Seam::None, mean: MeanModel::PriorAffine, prior: &wrong };
+        let turned_down = fit(&data, &follows, &reference, None, true).unwrap();
+        let amplitude = scale.max(turned_down.weight * cfg.min_signal_sd);
+        assert!((turned_down.kernel.signal_variance - amplitude * amplitude).abs() < 1e-15, "{:?}", turned_down.kernel);
         let data = FitData { x: &x, targets: &t, ranges: &ranges, seam: Seam::None, mean: MeanModel::PriorAffine, prior: &truth[..3] };
         assert!(matches!(fit(&data, &cfg, &reference, None, true), Err(GpError::Dimension { .. })));
     }

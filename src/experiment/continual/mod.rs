@@ -556,7 +556,7 @@ pub fn run(
     mode: Mode,
     progress: &(dyn Fn(MechanismKind, Progress) + Sync),
 ) -> Result<Vec<(MechanismKind, Vec<CurvePoint>)>, ExperimentError> {
-    let run = RunFolder::open(exp.out_dir(), mode, serde_json::json!({"continual": exp}))?;
+    let run = RunFolder::open(exp.out_dir(), mode, serde_json::json!({"continual": exp}), &["name", "out", "domains", "mechanisms"])?;
     let mut report = vec![];
     for (k, &domain) in exp.domains.iter().enumerate() {
         if !mode.runs(k) {

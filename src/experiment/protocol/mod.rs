@@ -266,12 +266,17 @@ struct Runner<'a> {
     renders: Renders,
 }
 
+/// What a resumed protocol run may change: more L (the protocol collects the mechanisms it
+/// lacks), agents, baselines, domains or models add units; the name, the folder and the
+/// training threads change none.
+const GROWS: &[&str] = &["ls", "agents", "baselines", "domains", "models", "name", "out", "training_workers"];
+
 /// Runs (or resumes) the protocol in `mode`; returns the units it holds.
 pub fn run(exp: &ExperimentConfig, mode: Mode, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit>, ExperimentError> {
     let session = std::time::Instant::now();
     let seeds =
         serde_json::json!({"training_data": "model k: k*100000 + i", "training": "model k: seed k", "evaluation": exp.eval_seed_start});
-    let run = RunFolder::open(exp.out_dir(), mode, serde_json::json!({"experiment": exp, "seeds": seeds}))?;
+    let run = RunFolder::open(exp.out_dir(), mode, serde_json::json!({"experiment": exp, "seeds": seeds}), GROWS)?;
     let mut runner = Runner { exp, layout: ProtocolFolder { run: run.clone() }, renders: Renders::default() };
     let mut units = vec![];
     for (k, job) in jobs(exp).into_iter().enumerate() {
