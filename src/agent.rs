@@ -521,8 +521,7 @@ impl Belief {
         let fit = self.fit.as_mut().expect("fitted agents only");
         let n = self.observed.len();
         let skip = n > cfg.restarts_until && !n.is_multiple_of(cfg.refit_every) && fit.last.is_some();
-        let too_few = if cfg.distinct_points { distinct_up_to(&self.gp, cfg.min_points) } else { n } < cfg.min_points;
-        if too_few || skip {
+        if n < cfg.min_points || skip {
             return Ok(());
         }
         // The rewards themselves where the prior's weight is fitted with the kernel, else the
@@ -572,20 +571,4 @@ impl Belief {
         }
         Ok(())
     }
-}
-
-/// How many distinct inputs `gp` holds, counting no further than `limit`
-/// (`gp.fit.distinct_points`: repeats of one action carry no length scale).
-fn distinct_up_to(gp: &Gp, limit: usize) -> usize {
-    let mut seen: Vec<&[f64]> = Vec::with_capacity(limit);
-    for i in 0..gp.len() {
-        let p = gp.point(i);
-        if !seen.contains(&p) {
-            seen.push(p);
-            if seen.len() >= limit {
-                break;
-            }
-        }
-    }
-    seen.len()
 }

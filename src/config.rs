@@ -389,12 +389,6 @@ pub struct HyperFitConfig {
     /// Matched observations before the first fit; with fewer the reference's kernel holds (a
     /// sample standard deviation needs two).
     pub min_points: usize,
-    /// Count only distinct actions towards `min_points` (a named improvement, off by default).
-    /// A prior agent's zero-shot test and first action are both the network's argmax: two
-    /// copies of one point whose equal rewards every length scale explains, so the first fit
-    /// picks the longest, σ collapses everywhere and UCB repeats that action
-    /// (docs/results/studies/fitted-gp.md, "Two copies of one point").
-    pub distinct_points: bool,
     /// L-BFGS iterations of each start (warm start, the priors' modes, the reference's values).
     pub max_iterations: usize,
     /// Every start at each fit up to this many points; after it the previous optimum alone,
@@ -423,7 +417,9 @@ pub struct HyperFitConfig {
     pub min_signal_sd: f64,
     /// Scale that floor by the prior's fitted weight w (a named improvement, off by default):
     /// the floor answers the prior's own scale, so a prior the data turn down (w → 0) takes it
-    /// with it and `cpp-fitted` becomes `gp-ucb-fitted`, BoTorch's amplitude and all.
+    /// with it and `cpp-fitted` becomes `gp-ucb-fitted`, BoTorch's amplitude and all (faithful
+    /// doors +11.5 → +4 against `gp-ucb-fitted` on test seeds; faithful-fitted.md, "The floor follows
+    /// the prior's weight"; `experiments/recipes/floor-follows-weight.toml`).
     pub floor_follows_weight: bool,
 }
 
@@ -468,7 +464,6 @@ impl Default for HyperFitConfig {
             noise_prior: [-4.0, 1.0],
             noise_min: 1e-4,
             min_points: 2,
-            distinct_points: false,
             max_iterations: 50,
             restarts_until: 30,
             restart_every: 10,

@@ -426,35 +426,6 @@ mod tests {
         assert_eq!(out, again, "off, the reference session");
     }
 
-    /// `gp.fit.distinct_points`: two copies of one action are not two points to fit on, so the
-    /// reference's kernel holds until a second, distinct action arrives; off, the copies fit.
-    #[test]
-    fn repeats_of_one_action_do_not_count_towards_the_first_fit_when_asked() {
-        let m = Mechanism::from_seed(MechanismKind::Door, 13, &Config::default());
-        let (first, _) = session(AgentKind::CppFitted, m, &Config::default()).propose();
-        let result = |action: Action| InteractionResult {
-            action,
-            net_motion: 0.01,
-            regret: 0.5,
-            steps: 10,
-            end: EndReason::Stalled,
-            final_joint_position: 0.0,
-            displacement: [0.0; 3],
-        };
-        let mut other = first.clone();
-        other.params[0] += 0.5;
-        for distinct in [false, true] {
-            let mut c = Config::default();
-            c.gp.fit.distinct_points = distinct;
-            let mut s = session(AgentKind::CppFitted, m, &c);
-            s.observe(result(first.clone()), None).unwrap();
-            s.observe(result(first.clone()), None).unwrap();
-            assert_eq!(s.kernel_fit().is_some(), !distinct, "two copies, distinct_points = {distinct}");
-            s.observe(result(other.clone()), None).unwrap();
-            assert!(s.kernel_fit().is_some(), "a distinct third action fits, distinct_points = {distinct}");
-        }
-    }
-
     /// `gp-ucb-fitted` and `cpp-fitted`: from `gp.fit.min_points` on, the GP's kernel is the
     /// fitted one, not the reference's; the rebuilt GP (the explorer's scrub) equals the live one;
     /// and a fit whose likelihood is never finite falls back to the reference's kernel while the

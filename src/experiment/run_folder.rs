@@ -252,7 +252,9 @@ fn changed(was: &serde_json::Value, now: &serde_json::Value, may_grow: &[&str]) 
     now.iter().find_map(|(section, value)| {
         let old = was.get(section)?;
         let trim = |v: &serde_json::Value| match v {
-            serde_json::Value::Object(m) => serde_json::Value::Object(m.iter().filter(|(k, _)| !may_grow.contains(&k.as_str())).map(|(k, v)| (k.clone(), v.clone())).collect()),
+            serde_json::Value::Object(m) => serde_json::Value::Object(
+                m.iter().filter(|(k, _)| !may_grow.contains(&k.as_str())).map(|(k, v)| (k.clone(), v.clone())).collect(),
+            ),
             other => other.clone(),
         };
         first_difference(&trim(old), &trim(value), section.clone())

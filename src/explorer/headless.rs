@@ -203,7 +203,9 @@ fn run_continual(
     let done = |app: &App| app.world().get_non_send::<ContinualDriver>().map(|d| (d.mechanisms_done(), d.is_done()));
     let Some((start, _)) = done(app) else {
         let why = app.world().get_resource::<ContinualView>().and_then(|v| v.error.clone());
-        return Err(ExplorerError::Session(why.unwrap_or_else(|| super::fault::Fault::Continual(std::sync::Arc::new(ContinualFault::NotStarted)))));
+        return Err(ExplorerError::Session(
+            why.unwrap_or_else(|| super::fault::Fault::Continual(std::sync::Arc::new(ContinualFault::NotStarted))),
+        ));
     };
     let mut rec = record::Recording::default();
     let (mut frames, mut updating) = (0usize, std::time::Duration::ZERO);
