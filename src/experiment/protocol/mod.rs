@@ -212,8 +212,9 @@ fn jobs(exp: &ExperimentConfig) -> Vec<Job> {
 
 /// Whether a resumed run's data were collected as `spec` collects (all but the number of
 /// mechanisms, which may grow): a changed strategy, M or seed would train on other data silently.
-fn same_collection(ds: &Dataset, spec: &CollectSpec) -> Result<(), String> {
-    let had = &ds.info["collect"];
+/// `had` is the dataset's own record of its collection (`info["collect"]`): a data folder
+/// copied into another run is checked too, which the run folder's `resolved.json` cannot do.
+fn same_collection(had: &serde_json::Value, spec: &CollectSpec) -> Result<(), String> {
     let want = serde_json::to_value(spec).map_err(|e| e.to_string())?;
     for key in ["domain", "strategy", "interactions", "seed_start"] {
         if had[key] != want[key] {
@@ -388,7 +389,8 @@ impl Runner<'_> {
         let spec = CollectSpec { domain, strategy, mechanisms: exp.l_max(), interactions: exp.m, seed_start: data_seed(model) };
         if data_dir.join("dataset.json").exists() {
             let ds = Dataset::load(&data_dir)?;
-            same_collection(&ds, &spec).map_err(|why| ExperimentError::StaleData { path: data_dir.display().to_string(), why })?;
+            same_collection(&ds.info["collect"], &spec)
+                .map_err(|why| ExperimentError::StaleData { path: data_dir.display().to_string(), why })?;
             if ds.mechanisms.len() >= exp.l_max() {
                 return Ok(ds);
             }
@@ -512,6 +514,24 @@ impl Runner<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Data collected otherwise (strategy, M, seed or domain) are refused with the key; more
+    /// mechanisms than asked are not a difference (the protocol uses a prefix).
+    #[test]
+    fn data_collected_otherwise_are_refused() {
+        let spec = CollectSpec { domain: MechanismKind::Door, strategy: Strategy::GpUcb, mechanisms: 10, interactions: 100, seed_start: 0 };
+        let had = |f: &dyn Fn(&mut CollectSpec)| {
+            let mut s = spec.clone();
+            f(&mut s);
+            serde_json::to_value(&s).unwrap()
+        };
+        assert_eq!(same_collection(&had(&|s| s.mechanisms = 30), &spec), Ok(()));
+        let refused = same_collection(&had(&|s| s.interactions = 50), &spec).unwrap_err();
+        assert!(refused.starts_with("interactions 50 there, 100 here"), "{refused}");
+        assert!(same_collection(&had(&|s| s.strategy = Strategy::Random), &spec).unwrap_err().starts_with("strategy"));
+        assert!(same_collection(&had(&|s| s.seed_start = 100_000), &spec).unwrap_err().starts_with("seed_start"));
+        assert!(same_collection(&had(&|s| s.domain = MechanismKind::Slider), &spec).unwrap_err().starts_with("domain"));
+    }
 
     /// Every experiment file in the repository loads and validates (a renamed or removed key
     /// fails here, not an hour into a run).
