@@ -533,8 +533,6 @@ mod tests {
         assert!(same_collection(&had(&|s| s.domain = MechanismKind::Slider), &spec).unwrap_err().starts_with("domain"));
     }
 
-    /// Every experiment file in the repository loads and validates (a renamed or removed key
-    /// fails here, not an hour into a run).
     /// A curriculum's starting checkpoint starts the warm-start chain, so it needs one.
     #[test]
     fn a_curriculum_needs_the_warm_start_chain() {
@@ -557,6 +555,8 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
     }
 
+    /// Every experiment file in the repository loads and validates (a renamed or removed key
+    /// fails here, not an hour into a run).
     #[test]
     fn every_shipped_experiment_file_loads() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments");
