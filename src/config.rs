@@ -421,6 +421,14 @@ pub struct HyperFitConfig {
     /// doors +11.5 → +4 against `gp-ucb-fitted` on test seeds; faithful-fitted.md, "The floor follows
     /// the prior's weight"; `experiments/recipes/floor-follows-weight.toml`).
     pub floor_follows_weight: bool,
+    /// Keep the fitted constant of c + w·prior(x) at or above zero metres (a named improvement,
+    /// off by default). Rewards are distances moved, never negative; a free constant lets a
+    /// prior that fails alike wherever it is tried be shifted down (c ≈ −0.36 m at w ≈ 0.98
+    /// after two tries on a door) instead of turned down, and then every untried action looks
+    /// worse than the failures: the session retries them to the cap. With the bound such data
+    /// turn w down instead (faithful-fitted.md, "A prior shifted down";
+    /// `experiments/recipes/nonnegative-offset.toml`).
+    pub nonnegative_offset: bool,
 }
 
 impl HyperFitConfig {
@@ -472,6 +480,7 @@ impl Default for HyperFitConfig {
             prior_weight_sd: 0.5,
             min_signal_sd: 0.0707,
             floor_follows_weight: false,
+            nonnegative_offset: false,
         }
     }
 }

@@ -112,7 +112,7 @@ fn gp_fit_fixtures() {
         };
         // The objective (likelihood, priors, profiled constant) at a fixed point.
         let at = &d["at_theta"];
-        let o = hyper::objective(&data, &y, &[], &u_of(at), &cfg).unwrap();
+        let o = hyper::objective(&data, &y, &[], &u_of(at), &cfg, f64::NEG_INFINITY).unwrap();
         assert!(close(o.constant, at["constant_standardised"].as_f64().unwrap(), 1e-8, 1e-10), "{name}: constant {}", o.constant);
         assert!(close(o.loss, at["loss"].as_f64().unwrap(), 1e-8, 1e-10), "{name}: loss {} vs {}", o.loss, at["loss"]);
         // The posterior under BoTorch's fitted hyperparameters, in raw units.

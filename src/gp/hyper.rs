@@ -193,8 +193,9 @@ fn log_normal(u: f64, loc: f64, scale: f64) -> (f64, f64) {
 
 /// The objective −(log p(ỹ | u, c*, w*) + log p(u) + log p(w*))/n at u, with c* (and for
 /// `PriorAffine` w*) profiled; `prior` is the prior at the points in standardised units
-/// (`PriorAffine` only). `None` where the kernel matrix is not positive definite.
-pub fn objective(data: &FitData, y: &[f64], prior: &[f64], u: &[f64], cfg: &HyperFitConfig) -> Option<Objective> {
+/// (`PriorAffine` only), `min_constant` the least c the profile may take there (−∞: none).
+/// `None` where the kernel matrix is not positive definite.
+pub fn objective(data: &FitData, y: &[f64], prior: &[f64], u: &[f64], cfg: &HyperFitConfig, min_constant: f64) -> Option<Objective> {
     let (n, d) = (data.len(), data.dim());
     let kernel = kernel_of(u, data, 0.0);
     let point = |i: usize| &data.x[i * d..(i + 1) * d];
@@ -224,7 +225,7 @@ pub fn objective(data: &FitData, y: &[f64], prior: &[f64], u: &[f64], cfg: &Hype
         k[a * n + a] += kernel.noise_variance;
     }
     let l = cholesky(&k, n)?;
-    let (constant, weight, penalty) = profile_mean(data.mean, &l, n, y, prior, cfg.prior_weight_sd);
+    let (constant, weight, penalty) = profile_mean(data.mean, &l, n, y, prior, cfg.prior_weight_sd, min_constant);
     let centred: Vec<f64> = y.iter().zip(prior.iter().chain(std::iter::repeat(&0.0))).map(|(v, p)| v - constant - weight * p).collect();
     let alpha = solve_with_factor(&l, n, &centred);
     let logdet: f64 = (0..n).map(|i| l[i * n + i].ln()).sum();
@@ -260,9 +261,11 @@ pub fn objective(data: &FitData, y: &[f64], prior: &[f64], u: &[f64], cfg: &Hype
 }
 
 /// The mean's profiled coefficients (c, w) and w's penalty (w − 1)²/(2sd²): generalised least
-/// squares under K, w shrunk towards 1 and clamped to [0, 1] (then c given w). The objective's
-/// gradient in u needs no term of theirs: they minimise it at every u (the envelope theorem).
-fn profile_mean(mean: MeanModel, l: &[f64], n: usize, y: &[f64], prior: &[f64], sd: f64) -> (f64, f64, f64) {
+/// squares under K, w shrunk towards 1 and clamped to [0, 1] (then c given w). Where that c is
+/// below `min_constant` the optimum lies on c = `min_constant` (the problem is a convex
+/// quadratic), and w is solved again given it. The objective's gradient in u needs no term of
+/// theirs: they minimise it at every u (the envelope theorem; the bound does not depend on u).
+fn profile_mean(mean: MeanModel, l: &[f64], n: usize, y: &[f64], prior: &[f64], sd: f64, min_constant: f64) -> (f64, f64, f64) {
     let k1 = || solve_with_factor(l, n, &vec![1.0; n]);
     match mean {
         MeanModel::Zero => (0.0, 1.0, 0.0),
@@ -278,7 +281,14 @@ fn profile_mean(mean: MeanModel, l: &[f64], n: usize, y: &[f64], prior: &[f64], 
             let det = a11 * a22 - a12 * a12;
             let w = ((a11 * r2 - a12 * r1) / det).clamp(0.0, 1.0);
             let w = if w.is_finite() { w } else { 1.0 };
-            ((r1 - a12 * w) / a11, w, 0.5 * lambda * (w - 1.0) * (w - 1.0))
+            let c = (r1 - a12 * w) / a11;
+            let (c, w) = if c < min_constant {
+                let w = ((r2 - min_constant * a12) / a22).clamp(0.0, 1.0);
+                (min_constant, if w.is_finite() { w } else { 1.0 })
+            } else {
+                (c, w)
+            };
+            (c, w, 0.5 * lambda * (w - 1.0) * (w - 1.0))
         }
     }
 }
@@ -334,7 +344,12 @@ pub fn fit(data: &FitData, cfg: &HyperFitConfig, reference: &Kernel, warm: Optio
         MeanModel::PriorAffine => return Err(GpError::Dimension { expected: n, got: data.prior.len() }),
         _ => vec![],
     };
-    let loss_at = |u: &[f64], g: &mut [f64]| match objective(data, &y, &prior, u, cfg) {
+    // `gp.fit.nonnegative_offset`: the raw constant offset + scale·c stays ≥ 0.
+    let min_constant = match data.mean {
+        MeanModel::PriorAffine if cfg.nonnegative_offset => -st.offset / st.scale,
+        _ => f64::NEG_INFINITY,
+    };
+    let loss_at = |u: &[f64], g: &mut [f64]| match objective(data, &y, &prior, u, cfg, min_constant) {
         Some(o) => {
             g.copy_from_slice(&o.gradient);
             o.loss
@@ -343,7 +358,7 @@ pub fn fit(data: &FitData, cfg: &HyperFitConfig, reference: &Kernel, warm: Optio
     };
     let (u, loss) =
         lowest_minimum(starts(data, cfg, reference, st.scale, warm, restart), data, cfg, loss_at).ok_or(GpError::HyperFit { n })?;
-    let o = objective(data, &y, &prior, &u, cfg).ok_or(GpError::HyperFit { n })?;
+    let o = objective(data, &y, &prior, &u, cfg, min_constant).ok_or(GpError::HyperFit { n })?;
     // The fit is BoTorch's; under a prior mean the GP's amplitude is raised to
     // `gp.fit.min_signal_sd` afterwards (raising it inside the fit would make flat data look
     // smooth: long length scales), or to w times it with `gp.fit.floor_follows_weight`.
@@ -405,7 +420,7 @@ pub fn fit_shared(tasks: &[FitData], cfg: &HyperFitConfig, reference: &Kernel) -
         g.iter_mut().for_each(|v| *v = 0.0);
         let mut loss = 0.0;
         for (t, y) in tasks.iter().zip(&ys) {
-            let Some(o) = objective(t, y, &[], u, cfg) else { return f64::INFINITY };
+            let Some(o) = objective(t, y, &[], u, cfg, f64::NEG_INFINITY) else { return f64::INFINITY };
             let w = t.len() as f64 / total as f64;
             loss += w * o.loss;
             g.iter_mut().zip(&o.gradient).for_each(|(gi, oi)| *gi += w * oi);
@@ -444,7 +459,14 @@ mod tests {
     #[test]
     fn the_gradient_matches_finite_differences() {
         let cfg = HyperFitConfig { prior_weight_sd: 0.3, ..HyperFitConfig::default() };
-        for (seam, mean) in [(Seam::None, MeanModel::Constant), (Seam::Prismatic, MeanModel::Zero), (Seam::None, MeanModel::PriorAffine)] {
+        let cases = [
+            (Seam::None, MeanModel::Constant, f64::NEG_INFINITY),
+            (Seam::Prismatic, MeanModel::Zero, f64::NEG_INFINITY),
+            (Seam::None, MeanModel::PriorAffine, f64::NEG_INFINITY),
+            // The constant's bound active (`gp.fit.nonnegative_offset`).
+            (Seam::None, MeanModel::PriorAffine, 0.5),
+        ];
+        for (seam, mean, min_constant) in cases {
             let (x, t, ranges) = sample(25);
             // A prior that is half right: the weight lands inside (0, 1).
             let p: Vec<f64> = if mean == MeanModel::PriorAffine {
@@ -457,17 +479,21 @@ mod tests {
             let y: Vec<f64> = t.iter().map(|v| (v - st.offset) / st.scale).collect();
             let ps: Vec<f64> = p.iter().map(|v| v / st.scale).collect();
             let u = [-1.7, -1.2, -3.0];
-            let o = objective(&data, &y, &ps, &u, &cfg).unwrap();
-            if mean == MeanModel::PriorAffine {
+            let o = objective(&data, &y, &ps, &u, &cfg, min_constant).unwrap();
+            if mean == MeanModel::PriorAffine && min_constant.is_infinite() {
                 assert!(o.weight > 0.05 && o.weight < 0.95, "an interior weight: {}", o.weight);
+                assert!(o.constant < 0.5, "so 0.5 binds: {}", o.constant);
+            }
+            if min_constant.is_finite() {
+                assert_eq!(o.constant, min_constant, "the bound is active");
             }
             for j in 0..3 {
                 let h = 1e-5;
                 let (mut up, mut um) = (u, u);
                 up[j] += h;
                 um[j] -= h;
-                let fd =
-                    (objective(&data, &y, &ps, &up, &cfg).unwrap().loss - objective(&data, &y, &ps, &um, &cfg).unwrap().loss) / (2.0 * h);
+                let loss = |u: &[f64; 3]| objective(&data, &y, &ps, u, &cfg, min_constant).unwrap().loss;
+                let fd = (loss(&up) - loss(&um)) / (2.0 * h);
                 assert!((fd - o.gradient[j]).abs() < 1e-6 * (1.0 + fd.abs()), "{seam:?} {mean:?} du{j}: fd {fd} vs {}", o.gradient[j]);
             }
         }
@@ -504,6 +530,33 @@ mod tests {
         assert!(matches!(fit(&data, &cfg, &reference, None, true), Err(GpError::Dimension { .. })));
     }
 
+    /// `gp.fit.nonnegative_offset`: a prior that predicts the same large motion at every tried
+    /// action, all of which fail, is shifted down by a free constant (w stays near 1, and every
+    /// untried action is then predicted to move less than nothing) but turned down with the bound.
+    #[test]
+    fn a_prior_that_fails_alike_is_turned_down_not_shifted_down() {
+        let reference = Kernel::for_policy(PolicyType::Revolute, &GpConfig::default());
+        let ranges = [std::f64::consts::TAU, 0.095, std::f64::consts::PI];
+        // Validation door 900,003's first three tries under a weak prior: a ridge, rewards 0.
+        let tau = std::f64::consts::TAU;
+        let x = [tau, 0.15, 0.0, tau, 0.1126, 0.0, tau, 0.055, 0.0];
+        let (t, p) = ([0.0; 3], [0.3716, 0.3672, 0.3604]);
+        let data = FitData { x: &x, targets: &t, ranges: &ranges, seam: Seam::None, mean: MeanModel::PriorAffine, prior: &p };
+        let free = fit(&data, &HyperFitConfig::default(), &reference, None, true).unwrap();
+        assert!(free.mean < -0.3 && free.weight > 0.8, "shifted down: c = {}, w = {}", free.mean, free.weight);
+        let cfg = HyperFitConfig { nonnegative_offset: true, ..HyperFitConfig::default() };
+        let bounded = fit(&data, &cfg, &reference, None, true).unwrap();
+        assert_eq!(bounded.mean, 0.0, "the constant at its bound");
+        assert!(bounded.weight < 0.5, "turned down: w = {}", bounded.weight);
+        // Data with motion leave the bound inactive: the same fit either way.
+        let (t, p) = ([0.2, 0.25, 0.1], [0.1, 0.12, 0.05]);
+        let moving = FitData { targets: &t, prior: &p, ..data };
+        assert_eq!(
+            fit(&moving, &cfg, &reference, None, true).unwrap(),
+            fit(&moving, &HyperFitConfig::default(), &reference, None, true).unwrap()
+        );
+    }
+
     /// The fit lowers the objective below every start's, recovers a short pitch scale for data
     /// that vary fast in pitch, and returns a kernel in raw units.
     #[test]
@@ -516,9 +569,9 @@ mod tests {
         let st = Standardisation::of(&t, MeanModel::Constant, 0.07);
         let y: Vec<f64> = t.iter().map(|v| (v - st.offset) / st.scale).collect();
         for x0 in starts(&data, &cfg, &reference, st.scale, None, true) {
-            assert!(fitted.loss <= objective(&data, &y, &[], &x0, &cfg).unwrap().loss + 1e-12);
+            assert!(fitted.loss <= objective(&data, &y, &[], &x0, &cfg, f64::NEG_INFINITY).unwrap().loss + 1e-12);
         }
-        let o = objective(&data, &y, &[], &fitted.u, &cfg).unwrap();
+        let o = objective(&data, &y, &[], &fitted.u, &cfg, f64::NEG_INFINITY).unwrap();
         assert!(o.gradient.iter().all(|g| g.abs() < 1e-3), "a stationary point: {:?}", o.gradient);
         // sin(2p) has a period of π in pitch: a scale of a fraction of the range.
         assert!(fitted.kernel.length_scales[0] < 1.0, "{:?}", fitted.kernel);

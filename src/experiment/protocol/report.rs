@@ -144,7 +144,8 @@ fn regret_figure(exp: &ExperimentConfig, units: &[Unit], domain: MechanismKind, 
         // the experiment runs them.
         let others = [
             (AgentKind::CppFitted, RGBColor(230, 159, 0)),
-            (AgentKind::Pibo, RGBColor(0, 158, 115)),
+            // Okabe-Ito reddish purple: apart from the GP-UCB baseline's green.
+            (AgentKind::Pibo, RGBColor(204, 121, 167)),
             (AgentKind::PretrainedGp, RGBColor(0, 0, 0)),
         ];
         for (agent, colour) in others {
