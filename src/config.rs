@@ -516,6 +516,14 @@ pub struct SearchConfig {
     pub gradient_tolerance: f64,
     /// L-BFGS history length.
     pub memory: usize,
+    /// An exploration step (UCB, πBO) passes over actions whose kernel correlation with an
+    /// action already tried exceeds this, for the best refined or coarse candidate that is not
+    /// (a named improvement; 1: never, the reference). The simulator is deterministic, so such
+    /// a try returns nearly what the GP already knows; fitted GP-UCB can spend 80 tries within
+    /// 0.02 rad of a local maximum's pitch. 0.97 chosen on validation seeds (0.5 and 0.8 stop
+    /// the fitted GP from refining; faithful-fitted.md, "Redundant tries";
+    /// `experiments/recipes/no-redundant-tries.toml`). Tests (the best estimate) are exempt.
+    pub redundant_correlation: f64,
 }
 
 impl Default for SearchConfig {
@@ -527,6 +535,7 @@ impl Default for SearchConfig {
             max_iterations: 100,
             gradient_tolerance: 1e-8,
             memory: 10,
+            redundant_correlation: 1.0,
         }
     }
 }
@@ -854,6 +863,10 @@ impl Config {
         self.controller.validate()?;
         self.actions.validate()?;
         self.gp.validate(&self.actions)?;
+        let rc = self.search.redundant_correlation;
+        if !(rc > 0.0 && rc <= 1.0) {
+            return Err(invalid("search.redundant_correlation", rc, "must be in (0, 1] (1: off)"));
+        }
         if self.search.candidates_collect == 0 || self.search.candidates_evaluate == 0 {
             return Err(invalid("search.candidates_*", 0, "must be at least 1"));
         }

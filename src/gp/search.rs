@@ -63,6 +63,9 @@ impl Acquisition {
 pub struct SearchOptions {
     pub refine_top: usize,
     pub lbfgs: LbfgsOptions,
+    /// An exploration step passes over actions whose kernel correlation with a tried one
+    /// exceeds this (`search.redundant_correlation`; 1: never).
+    pub redundant_correlation: f64,
 }
 
 impl SearchOptions {
@@ -76,6 +79,7 @@ impl SearchOptions {
                 memory: s.memory,
                 ..Default::default()
             },
+            redundant_correlation: s.redundant_correlation,
         }
     }
 }
@@ -279,17 +283,36 @@ pub fn decide_guided(
         })
         .collect();
     // Later (better-ranked) starts win ties, as the reference's `val <= min_val` loop.
-    let mut best: Option<(usize, &Vec<f64>, f64)> = None;
-    for (rank, (x, v)) in refined.iter().enumerate().rev() {
-        if best.is_none_or(|(_, _, bv)| *v >= bv) {
-            best = Some((rank, x, *v));
+    let pick = |allowed: &dyn Fn(&[f64]) -> bool| {
+        let mut best: Option<(usize, &Vec<f64>, f64)> = None;
+        for (rank, (x, v)) in refined.iter().enumerate().rev() {
+            if allowed(x) && best.is_none_or(|(_, _, bv)| *v >= bv) {
+                best = Some((rank, x, *v));
+            }
+        }
+        best.map(|(rank, x, v)| (top[rank], x.clone(), v))
+    };
+    let mut chosen = pick(&|_| true).expect("at least one candidate");
+    let limit = opts.redundant_correlation;
+    if limit < 1.0 && (acq.beta > 0.0 || acq.guided.is_some()) && redundant(gp, &chosen.1, limit) {
+        // A deterministic simulator answers a try close to an earlier one with what the GP
+        // already knows: the best refined action that is not, else the best coarse candidate.
+        let fresh = |x: &[f64]| !redundant(gp, x, limit);
+        let coarse = || order.iter().find(|&&c| fresh(candidates.point(c))).map(|&c| (c, candidates.point(c).to_vec(), scores[c]));
+        if let Some(other) = pick(&fresh).or_else(coarse) {
+            chosen = other;
         }
     }
-    let (rank, x, value) = best.expect("at least one candidate");
-    let x = x.clone();
+    let (start, x, value) = chosen;
     debug_assert_eq!(x.len(), dim);
     let pred = gp.predict(&x);
-    Decision { prior: prior.mean(&x), mean: pred.mean, std: pred.std(acq.include_noise), acquisition: value, start: top[rank], x }
+    Decision { prior: prior.mean(&x), mean: pred.mean, std: pred.std(acq.include_noise), acquisition: value, start, x }
+}
+
+/// Whether `x`'s kernel correlation with one of the GP's points exceeds `limit`.
+fn redundant(gp: &Gp, x: &[f64], limit: f64) -> bool {
+    let k = gp.kernel();
+    (0..gp.len()).any(|i| k.k(x, gp.point(i)) > limit * k.signal_variance)
 }
 
 /// Acquisition value and gradient at x (prior gradient analytic when the prior offers one,
@@ -451,6 +474,28 @@ mod tests {
         let dist = ((d.x[0] + 1.0) / 0.1).hypot(d.x[1] / 0.1);
         assert!(dist > 2.0, "{d:?}");
         assert!(d.acquisition.is_finite());
+    }
+
+    /// `search.redundant_correlation`: with a prior whose peak has been tried, UCB goes back
+    /// there (the reference); with the option it goes to the best action the tried one does not
+    /// explain, and the best estimate (a test) is exempt.
+    #[test]
+    fn exploration_passes_over_redundant_tries() {
+        let c = Config::default();
+        let mut gp = Gp::new(Kernel::for_policy(PolicyType::Prismatic, &c.gp));
+        gp.add(&[-2.0, 0.15], 0.0).unwrap();
+        let mut rng = crate::mechanism::rng_for(1, 2);
+        let mut cands = CandidateSet::draw(PolicyType::Prismatic, 1000, &mut rng, &c.actions, &Bumps);
+        let mut opts = SearchOptions::from_config(&c);
+        let correlation = |x: &[f64]| gp.kernel().k(x, gp.point(0)) / gp.kernel().signal_variance;
+        let back = decide(&gp, &Bumps, &mut cands, Acquisition::ucb(&c), &opts);
+        assert!(correlation(&back.x) > 0.5, "the reference stays by the peak: {back:?}");
+        opts.redundant_correlation = 0.5;
+        let away = decide(&gp, &Bumps, &mut cands, Acquisition::ucb(&c), &opts);
+        assert!(correlation(&away.x) <= 0.5, "{away:?}");
+        assert!(away.acquisition < back.acquisition);
+        let test = decide(&gp, &Bumps, &mut cands, Acquisition::best_estimate(&c), &opts);
+        assert!(correlation(&test.x) > 0.9, "the best estimate is exempt: {test:?}");
     }
 
     /// πBO's ln EI + w·guide: its gradient is the finite differences', and with a strong guide
