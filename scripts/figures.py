@@ -616,14 +616,16 @@ def protocol_paired(folder, baseline, agents, resamples=2000, seed=0):
         for r in csv.DictReader(f):
             key = (r["domain"], r["agent"], r["L"] or "-")
             runs.setdefault(key, {}).setdefault(r["model"] or "-", {})[int(r["seed"])] = float(r["interactions"])
-    print("| domain | agent | " + " | ".join(f"L = {l}" for l in range(10, 101, 10)) + " |")
-    print("|---" * 12 + "|")
+    # The L the folder holds (the protocol's ten, or fewer: e.g. paper-plus-recipe's two).
+    ls = sorted({int(k[2]) for k in runs if k[2] != "-"})
+    print("| domain | agent | " + " | ".join(f"L = {l}" for l in ls) + " |")
+    print("|---" * (len(ls) + 2) + "|")
     for domain in sorted({k[0] for k in runs}):
         base = runs[(domain, baseline, "-")]["-"]
         seeds = sorted(base)
         for agent in agents:
             cells = []
-            for l in range(10, 101, 10):
+            for l in ls:
                 models = list(runs[(domain, agent, str(l))].values())
                 def diff(sample):
                     return (quantile([m[s] for s in sample for m in models], 0.5)
