@@ -279,15 +279,11 @@ fn profile_mean(mean: MeanModel, l: &[f64], n: usize, y: &[f64], prior: &[f64], 
             let (a11, a12, a22) = (k1.iter().sum::<f64>(), dot(&k1, prior), dot(&kp, prior) + lambda);
             let (r1, r2) = (dot(&k1, y), dot(&kp, y) + lambda);
             let det = a11 * a22 - a12 * a12;
-            let w = ((a11 * r2 - a12 * r1) / det).clamp(0.0, 1.0);
-            let w = if w.is_finite() { w } else { 1.0 };
+            // w in [0, 1]; a degenerate system keeps the prior whole.
+            let weight = |w: f64| Some(w.clamp(0.0, 1.0)).filter(|w| w.is_finite()).unwrap_or(1.0);
+            let w = weight((a11 * r2 - a12 * r1) / det);
             let c = (r1 - a12 * w) / a11;
-            let (c, w) = if c < min_constant {
-                let w = ((r2 - min_constant * a12) / a22).clamp(0.0, 1.0);
-                (min_constant, if w.is_finite() { w } else { 1.0 })
-            } else {
-                (c, w)
-            };
+            let (c, w) = if c < min_constant { (min_constant, weight((r2 - min_constant * a12) / a22)) } else { (c, w) };
             (c, w, 0.5 * lambda * (w - 1.0) * (w - 1.0))
         }
     }
