@@ -1116,5 +1116,9 @@ mod tests {
         assert!(err.to_string().contains("gp.seam_symmetric"), "{err}");
         let err = Config::from_toml_str("[training]\naugment = \"rotate\"\n", "test").unwrap_err();
         assert!(err.to_string().contains("rotate"), "{err}");
+        for bad in ["0.0", "1.5", "nan"] {
+            let err = Config::from_toml_str(&format!("[search]\nredundant_correlation = {bad}\n"), "test").unwrap_err();
+            assert!(err.to_string().contains("search.redundant_correlation"), "{bad}: {err}");
+        }
     }
 }
