@@ -20,7 +20,8 @@ pub fn run_windowed(options: ExplorerOptions) -> Result<(), ExplorerError> {
     };
     let mut app = crate::render::guard_adapter(|| {
         let mut app = App::new();
-        app.add_plugins(DefaultPlugins.set(WindowPlugin { primary_window: Some(window), ..default() }).disable::<bevy::log::LogPlugin>());
+        let plugins = crate::render::cpu_mesh_preprocessing(DefaultPlugins.build());
+        app.add_plugins(plugins.set(WindowPlugin { primary_window: Some(window), ..default() }).disable::<bevy::log::LogPlugin>());
         app
     })?;
     let record = options.record.clone();

@@ -95,7 +95,7 @@ pub type Captured = Arc<Mutex<Option<Image>>>;
 
 /// Builds the default plugins without a window, for rendering into images only.
 pub fn headless_plugins() -> bevy::app::PluginGroupBuilder {
-    DefaultPlugins
+    cpu_mesh_preprocessing(DefaultPlugins.build())
         .set(WindowPlugin { primary_window: None, exit_condition: ExitCondition::DontExit, ..default() })
         .set(RenderPlugin { synchronous_pipeline_compilation: true, ..default() })
         .disable::<WinitPlugin>()
@@ -103,6 +103,33 @@ pub fn headless_plugins() -> bevy::app::PluginGroupBuilder {
         // Batch work: Ctrl+C ends the process at once, and a second renderer in one process
         // (`priors --evaluate`, the tests) would only warn that the handler is taken.
         .disable::<bevy::app::TerminalCtrlCHandlerPlugin>()
+}
+
+/// Mesh uniforms built on the CPU, in every app that renders (offscreen or in a window).
+/// bevy's default builds them in a compute pass per view and frame; on a software rasteriser
+/// (lavapipe) that pass costs more than the few dozen meshes it serves (the explorer: about
+/// 22 → 24 fps, docs/explorer.md), and the pixels are the same (the context images'
+/// byte-identity tests).
+pub fn cpu_mesh_preprocessing(plugins: bevy::app::PluginGroupBuilder) -> bevy::app::PluginGroupBuilder {
+    plugins.set(bevy::pbr::PbrPlugin { use_gpu_instance_buffer_builder: false, ..default() }).add(CpuPreprocessingPlugin)
+}
+
+/// Tells the render app that GPU preprocessing is off, so that its render phases batch for
+/// the CPU-built mesh uniforms (`PbrPlugin`'s switch alone leaves them expecting GPU-built ones,
+/// and then nothing is drawn). bevy measures the device's support at `RenderStartup`; this
+/// runs after it.
+struct CpuPreprocessingPlugin;
+
+impl Plugin for CpuPreprocessingPlugin {
+    fn build(&self, app: &mut App) {
+        use bevy::render::batching::gpu_preprocessing::{GpuPreprocessingMode, GpuPreprocessingSupport};
+        fn cpu_only(mut support: ResMut<GpuPreprocessingSupport>) {
+            support.max_supported_mode = GpuPreprocessingMode::None;
+        }
+        if let Some(render_app) = app.get_sub_app_mut(bevy::render::RenderApp) {
+            render_app.add_systems(bevy::render::RenderStartup, cpu_only.after(bevy::render::init_gpu_resource::<GpuPreprocessingSupport>));
+        }
+    }
 }
 
 thread_local! {
@@ -489,6 +516,31 @@ pub fn primitive_transform(p: &scene::Primitive) -> Transform {
 mod tests {
     use super::*;
     use bevy::render::render_resource::{Extent3d, TextureDimension};
+
+    /// Every renderer builds its mesh uniforms on the CPU (`cpu_mesh_preprocessing`), and its
+    /// render phases know it: with the GPU's path still announced they would draw nothing. (The
+    /// render world is inspected with pipelined rendering off, which keeps it in the app.)
+    #[test]
+    fn meshes_are_preprocessed_on_the_cpu_and_still_drawn() {
+        use bevy::render::batching::gpu_preprocessing::{GpuPreprocessingMode, GpuPreprocessingSupport};
+        let plugins = || headless_plugins().disable::<bevy::render::pipelined_rendering::PipelinedRenderingPlugin>();
+        let mut app = guard_adapter(|| {
+            let mut app = App::new();
+            app.add_plugins(plugins());
+            app
+        })
+        .expect("a GPU adapter (mesa-vulkan-drivers)");
+        finish_app(&mut app).expect("a render device");
+        app.update();
+        let support = app.sub_app(bevy::render::RenderApp).world().resource::<GpuPreprocessingSupport>();
+        assert!(support.max_supported_mode == GpuPreprocessingMode::None, "GPU preprocessing still announced");
+        let c = Config::default();
+        let mut renderer = ContextRenderer::new(&c).expect("a GPU adapter (mesa-vulkan-drivers)");
+        let m = Mechanism::from_seed(crate::mechanism::MechanismKind::Slider, 3, &c);
+        let img = renderer.render_context(&m).expect("a frame");
+        let red = scene::Role::SliderHandle.flat_rgb(&c);
+        assert!((0..img.height).any(|y| (0..img.width).any(|x| img.pixel(x, y) == red)), "the handle is drawn");
+    }
 
     #[test]
     fn captures_convert_to_rgb_and_a_capture_without_pixels_is_an_error() {
