@@ -107,9 +107,9 @@ pub fn headless_plugins() -> bevy::app::PluginGroupBuilder {
 
 /// Mesh uniforms built on the CPU, in every app that renders (offscreen or in a window).
 /// bevy's default builds them in a compute pass per view and frame; on a software rasteriser
-/// (lavapipe) that pass costs more than the few dozen meshes it serves (the explorer: about
-/// 22 → 24 fps, docs/explorer.md), and the pixels are the same (the context images'
-/// byte-identity tests).
+/// (lavapipe) that pass costs more than the few dozen meshes it serves (the explorer: a mean
+/// 20.4 → 21.6 fps, docs/explorer.md), and the pixels are the same (every style's context
+/// images compared byte for byte there).
 pub fn cpu_mesh_preprocessing(plugins: bevy::app::PluginGroupBuilder) -> bevy::app::PluginGroupBuilder {
     plugins.set(bevy::pbr::PbrPlugin { use_gpu_instance_buffer_builder: false, ..default() }).add(CpuPreprocessingPlugin)
 }
@@ -523,10 +523,9 @@ mod tests {
     #[test]
     fn meshes_are_preprocessed_on_the_cpu_and_still_drawn() {
         use bevy::render::batching::gpu_preprocessing::{GpuPreprocessingMode, GpuPreprocessingSupport};
-        let plugins = || headless_plugins().disable::<bevy::render::pipelined_rendering::PipelinedRenderingPlugin>();
         let mut app = guard_adapter(|| {
             let mut app = App::new();
-            app.add_plugins(plugins());
+            app.add_plugins(headless_plugins().disable::<bevy::render::pipelined_rendering::PipelinedRenderingPlugin>());
             app
         })
         .expect("a GPU adapter (mesa-vulkan-drivers)");
