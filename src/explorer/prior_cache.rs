@@ -91,20 +91,19 @@ pub fn prior_system(world: &mut World) {
         return;
     };
     let Some(img) = slot.lock().ok().and_then(|mut s| s.take()) else { return };
-    let full = match crate::render::rgba_to_rgb(img) {
-        Ok(full) => full,
+    // The context camera draws the network's crop alone (`render::Framing::Crop`).
+    let crop = match crate::render::rgba_to_rgb(img) {
+        Ok(crop) => crop,
         Err(e) => {
             world.resource_mut::<ExplorerState>().report(Fault::Capture(Arc::new(e)));
             return;
         }
     };
-    let cam = &config.camera;
-    if !crate::render::shows_board(&full, &config) {
+    if !crate::render::shows_board(&crop, &config) {
         // Rendered before the scene's assets were uploaded: capture again.
         world.resource_mut::<PriorCapture>().slot = None;
         return;
     }
-    let crop = full.crop(cam.crop_rows, cam.crop_cols);
     if let Some(path) = std::env::var_os("ARTICULATE_DUMP_CONTEXT")
         && let Err(e) = crop.save_png(std::path::Path::new(&path))
     {

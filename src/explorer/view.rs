@@ -187,8 +187,8 @@ pub fn draw_paths(state: Res<ExplorerState>, mut gizmos: Gizmos) {
 }
 
 /// The network's view: the busybox through the reference camera in the configured style (flat
-/// colours unless `[render]` says realistic), rendered into an
-/// image that the panel shows enlarged (render layer 1, invisible to the 3D view).
+/// colours unless `[render]` says realistic), its crop rendered into an image that the panel
+/// shows enlarged (render layer 1, invisible to the 3D view).
 #[derive(Resource)]
 pub struct ContextView {
     pub camera: Entity,
@@ -199,8 +199,10 @@ pub struct ContextView {
 pub fn setup_context_view(world: &mut World) {
     let config = world.resource::<ExplorerState>().config().clone();
     crate::render::insert_scene_assets(world, &config);
-    let target = crate::render::new_target_image(&mut world.resource_mut::<Assets<Image>>(), config.camera.width, config.camera.height);
-    let cam = crate::render::spawn_context_camera(world, &config, target.clone(), 0);
+    // The crop alone, drawn as the headless renderer draws it: the same bytes for the network.
+    let size = crate::render::Framing::Crop.size(&config.camera);
+    let target = crate::render::new_target_image(&mut world.resource_mut::<Assets<Image>>(), size.x, size.y);
+    let cam = crate::render::spawn_context_camera(world, &config, target.clone(), 0, crate::render::Framing::Crop);
     if let Some(mut c) = world.get_mut::<Camera>(cam) {
         c.order = -1;
     }

@@ -7,6 +7,7 @@
 //! exactly one palette colour. The realistic style (`[render] style = "realistic"`, `realistic`)
 //! draws the same geometry lit, shadowed and textured, its look (`look`) drawn from the seed.
 
+pub mod framing;
 pub mod look;
 pub mod realistic;
 pub mod scene;
@@ -26,6 +27,8 @@ use bevy::render::view::Msaa;
 use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured};
 use bevy::window::ExitCondition;
 use bevy::winit::WinitPlugin;
+pub use framing::Framing;
+use framing::FullFrameAspect;
 use scene::{Role, Shape, busybox_scene};
 use std::sync::{Arc, Mutex};
 
@@ -66,7 +69,7 @@ pub struct ContextRenderPlugin;
 
 impl Plugin for ContextRenderPlugin {
     fn build(&self, app: &mut App) {
-        app.add_plugins(MaterialPlugin::<FlatMaterial>::default());
+        app.add_plugins((MaterialPlugin::<FlatMaterial>::default(), framing::FramingPlugin));
         let mut shaders = app.world_mut().resource_mut::<Assets<Shader>>();
         insert_shader(&mut shaders, &FLAT_SHADER, include_str!("../../shaders/flat.wgsl"), "shaders/flat.wgsl");
     }
@@ -259,6 +262,7 @@ pub struct ContextRenderer {
     targets: Vec<Handle<Image>>,
     cameras: Vec<Entity>,
     config: Config,
+    framing: Framing,
     warmed_up: bool,
 }
 
@@ -302,23 +306,53 @@ impl ContextRenderer {
         insert_scene_assets(world, config);
         let mut targets = Vec::new();
         let mut cameras = Vec::new();
+        let size = Framing::Crop.size(cam);
         for slot in 0..Self::SLOTS {
-            let target = new_target_image(&mut world.resource_mut::<Assets<Image>>(), cam.width, cam.height);
-            cameras.push(spawn_context_camera(world, config, target.clone(), slot));
+            let target = new_target_image(&mut world.resource_mut::<Assets<Image>>(), size.x, size.y);
+            cameras.push(spawn_context_camera(world, config, target.clone(), slot, Framing::Crop));
             targets.push(target);
         }
-        Ok(ContextRenderer { app, targets, cameras, config: config.clone(), warmed_up: false })
+        Ok(ContextRenderer { app, targets, cameras, config: config.clone(), framing: Framing::Crop, warmed_up: false })
+    }
+
+    /// Points every slot's camera at new targets of `framing`'s size (a batch of the other
+    /// framing than the last one); the next batch warms up again.
+    fn reframe(&mut self, framing: Framing) {
+        if self.framing == framing {
+            return;
+        }
+        let cam = &self.config.camera;
+        let size = framing.size(cam);
+        let world = self.app.world_mut();
+        for (target, &camera) in self.targets.iter_mut().zip(&self.cameras) {
+            let new = new_target_image(&mut world.resource_mut::<Assets<Image>>(), size.x, size.y);
+            let old = std::mem::replace(target, new.clone());
+            world.resource_mut::<Assets<Image>>().remove(&old);
+            let Ok(mut e) = world.get_entity_mut(camera) else { continue };
+            e.insert(RenderTarget::Image(new.into()));
+            if let Some(mut c) = e.get_mut::<Camera>() {
+                c.sub_camera_view = Some(framing.sub_view(cam));
+            }
+        }
+        self.framing = framing;
+        self.warmed_up = false;
     }
 
     fn set_scene(&mut self, slot: usize, m: &Mechanism) {
         spawn_context_scene(self.app.world_mut(), m, &self.config, slot, self.cameras[slot]);
     }
 
-    /// Full 205 × 154 frames of many mechanisms, [`Self::SLOTS`] per rendered frame.
+    /// Full 205 × 154 frames of many mechanisms.
+    pub fn render_full_batch(&mut self, mechanisms: &[Mechanism]) -> Result<Vec<RgbImage>, RenderError> {
+        self.render_batch(mechanisms, Framing::Full)
+    }
+
+    /// Frames of many mechanisms in `framing`, [`Self::SLOTS`] per rendered frame.
     ///
     /// Pipelined: a chunk's scene is extracted by the update that renders it, so the next
     /// chunk is set up right after while the previous readbacks are still in flight.
-    pub fn render_full_batch(&mut self, mechanisms: &[Mechanism]) -> Result<Vec<RgbImage>, RenderError> {
+    fn render_batch(&mut self, mechanisms: &[Mechanism], framing: Framing) -> Result<Vec<RgbImage>, RenderError> {
+        self.reframe(framing);
         self.warm_up(mechanisms.first())?;
         let mut slots: Vec<Captured> = Vec::with_capacity(mechanisms.len());
         for chunk in mechanisms.chunks(Self::SLOTS) {
@@ -377,10 +411,9 @@ impl ContextRenderer {
         Err(RenderError::NoFrame { updates: 20 })
     }
 
-    /// Context images (the network input) of many mechanisms.
+    /// Context images (the network input) of many mechanisms: the crop alone is drawn.
     pub fn render_context_batch(&mut self, mechanisms: &[Mechanism]) -> Result<Vec<RgbImage>, RenderError> {
-        let (rows, cols) = (self.config.camera.crop_rows, self.config.camera.crop_cols);
-        Ok(self.render_full_batch(mechanisms)?.iter().map(|f| f.crop(rows, cols)).collect())
+        self.render_batch(mechanisms, Framing::Crop)
     }
 
     /// The full 205 × 154 frame.
@@ -426,7 +459,7 @@ pub fn insert_context_assets(world: &mut World, config: &Config) {
 }
 
 /// The reference camera rendering render layer `slot + 1` into `target`.
-pub fn spawn_context_camera(world: &mut World, config: &Config, target: Handle<Image>, slot: usize) -> Entity {
+pub fn spawn_context_camera(world: &mut World, config: &Config, target: Handle<Image>, slot: usize, framing: Framing) -> Entity {
     let cam = &config.camera;
     let eye = Vec3::from_array(cam.eye.map(|v| v as f32));
     let look = Vec3::from_array(cam.target.map(|v| v as f32));
@@ -436,11 +469,7 @@ pub fn spawn_context_camera(world: &mut World, config: &Config, target: Handle<I
             Camera {
                 clear_color: ClearColorConfig::Custom(Color::srgb_u8(SKY[0], SKY[1], SKY[2])),
                 // A sub-pixel shift of the whole view reproduces the reference's pixel sampling.
-                sub_camera_view: Some(bevy::camera::SubCameraView {
-                    full_size: UVec2::new(cam.width, cam.height),
-                    offset: Vec2::new(cam.sample_offset_px[0] as f32, cam.sample_offset_px[1] as f32),
-                    size: UVec2::new(cam.width, cam.height),
-                }),
+                sub_camera_view: Some(framing.sub_view(cam)),
                 order: slot as isize,
                 ..default()
             },
@@ -454,6 +483,7 @@ pub fn spawn_context_camera(world: &mut World, config: &Config, target: Handle<I
             }),
             Transform::from_translation(eye).looking_at(look, Vec3::Z),
             RenderLayers::layer(slot + 1),
+            FullFrameAspect(cam.width as f32 / cam.height as f32),
             // GPU-driven indirect drawing adds compute passes per view, which dominate
             // small frames on a software rasteriser.
             bevy::render::view::NoIndirectDrawing,
@@ -539,6 +569,32 @@ mod tests {
         let img = renderer.render_context(&m).expect("a frame");
         let red = scene::Role::SliderHandle.flat_rgb(&c);
         assert!((0..img.height).any(|y| (0..img.width).any(|x| img.pixel(x, y) == red)), "the handle is drawn");
+    }
+
+    /// Context images are drawn as the crop alone (`Framing::Crop`). In the reference style they
+    /// are the full frames' crops byte for byte; in the realistic style the narrower projection
+    /// moves a few edge samples by float rounding (at most 0.1 % of the pixels: the shadows'
+    /// cascade is the full frame's). Switching framing and back gives the same images.
+    #[test]
+    fn context_images_are_the_full_frames_cropped() {
+        use crate::mechanism::MechanismKind::{Door, Slider};
+        let mut randomised = Config::default();
+        randomised.render.style = RenderStyle::Realistic;
+        randomised.render.randomise = Some(crate::config::Randomise::default());
+        for (c, most_differing) in [(Config::default(), 0), (randomised, 14)] {
+            // Ten mechanisms: a full chunk of slots and a part of one.
+            let mechs: Vec<Mechanism> = (0..5).flat_map(|s| [Slider, Door].map(|k| Mechanism::from_seed(k, s, &c))).collect();
+            let mut renderer = ContextRenderer::new(&c).expect("a GPU adapter (mesa-vulkan-drivers)");
+            let crops = renderer.render_context_batch(&mechs).expect("context images");
+            let full = renderer.render_full_batch(&mechs).expect("full frames");
+            assert_eq!(renderer.render_context_batch(&mechs).expect("context images"), crops, "{}", c.render.label());
+            for (k, (crop, frame)) in crops.iter().zip(&full).enumerate() {
+                let want = frame.crop(c.camera.crop_rows, c.camera.crop_cols);
+                assert_eq!((crop.width, crop.height, frame.width), (want.width, want.height, c.camera.width));
+                let differing = crop.data.chunks_exact(3).zip(want.data.chunks_exact(3)).filter(|(a, b)| a != b).count();
+                assert!(differing <= most_differing, "{} image {k}: {differing} pixels differ", c.render.label());
+            }
+        }
     }
 
     #[test]

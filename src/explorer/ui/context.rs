@@ -68,13 +68,9 @@ pub fn what_the_network_sees(
 /// The context image the network encodes, with its keypoints and the prior's top actions.
 fn context_image(ui: &mut egui::Ui, state: &ExplorerState, context_tex: egui::TextureId, scale: f32) {
     let cam = state.config().camera.clone();
-    let (w, h) = (cam.width as f32, cam.height as f32);
-    let uv = egui::Rect::from_min_max(
-        egui::pos2(cam.crop_cols[0] as f32 / w, cam.crop_rows[0] as f32 / h),
-        egui::pos2(cam.crop_cols[1] as f32 / w, cam.crop_rows[1] as f32 / h),
-    );
+    // The texture is the crop itself (`render::Framing::Crop`).
     let size = egui::vec2(scale * (cam.crop_cols[1] - cam.crop_cols[0]) as f32, scale * (cam.crop_rows[1] - cam.crop_rows[0]) as f32);
-    let resp = ui.add(egui::Image::new(egui::load::SizedTexture::new(context_tex, size)).uv(uv));
+    let resp = ui.add(egui::Image::new(egui::load::SizedTexture::new(context_tex, size)));
     // Spatial-softmax keypoints: (x, y) in [−1, 1] over the encoder's input, which drops the
     // crop's first row and column.
     if let Some(p) = &state.prior() {
