@@ -596,6 +596,44 @@ fn headless_explorer_writes_screenshots_of_the_whole_ui() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The realistic 3D view (`--realistic`) is drawn with its own cheap lit material
+/// (`shaders/lit.wgsl`, bevy's shadow and light bindings): a shader that failed to build would
+/// leave the view the clear colour. Textured, lit and shadowed, it shows many colours.
+#[test]
+fn headless_explorer_draws_the_realistic_view() {
+    let dir = std::env::temp_dir().join(format!("articulate-explorer-realistic-{}", std::process::id()));
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_articulate"))
+        .args([
+            "explore",
+            "--headless",
+            "--realistic",
+            "--steps",
+            "1",
+            "--domain",
+            "door",
+            "--seed",
+            "4",
+            "--agent",
+            "gp-ucb",
+            "--screenshots",
+        ])
+        .arg(&dir)
+        .output()
+        .expect("run the explorer");
+    assert!(out.status.success(), "explorer failed: {}", String::from_utf8_lossy(&out.stderr));
+    let shot =
+        std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok().map(|e| e.path())).find(|p| p.extension().is_some_and(|e| e == "png"));
+    let img = image::open(shot.expect("a screenshot")).unwrap().to_rgb8();
+    let mut colours = std::collections::HashSet::new();
+    for y in 100..700 {
+        for x in 320..840 {
+            colours.insert(img.get_pixel(x, y).0);
+        }
+    }
+    assert!(colours.len() > 1000, "the realistic 3D view shows {} colours", colours.len());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// The explorer drives the same episode as `evaluate`: its session.json outcome is evaluate's
 /// per-mechanism entry, for agents with and without the shipped priors.
 #[test]

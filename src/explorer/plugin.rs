@@ -98,6 +98,7 @@ struct ScenePlugin;
 impl Plugin for ScenePlugin {
     fn build(&self, app: &mut App) {
         app.add_plugins(MaterialPlugin::<view::ShadedMaterial>::default())
+            .add_plugins(MaterialPlugin::<super::realistic_view::LitMaterial>::default())
             .add_plugins(crate::render::ContextRenderPlugin)
             .add_systems(
                 Update,

@@ -47,6 +47,8 @@ pub fn setup_view(
     mut shaders: ResMut<Assets<Shader>>,
 ) {
     crate::render::insert_shader(&mut shaders, &SHADED_SHADER, include_str!("../../shaders/shaded.wgsl"), "shaders/shaded.wgsl");
+    let lit = &super::realistic_view::LIT_SHADER;
+    crate::render::insert_shader(&mut shaders, lit, include_str!("../../shaders/lit.wgsl"), "shaders/lit.wgsl");
     let cube = meshes.add(Cuboid::new(1.0, 1.0, 1.0));
     let cylinder = meshes.add(Cylinder::new(1.0, 1.0));
     // Floor (the reference style's; the realistic style brings its own).
@@ -69,7 +71,7 @@ pub fn rebuild_scene(
     mut state: ResMut<ExplorerState>,
     assets: Res<ViewAssets>,
     mut materials: ResMut<Assets<ShadedMaterial>>,
-    (mut lit, mut images): (ResMut<Assets<StandardMaterial>>, ResMut<Assets<Image>>),
+    (mut lit, mut images): (ResMut<Assets<super::realistic_view::LitMaterial>>, ResMut<Assets<Image>>),
     old: Query<Entity, With<MechanismEntity>>,
     mut floor: Query<&mut Visibility, With<ReferenceFloor>>,
 ) {

@@ -133,8 +133,12 @@ fn surface_material(world: &mut World, s: &Surface, n: u32, made: &mut Made) -> 
 /// The surface as bevy's standard material: its `n × n` procedural texture (added to `images`)
 /// and its finish's roughness and metalness.
 pub fn textured_material(s: &Surface, n: u32, images: &mut Assets<Image>) -> StandardMaterial {
-    let size = Extent3d { width: n, height: n, depth_or_array_layers: 1 };
-    let image = Image::new(size, TextureDimension::D2, texture_rgba(s, n), TextureFormat::Rgba8UnormSrgb, RenderAssetUsages::RENDER_WORLD);
     let (roughness, metallic) = s.finish.pbr();
-    StandardMaterial { base_color_texture: Some(images.add(image)), perceptual_roughness: roughness, metallic, ..default() }
+    StandardMaterial { base_color_texture: Some(surface_texture(s, n, images)), perceptual_roughness: roughness, metallic, ..default() }
+}
+
+/// The surface's `n × n` procedural texture, added to `images`.
+pub fn surface_texture(s: &Surface, n: u32, images: &mut Assets<Image>) -> Handle<Image> {
+    let size = Extent3d { width: n, height: n, depth_or_array_layers: 1 };
+    images.add(Image::new(size, TextureDimension::D2, texture_rgba(s, n), TextureFormat::Rgba8UnormSrgb, RenderAssetUsages::RENDER_WORLD))
 }
