@@ -40,7 +40,8 @@ fn key_shadow(position: vec3<f32>, n: vec3<f32>, view_z: f32) -> f32 {
 fn fragment(in: VertexOutput) -> @location(0) vec4<f32> {
     let base = textureSample(base_texture, base_sampler, in.uv).rgb;
     let metallic = finish.y;
-    let a = clamp(finish.x, 0.089, 1.0) * clamp(finish.x, 0.089, 1.0);
+    let roughness = clamp(finish.x, 0.089, 1.0);
+    let a = roughness * roughness;
     let n = normalize(in.world_normal);
     let v = normalize(view.world_position - in.world_position.xyz);
     let f0 = mix(vec3<f32>(0.04), base, metallic);

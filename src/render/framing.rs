@@ -11,7 +11,7 @@ use bevy::prelude::*;
 /// The part of the frame a context camera renders.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Framing {
-    /// The whole frame (`render --full`, the explorer's panel).
+    /// The whole frame (`render --full`, the spec's pinhole tests).
     Full,
     /// The network's crop only: its pixels are the full frame's cropped.
     Crop,
@@ -37,13 +37,6 @@ impl Framing {
     }
 }
 
-/// The full frame's aspect ratio, kept on a context camera's projection. bevy sets a
-/// projection's aspect from the rendered image's size; with a cropped image that would change
-/// the directional light's shadow cascade (fitted to the projection's frustum) and so the
-/// shadows' texels. The sub-view's pixels do not depend on it.
-#[derive(Component, Clone, Copy)]
-pub struct FullFrameAspect(pub f32);
-
 /// Registers [`keep_full_frame_aspect`] between bevy's camera update and its cascade fit.
 pub struct FramingPlugin;
 
@@ -59,14 +52,19 @@ impl Plugin for FramingPlugin {
     }
 }
 
-/// Puts the full frame's aspect back where bevy's camera update replaced it.
-fn keep_full_frame_aspect(mut cameras: Query<(&FullFrameAspect, &mut Projection)>) {
-    for (aspect, mut projection) in &mut cameras {
+/// Gives a camera with a sub-view its full view's aspect ratio back. bevy sets a projection's
+/// aspect from the rendered image's size; with a cropped image that would change the
+/// directional light's shadow cascade (fitted to the projection's frustum) and so the shadows'
+/// texels. The sub-view's pixels do not depend on it.
+fn keep_full_frame_aspect(mut cameras: Query<(&Camera, &mut Projection)>) {
+    for (camera, mut projection) in &mut cameras {
+        let Some(sub) = &camera.sub_camera_view else { continue };
+        let aspect = sub.full_size.x as f32 / sub.full_size.y as f32;
         if let Projection::Perspective(p) = projection.as_ref()
-            && p.aspect_ratio != aspect.0
+            && p.aspect_ratio != aspect
             && let Projection::Perspective(p) = projection.as_mut()
         {
-            p.aspect_ratio = aspect.0;
+            p.aspect_ratio = aspect;
         }
     }
 }

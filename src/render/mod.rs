@@ -28,7 +28,6 @@ use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured};
 use bevy::window::ExitCondition;
 use bevy::winit::WinitPlugin;
 pub use framing::Framing;
-use framing::FullFrameAspect;
 use scene::{Role, Shape, busybox_scene};
 use std::sync::{Arc, Mutex};
 
@@ -483,7 +482,6 @@ pub fn spawn_context_camera(world: &mut World, config: &Config, target: Handle<I
             }),
             Transform::from_translation(eye).looking_at(look, Vec3::Z),
             RenderLayers::layer(slot + 1),
-            FullFrameAspect(cam.width as f32 / cam.height as f32),
             // GPU-driven indirect drawing adds compute passes per view, which dominate
             // small frames on a software rasteriser.
             bevy::render::view::NoIndirectDrawing,
