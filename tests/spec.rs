@@ -863,6 +863,42 @@ fn a_run_resumed_with_a_larger_l_collects_the_mechanisms_it_lacks() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `[agent.KIND]` (an agent at its own validated setting): the fitted GP's β reaches its
+/// sessions — its unit equals `evaluate` under that β and differs from the default's — and
+/// the other baseline keeps the experiment's config.
+#[test]
+fn an_agents_own_keys_reach_its_sessions_alone() {
+    use articulate::agent::AgentKind;
+    use articulate::experiment::{EvaluateSpec, evaluate};
+    let dir = std::env::temp_dir().join(format!("articulate-agent-keys-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let ci = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/ci.toml")).unwrap();
+    let file = dir.join("agent-keys.toml");
+    let extra = "models = 1\nagents = []\nbaselines = [\"gp-ucb\", \"gp-ucb-fitted\"]\n";
+    std::fs::write(&file, format!("{}\n[agent.gp-ucb-fitted.gp]\nbeta = 8.0\n", ci.replace("models = 1\n", extra))).unwrap();
+    let out = dir.join("run");
+    let o = experiment_command(&file, &out).output().unwrap();
+    assert!(o.status.success(), "experiment failed: {}", String::from_utf8_lossy(&o.stderr));
+    let unit = |agent: &str| -> serde_json::Value {
+        let text = std::fs::read_to_string(out.join("units").join(format!("slider-baseline-{agent}.json"))).unwrap();
+        serde_json::from_str::<serde_json::Value>(&text).unwrap()["outcomes"].clone()
+    };
+    let mut config = Config::default();
+    config.training.epochs = 2;
+    config.protocol.cpp_t_steps = 2;
+    let direct = |agent: AgentKind, beta: f64| {
+        let mut c = config.clone();
+        c.gp.beta = beta;
+        let spec = EvaluateSpec { domain: MechanismKind::Slider, agent, seed_start: 1_000_000, count: 3, t: None, prior: None };
+        serde_json::to_value(evaluate(&spec, &c, None, &|_| {}).unwrap()).unwrap()
+    };
+    assert_eq!(unit("gp-ucb-fitted"), direct(AgentKind::GpUcbFitted, 8.0));
+    assert_ne!(unit("gp-ucb-fitted"), direct(AgentKind::GpUcbFitted, 2.0), "β = 8 explores otherwise");
+    assert_eq!(unit("gp-ucb"), direct(AgentKind::GpUcb, 2.0), "an agent without a table runs the experiment's config");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// A warm-start chain with a per-domain recipe (paper-plus.toml's machinery, tiny): each L's
 /// checkpoint records the previous L's as its start (the smallest none), the door models train
 /// on both passes of their data with their own training keys, the slider models without them.

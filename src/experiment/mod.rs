@@ -390,6 +390,7 @@ pub fn collect(
     Ok(done)
 }
 
+pub mod agent_recipe;
 pub mod continual;
 pub mod diagnose;
 pub mod domain_recipe;

@@ -19,6 +19,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 use super::ExperimentError;
+use super::agent_recipe::{self, AgentRecipes};
 use super::domain_recipe::DomainRecipe;
 pub use super::run_folder::Shard;
 use super::run_folder::{EvaluationSet, Mode, Renders, RunFolder, phase_summary, timing_totals, write_unit};
@@ -95,6 +96,11 @@ pub struct ExperimentConfig {
     /// `[door]`: the doors' own strategies and training keys.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub door: Option<DomainRecipe>,
+    /// Named option (unset: every agent runs `config`): `[agent.KIND.gp]` / `[agent.KIND.search]`,
+    /// an agent's own keys on top of `config` — each method at the setting chosen for it on
+    /// validation seeds (see `agent_recipe`).
+    #[serde(default, skip_serializing_if = "AgentRecipes::is_empty")]
+    pub agent: AgentRecipes,
 }
 
 impl ExperimentConfig {
@@ -117,6 +123,7 @@ impl ExperimentConfig {
                 why: "pretrained-gp learns its mean and kernel from each model's training data: list it in `agents`, not `baselines`",
             });
         }
+        agent_recipe::validate(&c.config, &c.agent).map_err(|why| ExperimentError::Recipe { path: shown.clone(), why })?;
         for &domain in &c.domains {
             if let Some(r) = c.recipe(domain) {
                 r.config(&c.config, domain).map_err(|why| ExperimentError::Recipe { path: shown.clone(), why })?;
@@ -151,6 +158,11 @@ impl ExperimentConfig {
     /// The config `domain`'s models train with: the experiment's, with `[domain.training]` on top.
     pub fn config_for(&self, domain: MechanismKind) -> Result<Config, ExperimentError> {
         super::domain_recipe::domain_config(&self.config, self.recipe(domain), domain, &self.name)
+    }
+
+    /// The config `agent` is evaluated under: the experiment's, with `[agent.KIND]` on top.
+    pub fn agent_config(&self, agent: AgentKind) -> Result<Config, ExperimentError> {
+        agent_recipe::agent_config(&self.config, &self.agent, agent).map_err(|why| ExperimentError::Recipe { path: self.name.clone(), why })
     }
 
     pub fn out_dir(&self) -> PathBuf {
@@ -304,7 +316,7 @@ impl Runner<'_> {
         let unit = run.cached(&self.layout.baseline_unit(domain, agent), || {
             let t0 = std::time::Instant::now();
             let spec = EvaluateSpec { domain, agent, seed_start: exp.eval_seed_start, count: exp.n, t: None, prior: None };
-            let outcomes = evaluate(&spec, &exp.config, None, &|_| {})?;
+            let outcomes = evaluate(&spec, &exp.agent_config(agent)?, None, &|_| {})?;
             let seconds = t0.elapsed().as_secs_f64();
             run.note_time("evaluate-baselines", &format!("{domain}-{}", agent.name()), None, seconds, None)?;
             Ok(Unit { domain, agent, strategy: None, model: None, l: None, outcomes, seconds, shared_session: false })
@@ -362,7 +374,7 @@ impl Runner<'_> {
                         t: Some(exp.config.protocol.cpp_t_steps),
                         prior: None,
                     };
-                    let outcomes = evaluate(&spec, &exp.config, None, &|_| {})?;
+                    let outcomes = evaluate(&spec, &exp.agent_config(agent)?, None, &|_| {})?;
                     let (strategy, model, l) = (Some(strategy), Some(model), Some(l));
                     Ok(Unit { domain, agent, strategy, model, l, outcomes, seconds: t0.elapsed().as_secs_f64(), shared_session: false })
                 })?;
@@ -440,7 +452,8 @@ impl Runner<'_> {
         let priors = super::image_priors(&prior, domain, &images, config)?;
         let in_family = |a: AgentKind| matches!(a, AgentKind::Cpp | AgentKind::NnOnly | AgentKind::CppT);
         let shared = if family.iter().any(|&a| in_family(a)) {
-            super::evaluate_cpp_family(domain, exp.eval_seed_start, exp.n, config.protocol.cpp_t_steps, config, &priors)?
+            let cpp = exp.agent_config(AgentKind::Cpp)?;
+            super::evaluate_cpp_family(domain, exp.eval_seed_start, exp.n, config.protocol.cpp_t_steps, &cpp, &priors)?
         } else {
             vec![]
         };
@@ -458,7 +471,7 @@ impl Runner<'_> {
             } else {
                 let t1 = std::time::Instant::now();
                 let spec = EvaluateSpec { domain, agent, seed_start: exp.eval_seed_start, count: exp.n, t: None, prior: None };
-                (evaluate(&spec, config, Some(&priors), &|_| {})?, t1.elapsed().as_secs_f64())
+                (evaluate(&spec, &exp.agent_config(agent)?, Some(&priors), &|_| {})?, t1.elapsed().as_secs_f64())
             };
             let unit = Unit {
                 domain,
@@ -495,7 +508,7 @@ impl Runner<'_> {
         let priors = super::image_priors(&prior, domain, &images, config)?;
         let agent = AgentKind::PretrainedGp;
         let spec = EvaluateSpec { domain, agent, seed_start: exp.eval_seed_start, count: exp.n, t: None, prior: None };
-        let outcomes = evaluate(&spec, config, Some(&priors), &|_| {})?;
+        let outcomes = evaluate(&spec, &exp.agent_config(agent)?, Some(&priors), &|_| {})?;
         let seconds = t0.elapsed().as_secs_f64();
         self.layout.run.note_time("evaluate-prior-agents", tag, Some(l), seconds, Some(images.len()))?;
         let (strategy, model, l) = (Some(strategy), Some(model), Some(l));
