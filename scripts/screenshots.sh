@@ -33,6 +33,10 @@ shot explorer-realistic-slider --steps 2 --realistic --domain slider --seed 1000
     --prior assets/priors/realistic-L100/slider.safetensors
 shot explorer-gripper-door --steps 3 --domain door --seed 1000002 --agent cpp \
     --prior assets/priors/realistic-L100/door.safetensors
+# search.redundant_correlation (the wrong-prior recipe): the acquisition map greys what
+# exploration passes over, so its brightest free point is the agent's next try.
+shot explorer-passed-over --config experiments/recipes/wrong-prior-guards.toml --steps 6 --domain door \
+    --seed 1000003 --agent cpp-fitted --prior assets/priors/faithful-L100/door.safetensors
 "$bin" explore --headless --steps 100 --every 0 --domain door --seed 1000003 --agent cpp \
     --prior assets/priors/paper-plus-L100/door.safetensors --screenshots "$tmp/gif" --gif screenshots/cpp-door-session.gif \
     > "$tmp/gif.log" 2>&1 || { cat "$tmp/gif.log"; exit 1; }

@@ -70,6 +70,10 @@ fn fragment(in: VertexOutput) -> @location(0) vec4<f32> {
         wrap = true;
     }
     let v = bilinear(col, row, size, wrap);
+    if v < -5e29 {
+        // The acquisition where the agent passes over redundant tries (heatmap.rs PASSED_OVER).
+        return vec4<f32>(srgb_to_linear(vec3<f32>(0.32, 0.32, 0.34)), 1.0);
+    }
     let t = clamp((v - params.x) / max(params.y - params.x, 1e-12), 0.0, 1.0);
     var rgb: vec3<f32>;
     if params.w < 0.5 {

@@ -8,7 +8,7 @@
 
 use crate::action::{Action, Motion, PolicyType};
 use crate::config::ActionBounds;
-use crate::gp::{Acquisition, Gp, GridValues, PriorMean};
+use crate::gp::{Acquisition, Gp, GridValues, PriorMean, passed_over};
 use bevy::asset::{RenderAssetUsages, uuid_handle};
 use bevy::camera::visibility::RenderLayers;
 use bevy::camera::{RenderTarget, ScalingMode};
@@ -24,6 +24,10 @@ pub const HEATMAP_SHADER: Handle<Shader> = uuid_handle!("7b0b1c52-0f4e-4e3c-9a55
 /// Angles × radii of the grid (§10.6: 40 × 20).
 pub const ANGLES: usize = 40;
 pub const RADII: usize = 20;
+/// The acquisition map's value where the agent's exploration passes over a redundant try
+/// (`search.redundant_correlation`): the shader draws it grey. Far below any real value, so a
+/// bilinear mix with it stays below `PASSED_OVER / 2` (the shader's test).
+pub const PASSED_OVER: f32 = -1e30;
 /// Pixel size of one heatmap in the shared image.
 pub const TILE: u32 = 256;
 const LAYER: usize = 20;
@@ -215,15 +219,20 @@ pub struct HeatmapValues {
 /// Computes the grids (call off the render thread): the network, the agent's posterior mean
 /// (its own prior mean + residual), σ and the acquisition it maximises.
 pub fn compute(job: &HeatmapJob) -> HeatmapValues {
-    let HeatmapJob { gp, network, prior, slice, bounds, acq, r_star } = job;
+    let HeatmapJob { gp, network, prior, slice, bounds, acq, r_star, redundant_correlation } = job;
     let xs = slice.points(bounds);
     // πBO's guide is the network (read only when `acq.guided`).
     let g = GridValues::evaluate_guided(gp, prior.as_ref(), network.as_ref(), &xs, *acq);
     let mut net = vec![0.0; xs.len() / gp.dim()];
     network.mean_batch(&xs, gp.dim(), &mut net);
     let to32 = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<_>>();
-    let maps = [to32(&net), to32(&g.mean), to32(&g.std), to32(&g.ucb)];
-    let span = |v: &[f32]| v.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+    let mut maps = [to32(&net), to32(&g.mean), to32(&g.std), to32(&g.ucb)];
+    let skipped = passed_over(gp, *acq, *redundant_correlation, &xs);
+    for (v, _) in maps[3].iter_mut().zip(&skipped).filter(|(_, s)| **s) {
+        *v = PASSED_OVER;
+    }
+    let real = |v: &&f32| **v > PASSED_OVER;
+    let span = |v: &[f32]| v.iter().filter(real).fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
     // Motion maps share the reference's scale 0..r*; σ and UCB use their own range.
     let motion = (0.0, *r_star as f32);
     let (s, u) = (span(&maps[2]), span(&maps[3]));
@@ -234,7 +243,7 @@ pub fn compute(job: &HeatmapJob) -> HeatmapValues {
     let ranges = [motion, motion, s, u];
     let clipped = std::array::from_fn(|m| {
         let (lo, hi) = ranges[m];
-        maps[m].iter().fold((false, false), |(b, a), &v| (b || v < lo - 1e-6, a || v > hi + 1e-6))
+        maps[m].iter().filter(real).fold((false, false), |(b, a), &v| (b || v < lo - 1e-6, a || v > hi + 1e-6))
     });
     HeatmapValues { ranges, clipped, maps }
 }
@@ -359,6 +368,8 @@ pub struct HeatmapJob {
     pub bounds: ActionBounds,
     pub acq: Acquisition,
     pub r_star: f64,
+    /// `search.redundant_correlation`: the tries the agent passes over, greyed in the UCB map.
+    pub redundant_correlation: f64,
 }
 
 pub fn spawn_job(job: HeatmapJob) -> bevy::tasks::Task<HeatmapValues> {
@@ -423,5 +434,39 @@ mod tests {
             let err = angle_between(map_angle(&door, &a, b), on_screen(to_hinge));
             assert!(err < 0.25, "door pitch {pitch}: map and screen differ by {err:.2} rad");
         }
+    }
+
+    /// With `search.redundant_correlation` the UCB map greys what the agent passes over — the
+    /// grid points correlated with a try beyond the limit, nothing else — and the colour range
+    /// is the other points'; the option off, or the best estimate's map, greys nothing.
+    #[test]
+    fn the_ucb_map_greys_the_tries_the_agent_passes_over() {
+        use crate::gp::{Kernel, ZeroPrior};
+        let c = Config::default();
+        let mut gp = Gp::new(Kernel::for_policy(PolicyType::Prismatic, &c.gp));
+        gp.add(&[-2.0, 0.15], 0.01).unwrap();
+        let slice = Slice::default_for(crate::mechanism::MechanismKind::Slider, &c);
+        let job = |acq: Acquisition, limit: f64| HeatmapJob {
+            gp: gp.clone(),
+            network: Arc::new(ZeroPrior),
+            prior: Arc::new(ZeroPrior),
+            slice,
+            bounds: c.actions.clone(),
+            acq,
+            r_star: 0.3,
+            redundant_correlation: limit,
+        };
+        let xs = slice.points(&c.actions);
+        let values = compute(&job(Acquisition::ucb(&c), 0.5));
+        let greyed: Vec<bool> = values.maps[3].iter().map(|&v| v == PASSED_OVER).collect();
+        let expected: Vec<bool> = xs.chunks(2).map(|x| gp.kernel().k(x, gp.point(0)) > 0.5 * gp.kernel().signal_variance).collect();
+        assert_eq!(greyed, expected);
+        assert!(greyed.iter().any(|&g| g) && !greyed.iter().all(|&g| g), "some of the grid, not all");
+        let (lo, hi) = values.ranges[3];
+        assert!(lo.is_finite() && hi.is_finite() && lo > -1.0, "the range ignores the greyed points: {lo} {hi}");
+        assert!(values.maps[..3].iter().flatten().all(|&v| v > PASSED_OVER), "only the acquisition map");
+        let off = compute(&job(Acquisition::ucb(&c), 1.0));
+        let test = compute(&job(Acquisition::best_estimate(&c), 0.5));
+        assert!(off.maps[3].iter().chain(&test.maps[3]).all(|&v| v > PASSED_OVER));
     }
 }

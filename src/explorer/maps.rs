@@ -48,6 +48,7 @@ pub fn heatmap_system(world: &mut World) {
             bounds: s.config().actions.clone(),
             acq: view.acquisition,
             r_star: s.mechanism().max_net_motion(s.config()),
+            redundant_correlation: s.config().search.redundant_correlation,
         }
     };
     let t0 = std::time::Instant::now();

@@ -13,7 +13,7 @@ mod search;
 pub use lbfgs::{Bounds, LbfgsOptions, LbfgsResult, minimize_box};
 pub use prior_weight::{ScaledPrior, fit_prior_weight};
 pub use search::{
-    Acquisition, CandidateSet, Decision, GridValues, Guided, SearchOptions, acquisition_with_gradient, decide, decide_guided,
+    Acquisition, CandidateSet, Decision, GridValues, Guided, SearchOptions, acquisition_with_gradient, decide, decide_guided, passed_over,
 };
 
 use crate::action::PolicyType;

@@ -294,7 +294,7 @@ pub fn decide_guided(
     };
     let mut chosen = pick(&|_| true).expect("at least one candidate");
     let limit = opts.redundant_correlation;
-    if limit < 1.0 && (acq.beta > 0.0 || acq.guided.is_some()) && redundant(gp, &chosen.1, limit) {
+    if passes_over_redundant(acq, limit) && redundant(gp, &chosen.1, limit) {
         // A deterministic simulator answers a try close to an earlier one with what the GP
         // already knows: the best refined action that is not, else the best coarse candidate.
         let fresh = |x: &[f64]| !redundant(gp, x, limit);
@@ -307,6 +307,20 @@ pub fn decide_guided(
     debug_assert_eq!(x.len(), dim);
     let pred = gp.predict(&x);
     Decision { prior: prior.mean(&x), mean: pred.mean, std: pred.std(acq.include_noise), acquisition: value, start, x }
+}
+
+/// Whether a decision under `acq` passes over redundant tries: exploration steps only (a best
+/// estimate may repeat a try), and only with the option on (`limit` < 1).
+fn passes_over_redundant(acq: Acquisition, limit: f64) -> bool {
+    limit < 1.0 && (acq.beta > 0.0 || acq.guided.is_some())
+}
+
+/// Which of the points `xs` (row-major, `gp.dim()` wide) a decision under `acq` passes over
+/// (`search.redundant_correlation` = `limit`): the explorer greys them in its acquisition map,
+/// whose argmax is otherwise not the agent's next try. All false when the option is off.
+pub fn passed_over(gp: &Gp, acq: Acquisition, limit: f64, xs: &[f64]) -> Vec<bool> {
+    let on = passes_over_redundant(acq, limit);
+    xs.chunks(gp.dim()).map(|x| on && redundant(gp, x, limit)).collect()
 }
 
 /// Whether `x`'s kernel correlation with one of the GP's points exceeds `limit`.

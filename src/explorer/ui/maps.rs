@@ -44,6 +44,13 @@ pub fn heatmaps(ui: &mut egui::Ui, state: &ExplorerState, requests: &mut Request
         }
     }
     ui.small("dots: tried actions (colour = reward; square: yours) · ring: next · cross: best estimate");
+    let limit = state.config().search.redundant_correlation;
+    if limit < 1.0 {
+        ui.small(format!(
+            "{} grey: what exploration passes over (correlation with a try > {limit})",
+            Map::Ucb.title_for(state.agent().guided())
+        ));
+    }
     ui.small("GP mean = prior + GP residual · hover a map to read it, click to execute that action");
     probe(ui, state, requests, &resp, &layout);
 }
