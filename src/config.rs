@@ -825,6 +825,26 @@ impl Default for ProtocolConfig {
     }
 }
 
+/// `base` with `keys` on top, key by key (a nested table sets only its own keys): how an
+/// experiment file's per-domain and per-agent tables refine its config. An unknown key or a
+/// value of the wrong type is an error (its message), never ignored.
+pub fn with_keys<T: Serialize + serde::de::DeserializeOwned>(base: &T, keys: &toml::Table) -> Result<T, String> {
+    let mut merged = toml::Table::try_from(base).map_err(|e| e.to_string())?;
+    deep_merge(&mut merged, keys);
+    merged.try_into().map_err(|e: toml::de::Error| e.message().to_string())
+}
+
+fn deep_merge(base: &mut toml::Table, over: &toml::Table) {
+    for (key, value) in over {
+        match (base.get_mut(key), value) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => deep_merge(b, o),
+            _ => {
+                base.insert(key.clone(), value.clone());
+            }
+        }
+    }
+}
+
 fn invalid(field: &'static str, value: impl std::fmt::Display, why: &'static str) -> ConfigError {
     ConfigError::Invalid { field, value: value.to_string(), why }
 }

@@ -23,9 +23,7 @@ pub fn agent_config(config: &Config, recipes: &AgentRecipes, agent: AgentKind) -
     let Some(table) = recipes.get(&session_owner(agent)) else {
         return Ok(config.clone());
     };
-    let mut merged = toml::Table::try_from(config).map_err(|e| format!("[agent.{}]: {e}", agent.name()))?;
-    deep_merge(&mut merged, table);
-    let c: Config = merged.try_into().map_err(|e: toml::de::Error| format!("[agent.{}]: {}", agent.name(), e.message()))?;
+    let c = crate::config::with_keys(config, table).map_err(|e| format!("[agent.{}]: {e}", agent.name()))?;
     c.validate().map_err(|e| format!("[agent.{}]: {e}", agent.name()))?;
     Ok(c)
 }
@@ -50,17 +48,6 @@ fn session_owner(agent: AgentKind) -> AgentKind {
     match agent {
         AgentKind::NnOnly | AgentKind::CppT => AgentKind::Cpp,
         other => other,
-    }
-}
-
-fn deep_merge(base: &mut toml::Table, over: &toml::Table) {
-    for (key, value) in over {
-        match (base.get_mut(key), value) {
-            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => deep_merge(b, o),
-            _ => {
-                base.insert(key.clone(), value.clone());
-            }
-        }
     }
 }
 

@@ -35,9 +35,7 @@ impl DomainRecipe {
         if self.training.is_empty() {
             return Ok(base.clone());
         }
-        let mut merged = toml::Table::try_from(base).map_err(|e| format!("[{domain}.training]: {e}"))?;
-        merged.extend(self.training.clone());
-        merged.try_into().map_err(|e: toml::de::Error| format!("[{domain}.training]: {}", e.message()))
+        crate::config::with_keys(base, &self.training).map_err(|e| format!("[{domain}.training]: {e}"))
     }
 
     /// `config` with this domain's training section, validated as a whole.
