@@ -38,6 +38,10 @@ pub enum RenderError {
         "no GPU adapter found ({detail}). Install a Vulkan driver: on Debian/Ubuntu `apt-get install mesa-vulkan-drivers libvulkan1` gives the lavapipe software renderer"
     )]
     NoAdapter { detail: String },
+    #[error("the renderer could not open its window surface ({detail}); is a display available? (headless: `xvfb-run -a …`)")]
+    NoSurface { detail: String },
+    #[error("the renderer failed while starting: {detail}")]
+    StartupPanic { detail: String },
     #[error("the renderer did not deliver a frame after {updates} updates")]
     NoFrame { updates: usize },
     #[error("the renderer delivered a {width}×{height} capture without its pixels")]
@@ -153,7 +157,8 @@ fn install_quiet_hook() {
     });
 }
 
-/// Runs `build` and turns bevy's "Unable to find a GPU" panic into a typed error.
+/// Runs `build` and turns a start-up panic (bevy's "Unable to find a GPU", a window surface
+/// that cannot be made, anything else) into a typed error.
 pub fn guard_adapter<T>(build: impl FnOnce() -> T) -> Result<T, RenderError> {
     install_quiet_hook();
     GUARDING.with(|g| g.set(true));
@@ -165,8 +170,23 @@ pub fn guard_adapter<T>(build: impl FnOnce() -> T) -> Result<T, RenderError> {
             .map(|s| s.to_string())
             .or_else(|| payload.downcast_ref::<String>().cloned())
             .unwrap_or_else(|| "renderer initialisation panicked".into());
-        RenderError::NoAdapter { detail: detail.lines().next().unwrap_or_default().to_string() }
+        startup_failure(detail.lines().next().unwrap_or_default())
     })
+}
+
+/// Names a start-up panic by its message: only bevy's own no-adapter message (and wgpu's
+/// adapter errors) mean "install a driver"; a surface that cannot be made means no display;
+/// anything else is reported as it is, not dressed up as a missing GPU.
+fn startup_failure(detail: &str) -> RenderError {
+    let lower = detail.to_lowercase();
+    let detail = detail.to_string();
+    if lower.contains("unable to find a gpu") || lower.contains("adapter") {
+        RenderError::NoAdapter { detail }
+    } else if lower.contains("surface") || lower.contains("window handle") {
+        RenderError::NoSurface { detail }
+    } else {
+        RenderError::StartupPanic { detail }
+    }
 }
 
 /// Finishes plugin set-up for an app that is pumped by hand.
@@ -544,6 +564,23 @@ pub fn primitive_transform(p: &scene::Primitive) -> Transform {
 mod tests {
     use super::*;
     use bevy::render::render_resource::{Extent3d, TextureDimension};
+
+    /// A start-up panic is named by what it says: bevy's no-GPU message asks for a driver, a
+    /// surface failure for a display, and any other panic keeps its own words.
+    #[test]
+    fn a_startup_panic_is_not_always_a_missing_gpu() {
+        let missing = guard_adapter(|| panic!("Unable to find a GPU! Make sure you have installed required drivers!"));
+        assert!(matches!(missing, Err(RenderError::NoAdapter { .. })), "{missing:?}");
+        assert!(missing.unwrap_err().to_string().contains("mesa-vulkan-drivers"));
+        let surface = guard_adapter(|| panic!("Failed to create wgpu surface: no display"));
+        assert!(matches!(surface, Err(RenderError::NoSurface { .. })), "{surface:?}");
+        let other = guard_adapter::<()>(|| panic!("index out of bounds: the len is 3 but the index is 7\nsecond line"));
+        match other {
+            Err(RenderError::StartupPanic { detail }) => assert_eq!(detail, "index out of bounds: the len is 3 but the index is 7"),
+            e => panic!("expected StartupPanic, got {e:?}"),
+        }
+        assert_eq!(guard_adapter(|| 5).unwrap(), 5);
+    }
 
     /// Every renderer builds its mesh uniforms on the CPU (`cpu_mesh_preprocessing`), and its
     /// render phases know it: with the GPU's path still announced they would draw nothing. (The
