@@ -16,6 +16,7 @@ the ones whose inputs are committed). One script, one subcommand per figure kind
     scripts/figures.py paired A.json B.json   # median difference of two evaluate runs, paired bootstrap CI
     scripts/figures.py protocol-paired docs/results/runs/paper-plus-fitted   # every agent and L against gp-ucb-fitted
     scripts/figures.py protocol-compare runs/A runs/B   # two recipes on the same seeds, A − B per agent and L
+    scripts/figures.py continual-compare runs/A runs/B --eval-seed 900000   # two closed loops, A − B per retrain
 
 Inputs: `pooled.csv` and `results.json` of `articulate experiment`, its `units/*.json`,
 `collect-log.jsonl` of `articulate collect`, the JSON of `articulate prior-map`. Colours are the
@@ -676,6 +677,49 @@ def protocol_compare(folder_a, folder_b, agents, resamples=2000, seed=0, b_agent
             print(f"| {domain} | {agent} | " + " | ".join(cells) + " |")
 
 
+def continual_compare(folder_a, folder_b, eval_seed, resamples=2000, seed=0):
+    """Two closed loops (continual runs) judged on the same evaluation seeds: per domain and
+    retrain, CPP's median interactions A − B with its paired bootstrap 95 % CI (evaluation
+    mechanisms resampled with replacement), NN-only and CPP-T successes, the interactions each
+    loop had spent and its retrain's seconds where that run retrained (from
+    `units/DOMAIN-afterK-evalS.json`)."""
+    import random
+    def load(folder):
+        units = {}
+        for path in glob.glob(os.path.join(folder, "units", f"*-after*-eval{eval_seed}.json")):
+            with open(path) as f:
+                u = json.load(f)
+            units[(u["domain"], u["mechanisms"])] = u
+        return units
+    a, b = load(folder_a), load(folder_b)
+    # The domains both loops ran (e.g. a door-only validation loop against the whole one).
+    shared = {k[0] for k in a} & {k[0] for k in b}
+    a, b = ({k: v for k, v in u.items() if k[0] in shared} for u in (a, b))
+    if not a or sorted(a) != sorted(b):
+        sys.exit(f"{folder_a} and {folder_b} hold different retrains for eval seed {eval_seed}")
+    print(f"A = {folder_a}, B = {folder_b}, evaluation seeds from {eval_seed}")
+    print("| domain | mechanisms | CPP A − B (95 % CI) | CPP A / B | NN-only A / B | CPP-T A / B | interactions spent A / B | retrain s A / B |")
+    print("|---|---|---|---|---|---|---|---|")
+    for key in sorted(a):
+        ua, ub = a[key], b[key]
+        pa = {o["cpp"]["seed"]: o for o in ua["outcomes"]}
+        pb = {o["cpp"]["seed"]: o for o in ub["outcomes"]}
+        if sorted(pa) != sorted(pb):
+            sys.exit(f"{key}: the folders are not the same evaluation mechanisms")
+        seeds = sorted(pa)
+        med = lambda p, sample: quantile([p[s]["cpp"]["interactions"] for s in sample], 0.5)
+        diff = lambda sample: med(pa, sample) - med(pb, sample)
+        rng = random.Random(seed)
+        boot = sorted(diff([rng.choice(seeds) for _ in seeds]) for _ in range(resamples))
+        lo, hi = boot[int(0.025 * resamples)], boot[int(0.975 * resamples) - 1]
+        wins = lambda p, agent: sum(p[s][agent]["success"] for s in seeds)
+        # A unit judged again on other seeds did not retrain: it records 0 s.
+        secs = lambda u: f"{u['train_seconds']:.1f}" if u["train_seconds"] > 0 else "—"
+        print(f"| {key[0]} | {key[1]} | {diff(seeds):+g} ({lo:+g} to {hi:+g}) | {med(pa, seeds):g} / {med(pb, seeds):g} "
+              f"| {wins(pa, 'nn_only')} / {wins(pb, 'nn_only')} | {wins(pa, 'cpp_t')} / {wins(pb, 'cpp_t')} "
+              f"| {ua['interactions_spent']} / {ub['interactions_spent']} | {secs(ua)} / {secs(ub)} |")
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="what", required=True)
@@ -735,7 +779,13 @@ def main():
     g.add_argument("b")
     g.add_argument("--agents", default="cpp,nn-only,cpp-t")
     g.add_argument("--b-agent", default=None, help="set every agent of A against this agent of B")
+    h = sub.add_parser("continual-compare", help="two closed loops on the same evaluation seeds: A − B per retrain")
+    h.add_argument("a")
+    h.add_argument("b")
+    h.add_argument("--eval-seed", type=int, default=1000000)
     args = p.parse_args()
+    if args.what == "continual-compare":
+        return continual_compare(args.a, args.b, args.eval_seed)
     if args.what == "paired":
         return paired(args.a, args.b, args.resamples)
     if args.what == "protocol-paired":

@@ -549,6 +549,12 @@ fn read_stream(path: &Path, max: usize) -> Result<Vec<StreamMechanism>, Experime
     Ok(out)
 }
 
+/// The keys a resumed loop may change: where it goes, more domains or stream mechanisms, and
+/// the evaluation seeds — the stream and the retrains never read them, and every evaluation
+/// unit is named by its first seed — so one loop chosen on validation seeds is then judged on
+/// the test seeds from the same checkpoints.
+const GROWS: &[&str] = &["name", "out", "domains", "mechanisms", "eval_seed_start"];
+
 /// Runs (or resumes) the loop of every domain of `exp` (in a shard, its own domains only), then
 /// writes the results unless sharded; returns each domain's curve.
 pub fn run(
@@ -556,7 +562,7 @@ pub fn run(
     mode: Mode,
     progress: &(dyn Fn(MechanismKind, Progress) + Sync),
 ) -> Result<Vec<(MechanismKind, Vec<CurvePoint>)>, ExperimentError> {
-    let run = RunFolder::open(exp.out_dir(), mode, serde_json::json!({"continual": exp}), &["name", "out", "domains", "mechanisms"])?;
+    let run = RunFolder::open(exp.out_dir(), mode, serde_json::json!({"continual": exp}), GROWS)?;
     let mut report = vec![];
     for (k, &domain) in exp.domains.iter().enumerate() {
         if !mode.runs(k) {
@@ -607,6 +613,30 @@ mod tests {
             stream: vec![],
         };
         assert_eq!((lp.prior_from(0), lp.prior_from(9), lp.prior_from(10), lp.prior_from(24)), (0, 0, 10, 20));
+    }
+
+    /// A loop's folder takes other evaluation seeds (their units are named apart) but not another
+    /// recipe, whose stream and checkpoints would not be the folder's.
+    #[test]
+    fn a_loop_folder_is_judged_again_on_other_seeds_but_not_retrained_otherwise() {
+        let dir = std::env::temp_dir().join(format!("articulate-continual-seeds-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let text = "name = \"t\"\ndomains = [\"door\"]\nmechanisms = 20\nm = 5\nretrain_every = 10\nn = 2\n";
+        let mut exp: ContinualConfig = toml::from_str(text).unwrap();
+        let open = |exp: &ContinualConfig| RunFolder::open(dir.clone(), Mode::All, serde_json::json!({"continual": exp}), GROWS);
+        exp.eval_seed_start = 900_000;
+        open(&exp).unwrap();
+        exp.eval_seed_start = 1_000_000;
+        open(&exp).expect("the test seeds judge the validation loop's checkpoints");
+        let test_unit = LoopFolder { run: RunFolder::finished(dir.clone()) }.evaluation(MechanismKind::Door, 10, 1_000_000);
+        let validation_unit = LoopFolder { run: RunFolder::finished(dir.clone()) }.evaluation(MechanismKind::Door, 10, 900_000);
+        assert_ne!(test_unit, validation_unit, "each seed set has its own units");
+        exp.m = 6;
+        match open(&exp) {
+            Err(ExperimentError::StaleFolder { key, .. }) => assert_eq!(key, "continual.m"),
+            other => panic!("another recipe must be refused, got {other:?}"),
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     /// A bad file is refused with the reason, never half-run: zero sizes, stream seeds that
