@@ -587,10 +587,18 @@ def fitted(folder, out):
     save(fig, out, "fitted-baselines")
 
 
+def bootstrap_ci(diff, seeds, resamples, seed=0):
+    """The 95 % bootstrap interval of `diff(sample)` over `seeds` resampled with replacement
+    (a fresh generator from `seed` each time, so every table cell is reproducible alone)."""
+    import random
+    rng = random.Random(seed)
+    boot = sorted(diff([rng.choice(seeds) for _ in seeds]) for _ in range(resamples))
+    return boot[int(0.025 * resamples)], boot[int(0.975 * resamples) - 1]
+
+
 def paired(a_path, b_path, resamples=10000, seed=0):
     """The median difference of interactions to success, A − B, on the same mechanisms (seeds
     checked), with its paired bootstrap 95 % CI (mechanisms resampled with replacement)."""
-    import random
     def per(path):
         with open(path) as f:
             return {m["seed"]: m["interactions"] for m in json.load(f)["per_mechanism"]}
@@ -598,11 +606,9 @@ def paired(a_path, b_path, resamples=10000, seed=0):
     if sorted(a) != sorted(b):
         sys.exit(f"{a_path} and {b_path} are not the same mechanisms")
     seeds = sorted(a)
-    rng = random.Random(seed)
     def diff(sample):
         return quantile([a[s] for s in sample], 0.5) - quantile([b[s] for s in sample], 0.5)
-    boot = sorted(diff([rng.choice(seeds) for _ in seeds]) for _ in range(resamples))
-    lo, hi = boot[int(0.025 * resamples)], boot[int(0.975 * resamples) - 1]
+    lo, hi = bootstrap_ci(diff, seeds, resamples, seed)
     print(f"{diff(seeds):+g} (CI {lo:+g} to {hi:+g})  {os.path.basename(a_path)} − {os.path.basename(b_path)}, {len(seeds)} mechanisms")
 
 
@@ -611,7 +617,6 @@ def protocol_paired(folder, baseline, agents, resamples=2000, seed=0):
     to a baseline on the same mechanisms (all models' sessions pooled, the baseline's session of
     each mechanism once per model) and its bootstrap 95 % CI, mechanisms resampled with
     replacement."""
-    import random
     runs = {}
     with open(os.path.join(folder, "results.csv")) as f:
         for r in csv.DictReader(f):
@@ -631,9 +636,7 @@ def protocol_paired(folder, baseline, agents, resamples=2000, seed=0):
                 def diff(sample):
                     return (quantile([m[s] for s in sample for m in models], 0.5)
                             - quantile([base[s] for s in sample for _ in models], 0.5))
-                rng = random.Random(seed)
-                boot = sorted(diff([rng.choice(seeds) for _ in seeds]) for _ in range(resamples))
-                lo, hi = boot[int(0.025 * resamples)], boot[int(0.975 * resamples) - 1]
+                lo, hi = bootstrap_ci(diff, seeds, resamples, seed)
                 cells.append(f"{diff(seeds):+g} ({lo:+g} to {hi:+g})")
             print(f"| {domain} | {agent} | " + " | ".join(cells) + " |")
 
@@ -644,7 +647,6 @@ def protocol_compare(folder_a, folder_b, agents, resamples=2000, seed=0, b_agent
     resampled with replacement for the bootstrap 95 % CI) and each side's success rate. With
     `b_agent`, every agent of A is set against that one agent of B (e.g. CPP against the
     pre-trained GP of a run without images)."""
-    import random
     def load(folder):
         runs = {}
         with open(os.path.join(folder, "results.csv")) as f:
@@ -669,9 +671,7 @@ def protocol_compare(folder_a, folder_b, agents, resamples=2000, seed=0, b_agent
                 def diff(sample):
                     return (quantile([m[s][0] for s in sample for m in ma], 0.5)
                             - quantile([m[s][0] for s in sample for m in mb], 0.5))
-                rng = random.Random(seed)
-                boot = sorted(diff([rng.choice(seeds) for _ in seeds]) for _ in range(resamples))
-                lo, hi = boot[int(0.025 * resamples)], boot[int(0.975 * resamples) - 1]
+                lo, hi = bootstrap_ci(diff, seeds, resamples, seed)
                 rate = lambda ms: 100 * sum(m[s][1] for m in ms for s in seeds) / (len(ms) * len(seeds))
                 cells.append(f"{diff(seeds):+g} ({lo:+g} to {hi:+g}); {rate(ma):.0f} / {rate(mb):.0f} %")
             print(f"| {domain} | {agent} | " + " | ".join(cells) + " |")
@@ -683,7 +683,6 @@ def continual_compare(folder_a, folder_b, eval_seed, resamples=2000, seed=0):
     mechanisms resampled with replacement), NN-only and CPP-T successes, the interactions each
     loop had spent and its retrain's seconds where that run retrained (from
     `units/DOMAIN-afterK-evalS.json`)."""
-    import random
     def load(folder):
         units = {}
         for path in glob.glob(os.path.join(folder, "units", f"*-after*-eval{eval_seed}.json")):
@@ -709,9 +708,7 @@ def continual_compare(folder_a, folder_b, eval_seed, resamples=2000, seed=0):
         seeds = sorted(pa)
         med = lambda p, sample: quantile([p[s]["cpp"]["interactions"] for s in sample], 0.5)
         diff = lambda sample: med(pa, sample) - med(pb, sample)
-        rng = random.Random(seed)
-        boot = sorted(diff([rng.choice(seeds) for _ in seeds]) for _ in range(resamples))
-        lo, hi = boot[int(0.025 * resamples)], boot[int(0.975 * resamples) - 1]
+        lo, hi = bootstrap_ci(diff, seeds, resamples, seed)
         wins = lambda p, agent: sum(p[s][agent]["success"] for s in seeds)
         # A unit judged again on other seeds did not retrain: it records 0 s.
         secs = lambda u: f"{u['train_seconds']:.1f}" if u["train_seconds"] > 0 else "—"
