@@ -628,8 +628,9 @@ mod tests {
         open(&exp).unwrap();
         exp.eval_seed_start = 1_000_000;
         open(&exp).expect("the test seeds judge the validation loop's checkpoints");
-        let test_unit = LoopFolder { run: RunFolder::finished(dir.clone()) }.evaluation(MechanismKind::Door, 10, 1_000_000);
-        let validation_unit = LoopFolder { run: RunFolder::finished(dir.clone()) }.evaluation(MechanismKind::Door, 10, 900_000);
+        let layout = LoopFolder { run: RunFolder::finished(dir.clone()) };
+        let (test_unit, validation_unit) =
+            (layout.evaluation(MechanismKind::Door, 10, 1_000_000), layout.evaluation(MechanismKind::Door, 10, 900_000));
         assert_ne!(test_unit, validation_unit, "each seed set has its own units");
         exp.m = 6;
         match open(&exp) {
