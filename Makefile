@@ -28,4 +28,4 @@ figures: setup
 	.venv/bin/python scripts/figures.py paper --out docs/results/figures
 	.venv/bin/python scripts/figures.py fitted --runs docs/results/runs/fitted-gp-portable --out docs/results/figures
 	.venv/bin/python scripts/figures.py scaling door docs/results/runs/door-scaling-faithful docs/results/runs/door-scaling-paper-plus
-	.venv/bin/python scripts/figures.py continual docs/results/runs/continual docs/results/runs/continual-extra10 --labels "closed loop (continual.toml)" "closed loop, 10 more actions after each success (extra10)"
+	.venv/bin/python scripts/figures.py continual docs/results/runs/continual-extra10-pool3 docs/results/runs/continual-pool3 --labels "closed loop, extra10.toml" "closed loop, continual.toml" --out docs/results/figures/continual-current
