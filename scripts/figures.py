@@ -17,6 +17,7 @@ the ones whose inputs are committed). One script, one subcommand per figure kind
     scripts/figures.py protocol-paired docs/results/runs/paper-plus-fitted   # every agent and L against gp-ucb-fitted
     scripts/figures.py protocol-compare runs/A runs/B   # two recipes on the same seeds, A − B per agent and L
     scripts/figures.py continual-compare runs/A runs/B --eval-seed 900000   # two closed loops, A − B per retrain
+    scripts/figures.py continual-mcnemar runs/A runs/B --eval-seeds 900000 1000000   # zero-shot after 100, paired (McNemar)
 
 Inputs: `pooled.csv` and `results.json` of `articulate experiment`, its `units/*.json`,
 `collect-log.jsonl` of `articulate collect`, the JSON of `articulate prior-map`. Colours are the
@@ -677,20 +678,50 @@ def protocol_compare(folder_a, folder_b, agents, resamples=2000, seed=0, b_agent
             print(f"| {domain} | {agent} | " + " | ".join(cells) + " |")
 
 
+def continual_units(folder, eval_seed):
+    """A closed loop's evaluations on the seeds from `eval_seed`, keyed by (domain, mechanisms
+    met) (`units/DOMAIN-afterK-evalS.json`)."""
+    units = {}
+    for path in glob.glob(os.path.join(folder, "units", f"*-after*-eval{eval_seed}.json")):
+        with open(path) as f:
+            u = json.load(f)
+        units[(u["domain"], u["mechanisms"])] = u
+    return units
+
+
+def continual_mcnemar(folder_a, folder_b, mechanisms, eval_seeds, agent="nn_only"):
+    """Two closed loops after `mechanisms` stream mechanisms, paired per evaluation mechanism
+    (every seed set in `eval_seeds` pooled): how many each opens with `agent`, how many only one
+    opens, and McNemar's exact two-sided p on those."""
+    print(f"A = {folder_a}, B = {folder_b}, after {mechanisms} mechanisms, {agent}, evaluation seeds from {eval_seeds}")
+    print("| domain | opened A / B | only A / only B | McNemar p |")
+    print("|---|---|---|---|")
+    units = {s: (continual_units(folder_a, s), continual_units(folder_b, s)) for s in eval_seeds}
+    domains = set.intersection(*({k[0] for k in ua} & {k[0] for k in ub} for ua, ub in units.values()))
+    for domain in sorted(domains):
+        won_a, won_b = {}, {}
+        for s, (ua, ub) in units.items():
+            key = (domain, mechanisms)
+            if key not in ua or key not in ub:
+                sys.exit(f"{domain}: no evaluation after {mechanisms} mechanisms on seeds from {s} in both folders")
+            won_a.update({(s, o[agent]["seed"]): o[agent]["success"] for o in ua[key]["outcomes"]})
+            won_b.update({(s, o[agent]["seed"]): o[agent]["success"] for o in ub[key]["outcomes"]})
+        if sorted(won_a) != sorted(won_b):
+            sys.exit(f"{domain}: the folders are not the same evaluation mechanisms")
+        only_a = sum(won_a[k] and not won_b[k] for k in won_a)
+        only_b = sum(won_b[k] and not won_a[k] for k in won_a)
+        n, k = only_a + only_b, min(only_a, only_b)
+        p = min(1.0, 2 * sum(math.comb(n, i) for i in range(k + 1)) / 2 ** n) if n else 1.0
+        print(f"| {domain} | {sum(won_a.values())} / {sum(won_b.values())} | {only_a} / {only_b} | {p:.3g} |")
+
+
 def continual_compare(folder_a, folder_b, eval_seed, resamples=2000, seed=0):
     """Two closed loops (continual runs) judged on the same evaluation seeds: per domain and
     retrain, CPP's median interactions A − B with its paired bootstrap 95 % CI (evaluation
     mechanisms resampled with replacement), NN-only and CPP-T successes, the interactions each
     loop had spent and its retrain's seconds where that run retrained (from
     `units/DOMAIN-afterK-evalS.json`)."""
-    def load(folder):
-        units = {}
-        for path in glob.glob(os.path.join(folder, "units", f"*-after*-eval{eval_seed}.json")):
-            with open(path) as f:
-                u = json.load(f)
-            units[(u["domain"], u["mechanisms"])] = u
-        return units
-    a, b = load(folder_a), load(folder_b)
+    a, b = continual_units(folder_a, eval_seed), continual_units(folder_b, eval_seed)
     # The domains both loops ran (e.g. a door-only validation loop against the whole one).
     shared = {k[0] for k in a} & {k[0] for k in b}
     a, b = ({k: v for k, v in u.items() if k[0] in shared} for u in (a, b))
@@ -780,9 +811,17 @@ def main():
     h.add_argument("a")
     h.add_argument("b")
     h.add_argument("--eval-seed", type=int, default=1000000)
+    m = sub.add_parser("continual-mcnemar", help="two closed loops' zero-shot successes paired per mechanism (McNemar)")
+    m.add_argument("a")
+    m.add_argument("b")
+    m.add_argument("--mechanisms", type=int, default=100)
+    m.add_argument("--eval-seeds", type=int, nargs="+", default=[1000000])
+    m.add_argument("--agent", default="nn_only", choices=["cpp", "nn_only", "cpp_t"])
     args = p.parse_args()
     if args.what == "continual-compare":
         return continual_compare(args.a, args.b, args.eval_seed)
+    if args.what == "continual-mcnemar":
+        return continual_mcnemar(args.a, args.b, args.mechanisms, args.eval_seeds, args.agent)
     if args.what == "paired":
         return paired(args.a, args.b, args.resamples)
     if args.what == "protocol-paired":
