@@ -608,6 +608,9 @@ impl Default for NetworkConfig {
     }
 }
 
+/// The most draws of the look per training mechanism (`training.looks`).
+pub const MAX_LOOKS: usize = 32;
+
 /// §9.3: training.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(default, deny_unknown_fields)]
@@ -677,6 +680,13 @@ pub struct TrainingConfig {
     /// `keypoint_weight`, so the embedding must carry what the reward depends on (a slider's
     /// direction, a door's hinge side and radius) in a form the head can read. Training-only.
     pub geometry_weight: f64,
+    /// Named improvement (1 = off, the reference: one image per mechanism): domain
+    /// randomisation's other draws. Each training mechanism is also rendered under
+    /// `looks − 1` further draws of `[render.randomise]` (`Randomise::draw`), and each batch
+    /// shows it under one of its `looks` drawn at random — the same mechanism, the same rewards,
+    /// another light, camera, colours and distractors — so that the encoder is told what does
+    /// not matter. Validation reads the first draw only. Needs `[render.randomise]`.
+    pub looks: usize,
 }
 
 impl TrainingConfig {
@@ -730,6 +740,7 @@ impl Default for TrainingConfig {
             keypoint_weight: 0.0,
             keypoint_heatmap_px: 0.0,
             geometry_weight: 0.0,
+            looks: 1,
         }
     }
 }
@@ -894,6 +905,13 @@ impl Config {
         self.camera.validate()?;
         self.training.validate()?;
         self.validate_keypoint_supervision()?;
+        if self.training.looks > 1 && self.render.randomise.is_none() {
+            return Err(invalid(
+                "training.looks",
+                self.training.looks,
+                "draws other looks of each mechanism: it needs [render.randomise] (a fixed look has one)",
+            ));
+        }
         check_positive("protocol.success_regret", self.protocol.success_regret)
     }
 
@@ -1075,6 +1093,9 @@ impl TrainingConfig {
             if !(w.is_finite() && w >= 0.0) {
                 return Err(invalid(field, w, "must be a finite number ≥ 0 (0: off)"));
             }
+        }
+        if !(1..=MAX_LOOKS).contains(&self.looks) {
+            return Err(invalid("training.looks", self.looks, "must be 1 (off) … 32 draws of the look per mechanism"));
         }
         if self.shift_px > 8 {
             return Err(invalid("training.shift_px", self.shift_px, "must be 0 … 8 pixels (0: off)"));

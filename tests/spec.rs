@@ -492,6 +492,15 @@ mod render {
         // The board's centre pixel changes colour from mechanism to mechanism.
         let centres: std::collections::HashSet<[u8; 3]> = together.iter().map(|img| img.pixel(58, 20)).collect();
         assert!(centres.len() > 10, "randomised boards: {} distinct colours in 20", centres.len());
+        // `training.looks`' further draws: draw 0 is the image itself, draw 2 is what a renderer
+        // made with draw 2's settings draws, and another draw is another look.
+        let few = &batch[..3];
+        assert_eq!(renderer.render_context_draw(few, 0).unwrap(), together[..3].to_vec());
+        let second = renderer.render_context_draw(few, 2).unwrap();
+        let salted = Config { render: c.render.draw(2), ..c.clone() };
+        assert_eq!(second, ContextRenderer::new(&salted).unwrap().render_context_batch(few).unwrap());
+        assert!(second.iter().zip(&together).all(|(a, b)| a != b), "draw 2 shows another look");
+        assert_eq!(renderer.render_context_batch(few).unwrap(), together[..3].to_vec(), "the renderer's own look is back");
     }
 
     /// `training.augment = "symmetry"` is exact: an augmented image is (up to resampling at

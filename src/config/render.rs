@@ -86,6 +86,13 @@ impl Randomise {
     pub fn without_contrast_floor() -> Self {
         Self { min_delta_e: 0.0, ..Self::default() }
     }
+
+    /// Draw `k` of the look (`training.looks`): the same ranges under another salt; draw 0 is
+    /// this one. The salts of different draws are spread by an odd constant (a golden-ratio
+    /// step), so that draws of one seed never meet the draws of a neighbouring seed.
+    pub fn draw(&self, k: usize) -> Self {
+        Self { seed: self.seed.wrapping_add((k as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)), ..self.clone() }
+    }
 }
 
 impl Default for Randomise {
@@ -108,6 +115,11 @@ impl Default for Randomise {
 }
 
 impl RenderConfig {
+    /// The render settings of look draw `k` (`Randomise::draw`; a fixed look has draw 0 only).
+    pub fn draw(&self, k: usize) -> Self {
+        Self { randomise: self.randomise.as_ref().map(|r| r.draw(k)), ..self.clone() }
+    }
+
     /// A short name for tables and the priors' manifest: `reference`, `realistic` or
     /// `realistic-randomised` (`…-custom` when the ranges are not the defaults).
     pub fn label(&self) -> String {

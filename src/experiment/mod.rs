@@ -283,14 +283,20 @@ fn epoch_csv(logs: &[crate::prior::train::EpochLog], t: &crate::config::Training
 }
 
 /// Where the simulator puts each mechanism's handle and axis ends in the dataset's images, drawn
-/// as `render` (the dataset's own record of how its images were made) says.
+/// as `render` (the dataset's own record of how its images were made) says: every mechanism
+/// under look draw 0, then under each further draw the dataset holds (`training.looks`; each
+/// draw has its own camera).
 pub fn keypoint_targets(
     ds: &crate::prior::dataset::Dataset,
     render: &crate::config::RenderConfig,
     config: &Config,
 ) -> crate::prior::keypoint_targets::KeypointTargets {
-    let drawn = Config { render: render.clone(), ..config.clone() };
-    let crop_px = ds.mechanisms.iter().map(|m| crate::render::look::supervised_pixels(m, &drawn)).collect();
+    let crop_px = (0..ds.look_count())
+        .flat_map(|k| {
+            let drawn = Config { render: render.draw(k), ..config.clone() };
+            ds.mechanisms.iter().map(move |m| crate::render::look::supervised_pixels(m, &drawn)).collect::<Vec<_>>()
+        })
+        .collect();
     crate::prior::keypoint_targets::KeypointTargets { crop_px }
 }
 

@@ -4,7 +4,8 @@
 //! On disk: `dataset.json` (version, domain, collection settings, mechanisms) and
 //! `arrays.safetensors` (images u8 [L, 118, 116, 3]; per interaction: mechanism i64, policy u8,
 //! params f32 [N, 3] zero-padded, net_motion f32, steps i64; and, in datasets collected since
-//! the displacement loss, displacement f32 [N, 3] — absent from older ones, which stay readable).
+//! the displacement loss, displacement f32 [N, 3] — absent from older ones, which stay readable);
+//! and, where `training.looks` rendered them, looks u8 [K − 1, L, 118, 116, 3].
 
 use super::PriorError;
 use super::store::{self, Array, Loaded};
@@ -44,6 +45,9 @@ pub struct Dataset {
     pub mechanisms: Vec<Mechanism>,
     /// One context image per mechanism.
     pub images: Vec<RgbImage>,
+    /// `training.looks`' further draws of the look: `looks[k − 1][i]` is mechanism i under draw
+    /// k (`RenderConfig::draw`); empty for one look per mechanism, as collected.
+    pub looks: Vec<Vec<RgbImage>>,
     pub samples: Vec<Sample>,
     /// How the data was collected (strategy, seeds, config).
     pub info: serde_json::Value,
@@ -51,7 +55,17 @@ pub struct Dataset {
 
 impl Dataset {
     pub fn new(domain: MechanismKind, info: serde_json::Value) -> Self {
-        Dataset { domain, mechanisms: vec![], images: vec![], samples: vec![], info }
+        Dataset { domain, mechanisms: vec![], images: vec![], looks: vec![], samples: vec![], info }
+    }
+
+    /// Draws of the look each mechanism has: 1 + the further ones.
+    pub fn look_count(&self) -> usize {
+        1 + self.looks.len()
+    }
+
+    /// Mechanism `m` under look draw `k` (0: its collected image).
+    pub fn image(&self, m: usize, k: usize) -> &RgbImage {
+        if k == 0 { &self.images[m] } else { &self.looks[k - 1][m] }
     }
 
     /// Whether every interaction carries its handle displacement (needed by the displacement loss).
@@ -79,6 +93,7 @@ impl Dataset {
             domain: self.domain,
             mechanisms: self.mechanisms[..l].to_vec(),
             images: self.images[..l].to_vec(),
+            looks: self.looks.iter().map(|d| d[..l.min(d.len())].to_vec()).collect(),
             samples,
             info: self.info.clone(),
         }
@@ -104,6 +119,9 @@ impl Dataset {
         if other.has_displacements() != self.has_displacements() {
             return Err(err("one dataset records displacements and the other does not".into()));
         }
+        if other.looks != self.looks {
+            return Err(err("the datasets hold different further looks of their mechanisms".into()));
+        }
         self.samples.extend(other.samples);
         self.info = serde_json::json!({ "merged": [self.info, other.info] });
         Ok(self)
@@ -119,13 +137,11 @@ impl Dataset {
         let err = |detail: String| PriorError::Dataset { path: dir.display().to_string(), detail };
         std::fs::create_dir_all(dir).map_err(|e| err(e.to_string()))?;
         let (rows, cols) = self.images.first().map(|i| (i.height, i.width)).unwrap_or((118, 116));
-        let mut pixels = Vec::with_capacity(self.images.len() * (rows * cols * 3) as usize);
-        for img in &self.images {
-            if (img.height, img.width) != (rows, cols) {
-                return Err(err("images of different sizes".into()));
-            }
-            pixels.extend_from_slice(&img.data);
+        let pixels = stacked(&self.images, rows, cols).ok_or_else(|| err("images of different sizes".into()))?;
+        if self.looks.iter().any(|d| d.len() != self.images.len()) {
+            return Err(err("a further look does not hold one image per mechanism".into()));
         }
+        let looks = stacked(&self.looks.concat(), rows, cols).ok_or_else(|| err("further looks of another size".into()))?;
         let n = self.samples.len();
         let mech: Vec<i64> = self.samples.iter().map(|s| s.mechanism as i64).collect();
         let policy: Vec<u8> = self.samples.iter().map(|s| s.policy.index() as u8).collect();
@@ -153,6 +169,9 @@ impl Dataset {
         ];
         if recorded == n && n > 0 {
             arrays.push(("displacement".into(), Array::F32(&displacement, vec![n, 3])));
+        }
+        if !self.looks.is_empty() {
+            arrays.push(("looks".into(), Array::U8(&looks, vec![self.looks.len(), l, rows as usize, cols as usize, 3])));
         }
         store::write(
             &dir.join("arrays.safetensors"),
@@ -185,8 +204,19 @@ impl Dataset {
         let l = header.mechanisms.len();
         let (rows, cols) = (header.image_rows as usize, header.image_cols as usize);
         file.expect_shape("images", &[l, rows, cols, 3], &ishape, "u8")?;
-        let images =
-            pixels.chunks_exact(rows * cols * 3).map(|c| RgbImage { width: cols as u32, height: rows as u32, data: c.to_vec() }).collect();
+        let unstack = |pixels: &[u8]| -> Vec<RgbImage> {
+            pixels.chunks_exact(rows * cols * 3).map(|c| RgbImage { width: cols as u32, height: rows as u32, data: c.to_vec() }).collect()
+        };
+        let images = unstack(&pixels);
+        let looks = match file.has("looks")? {
+            true => {
+                let (p, shape) = file.u8("looks")?;
+                let k = shape.first().copied().unwrap_or(0);
+                file.expect_shape("looks", &[k, l, rows, cols, 3], &shape, "u8")?;
+                unstack(&p).chunks(l.max(1)).map(|c| c.to_vec()).collect()
+            }
+            false => vec![],
+        };
         let (mech, _) = file.i64("mechanism")?;
         let n = mech.len();
         let (policy, pshape) = file.u8("policy")?;
@@ -225,6 +255,18 @@ impl Dataset {
                 displacement: displacement.as_ref().map(|d| [0, 1, 2].map(|j| d[i * 3 + j] as f64)),
             });
         }
-        Ok(Dataset { domain: header.domain, mechanisms: header.mechanisms, images, samples, info: header.info })
+        Ok(Dataset { domain: header.domain, mechanisms: header.mechanisms, images, looks, samples, info: header.info })
     }
+}
+
+/// The images' pixels one after the other; none when one is not `rows` × `cols`.
+fn stacked(images: &[RgbImage], rows: u32, cols: u32) -> Option<Vec<u8>> {
+    let mut pixels = Vec::with_capacity(images.len() * (rows * cols * 3) as usize);
+    for img in images {
+        if (img.height, img.width) != (rows, cols) {
+            return None;
+        }
+        pixels.extend_from_slice(&img.data);
+    }
+    Some(pixels)
 }

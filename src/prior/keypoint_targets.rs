@@ -14,7 +14,7 @@ use tch::{Device, Kind, Tensor};
 /// How many keypoints are supervised: the handle and the axis's two ends.
 pub const SUPERVISED: i64 = 3;
 
-/// Per mechanism of a dataset, the crop pixel index (col, row) of the handle's centre and the
+/// Per image of a dataset (mechanism m under look draw k at k·L + m), the crop pixel index (col, row) of the handle's centre and the
 /// axis's ends (`render::look::supervised_pixels`: the camera that drew the image).
 #[derive(Debug, Clone, PartialEq)]
 pub struct KeypointTargets {
@@ -22,19 +22,19 @@ pub struct KeypointTargets {
 }
 
 impl KeypointTargets {
-    /// The targets of a batch's distinct images (U × 3 × 2, keypoint units): each mechanism's
-    /// pixels moved by its symmetry, then by its shift (Δcol, Δrow), then mapped into the spatial
-    /// softmax's coordinates for the network's pooling.
+    /// The targets of a batch's distinct images (U × 3 × 2, keypoint units): each image's
+    /// pixels (`rows`: k·L + m, mechanism m under look draw k) moved by its symmetry, then by its
+    /// shift (Δcol, Δrow), then mapped into the spatial softmax's coordinates for the network's pooling.
     pub fn batch(
         &self,
-        mechanisms: &[usize],
+        rows: &[usize],
         symmetries: &[BoardSymmetry],
         shifts: Option<&[(i64, i64)]>,
         config: &Config,
         device: Device,
     ) -> Tensor {
         let pool = config.network.image_pool;
-        let flat: Vec<f32> = mechanisms
+        let flat: Vec<f32> = rows
             .iter()
             .enumerate()
             .flat_map(|(k, &m)| {

@@ -394,6 +394,48 @@ mod tests {
         assert!(e.contains("2 keypoint targets for 4 mechanisms"), "{e}");
     }
 
+    /// `training.looks`: each batch shows a mechanism under one of its drawn looks, from a
+    /// stream of its own — so further looks that are copies of the image train exactly as one
+    /// look, other looks train otherwise — the looks survive a save, a prefix keeps them, and a
+    /// count that does not match the data is refused, before training and in the config.
+    #[test]
+    fn further_looks_are_shown_at_random_and_copies_change_nothing() {
+        let mut c = cpu_config(6);
+        (c.training.augment, c.training.validation_fraction) = (crate::config::Augment::Symmetry, 0.25);
+        c.render.randomise = Some(crate::config::Randomise::default());
+        let ds = synthetic(4, 16);
+        let losses = |logs: &[train::EpochLog]| logs.iter().map(|e| (e.train_loss, e.validation_loss)).collect::<Vec<_>>();
+        let (_, one) = train(&ds, &c, &mut |_| {}).unwrap();
+        let mut copies = ds.clone();
+        copies.looks = vec![ds.images.clone(), ds.images.clone()];
+        c.training.looks = 3;
+        let (_, same) = train(&copies, &c, &mut |_| {}).unwrap();
+        assert_eq!(losses(&one), losses(&same), "copies of the image as the other looks");
+        c.training.augment = crate::config::Augment::None;
+        let (net, plain) = train(&copies, &c, &mut |_| {}).unwrap();
+        let mut other = copies.clone();
+        other.looks[1].iter_mut().for_each(|img| img.data.iter_mut().for_each(|p| *p = 255 - *p));
+        let (_, otherwise) = train(&other, &c, &mut |_| {}).unwrap();
+        assert_ne!(losses(&plain)[0].0, losses(&otherwise)[0].0, "an inverted third look is shown in training");
+        let validation = |ds: &Dataset| train::validation_losses_for_test(&net, ds, &c, 3).0;
+        assert_eq!(validation(&copies), validation(&other), "validation reads the first look only");
+        let dir = std::env::temp_dir().join(format!("articulate-looks-{}", std::process::id()));
+        other.save(&dir).unwrap();
+        let back = Dataset::load(&dir).unwrap();
+        let _ = std::fs::remove_dir_all(&dir);
+        assert_eq!((back.looks.len(), back.image(2, 2)), (2, other.image(2, 2)));
+        assert_eq!(other.prefix(3, 16).looks.iter().map(Vec::len).collect::<Vec<_>>(), [3, 3]);
+        c.training.looks = 2;
+        let e = train(&other, &c, &mut |_| {}).unwrap_err().to_string();
+        assert!(e.contains("training.looks = 2 needs 2 draws") && e.contains("holds 3"), "{e}");
+        c.render.style = crate::config::RenderStyle::Realistic;
+        c.validate().unwrap();
+        c.render.randomise = None;
+        assert!(c.validate().unwrap_err().to_string().contains("needs [render.randomise]"));
+        c.training.looks = 0;
+        assert!(c.validate().unwrap_err().to_string().contains("training.looks"));
+    }
+
     #[test]
     fn datasets_of_the_same_mechanisms_merge_and_others_are_refused() {
         let a = synthetic(3, 4);

@@ -14,7 +14,7 @@ use super::keypoint_targets::{GeometryReadout, KeypointTargets, heatmap_loss, ke
 use super::network::{PriorNet, image_tensor};
 use crate::action::PolicyType;
 use crate::config::{ComputeDevice, Config, Schedule, TrainingConfig};
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -93,8 +93,12 @@ struct Tensors {
     index: [Vec<usize>; 2],
 }
 
+/// The images as the network reads them: row k·L + m is mechanism m under look draw k, for the
+/// draws `training.looks` trains on (the first alone when it is off).
 fn tensors(ds: &Dataset, config: &Config, device: Device) -> Tensors {
-    let imgs: Vec<Tensor> = ds.images.iter().map(|i| image_tensor(i, &config.camera)).collect();
+    let draws = if config.training.looks > 1 { ds.look_count() } else { 1 };
+    let l = ds.mechanisms.len();
+    let imgs: Vec<Tensor> = (0..draws * l).map(|row| image_tensor(ds.image(row % l.max(1), row / l.max(1)), &config.camera)).collect();
     let images = if imgs.is_empty() {
         Tensor::zeros([0, 3, super::network::IMAGE_ROWS, super::network::IMAGE_COLS], (Kind::Float, device))
     } else {
@@ -118,11 +122,14 @@ pub(crate) fn batch_loss_for_test(
     grouped: bool,
 ) -> Tensor {
     let t = tensors(ds, config, Device::Cpu);
-    BatchInputs::new(ds, &t, policy, batch, Device::Cpu, None).loss(net, ds, batch, grouped, None, None, None).reward
+    BatchInputs::new(ds, &t, policy, batch, Device::Cpu, None, None).loss(net, ds, batch, grouped, None, None, None).reward
 }
 
 /// One batch's symmetry per mechanism (`training.augment`).
 type BatchSymmetries = std::collections::HashMap<usize, BoardSymmetry>;
+
+/// One batch's look draw per mechanism (`training.looks`; absent: draw 0).
+type BatchLooks = std::collections::HashMap<usize, usize>;
 
 /// An auxiliary loss's layer and its optimiser, in its own variable store so that the
 /// checkpoint holds only the prior (`training.displacement_weight`, `training.optimum_weight`).
@@ -273,6 +280,8 @@ struct BatchInputs {
     y: Tensor,
     /// The batch's distinct mechanisms (ascending), the rows of `imgs`.
     mechanisms: Vec<usize>,
+    /// Their images' rows in [`Tensors::images`] (k·L + m under look draw k).
+    rows: Vec<usize>,
     local: Tensor,
     imgs: Tensor,
 }
@@ -285,6 +294,7 @@ impl BatchInputs {
         batch: &[usize],
         device: Device,
         augment: Option<(&BatchSymmetries, &Config)>,
+        looks: Option<&BatchLooks>,
     ) -> Self {
         let dim = policy.dim() as i64;
         let flat: Vec<f32> = batch
@@ -307,22 +317,26 @@ impl BatchInputs {
         unique.dedup();
         let local: Vec<i64> = mechs.iter().map(|m| unique.binary_search(m).unwrap_or(0) as i64).collect();
         let local = Tensor::from_slice(&local).to_device(device);
+        let mechanisms: Vec<usize> = unique.iter().map(|&m| m as usize).collect();
+        let draw = |m: usize| looks.and_then(|d| d.get(&m)).copied().unwrap_or(0);
+        let rows: Vec<usize> = mechanisms.iter().map(|&m| draw(m) * ds.mechanisms.len() + m).collect();
         let imgs = match augment {
             Some((g, config)) => {
-                let imgs: Vec<Tensor> = unique
+                let imgs: Vec<Tensor> = mechanisms
                     .iter()
                     .map(|&m| {
-                        let m = m as usize;
                         let sym = g.get(&m).copied().unwrap_or(BoardSymmetry::IDENTITY);
-                        image_tensor(&sym.apply_image(&ds.images[m], config), &config.camera)
+                        image_tensor(&sym.apply_image(ds.image(m, draw(m)), config), &config.camera)
                     })
                     .collect();
                 Tensor::stack(&imgs, 0).to_device(device)
             }
-            None => t.images.index_select(0, &Tensor::from_slice(&unique).to_device(device)),
+            None => {
+                let rows: Vec<i64> = rows.iter().map(|&r| r as i64).collect();
+                t.images.index_select(0, &Tensor::from_slice(&rows).to_device(device))
+            }
         };
-        let mechanisms = unique.iter().map(|&m| m as usize).collect();
-        BatchInputs { policy, actions, y, mechanisms, local, imgs }
+        BatchInputs { policy, actions, y, mechanisms, rows, local, imgs }
     }
 
     /// Images the encoder runs on for this batch: each distinct one once when grouped, one per
@@ -414,6 +428,15 @@ fn draw_symmetries(ds: &Dataset, batch: &[usize], config: &Config, rng: &mut Cha
     out
 }
 
+/// A random look draw for each mechanism of the batch, from the looks' own stream.
+fn draw_looks(ds: &Dataset, batch: &[usize], draws: usize, rng: &mut ChaCha8Rng) -> BatchLooks {
+    let mut out = BatchLooks::new();
+    for &i in batch {
+        out.entry(ds.samples[i].mechanism).or_insert_with(|| rng.random_range(0..draws));
+    }
+    out
+}
+
 /// Batches for one epoch, each of a single policy type.
 fn epoch_batches(
     ds: &Dataset,
@@ -487,7 +510,7 @@ fn validation_loss_with(net: &PriorNet, ds: &Dataset, t: &Tensors, first_val: us
     let mut last: Option<(Vec<usize>, Tensor)> = None;
     tch::no_grad(|| {
         for (policy, batch) in validation_batches(ds, t, first_val, batch_size) {
-            let inputs = BatchInputs::new(ds, t, policy, &batch, device, None);
+            let inputs = BatchInputs::new(ds, t, policy, &batch, device, None, None);
             let z = match &last {
                 Some((mechanisms, z)) if *mechanisms == inputs.mechanisms => z.shallow_clone(),
                 _ => {
@@ -514,7 +537,7 @@ pub(crate) fn validation_losses_for_test(net: &PriorNet, ds: &Dataset, config: &
         validation_batches(ds, &t, first_val, batch_size)
             .iter()
             .map(|(policy, batch)| {
-                let inputs = BatchInputs::new(ds, &t, *policy, batch, Device::Cpu, None);
+                let inputs = BatchInputs::new(ds, &t, *policy, batch, Device::Cpu, None, None);
                 inputs.loss(net, ds, batch, true, None, None, None).reward.double_value(&[])
             })
             .collect()
@@ -588,6 +611,8 @@ struct Run<'a> {
     augment_rng: ChaCha8Rng,
     /// `training.shift_px` / `colour_jitter`, with a stream of its own (off: never drawn).
     jitter: Option<(ImageJitter, ChaCha8Rng)>,
+    /// `training.looks` and its own stream (off: never drawn).
+    looks: Option<(usize, ChaCha8Rng)>,
     /// The privileged losses' targets, when `training.keypoint_weight` or `geometry_weight` is on.
     keypoints: Option<&'a KeypointTargets>,
     /// `training.geometry_weight`'s readout of z_im, when it is on.
@@ -616,6 +641,7 @@ impl<'a> Run<'a> {
         // Its own stream, so that `augment = none` draws exactly the batches it always drew.
         let augment_rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0xA06_0E47);
         let jitter = ImageJitter::of(opts).map(|j| (j, ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5817_F7ED)));
+        let looks = training_looks(ds, opts)?.map(|k| (k, ChaCha8Rng::seed_from_u64(opts.seed ^ 0x100C_5D2A)));
         let (mut net, mut best) = initial_networks(config, device);
         if config.network.normalise_actions {
             net.set_action_normalisation(&config.actions);
@@ -645,6 +671,7 @@ impl<'a> Run<'a> {
             rng,
             augment_rng,
             jitter,
+            looks,
             keypoints,
             geometry,
             t,
@@ -711,7 +738,8 @@ impl<'a> Run<'a> {
             Augment::Symmetry => Some(draw_symmetries(ds, batch, config, &mut self.augment_rng)),
         };
         let augment = symmetries.as_ref().map(|g| (g, config));
-        let mut inputs = BatchInputs::new(ds, &self.t, policy, batch, device, augment);
+        let looks = self.looks.as_mut().map(|(k, rng)| draw_looks(ds, batch, *k, rng));
+        let mut inputs = BatchInputs::new(ds, &self.t, policy, batch, device, augment, looks.as_ref());
         let mut shifts = None;
         if let Some((j, rng)) = self.jitter.as_mut() {
             let (imgs, moved) = j.apply_with_shifts(&inputs.imgs, rng);
@@ -720,7 +748,7 @@ impl<'a> Run<'a> {
         let targets = self.keypoints.map(|k| {
             let of = |m: &usize| symmetries.as_ref().and_then(|g| g.get(m)).copied().unwrap_or(BoardSymmetry::IDENTITY);
             let each: Vec<BoardSymmetry> = inputs.mechanisms.iter().map(of).collect();
-            k.batch(&inputs.mechanisms, &each, shifts.as_deref(), config, device)
+            k.batch(&inputs.rows, &each, shifts.as_deref(), config, device)
         });
         profile.data_s += t1.elapsed().as_secs_f64();
         profile.train_encodes += inputs.encodes(grouped);
@@ -830,10 +858,28 @@ fn supervised_keypoints<'a>(
                                  which this training was not given (train through `articulate train` or an experiment)"
                 .into()))
         }
-        (true, Some(k)) if k.crop_px.len() != ds.mechanisms.len() => {
-            Err(err(format!("{} keypoint targets for {} mechanisms", k.crop_px.len(), ds.mechanisms.len())))
-        }
+        (true, Some(k)) if k.crop_px.len() != ds.mechanisms.len() * ds.look_count() => Err(err(format!(
+            "{} keypoint targets for {} mechanisms under {} look draws",
+            k.crop_px.len(),
+            ds.mechanisms.len(),
+            ds.look_count()
+        ))),
         (true, Some(k)) => Ok(Some(k)),
+    }
+}
+
+/// `training.looks` when it is on, checked against the dataset's draws of each look.
+fn training_looks(ds: &Dataset, opts: &TrainingConfig) -> Result<Option<usize>, PriorError> {
+    match (opts.looks, ds.look_count()) {
+        (1, _) => Ok(None),
+        (k, have) if k == have => Ok(Some(k)),
+        (k, have) => Err(PriorError::Dataset {
+            path: "(training data)".into(),
+            detail: format!(
+                "training.looks = {k} needs {k} draws of each mechanism's look and the dataset holds {have}: \
+                 the protocol renders them (`articulate experiment`); a collected dataset has one"
+            ),
+        }),
     }
 }
 

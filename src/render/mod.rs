@@ -435,6 +435,16 @@ impl ContextRenderer {
         self.render_batch(mechanisms, Framing::Crop)
     }
 
+    /// Context images of many mechanisms under look draw `k` of the randomisation
+    /// (`RenderConfig::draw`, `training.looks`); draw 0 is [`Self::render_context_batch`].
+    pub fn render_context_draw(&mut self, mechanisms: &[Mechanism], k: usize) -> Result<Vec<RgbImage>, RenderError> {
+        let base = self.config.render.clone();
+        self.config.render = base.draw(k);
+        let images = self.render_context_batch(mechanisms);
+        self.config.render = base;
+        images
+    }
+
     /// The full 205 × 154 frame.
     pub fn render_full(&mut self, m: &Mechanism) -> Result<RgbImage, RenderError> {
         Ok(self.render_full_batch(std::slice::from_ref(m))?.remove(0))

@@ -345,8 +345,9 @@ impl Runner<'_> {
         };
         let (seeing, blind) = (missing(&|a| a != AgentKind::PretrainedGp), missing(&|a| a == AgentKind::PretrainedGp));
         if seeing || blind {
-            let dataset = self.dataset(domain, strategy, model, &tag, log)?;
             let config = exp.config_for(domain)?;
+            let dataset = self.dataset(domain, strategy, model, &tag, log)?;
+            let dataset = self.with_looks(dataset, config.training.looks, &tag, log)?;
             let ds = TrainingData { dataset: &dataset, per_mechanism: exp.m * strategy.passes().len(), config: &config, run: &layout.run };
             if seeing {
                 train_models(exp, ds, &tag, model, &ckpt_of, log)?;
@@ -425,6 +426,23 @@ impl Runner<'_> {
         ds.save(&data_dir)?;
         self.layout.run.note_time("collect", tag, None, t0.elapsed().as_secs_f64(), None)?;
         log(&format!("{tag}: collected {} × {} in {:.1} s", exp.l_max(), exp.m, t0.elapsed().as_secs_f64()));
+        Ok(ds)
+    }
+
+    /// The model's data with `looks − 1` further draws of each mechanism's look
+    /// (`training.looks`), rendered once and saved with the data; as it is when off.
+    fn with_looks(&mut self, mut ds: Dataset, looks: usize, tag: &str, log: &mut dyn FnMut(&str)) -> Result<Dataset, ExperimentError> {
+        let complete = |ds: &Dataset| ds.looks.iter().all(|d| d.len() == ds.mechanisms.len());
+        if looks <= 1 || (ds.look_count() == looks && complete(&ds)) {
+            return Ok(ds);
+        }
+        let t0 = std::time::Instant::now();
+        let renderer = self.renders.renderer(&self.exp.config)?;
+        ds.looks = (1..looks).map(|k| renderer.render_context_draw(&ds.mechanisms, k)).collect::<Result<_, _>>()?;
+        ds.save(&self.layout.data(tag))?;
+        let seconds = t0.elapsed().as_secs_f64();
+        self.layout.run.note_time("render-looks", tag, None, seconds, Some(ds.mechanisms.len() * (looks - 1)))?;
+        log(&format!("{tag}: {} further looks of {} mechanisms rendered in {seconds:.1} s", looks - 1, ds.mechanisms.len()));
         Ok(ds)
     }
 
