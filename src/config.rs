@@ -576,10 +576,23 @@ pub struct NetworkConfig {
     /// gives `hidden` keypoint maps. Recorded in the checkpoint.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub encoder_width: Option<i64>,
+    /// Named improvement (off = the reference's keypoints alone): the image embedding also
+    /// reads each keypoint map's peak activation (its spatial maximum, through a linear layer
+    /// added to z_im's), so that what a map detects — not only where — reaches the head. The
+    /// spatial softmax keeps a map's position and drops its strength; a randomised slider's
+    /// track orientation is carried by which orientation-tuned maps fire, and an orientation
+    /// probe reads it from the peaks, not from the positions (docs/results/studies/realistic-4.md).
+    /// Recorded in the checkpoint; encoded by libtorch at inference, not the plain-Rust encoder.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub keypoint_presence: bool,
 }
 
 fn is_zero(v: &usize) -> bool {
     *v == 0
+}
+
+fn is_one(v: &usize) -> bool {
+    *v == 1
 }
 
 /// `network.encoder_width` a config and a checkpoint may hold.
@@ -604,6 +617,7 @@ impl Default for NetworkConfig {
             blind: false,
             residual_blocks: 0,
             encoder_width: None,
+            keypoint_presence: false,
         }
     }
 }
@@ -686,6 +700,7 @@ pub struct TrainingConfig {
     /// shows it under one of its `looks` drawn at random — the same mechanism, the same rewards,
     /// another light, camera, colours and distractors — so that the encoder is told what does
     /// not matter. Validation reads the first draw only. Needs `[render.randomise]`.
+    #[serde(skip_serializing_if = "is_one")]
     pub looks: usize,
 }
 

@@ -30,6 +30,8 @@ pub mod key {
     /// The deeper encoder (`network.residual_blocks`, `network.encoder_width`).
     pub const RESIDUAL_BLOCKS: &str = "residual_blocks";
     pub const ENCODER_WIDTH: &str = "encoder_width";
+    /// `network.keypoint_presence`.
+    pub const KEYPOINT_PRESENCE: &str = "keypoint_presence";
     /// The pre-trained GP's kernel (`pretrain-kernel`).
     pub const PRETRAINED_KERNEL: &str = "pretrained_kernel";
     // Provenance.
@@ -254,6 +256,9 @@ pub fn save_checkpoint(net: &PriorNet, path: &Path, domain: MechanismKind, prove
     if net.encoder_width() != net.hidden {
         meta.insert(key::ENCODER_WIDTH.into(), net.encoder_width().to_string());
     }
+    if net.keypoint_presence() {
+        meta.insert(key::KEYPOINT_PRESENCE.into(), "true".into());
+    }
     if let Some(k) = &net.pretrained_kernel {
         meta.insert(key::PRETRAINED_KERNEL.into(), meta_json(k, path)?);
     }
@@ -338,6 +343,7 @@ pub(super) fn load_network(
         blind,
         residual_blocks,
         width,
+        presence: optional(all, &p, key::KEYPOINT_PRESENCE)?.unwrap_or(false),
     };
     let mut net = PriorNet::build(device, &arch, &bounds);
     let mut vars = net.vs.variables();

@@ -213,9 +213,10 @@ impl ImageEncoder {
     /// The reference's encoder (any pooling and width); refused for `network.residual_blocks`,
     /// which [`NetworkPrior::new`](super::NetworkPrior::new) encodes with libtorch instead.
     pub fn new(net: &PriorNet) -> Result<Self, tch::TchError> {
-        if net.residual_blocks() > 0 {
+        if !net.plain_encoder() {
             return Err(tch::TchError::Kind(
-                "the plain-Rust encoder implements the reference's two convolutions, not network.residual_blocks".into(),
+                "the plain-Rust encoder implements the reference's two convolutions, not network.residual_blocks or keypoint_presence"
+                    .into(),
             ));
         }
         let parts = net.image_module();
@@ -357,6 +358,7 @@ mod tests {
             blind,
             residual_blocks: 0,
             width: 16,
+            presence: false,
         };
         PriorNet::build(Device::Cpu, &arch, &ActionBounds::default())
     }

@@ -78,7 +78,7 @@ impl NetworkPrior {
         let input = network::normalised_image(image, &config.camera);
         let (rows, cols) = (image.height as usize, image.width as usize);
         let too_small = PriorError::ImageSize { got: (rows, cols), expected: (network::IMAGE_ROWS as usize, network::IMAGE_COLS as usize) };
-        let encoded = if net.residual_blocks() > 0 {
+        let encoded = if !net.plain_encoder() {
             if rows < network::IMAGE_ROWS as usize || cols < network::IMAGE_COLS as usize {
                 return Err(too_small);
             }
@@ -687,6 +687,55 @@ mod tests {
         let (_, logs) = train(&synthetic(3, 16), &c, &mut |_| {}).unwrap();
         let (first, last) = (logs[0].train_loss, logs.last().unwrap().train_loss);
         assert!(last * 5.0 < first, "loss {first} -> {last}");
+    }
+
+    /// `network.keypoint_presence`: the reference's parameters initialise as without it (its
+    /// layer is created last), so z_im differs from the reference's by the presence term alone,
+    /// which reads the image; the keypoints are unchanged; the checkpoint records it, libtorch
+    /// encodes it at inference (the same prior after the round trip), and a warm start across
+    /// it is refused.
+    #[test]
+    fn keypoint_presence_reads_the_maps_peaks_and_survives_a_checkpoint() {
+        use network::Architecture;
+        let mut c = cpu_config(30);
+        let plain = Architecture::from_config(&c.network);
+        c.network.keypoint_presence = true;
+        let arch = Architecture::from_config(&c.network);
+        tch::manual_seed(5);
+        let reference = PriorNet::build(Device::Cpu, &plain, &c.actions);
+        tch::manual_seed(5);
+        let net = PriorNet::build(Device::Cpu, &arch, &c.actions);
+        let (rv, nv) = (reference.vs.variables(), net.vs.variables());
+        assert_eq!(nv.len(), rv.len() + 2, "one more layer: its weight and bias");
+        for (name, t) in &rv {
+            assert!(t.equal(&nv[name]), "{name} initialises as in the reference");
+        }
+        assert!(net.keypoint_presence() && !net.plain_encoder() && encoder::ImageEncoder::new(&net).is_err());
+        let path = std::env::temp_dir().join(format!("articulate-presence-{}.safetensors", std::process::id()));
+        save_checkpoint(&net, &path, MechanismKind::Slider, &Provenance::default()).unwrap();
+        let meta = Loaded::open(&path).unwrap().metadata().unwrap();
+        assert_eq!(meta[checkpoint::key::KEYPOINT_PRESENCE], "true");
+        let (back, _) = load_checkpoint(&path, None, &Config::default(), Device::Cpu).unwrap();
+        let _ = std::fs::remove_file(&path);
+        let images = synthetic(2, 1).images;
+        let prior = |n: &PriorNet, img: &RgbImage| NetworkPrior::new(n, PolicyType::Prismatic, img, &c).unwrap();
+        let (a, b) = (prior(&net, &images[0]), prior(&back, &images[0]));
+        assert_eq!((a.z_im.clone(), a.mean(&[-1.0, 0.1])), (b.z_im.clone(), b.mean(&[-1.0, 0.1])), "the same prior after the round trip");
+        // The two networks share every other weight, so z_im's difference is the presence term
+        // alone: non-zero, and another for another image (it reads the image).
+        let term = |img: &RgbImage| {
+            let x = image_tensor(img, &c.camera).unsqueeze(0);
+            network::to_f64_vec(&(net.encode_images(&x).0 - reference.encode_images(&x).0)).unwrap()
+        };
+        let (t0, t1) = (term(&images[0]), term(&images[1]));
+        assert!(t0.iter().any(|v| v.abs() > 1e-6) && t0 != t1, "{t0:?} {t1:?}");
+        let x = image_tensor(&images[0], &c.camera).unsqueeze(0);
+        assert!(net.encode_images(&x).1.equal(&reference.encode_images(&x).1), "the keypoints are the reference's");
+        let e = train::train_from(&synthetic(2, 4), &c, Some(&reference), &mut |_| {}).unwrap_err();
+        assert!(e.to_string().contains("encoder"), "{e}");
+        let (_, logs) = train(&synthetic(3, 16), &c, &mut |_| {}).unwrap();
+        let (first, last) = (logs[0].train_loss, logs.last().unwrap().train_loss);
+        assert!(last * 3.0 < first, "loss {first} -> {last}");
     }
 
     #[test]

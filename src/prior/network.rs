@@ -40,6 +40,8 @@ pub struct PriorNet {
     pub pretrained_kernel: Option<crate::gp::PretrainedKernel>,
     /// `network.residual_blocks` > 0: the first convolution's normalisation and the blocks.
     trunk: Option<ResidualTrunk>,
+    /// `network.keypoint_presence`: each keypoint map's peak (h) → a term of z_im (2h).
+    presence_fc: Option<nn::Linear>,
 }
 
 /// The deeper encoder's middle (`network.residual_blocks`): group-normalise conv1's output,
@@ -100,6 +102,8 @@ pub struct Architecture {
     pub residual_blocks: usize,
     /// The trunk's channels (`network.encoder_width`; the reference: `hidden`).
     pub width: i64,
+    /// `network.keypoint_presence` (off: the reference).
+    pub presence: bool,
 }
 
 impl Architecture {
@@ -114,6 +118,7 @@ impl Architecture {
             blind: n.blind,
             residual_blocks: n.residual_blocks,
             width: n.encoder_width.unwrap_or(n.hidden),
+            presence: n.keypoint_presence,
         }
     }
 }
@@ -150,6 +155,7 @@ impl PriorNet {
             blind: false,
             residual_blocks: 0,
             width: hidden,
+            presence: false,
         };
         Self::build(device, &arch, &ActionBounds::default())
     }
@@ -183,6 +189,7 @@ impl PriorNet {
             (arch.conditioning == Conditioning::Film).then(|| nn::linear(&root / "film", 2 * hidden, 4 * hidden, Default::default()));
         // Created last, so that the reference's parameters draw their initial values as before.
         let trunk = (arch.residual_blocks > 0).then(|| ResidualTrunk::new(&img, width, arch.residual_blocks));
+        let presence_fc = arch.presence.then(|| nn::linear(&img / "presence", hidden, 2 * hidden, Default::default()));
         PriorNet {
             vs,
             hidden,
@@ -203,7 +210,19 @@ impl PriorNet {
             blind: arch.blind,
             pretrained_kernel: None,
             trunk,
+            presence_fc,
         }
+    }
+
+    /// `network.keypoint_presence` of this network.
+    pub fn keypoint_presence(&self) -> bool {
+        self.presence_fc.is_some()
+    }
+
+    /// Whether this is the reference's encoder (any pooling and width), which the plain-Rust
+    /// encoder implements: no residual trunk, no keypoint presence.
+    pub fn plain_encoder(&self) -> bool {
+        self.residual_blocks() == 0 && !self.keypoint_presence()
     }
 
     /// `network.residual_blocks` of this network (0: the reference's encoder).
@@ -336,9 +355,13 @@ impl PriorNet {
         let kx = (&p * gx).sum_dim_intlist([-1i64].as_slice(), false, Kind::Float);
         let ky = (&p * gy).sum_dim_intlist([-1i64].as_slice(), false, Kind::Float);
         let keypoints = Tensor::stack(&[kx, ky], -1); // B × h × 2
-        let z = self.scale.forward(&keypoints).reshape([b, 2 * c]);
+        let z = self.image_fc.forward(&self.scale.forward(&keypoints).reshape([b, 2 * c]));
+        let z = match &self.presence_fc {
+            Some(fc) => z + fc.forward(&x.amax([2i64, 3].as_slice(), false)),
+            None => z,
+        };
         let entropy = -(&p * (&p + 1e-12).log()).sum_dim_intlist([-1i64].as_slice(), false, Kind::Float) / ((h * w) as f64).ln();
-        (self.image_fc.forward(&z), keypoints, entropy, p.reshape([b, c, h, w]))
+        (z, keypoints, entropy, p.reshape([b, c, h, w]))
     }
 
     /// The image module's layers, for the plain-Rust inference encoder.

@@ -836,6 +836,7 @@ fn warm_start(net: &mut PriorNet, init: &PriorNet) -> Result<(), PriorError> {
         || init.image_pool != net.image_pool
         || init.blind != net.blind
         || (init.residual_blocks(), init.encoder_width()) != (net.residual_blocks(), net.encoder_width())
+        || init.keypoint_presence() != net.keypoint_presence()
     {
         return Err(PriorError::WarmStart(
             "the initial network's action inputs, image pooling, image use or encoder differ from this config's network section".into(),
