@@ -14,8 +14,8 @@ use super::keypoint_targets::{GeometryReadout, KeypointTargets, heatmap_loss, ke
 use super::network::{PriorNet, image_tensor};
 use crate::action::PolicyType;
 use crate::config::{ComputeDevice, Config, Schedule, TrainingConfig};
-use rand::{Rng, SeedableRng};
 use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use tch::nn::{Module, OptimizerConfig};
