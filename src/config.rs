@@ -582,7 +582,7 @@ pub struct NetworkConfig {
     /// spatial softmax keeps a map's position and drops its strength; a randomised slider's
     /// track orientation is carried by which orientation-tuned maps fire, and an orientation
     /// probe reads it from the peaks, not from the positions (docs/results/studies/realistic-4.md).
-    /// Recorded in the checkpoint; encoded by libtorch at inference, not the plain-Rust encoder.
+    /// Recorded in the checkpoint; the plain-Rust inference encoder implements it.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub keypoint_presence: bool,
 }

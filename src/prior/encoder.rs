@@ -205,18 +205,20 @@ pub struct ImageEncoder {
     temperature: f64,
     scale: Affine,
     image_fc: Affine,
+    /// `network.keypoint_presence`: each map's peak → a term of z_im.
+    presence: Option<Affine>,
     pool: usize,
     blind: bool,
 }
 
 impl ImageEncoder {
-    /// The reference's encoder (any pooling and width); refused for `network.residual_blocks`,
-    /// which [`NetworkPrior::new`](super::NetworkPrior::new) encodes with libtorch instead.
+    /// The reference's encoder (any pooling and width, with or without the maps' peaks);
+    /// refused for `network.residual_blocks`, which [`NetworkPrior::new`](super::NetworkPrior::new)
+    /// encodes with libtorch instead.
     pub fn new(net: &PriorNet) -> Result<Self, tch::TchError> {
         if !net.plain_encoder() {
             return Err(tch::TchError::Kind(
-                "the plain-Rust encoder implements the reference's two convolutions, not network.residual_blocks or keypoint_presence"
-                    .into(),
+                "the plain-Rust encoder implements the reference's two convolutions, not network.residual_blocks".into(),
             ));
         }
         let parts = net.image_module();
@@ -226,6 +228,7 @@ impl ImageEncoder {
             temperature: net.temperature()?,
             scale: Affine::from_tch(parts.scale)?,
             image_fc: Affine::from_tch(parts.image_fc)?,
+            presence: parts.presence.map(Affine::from_tch).transpose()?,
             pool: net.image_pool.max(1) as usize,
             blind: net.blind,
         })
@@ -258,7 +261,8 @@ impl ImageEncoder {
     }
 
     /// Keypoints as expected pixel positions under softmax(feature / temperature), then the
-    /// shared Linear(2→2) and fc2, in f64.
+    /// shared Linear(2→2) and fc2, in f64; plus, with the maps' peaks, their layer on each map's
+    /// maximum (exact in any order).
     fn spatial_softmax(&self, x: &[f32], h: usize, w: usize) -> Encoding {
         let grid = |i: usize, n: usize| if n > 1 { -1.0 + 2.0 * i as f64 / (n - 1) as f64 } else { -1.0 };
         let channels = x.len() / (h * w);
@@ -285,7 +289,12 @@ impl ImageEncoder {
             entropy.push((libm::log(total) - shifted) / libm::log((h * w) as f64));
         }
         let scaled: Vec<f64> = keypoints.iter().flat_map(|k| self.scale.apply(k)).collect();
-        Encoding { z: self.image_fc.apply(&scaled), keypoints, entropy }
+        let mut z = self.image_fc.apply(&scaled);
+        if let Some(presence) = &self.presence {
+            let peaks: Vec<f64> = x.chunks_exact(h * w).map(|p| p.iter().copied().fold(f32::NEG_INFINITY, f32::max) as f64).collect();
+            z.iter_mut().zip(presence.apply(&peaks)).for_each(|(zi, pi)| *zi += pi);
+        }
+        Encoding { z, keypoints, entropy }
     }
 }
 
@@ -347,6 +356,10 @@ mod tests {
     }
 
     fn net(pool: i64, blind: bool) -> PriorNet {
+        net_with(pool, blind, false)
+    }
+
+    fn net_with(pool: i64, blind: bool, presence: bool) -> PriorNet {
         tch::manual_seed(7);
         let arch = Architecture {
             hidden: 16,
@@ -358,7 +371,7 @@ mod tests {
             blind,
             residual_blocks: 0,
             width: 16,
-            presence: false,
+            presence,
         };
         PriorNet::build(Device::Cpu, &arch, &ActionBounds::default())
     }
@@ -366,8 +379,8 @@ mod tests {
     #[test]
     fn the_rust_encoder_equals_libtorchs_within_float_rounding() {
         let cam = crate::config::CameraConfig::default();
-        for (pool, blind) in [(1, false), (2, false), (3, false), (1, true)] {
-            let n = net(pool, blind);
+        for (pool, blind, presence) in [(1, false, false), (2, false, false), (3, false, false), (1, true, false), (2, false, true)] {
+            let n = net_with(pool, blind, presence);
             let enc = ImageEncoder::new(&n).unwrap();
             for seed in 0..2 {
                 let t = image_tensor(&image(seed), &cam);
@@ -377,7 +390,7 @@ mod tests {
                 let close = |a: &[f64], b: &[f64], tol: f64| a.iter().zip(b).all(|(x, y)| (x - y).abs() <= tol * (1.0 + y.abs()));
                 let want_kp = to_f64_vec(&kp).unwrap();
                 let got_kp: Vec<f64> = got.keypoints.iter().flatten().copied().collect();
-                assert!(close(&got.z, &to_f64_vec(&z).unwrap(), 1e-5), "pool {pool} blind {blind}: z");
+                assert!(close(&got.z, &to_f64_vec(&z).unwrap(), 1e-5), "pool {pool} blind {blind} presence {presence}: z");
                 assert!(close(&got_kp, &want_kp, 1e-5), "pool {pool}: keypoints {got_kp:?} vs {want_kp:?}");
                 assert!(close(&got.entropy, &to_f64_vec(&ent).unwrap(), 1e-5), "pool {pool}: entropy");
             }

@@ -691,9 +691,8 @@ mod tests {
 
     /// `network.keypoint_presence`: the reference's parameters initialise as without it (its
     /// layer is created last), so z_im differs from the reference's by the presence term alone,
-    /// which reads the image; the keypoints are unchanged; the checkpoint records it, libtorch
-    /// encodes it at inference (the same prior after the round trip), and a warm start across
-    /// it is refused.
+    /// which reads the image; the keypoints are unchanged; the checkpoint records it (the same
+    /// prior after the round trip), and a warm start across it is refused.
     #[test]
     fn keypoint_presence_reads_the_maps_peaks_and_survives_a_checkpoint() {
         use network::Architecture;
@@ -710,7 +709,7 @@ mod tests {
         for (name, t) in &rv {
             assert!(t.equal(&nv[name]), "{name} initialises as in the reference");
         }
-        assert!(net.keypoint_presence() && !net.plain_encoder() && encoder::ImageEncoder::new(&net).is_err());
+        assert!(net.keypoint_presence() && net.plain_encoder(), "the plain-Rust encoder implements it");
         let path = std::env::temp_dir().join(format!("articulate-presence-{}.safetensors", std::process::id()));
         save_checkpoint(&net, &path, MechanismKind::Slider, &Provenance::default()).unwrap();
         let meta = Loaded::open(&path).unwrap().metadata().unwrap();

@@ -84,6 +84,8 @@ pub(super) struct ImageModule<'a> {
     pub conv2: &'a nn::Conv2D,
     pub scale: &'a nn::Linear,
     pub image_fc: &'a nn::Linear,
+    /// `network.keypoint_presence`'s layer.
+    pub presence: Option<&'a nn::Linear>,
 }
 
 /// The network's shape: the reference's, or with the named improvements.
@@ -219,10 +221,10 @@ impl PriorNet {
         self.presence_fc.is_some()
     }
 
-    /// Whether this is the reference's encoder (any pooling and width), which the plain-Rust
-    /// encoder implements: no residual trunk, no keypoint presence.
+    /// Whether the plain-Rust encoder implements this network's: the reference's two
+    /// convolutions (any pooling and width, with or without the maps' peaks), no residual trunk.
     pub fn plain_encoder(&self) -> bool {
-        self.residual_blocks() == 0 && !self.keypoint_presence()
+        self.residual_blocks() == 0
     }
 
     /// `network.residual_blocks` of this network (0: the reference's encoder).
@@ -366,7 +368,13 @@ impl PriorNet {
 
     /// The image module's layers, for the plain-Rust inference encoder.
     pub(super) fn image_module(&self) -> ImageModule<'_> {
-        ImageModule { conv1: &self.conv1, conv2: &self.conv2, scale: &self.scale, image_fc: &self.image_fc }
+        ImageModule {
+            conv1: &self.conv1,
+            conv2: &self.conv2,
+            scale: &self.scale,
+            image_fc: &self.image_fc,
+            presence: self.presence_fc.as_ref(),
+        }
     }
 
     /// Prediction for actions (N × n) with their image embeddings (N × 2h).
