@@ -666,27 +666,39 @@ mod tests {
         let net = PriorNet::build(Device::Cpu, &arch, &c.actions);
         assert_eq!((net.residual_blocks(), net.encoder_width()), (2, 24));
         assert!(encoder::ImageEncoder::new(&net).is_err(), "the plain-Rust encoder does not implement it");
-        let path = std::env::temp_dir().join(format!("articulate-residual-{}.safetensors", std::process::id()));
-        save_checkpoint(&net, &path, MechanismKind::Slider, &Provenance::default()).unwrap();
-        let meta = Loaded::open(&path).unwrap().metadata().unwrap();
+        let meta = round_trip_metadata(&net, &c, "residual");
         assert_eq!((meta[checkpoint::key::RESIDUAL_BLOCKS].as_str(), meta[checkpoint::key::ENCODER_WIDTH].as_str()), ("2", "24"));
-        let (back, _) = load_checkpoint(&path, None, &Config::default(), Device::Cpu).unwrap();
-        let _ = std::fs::remove_file(&path);
         let images = synthetic(2, 1).images;
-        let prior = |n: &PriorNet, img: &RgbImage| NetworkPrior::new(n, PolicyType::Prismatic, img, &c).unwrap();
-        let (a, b) = (prior(&net, &images[0]), prior(&back, &images[0]));
-        assert_eq!((a.z_im.clone(), a.mean(&[-1.0, 0.1])), (b.z_im.clone(), b.mean(&[-1.0, 0.1])), "the same prior after the round trip");
-        assert_ne!(a.z_im, prior(&net, &images[1]).z_im, "it reads the image");
+        let prior = |img: &RgbImage| NetworkPrior::new(&net, PolicyType::Prismatic, img, &c).unwrap().z_im;
+        assert_ne!(prior(&images[0]), prior(&images[1]), "it reads the image");
         let reference = PriorNet::new(Device::Cpu, 16, 7, 1.0);
-        save_checkpoint(&reference, &path, MechanismKind::Slider, &Provenance::default()).unwrap();
-        let meta = Loaded::open(&path).unwrap().metadata().unwrap();
-        let _ = std::fs::remove_file(&path);
+        let meta = round_trip_metadata(&reference, &c, "reference");
         assert!(!meta.contains_key(checkpoint::key::RESIDUAL_BLOCKS) && !meta.contains_key(checkpoint::key::ENCODER_WIDTH));
+        assert!(!meta.contains_key(checkpoint::key::KEYPOINT_PRESENCE));
         let e = train::train_from(&synthetic(2, 4), &c, Some(&reference), &mut |_| {}).unwrap_err();
         assert!(e.to_string().contains("encoder"), "{e}");
         let (_, logs) = train(&synthetic(3, 16), &c, &mut |_| {}).unwrap();
         let (first, last) = (logs[0].train_loss, logs.last().unwrap().train_loss);
         assert!(last * 5.0 < first, "loss {first} -> {last}");
+    }
+
+    /// Saves `net` as a checkpoint, loads it back, asserts that the loaded network gives the same
+    /// prior on a synthetic image, and returns the checkpoint's metadata.
+    fn round_trip_metadata(net: &PriorNet, c: &Config, name: &str) -> std::collections::HashMap<String, String> {
+        let path = std::env::temp_dir().join(format!("articulate-{name}-{}.safetensors", std::process::id()));
+        save_checkpoint(net, &path, MechanismKind::Slider, &Provenance::default()).unwrap();
+        let meta = Loaded::open(&path).unwrap().metadata().unwrap();
+        let (back, _) = load_checkpoint(&path, None, &Config::default(), Device::Cpu).unwrap();
+        let _ = std::fs::remove_file(&path);
+        let image = &synthetic(1, 1).images[0];
+        let prior = |n: &PriorNet| NetworkPrior::new(n, PolicyType::Prismatic, image, c).unwrap();
+        let (a, b) = (prior(net), prior(&back));
+        assert_eq!(
+            (a.z_im.clone(), a.mean(&[-1.0, 0.1])),
+            (b.z_im.clone(), b.mean(&[-1.0, 0.1])),
+            "{name}: the same prior after the round trip"
+        );
+        meta
     }
 
     /// `network.keypoint_presence`: the reference's parameters initialise as without it (its
@@ -710,16 +722,8 @@ mod tests {
             assert!(t.equal(&nv[name]), "{name} initialises as in the reference");
         }
         assert!(net.keypoint_presence() && net.plain_encoder(), "the plain-Rust encoder implements it");
-        let path = std::env::temp_dir().join(format!("articulate-presence-{}.safetensors", std::process::id()));
-        save_checkpoint(&net, &path, MechanismKind::Slider, &Provenance::default()).unwrap();
-        let meta = Loaded::open(&path).unwrap().metadata().unwrap();
-        assert_eq!(meta[checkpoint::key::KEYPOINT_PRESENCE], "true");
-        let (back, _) = load_checkpoint(&path, None, &Config::default(), Device::Cpu).unwrap();
-        let _ = std::fs::remove_file(&path);
+        assert_eq!(round_trip_metadata(&net, &c, "presence")[checkpoint::key::KEYPOINT_PRESENCE], "true");
         let images = synthetic(2, 1).images;
-        let prior = |n: &PriorNet, img: &RgbImage| NetworkPrior::new(n, PolicyType::Prismatic, img, &c).unwrap();
-        let (a, b) = (prior(&net, &images[0]), prior(&back, &images[0]));
-        assert_eq!((a.z_im.clone(), a.mean(&[-1.0, 0.1])), (b.z_im.clone(), b.mean(&[-1.0, 0.1])), "the same prior after the round trip");
         // The two networks share every other weight, so z_im's difference is the presence term
         // alone: non-zero, and another for another image (it reads the image).
         let term = |img: &RgbImage| {
