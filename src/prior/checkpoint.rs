@@ -386,14 +386,20 @@ mod tests {
         assert_eq!(legacy.trained_render().label(), "reference");
     }
 
-    /// The shipped realistic priors were drawn before the contrast floor (#34): their checkpoints
-    /// read back as such, so they are shown and evaluated on the images they were trained on.
+    /// The shipped realistic door prior was drawn before the contrast floor (#34), the slider
+    /// prior since 2026-12-25 with it: each checkpoint reads back as it was drawn, so each is shown
+    /// and evaluated on the images it was trained on.
     #[test]
     fn a_randomised_checkpoint_from_before_the_floor_reads_without_it() {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/priors/realistic-L100/slider.safetensors");
-        let (_, info) = load_checkpoint(&path, None, &Config::default(), Device::Cpu).unwrap();
-        let render = info.provenance.trained_render();
-        assert_eq!(render.randomise, Some(crate::config::Randomise::without_contrast_floor()));
-        assert_eq!(render.label(), "realistic-randomised-no-contrast-floor");
+        let trained = |file: &str| {
+            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/priors/realistic-L100").join(file);
+            load_checkpoint(&path, None, &Config::default(), Device::Cpu).unwrap().1.provenance.trained_render()
+        };
+        let door = trained("door.safetensors");
+        assert_eq!(door.randomise, Some(crate::config::Randomise::without_contrast_floor()));
+        assert_eq!(door.label(), "realistic-randomised-no-contrast-floor");
+        let slider = trained("slider.safetensors");
+        assert_eq!(slider.randomise, Some(crate::config::Randomise::default()));
+        assert_eq!(slider.label(), "realistic-randomised");
     }
 }
