@@ -390,7 +390,7 @@ mod tests {
     /// prior since 2026-12-25 with it: each checkpoint reads back as it was drawn, so each is shown
     /// and evaluated on the images it was trained on.
     #[test]
-    fn a_randomised_checkpoint_from_before_the_floor_reads_without_it() {
+    fn randomised_checkpoints_read_back_as_they_were_drawn() {
         let trained = |file: &str| {
             let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/priors/realistic-L100").join(file);
             load_checkpoint(&path, None, &Config::default(), Device::Cpu).unwrap().1.provenance.trained_render()

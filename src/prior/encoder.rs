@@ -216,7 +216,7 @@ impl ImageEncoder {
     /// refused for `network.residual_blocks`, which [`NetworkPrior::new`](super::NetworkPrior::new)
     /// encodes with libtorch instead.
     pub fn new(net: &PriorNet) -> Result<Self, tch::TchError> {
-        if !net.plain_encoder() {
+        if net.residual_blocks() > 0 {
             return Err(tch::TchError::Kind(
                 "the plain-Rust encoder implements the reference's two convolutions, not network.residual_blocks".into(),
             ));

@@ -14,8 +14,9 @@ use tch::{Device, Kind, Tensor};
 /// How many keypoints are supervised: the handle and the axis's two ends.
 pub const SUPERVISED: i64 = 3;
 
-/// Per image of a dataset (mechanism m under look draw k at k·L + m), the crop pixel index (col, row) of the handle's centre and the
-/// axis's ends (`render::look::supervised_pixels`: the camera that drew the image).
+/// Per image of a dataset (mechanism m under look draw k at k·L + m), the crop pixel index
+/// (col, row) of the handle's centre and the axis's ends (`render::look::supervised_pixels`: the
+/// camera that drew the image).
 #[derive(Debug, Clone, PartialEq)]
 pub struct KeypointTargets {
     pub crop_px: Vec<[[f64; 2]; 3]>,

@@ -78,7 +78,7 @@ impl NetworkPrior {
         let input = network::normalised_image(image, &config.camera);
         let (rows, cols) = (image.height as usize, image.width as usize);
         let too_small = PriorError::ImageSize { got: (rows, cols), expected: (network::IMAGE_ROWS as usize, network::IMAGE_COLS as usize) };
-        let encoded = if !net.plain_encoder() {
+        let encoded = if net.residual_blocks() > 0 {
             if rows < network::IMAGE_ROWS as usize || cols < network::IMAGE_COLS as usize {
                 return Err(too_small);
             }
@@ -721,7 +721,7 @@ mod tests {
         for (name, t) in &rv {
             assert!(t.equal(&nv[name]), "{name} initialises as in the reference");
         }
-        assert!(net.keypoint_presence() && net.plain_encoder(), "the plain-Rust encoder implements it");
+        assert!(net.keypoint_presence() && encoder::ImageEncoder::new(&net).is_ok(), "the plain-Rust encoder implements it");
         assert_eq!(round_trip_metadata(&net, &c, "presence")[checkpoint::key::KEYPOINT_PRESENCE], "true");
         let images = synthetic(2, 1).images;
         // The two networks share every other weight, so z_im's difference is the presence term

@@ -221,12 +221,6 @@ impl PriorNet {
         self.presence_fc.is_some()
     }
 
-    /// Whether the plain-Rust encoder implements this network's: the reference's two
-    /// convolutions (any pooling and width, with or without the maps' peaks), no residual trunk.
-    pub fn plain_encoder(&self) -> bool {
-        self.residual_blocks() == 0
-    }
-
     /// `network.residual_blocks` of this network (0: the reference's encoder).
     pub fn residual_blocks(&self) -> usize {
         self.trunk.as_ref().map_or(0, |t| t.blocks.len())

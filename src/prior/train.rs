@@ -93,10 +93,13 @@ struct Tensors {
     index: [Vec<usize>; 2],
 }
 
-/// The images as the network reads them: row k·L + m is mechanism m under look draw k, for the
-/// draws `training.looks` trains on (the first alone when it is off).
+/// The images as the network reads them: row k·L + m is mechanism m under look draw k. The
+/// further draws only where batches read them from here (`training.looks` without symmetry
+/// augmentation; augmented batches transform each drawn image themselves, and validation reads
+/// draw 0).
 fn tensors(ds: &Dataset, config: &Config, device: Device) -> Tensors {
-    let draws = if config.training.looks > 1 { ds.look_count() } else { 1 };
+    let read_here = config.training.looks > 1 && config.training.augment == Augment::None;
+    let draws = if read_here { ds.look_count() } else { 1 };
     let l = ds.mechanisms.len();
     let imgs: Vec<Tensor> = (0..draws * l).map(|row| image_tensor(ds.image(row % l.max(1), row / l.max(1)), &config.camera)).collect();
     let images = if imgs.is_empty() {
