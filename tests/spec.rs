@@ -833,15 +833,17 @@ fn tiny_experiment_runs_and_resumes_to_the_same_results() {
 }
 
 /// A finished run resumed with a larger L (its `ls` grown) collects the mechanisms it lacks: the
-/// new L trains on that many mechanisms, and the results equal a fresh run's of the grown file;
-/// a run with another M or config is refused.
+/// new L trains on that many mechanisms, and the results equal a fresh run's of the grown file,
+/// its data (images and further looks: the old mechanisms' are kept, the new ones' drawn) byte
+/// for byte; a run with another M or config is refused. Randomised images with two looks.
 #[test]
 fn a_run_resumed_with_a_larger_l_collects_the_mechanisms_it_lacks() {
     let dir = std::env::temp_dir().join(format!("articulate-grown-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let ci = std::fs::read_to_string(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/ci.toml")).unwrap();
-    assert!(ci.contains("ls = [3]"), "the test grows ci.toml's ls = [3]");
+    assert!(ci.contains("ls = [3]") && ci.contains("epochs = 2\n"), "the test grows ci.toml's ls = [3]");
+    let ci = ci.replace("epochs = 2\n", "epochs = 2\nlooks = 2\n") + "\n[config.render]\nstyle = \"realistic\"\nrandomise = {}\n";
     let (small, grown) = (dir.join("small.toml"), dir.join("grown.toml"));
     std::fs::write(&small, ci.replace("ls = [3]", "ls = [2]")).unwrap();
     std::fs::write(&grown, ci.replace("ls = [3]", "ls = [2, 4]")).unwrap();
@@ -857,6 +859,8 @@ fn a_run_resumed_with_a_larger_l_collects_the_mechanisms_it_lacks() {
         serde_json::from_str(&std::fs::read_to_string(resumed.join("data/slider-gp-ucb-model0/dataset.json")).unwrap()).unwrap();
     assert_eq!(dataset["mechanisms"].as_array().map(Vec::len), Some(4), "L = 4 needs 4 mechanisms");
     assert_eq!(grown_in_place, run(&grown, &fresh), "the grown run differs from a fresh one");
+    let arrays = |run: &std::path::Path| std::fs::read(run.join("data/slider-gp-ucb-model0/arrays.safetensors")).unwrap();
+    assert!(arrays(&resumed) == arrays(&fresh), "the grown data's images or looks differ from a fresh run's");
     // Another M, or another setting of the config, in the same folder is refused (its units
     // and data are the first run's), and the folder is left as it was.
     let other = dir.join("other.toml");

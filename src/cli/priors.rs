@@ -24,7 +24,7 @@ pub struct PriorsArgs {
     pub seed_start: Option<u64>,
     #[arg(long, requires = "evaluate")]
     pub count: Option<usize>,
-    /// Only the entries of this tier (best, paper-plus-L100, faithful-L100, realistic-L100).
+    /// Only the entries of this tier (`articulate priors` lists them all).
     #[arg(long)]
     pub tier: Option<String>,
     /// Write what was listed (and measured) here as JSON.
@@ -39,7 +39,13 @@ impl PriorsArgs {
         let shown = |e: &Entry| self.tier.as_ref().is_none_or(|t| &e.tier == t);
         let entries: Vec<&Entry> = manifest.priors.iter().filter(|e| shown(e)).collect();
         if entries.is_empty() {
-            bail!("no prior of tier {:?} in the manifest (tiers: best, paper-plus-L100, faithful-L100, realistic-L100)", self.tier);
+            let mut tiers: Vec<&str> = vec![];
+            for e in &manifest.priors {
+                if !tiers.contains(&e.tier.as_str()) {
+                    tiers.push(&e.tier);
+                }
+            }
+            bail!("no prior of tier {:?} in the manifest (tiers: {})", self.tier, tiers.join(", "));
         }
         let scores_of = match (self.evaluate, self.seed_start.is_some() || self.count.is_some()) {
             (false, _) => "the manifest's",

@@ -400,6 +400,7 @@ impl Runner<'_> {
         let (exp, config) = (self.exp, &self.exp.config);
         let data_dir = self.layout.data(tag);
         let spec = CollectSpec { domain, strategy, mechanisms: exp.l_max(), interactions: exp.m, seed_start: data_seed(model) };
+        let mut kept = None;
         if data_dir.join("dataset.json").exists() {
             let ds = Dataset::load(&data_dir)?;
             same_collection(&ds.info["collect"], &spec)
@@ -411,12 +412,17 @@ impl Runner<'_> {
             // log keeps the others; each mechanism's interactions depend on its index alone), so
             // that L = l_max trains on l_max mechanisms, the same data a fresh run collects.
             log(&format!("{tag}: the data holds {} mechanisms, L up to {} needs more: collecting them", ds.mechanisms.len(), exp.l_max()));
+            kept = Some(ds);
         }
         let t0 = std::time::Instant::now();
         let collected = super::collect(&spec, config, &data_dir.join("collect-log.jsonl"), &|_| {})?;
         let mechs: Vec<Mechanism> = collected.iter().map(|c| c.mechanism).collect();
-        let images = self.renders.renderer(config)?.render_context_batch(&mechs)?;
-        let ds = super::dataset_from(
+        // The mechanisms the data had keep their images and further looks (an image depends on
+        // its mechanism and draw alone, not on the batch it is drawn in); only the new ones are drawn.
+        let kept = kept.filter(|old| mechs.starts_with(&old.mechanisms));
+        let (mut images, looks) = kept.map_or((vec![], vec![]), |old| (old.images, old.looks));
+        images.extend(self.renders.renderer(config)?.render_context_batch(&mechs[images.len()..])?);
+        let mut ds = super::dataset_from(
             domain,
             serde_json::json!({"collect": spec, "git_hash": crate::GIT_HASH}),
             &collected,
@@ -424,25 +430,35 @@ impl Runner<'_> {
             &config.render,
         );
         ds.save(&data_dir)?;
+        // Saved without them (a look holds every mechanism or none); `with_looks` completes them.
+        ds.looks = looks;
         self.layout.run.note_time("collect", tag, None, t0.elapsed().as_secs_f64(), None)?;
         log(&format!("{tag}: collected {} × {} in {:.1} s", exp.l_max(), exp.m, t0.elapsed().as_secs_f64()));
         Ok(ds)
     }
 
     /// The model's data with `looks − 1` further draws of each mechanism's look
-    /// (`training.looks`), rendered once and saved with the data; as it is when off.
+    /// (`training.looks`), rendered once and saved with the data; as it is when off. Data that
+    /// grew keeps its mechanisms' draws and has only the new mechanisms' drawn.
     fn with_looks(&mut self, mut ds: Dataset, looks: usize, tag: &str, log: &mut dyn FnMut(&str)) -> Result<Dataset, ExperimentError> {
-        let complete = |ds: &Dataset| ds.looks.iter().all(|d| d.len() == ds.mechanisms.len());
-        if looks <= 1 || (ds.look_count() == looks && complete(&ds)) {
+        let n = ds.mechanisms.len();
+        if looks <= 1 || (ds.look_count() == looks && ds.looks.iter().all(|d| d.len() == n)) {
             return Ok(ds);
+        }
+        if ds.look_count() != looks || ds.looks.iter().any(|d| d.len() > n) {
+            ds.looks = vec![vec![]; looks - 1];
         }
         let t0 = std::time::Instant::now();
         let renderer = self.renders.renderer(&self.exp.config)?;
-        ds.looks = (1..looks).map(|k| renderer.render_context_draw(&ds.mechanisms, k)).collect::<Result<_, _>>()?;
+        let mut drawn = 0;
+        for (k, draws) in (1..looks).zip(&mut ds.looks) {
+            drawn += n - draws.len();
+            draws.extend(renderer.render_context_draw(&ds.mechanisms[draws.len()..], k)?);
+        }
         ds.save(&self.layout.data(tag))?;
         let seconds = t0.elapsed().as_secs_f64();
-        self.layout.run.note_time("render-looks", tag, None, seconds, Some(ds.mechanisms.len() * (looks - 1)))?;
-        log(&format!("{tag}: {} further looks of {} mechanisms rendered in {seconds:.1} s", looks - 1, ds.mechanisms.len()));
+        self.layout.run.note_time("render-looks", tag, None, seconds, Some(drawn))?;
+        log(&format!("{tag}: {drawn} further looks of {n} mechanisms rendered in {seconds:.1} s"));
         Ok(ds)
     }
 
