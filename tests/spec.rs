@@ -1082,7 +1082,7 @@ fn shipped_priors_agree_with_their_manifest() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("assets/priors");
     let manifest = Manifest::load(&root).unwrap();
     let tiers: std::collections::BTreeSet<&str> = manifest.priors.iter().map(|e| e.tier.as_str()).collect();
-    assert_eq!(tiers.into_iter().collect::<Vec<_>>(), ["best", "faithful-L100", "paper-plus-L100", "realistic-L100"]);
+    assert_eq!(tiers.into_iter().collect::<Vec<_>>(), ["best", "faithful-L100", "paper-plus-L100", "realistic", "realistic-L100"]);
     let found = manifest.check(&root, &c);
     assert!(found.is_empty(), "{found:?}");
     for e in &manifest.priors {
@@ -1104,6 +1104,10 @@ fn shipped_priors_agree_with_their_manifest() {
     let listed = String::from_utf8_lossy(&o.stdout);
     let rows = listed.lines().filter(|l| l.starts_with("| ") && l.contains(".safetensors"));
     assert_eq!(rows.count(), manifest.priors.len(), "{listed}");
+    // A tier the manifest lacks is refused, naming the tiers it has.
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_articulate")).args(["priors", "--tier", "realistc"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("(tiers: best, paper-plus-L100, faithful-L100, realistic, realistic-L100)"), "{err}");
 }
 
 /// `prior-map` draws the explorer's disc: null outside it, and on a slider the shipped prior
