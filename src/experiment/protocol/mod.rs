@@ -442,7 +442,15 @@ impl Runner<'_> {
     /// grew keeps its mechanisms' draws and has only the new mechanisms' drawn.
     fn with_looks(&mut self, mut ds: Dataset, looks: usize, tag: &str, log: &mut dyn FnMut(&str)) -> Result<Dataset, ExperimentError> {
         let n = ds.mechanisms.len();
-        if looks <= 1 || (ds.look_count() == looks && ds.looks.iter().all(|d| d.len() == n)) {
+        let complete = ds.looks.iter().all(|d| d.len() == n);
+        if looks <= 1 {
+            // Grown data's kept draws, which a training with one look does not read.
+            if !complete {
+                ds.looks.clear();
+            }
+            return Ok(ds);
+        }
+        if ds.look_count() == looks && complete {
             return Ok(ds);
         }
         if ds.look_count() != looks || ds.looks.iter().any(|d| d.len() > n) {
