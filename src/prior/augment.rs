@@ -12,6 +12,7 @@
 //! the mirror (hinges stay vertical, as in the test distribution). A transformation that would
 //! move the mechanism out of the crop is redrawn.
 
+use super::network::NormTable;
 use crate::action::PolicyType;
 pub use crate::config::Augment;
 use crate::config::Config;
@@ -104,6 +105,43 @@ impl BoardSymmetry {
         RgbImage { width: img.width, height: img.height, data }
     }
 
+    /// [`Self::apply_image`] then the network's normalisation, fused: the transformed image's
+    /// input planes (3 × H × W, channel-major) written into `out`, bit for bit what
+    /// `normalised_image(&self.apply_image(img))` gives, without the image between. Training
+    /// builds one per image and batch, on one thread while libtorch's other waits
+    /// (docs/results/studies/training-profile.md); `map` is scratch for the source pixels.
+    pub fn normalised_into(&self, img: &RgbImage, config: &Config, table: &NormTable, map: &mut Vec<u32>, out: &mut [f32]) {
+        let (w, h) = (img.width as usize, img.height as usize);
+        let n = w * h;
+        assert_eq!(out.len(), 3 * n, "normalised_into: output of {} values for a {w} × {h} image", out.len());
+        if *self == BoardSymmetry::IDENTITY {
+            for (p, px) in img.data.chunks_exact(3).enumerate() {
+                (0..3).for_each(|ch| out[ch * n + p] = table.value(ch, px[ch]));
+            }
+            return;
+        }
+        self.source_map(&CropFrame::new(config), w, h, map);
+        let board = config.camera.flat_rgb(config.busybox.colour);
+        for (p, &i) in map.iter().enumerate() {
+            let px =
+                if i == OUTSIDE { board } else { [img.data[3 * i as usize], img.data[3 * i as usize + 1], img.data[3 * i as usize + 2]] };
+            (0..3).for_each(|ch| out[ch * n + p] = table.value(ch, px[ch]));
+        }
+    }
+
+    /// Each output pixel's source pixel (row-major index) in [`Self::apply_image`], or
+    /// [`OUTSIDE`]: its arithmetic, expression for expression, without libm's `round` calls.
+    fn source_map(&self, frame: &CropFrame, w: usize, h: usize, map: &mut Vec<u32>) {
+        map.clear();
+        map.resize(w * h, OUTSIDE);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked above).
+            return unsafe { source_map_avx2(self, frame, w, h, map) };
+        }
+        source_map_rows(self, frame, w, h, map);
+    }
+
     /// Where crop pixel (col, row) of the original image lands in [`Self::apply_image`]'s.
     pub fn apply_pixel(&self, [c, r]: [f64; 2], config: &Config) -> [f64; 2] {
         let centre = CropFrame::new(config).centre;
@@ -181,6 +219,42 @@ impl BoardSymmetry {
         };
         Mechanism { seed: m.seed, params }
     }
+}
+
+/// [`BoardSymmetry::source_map`]'s mark of an output pixel whose source lies outside the image
+/// (it gets the board's flat colour, as in [`BoardSymmetry::apply_image`]).
+const OUTSIDE: u32 = u32::MAX;
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn source_map_avx2(g: &BoardSymmetry, frame: &CropFrame, w: usize, h: usize, map: &mut [u32]) {
+    source_map_rows(g, frame, w, h, map)
+}
+
+/// The body of [`BoardSymmetry::source_map`]: `apply_image`'s expressions, with `f64::round`
+/// as [`round_half_away`] (the same values without a libm call per coordinate).
+#[inline(always)]
+fn source_map_rows(g: &BoardSymmetry, frame: &CropFrame, w: usize, h: usize, map: &mut [u32]) {
+    let (s, c) = g.rotation.sin_cos();
+    let (wf, hf) = (w as f64, h as f64);
+    for (r, row) in map.chunks_exact_mut(w).enumerate().take(h) {
+        let d1 = r as f64 - frame.centre.1;
+        for (col, out) in row.iter_mut().enumerate() {
+            let d0 = col as f64 - frame.centre.0;
+            let d0 = if g.mirror { -d0 } else { d0 };
+            let (dc, dr) = (c * d0 + s * d1, -s * d0 + c * d1);
+            let (sc, sr) = (round_half_away(frame.centre.0 + dc), round_half_away(frame.centre.1 + dr));
+            let inside = sc >= 0.0 && sr >= 0.0 && sc < wf && sr < hf;
+            *out = if inside { sr as u32 * w as u32 + sc as u32 } else { OUTSIDE };
+        }
+    }
+}
+
+/// `f64::round` (half-way cases away from zero) from `trunc`, exactly: x − trunc(x) is exact.
+#[inline(always)]
+fn round_half_away(x: f64) -> f64 {
+    let t = x.trunc();
+    if (x - t).abs() >= 0.5 { t + 1f64.copysign(x) } else { t }
 }
 
 /// Where the optical axis meets the crop, and the scale at the board face.
@@ -280,6 +354,37 @@ mod tests {
             sym.apply_action(PolicyType::Revolute, &mut a);
             let err = (a[0] - truth(t.flipped)).rem_euclid(TAU);
             assert!(err.min(TAU - err) < 1e-9, "{sym:?}: {} vs flipped {}", a[0], t.flipped);
+        }
+    }
+
+    #[test]
+    fn the_exact_round_is_f64_round_on_halves_and_their_neighbours() {
+        let mut xs = vec![0.0, -0.0, 0.5, -0.5, 1.5, -1.5, 2.5, -2.5, 1e15 + 0.5, 4503599627370495.5];
+        for k in -300..300 {
+            let half = k as f64 + 0.5;
+            xs.extend([half, f64::from_bits(half.to_bits() + 1), f64::from_bits(half.to_bits() - 1), k as f64, k as f64 * 0.37]);
+        }
+        for x in xs {
+            assert_eq!(round_half_away(x).to_bits(), x.round().to_bits(), "{x:e}");
+        }
+    }
+
+    /// Training's fused path gives the network exactly what rotating the image and then
+    /// normalising it gives, for every symmetry of both groups, the identity included.
+    #[test]
+    fn the_fused_transform_equals_apply_image_then_normalisation_to_the_bit() {
+        let config = Config::default();
+        let (w, h) = (116u32, 118u32);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let img = RgbImage { width: w, height: h, data: (0..w * h * 3).map(|_| rng.random::<u8>()).collect() };
+        let table = NormTable::new(&config.camera);
+        let mut syms: Vec<BoardSymmetry> = (0..60).map(|_| g(rng.random_range(0.0..TAU), rng.random_bool(0.5))).collect();
+        syms.extend([BoardSymmetry::IDENTITY, g(0.0, true), g(PI, false), g(PI, true), g(PI / 2.0, false), g(PI / 4.0, true)]);
+        let (mut map, mut out) = (vec![], vec![0f32; (3 * w * h) as usize]);
+        for sym in syms {
+            sym.normalised_into(&img, &config, &table, &mut map, &mut out);
+            let want = crate::prior::network::normalised_image(&sym.apply_image(&img, &config), &config.camera);
+            assert!(out.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()), "{sym:?}");
         }
     }
 

@@ -440,20 +440,29 @@ pub fn image_tensor(img: &RgbImage, cam: &CameraConfig) -> Tensor {
 /// The values of [`image_tensor`], channel-major (3 × H × W).
 pub fn normalised_image(img: &RgbImage, cam: &CameraConfig) -> Vec<f32> {
     let (h, w) = (img.height as usize, img.width as usize);
-    // Each channel's 256 values once (the same expression, so the same bits), then a lookup
-    // per pixel: training converts an image per batch.
-    let lut: [[f32; 256]; 3] =
-        std::array::from_fn(|ch| std::array::from_fn(|v| ((v as f64 / 255.0 - cam.norm_mean[ch]) / cam.norm_std[ch]) as f32));
+    let table = NormTable::new(cam);
     let mut data = vec![0f32; 3 * h * w];
-    for r in 0..h {
-        for c in 0..w {
-            let px = img.pixel(c as u32, r as u32);
-            for ch in 0..3 {
-                data[ch * h * w + r * w + c] = lut[ch][px[ch] as usize];
-            }
+    for (p, px) in img.data.chunks_exact(3).enumerate() {
+        for ch in 0..3 {
+            data[ch * h * w + p] = table.value(ch, px[ch]);
         }
     }
     data
+}
+
+/// Each channel's 256 normalised values, from the formula's own expression (so the same bits):
+/// training converts an image per batch and looks each byte up instead.
+pub struct NormTable([[f32; 256]; 3]);
+
+impl NormTable {
+    pub fn new(cam: &CameraConfig) -> Self {
+        NormTable(std::array::from_fn(|ch| std::array::from_fn(|v| ((v as f64 / 255.0 - cam.norm_mean[ch]) / cam.norm_std[ch]) as f32)))
+    }
+
+    #[inline]
+    pub fn value(&self, channel: usize, byte: u8) -> f32 {
+        self.0[channel][byte as usize]
+    }
 }
 
 /// A tensor's values as f64, on the CPU (an error, never an empty vector, if libtorch fails).

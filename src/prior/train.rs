@@ -11,7 +11,7 @@ use super::augment::{Augment, BoardSymmetry};
 use super::dataset::Dataset;
 use super::image_jitter::ImageJitter;
 use super::keypoint_targets::{GeometryReadout, KeypointTargets, heatmap_loss, keypoint_loss};
-use super::network::{PriorNet, image_tensor};
+use super::network::{NormTable, PriorNet, image_tensor};
 use crate::action::PolicyType;
 use crate::config::{ComputeDevice, Config, Schedule, TrainingConfig};
 use rand::seq::SliceRandom;
@@ -325,14 +325,8 @@ impl BatchInputs {
         let rows: Vec<usize> = mechanisms.iter().map(|&m| draw(m) * ds.mechanisms.len() + m).collect();
         let imgs = match augment {
             Some((g, config)) => {
-                let imgs: Vec<Tensor> = mechanisms
-                    .iter()
-                    .map(|&m| {
-                        let sym = g.get(&m).copied().unwrap_or(BoardSymmetry::IDENTITY);
-                        image_tensor(&sym.apply_image(ds.image(m, draw(m)), config), &config.camera)
-                    })
-                    .collect();
-                Tensor::stack(&imgs, 0).to_device(device)
+                augmented_images(ds, &mechanisms, |m| (g.get(&m).copied().unwrap_or(BoardSymmetry::IDENTITY), draw(m)), config)
+                    .to_device(device)
             }
             None => {
                 let rows: Vec<i64> = rows.iter().map(|&r| r as i64).collect();
@@ -419,6 +413,24 @@ struct Privileged<'a> {
     /// `training.keypoint_heatmap_px` (0: the coordinates alone).
     heatmap_px: f64,
     geometry: Option<&'a GeometryReadout>,
+}
+
+/// The batch's images, each under its symmetry and look, as one N × 3 × H × W tensor: the
+/// values and layout of stacking `image_tensor(&sym.apply_image(image))` per image, built in
+/// one buffer ([`BoardSymmetry::normalised_into`]).
+fn augmented_images(ds: &Dataset, mechanisms: &[usize], of: impl Fn(usize) -> (BoardSymmetry, usize), config: &Config) -> Tensor {
+    let Some(&m0) = mechanisms.first() else {
+        return Tensor::zeros([0, 3, super::network::IMAGE_ROWS, super::network::IMAGE_COLS], (Kind::Float, Device::Cpu));
+    };
+    let first = ds.image(m0, of(m0).1);
+    let (h, w) = (first.height as usize, first.width as usize);
+    let (table, mut map) = (NormTable::new(&config.camera), vec![]);
+    let mut flat = vec![0f32; mechanisms.len() * 3 * h * w];
+    for (&m, out) in mechanisms.iter().zip(flat.chunks_exact_mut(3 * h * w)) {
+        let (sym, look) = of(m);
+        sym.normalised_into(ds.image(m, look), config, &table, &mut map, out);
+    }
+    Tensor::from_slice(&flat).reshape([mechanisms.len() as i64, 3, h as i64, w as i64])
 }
 
 /// A random symmetry for each mechanism of the batch, from the augmentation's own stream.
