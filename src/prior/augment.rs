@@ -75,6 +75,7 @@ impl BoardSymmetry {
     }
 
     /// [`Self::image_inverse`] with the rotation's (sin, cos) computed once by the caller.
+    #[inline(always)]
     fn image_inverse_with(&self, (s, c): (f64, f64), d: (f64, f64)) -> (f64, f64) {
         let d = if self.mirror { (-d.0, d.1) } else { d };
         (c * d.0 + s * d.1, -s * d.0 + c * d.1)
@@ -86,22 +87,8 @@ impl BoardSymmetry {
         if *self == BoardSymmetry::IDENTITY {
             return img.clone();
         }
-        let frame = CropFrame::new(config);
-        let board = config.camera.flat_rgb(config.busybox.colour);
-        let (w, h) = (img.width as usize, img.height as usize);
         let mut data = Vec::with_capacity(img.data.len());
-        // Once per image, not per pixel: training draws a symmetry per image and batch, and this
-        // was most of its data time (docs/results/studies/training-profile.md).
-        let sin_cos = self.rotation.sin_cos();
-        for r in 0..h {
-            for c in 0..w {
-                let (dc, dr) = self.image_inverse_with(sin_cos, (c as f64 - frame.centre.0, r as f64 - frame.centre.1));
-                let (sc, sr) = ((frame.centre.0 + dc).round(), (frame.centre.1 + dr).round());
-                let inside = sc >= 0.0 && sr >= 0.0 && (sc as usize) < w && (sr as usize) < h;
-                let px = if inside { img.pixel(sc as u32, sr as u32) } else { board };
-                data.extend_from_slice(&px);
-            }
-        }
+        self.for_each_source_pixel(img, config, &mut vec![], |_, px| data.extend_from_slice(&px));
         RgbImage { width: img.width, height: img.height, data }
     }
 
@@ -115,22 +102,24 @@ impl BoardSymmetry {
         let n = w * h;
         assert_eq!(out.len(), 3 * n, "normalised_into: output of {} values for a {w} × {h} image", out.len());
         if *self == BoardSymmetry::IDENTITY {
-            for (p, px) in img.data.chunks_exact(3).enumerate() {
-                (0..3).for_each(|ch| out[ch * n + p] = table.value(ch, px[ch]));
-            }
-            return;
+            return table.planes_into(img, out);
         }
-        self.source_map(&CropFrame::new(config), w, h, map);
+        self.for_each_source_pixel(img, config, map, |p, px| (0..3).for_each(|ch| out[ch * n + p] = table.value(ch, px[ch])));
+    }
+
+    /// Calls `f(p, rgb)` for each output pixel p (row-major) of the transformed image with the
+    /// pixel it takes: the source pixel of [`Self::source_map`], or the board's flat colour.
+    fn for_each_source_pixel(&self, img: &RgbImage, config: &Config, map: &mut Vec<u32>, mut f: impl FnMut(usize, [u8; 3])) {
+        self.source_map(&CropFrame::new(config), img.width as usize, img.height as usize, map);
         let board = config.camera.flat_rgb(config.busybox.colour);
         for (p, &i) in map.iter().enumerate() {
-            let px =
-                if i == OUTSIDE { board } else { [img.data[3 * i as usize], img.data[3 * i as usize + 1], img.data[3 * i as usize + 2]] };
-            (0..3).for_each(|ch| out[ch * n + p] = table.value(ch, px[ch]));
+            let k = 3 * i as usize;
+            f(p, if i == OUTSIDE { board } else { [img.data[k], img.data[k + 1], img.data[k + 2]] });
         }
     }
 
-    /// Each output pixel's source pixel (row-major index) in [`Self::apply_image`], or
-    /// [`OUTSIDE`]: its arithmetic, expression for expression, without libm's `round` calls.
+    /// Each output pixel's source pixel (row-major index), or [`OUTSIDE`]: nearest-pixel
+    /// resampling through [`Self::image_inverse_with`] about the principal point.
     fn source_map(&self, frame: &CropFrame, w: usize, h: usize, map: &mut Vec<u32>) {
         map.clear();
         map.resize(w * h, OUTSIDE);
@@ -231,18 +220,17 @@ fn source_map_avx2(g: &BoardSymmetry, frame: &CropFrame, w: usize, h: usize, map
     source_map_rows(g, frame, w, h, map)
 }
 
-/// The body of [`BoardSymmetry::source_map`]: `apply_image`'s expressions, with `f64::round`
-/// as [`round_half_away`] (the same values without a libm call per coordinate).
+/// The body of [`BoardSymmetry::source_map`], with `f64::round` as [`round_half_away`]: the same
+/// values, and under AVX2 (with SSE4.1's rounding instruction) no libm call per coordinate.
 #[inline(always)]
 fn source_map_rows(g: &BoardSymmetry, frame: &CropFrame, w: usize, h: usize, map: &mut [u32]) {
-    let (s, c) = g.rotation.sin_cos();
+    // Once per image, not per pixel: training draws a symmetry per image and batch.
+    let sin_cos = g.rotation.sin_cos();
     let (wf, hf) = (w as f64, h as f64);
     for (r, row) in map.chunks_exact_mut(w).enumerate().take(h) {
         let d1 = r as f64 - frame.centre.1;
         for (col, out) in row.iter_mut().enumerate() {
-            let d0 = col as f64 - frame.centre.0;
-            let d0 = if g.mirror { -d0 } else { d0 };
-            let (dc, dr) = (c * d0 + s * d1, -s * d0 + c * d1);
+            let (dc, dr) = g.image_inverse_with(sin_cos, (col as f64 - frame.centre.0, d1));
             let (sc, sr) = (round_half_away(frame.centre.0 + dc), round_half_away(frame.centre.1 + dr));
             let inside = sc >= 0.0 && sr >= 0.0 && sc < wf && sr < hf;
             *out = if inside { sr as u32 * w as u32 + sc as u32 } else { OUTSIDE };
@@ -369,8 +357,9 @@ mod tests {
         }
     }
 
-    /// Training's fused path gives the network exactly what rotating the image and then
-    /// normalising it gives, for every symmetry of both groups, the identity included.
+    /// The source map resamples exactly as the original per-pixel formula, and training's fused
+    /// path gives the network exactly what rotating the image and then normalising it gives,
+    /// for every symmetry of both groups, the identity included.
     #[test]
     fn the_fused_transform_equals_apply_image_then_normalisation_to_the_bit() {
         let config = Config::default();
@@ -382,10 +371,34 @@ mod tests {
         syms.extend([BoardSymmetry::IDENTITY, g(0.0, true), g(PI, false), g(PI, true), g(PI / 2.0, false), g(PI / 4.0, true)]);
         let (mut map, mut out) = (vec![], vec![0f32; (3 * w * h) as usize]);
         for sym in syms {
+            let applied = sym.apply_image(&img, &config);
+            assert_eq!(applied, apply_image_per_pixel(&sym, &img, &config), "{sym:?}");
             sym.normalised_into(&img, &config, &table, &mut map, &mut out);
-            let want = crate::prior::network::normalised_image(&sym.apply_image(&img, &config), &config.camera);
+            let want = crate::prior::network::normalised_image(&applied, &config.camera);
             assert!(out.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()), "{sym:?}");
         }
+    }
+
+    /// `apply_image` as first written (per pixel, `f64::round`, a bounds check per read): what
+    /// every augmented training ran on before the source map, kept as its reference.
+    fn apply_image_per_pixel(g: &BoardSymmetry, img: &RgbImage, config: &Config) -> RgbImage {
+        if *g == BoardSymmetry::IDENTITY {
+            return img.clone();
+        }
+        let frame = CropFrame::new(config);
+        let board = config.camera.flat_rgb(config.busybox.colour);
+        let (w, h) = (img.width as usize, img.height as usize);
+        let mut data = Vec::with_capacity(img.data.len());
+        let sin_cos = g.rotation.sin_cos();
+        for r in 0..h {
+            for c in 0..w {
+                let (dc, dr) = g.image_inverse_with(sin_cos, (c as f64 - frame.centre.0, r as f64 - frame.centre.1));
+                let (sc, sr) = ((frame.centre.0 + dc).round(), (frame.centre.1 + dr).round());
+                let inside = sc >= 0.0 && sr >= 0.0 && (sc as usize) < w && (sr as usize) < h;
+                data.extend_from_slice(&if inside { img.pixel(sc as u32, sr as u32) } else { board });
+            }
+        }
+        RgbImage { width: img.width, height: img.height, data }
     }
 
     #[test]

@@ -439,14 +439,8 @@ pub fn image_tensor(img: &RgbImage, cam: &CameraConfig) -> Tensor {
 
 /// The values of [`image_tensor`], channel-major (3 × H × W).
 pub fn normalised_image(img: &RgbImage, cam: &CameraConfig) -> Vec<f32> {
-    let (h, w) = (img.height as usize, img.width as usize);
-    let table = NormTable::new(cam);
-    let mut data = vec![0f32; 3 * h * w];
-    for (p, px) in img.data.chunks_exact(3).enumerate() {
-        for ch in 0..3 {
-            data[ch * h * w + p] = table.value(ch, px[ch]);
-        }
-    }
+    let mut data = vec![0f32; 3 * img.height as usize * img.width as usize];
+    NormTable::new(cam).planes_into(img, &mut data);
     data
 }
 
@@ -462,6 +456,14 @@ impl NormTable {
     #[inline]
     pub fn value(&self, channel: usize, byte: u8) -> f32 {
         self.0[channel][byte as usize]
+    }
+
+    /// The image's normalised planes (3 × H × W, channel-major) into `out`, which holds 3·H·W.
+    pub fn planes_into(&self, img: &RgbImage, out: &mut [f32]) {
+        let n = img.height as usize * img.width as usize;
+        for (p, px) in img.data.chunks_exact(3).enumerate() {
+            (0..3).for_each(|ch| out[ch * n + p] = self.value(ch, px[ch]));
+        }
     }
 }
 
