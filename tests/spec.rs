@@ -954,6 +954,23 @@ fn warm_start_chain_and_domain_recipes_reach_the_checkpoints() {
     assert!(results.contains("door") && results.contains("gp-ucb-random"), "{results}");
     let rows = results.lines().filter(|l| l.contains(",pretrained-gp,")).count();
     assert_eq!(rows, 8, "two domains x two L x two mechanisms: {results}");
+    // Jobs side by side (`model_workers`) give the bytes of one-thread trainings one at a time:
+    // the workers' training threads are forced to 1, and which worker ran a job changes nothing.
+    let ci = std::fs::read_to_string(&config).unwrap();
+    let variant = |name: &str, text: String| {
+        let (file, out) = (dir.join(format!("{name}.toml")), dir.join(name));
+        std::fs::write(&file, text).unwrap();
+        let o = experiment_command(&file, &out).output().unwrap();
+        assert!(o.status.success(), "{name} failed: {}", String::from_utf8_lossy(&o.stderr));
+        out
+    };
+    let one_thread = variant("one-thread", ci.replace("epochs = 2", "epochs = 2\nthreads = 1"));
+    let side_by_side = variant("side-by-side", ci.replace("warm_start = true", "warm_start = true\nmodel_workers = 2"));
+    let read = |out: &std::path::Path| std::fs::read_to_string(out.join("results.csv")).unwrap();
+    assert_eq!(read(&side_by_side), read(&one_thread), "side by side differs from one at a time");
+    let ckpt = side_by_side.join("models/door-gp-ucb-random-model0-L3.safetensors");
+    let (_, info) = articulate::prior::load_checkpoint(&ckpt, None, &c, tch::Device::Cpu).unwrap();
+    assert_eq!(info.provenance.training.expect("recorded").threads, 1, "a worker's training records its one thread");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -26,6 +26,7 @@ use super::run_folder::{EvaluationSet, Mode, Renders, RunFolder, phase_summary, 
 
 mod report;
 mod training;
+mod workers;
 
 pub use report::write_results;
 use training::{TrainingData, pretrain_kernels, train_models};
@@ -64,11 +65,21 @@ pub struct ExperimentConfig {
     pub baselines: Vec<AgentKind>,
     #[serde(default = "d_eval_seed")]
     pub eval_seed_start: u64,
-    /// Trainings run side by side, one libtorch thread each (same results as one at a time).
-    /// On this 2-core machine one training with 2 threads is as fast as two with 1 (27.5 s
-    /// vs 29.3 s each at L = 100), so the default is 1; machines with many cores gain.
+    /// Trainings of one model's L run side by side, one libtorch thread each (results equal
+    /// one-thread trainings', which differ from two threads' in the last bits). On a 2-core
+    /// machine one training with 2 threads was as fast as two with 1 (27.5 s vs 29.3 s each at
+    /// L = 100, unpooled), so the default is 1; machines with many cores gain.
     #[serde(default = "d_workers")]
     pub training_workers: usize,
+    /// Named option (1: the jobs one at a time, as measured before it): this many jobs — a
+    /// baseline, or one model's data, chain and evaluations — run side by side, each with one
+    /// libtorch thread (its trainings' `training.threads` is then 1, as their checkpoints
+    /// record). Two-thread convolutions of the pooled encoder's size wait at their barriers and
+    /// the serial parts (batch images, Adam, an evaluation's longest session) leave a core
+    /// idle; two jobs fill it (docs/results/studies/training-profile.md, "Jobs side by side").
+    /// Results equal one-thread runs': the last bits differ from two threads'.
+    #[serde(default = "d_workers")]
+    pub model_workers: usize,
     /// Named improvement (the paper trains every L from scratch): each L's model starts from the
     /// model of the next smaller L of the same data, trained in order of L. The data never
     /// leaks — the smaller L's data are a prefix of this L's, and its validation mechanisms (the
@@ -277,6 +288,8 @@ struct Runner<'a> {
     exp: &'a ExperimentConfig,
     layout: ProtocolFolder,
     renders: Renders,
+    /// libtorch threads of the model jobs' trainings, when `model_workers` sets them.
+    training_threads: Option<usize>,
 }
 
 /// What a resumed protocol run may change: more L (the protocol collects the mechanisms it
@@ -290,17 +303,18 @@ pub fn run(exp: &ExperimentConfig, mode: Mode, log: &mut dyn FnMut(&str)) -> Res
     let seeds =
         serde_json::json!({"training_data": "model k: k*100000 + i", "training": "model k: seed k", "evaluation": exp.eval_seed_start});
     let run = RunFolder::open(exp.out_dir(), mode, serde_json::json!({"experiment": exp, "seeds": seeds}), GROWS)?;
-    let mut runner = Runner { exp, layout: ProtocolFolder { run: run.clone() }, renders: Renders::default() };
-    let mut units = vec![];
-    for (k, job) in jobs(exp).into_iter().enumerate() {
-        if !mode.runs(k) {
-            continue;
+    let layout = ProtocolFolder { run: run.clone() };
+    let todo: Vec<(usize, Job)> = jobs(exp).into_iter().enumerate().filter(|(k, _)| mode.runs(*k)).collect();
+    let units = if exp.model_workers > 1 {
+        workers::side_by_side(exp, &layout, todo, log)?
+    } else {
+        let mut runner = Runner::new(exp, layout, None);
+        let mut units = vec![];
+        for (_, job) in todo {
+            units.extend(runner.job(job, log)?);
         }
-        match job {
-            Job::Baseline { domain, agent } => units.push(runner.baseline(domain, agent, log)?),
-            Job::Model { domain, strategy, model } => units.extend(runner.model(domain, strategy, model, log)?),
-        }
-    }
+        units
+    };
     if mode != Mode::Merge {
         run.note_time("wall-clock (this run)", &exp.name, None, session.elapsed().as_secs_f64(), None)?;
     }
@@ -310,7 +324,19 @@ pub fn run(exp: &ExperimentConfig, mode: Mode, log: &mut dyn FnMut(&str)) -> Res
     Ok(units)
 }
 
-impl Runner<'_> {
+impl<'a> Runner<'a> {
+    fn new(exp: &'a ExperimentConfig, layout: ProtocolFolder, training_threads: Option<usize>) -> Self {
+        Runner { exp, layout, renders: Renders::default(), training_threads }
+    }
+
+    /// One job's units.
+    fn job(&mut self, job: Job, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit>, ExperimentError> {
+        match job {
+            Job::Baseline { domain, agent } => Ok(vec![self.baseline(domain, agent, log)?]),
+            Job::Model { domain, strategy, model } => self.model(domain, strategy, model, log),
+        }
+    }
+
     fn baseline(&mut self, domain: MechanismKind, agent: AgentKind, log: &mut dyn FnMut(&str)) -> Result<Unit, ExperimentError> {
         let (exp, run) = (self.exp, &self.layout.run);
         let unit = run.cached(&self.layout.baseline_unit(domain, agent), || {
@@ -345,7 +371,10 @@ impl Runner<'_> {
         };
         let (seeing, blind) = (missing(&|a| a != AgentKind::PretrainedGp), missing(&|a| a == AgentKind::PretrainedGp));
         if seeing || blind {
-            let config = exp.config_for(domain)?;
+            let mut config = exp.config_for(domain)?;
+            if let Some(threads) = self.training_threads {
+                config.training.threads = threads;
+            }
             let dataset = self.dataset(domain, strategy, model, &tag, log)?;
             let dataset = self.with_looks(dataset, config.training.looks, &tag, log)?;
             let ds = TrainingData { dataset: &dataset, per_mechanism: exp.m * strategy.passes().len(), config: &config, run: &layout.run };
