@@ -345,7 +345,10 @@ pub(super) fn load_network(
         width,
         presence: optional(all, &p, key::KEYPOINT_PRESENCE)?.unwrap_or(false),
     };
-    let mut net = PriorNet::build(device, &arch, &bounds);
+    let mut net = {
+        let _generator = super::network::torch_generator();
+        PriorNet::build(device, &arch, &bounds)
+    };
     let mut vars = net.vs.variables();
     tch::no_grad(|| -> Result<(), PriorError> {
         for (name, var) in vars.iter_mut() {

@@ -13,6 +13,15 @@ use crate::raster::RgbImage;
 use tch::nn::{self, Module};
 use tch::{Device, Kind, Tensor};
 
+/// libtorch's one global generator, which every parameter initialisation draws from: a
+/// training holds it from seeding to its last initial draw, and a checkpoint's load around the
+/// build whose draws it overwrites, so that work side by side (the protocol's `model_workers`,
+/// `training_workers`) draws exactly as alone.
+pub(crate) fn torch_generator() -> std::sync::MutexGuard<'static, ()> {
+    static GENERATOR: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    GENERATOR.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 pub struct PriorNet {
     pub vs: nn::VarStore,
     pub hidden: i64,
@@ -163,6 +172,7 @@ impl PriorNet {
     }
 
     /// Any architecture; parameters are created in the reference's order, then the additions.
+    /// Their initial values are drawn from libtorch's global generator: see [`torch_generator`].
     pub fn build(device: Device, arch: &Architecture, bounds: &ActionBounds) -> Self {
         let Architecture { hidden, kernel, initial_temperature, .. } = *arch;
         let vs = nn::VarStore::new(device);

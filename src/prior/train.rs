@@ -657,6 +657,10 @@ impl<'a> Run<'a> {
         let augment_rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0xA06_0E47);
         let jitter = ImageJitter::of(opts).map(|j| (j, ChaCha8Rng::seed_from_u64(opts.seed ^ 0x5817_F7ED)));
         let looks = training_looks(ds, opts)?.map(|k| (k, ChaCha8Rng::seed_from_u64(opts.seed ^ 0x100C_5D2A)));
+        // Initialisation draws from libtorch's one global generator: hold it from seeding to
+        // the last draw (the networks, then the auxiliary and geometry layers) so that
+        // trainings running side by side initialise exactly as alone.
+        let generator = super::network::torch_generator();
         let (mut net, mut best) = initial_networks(config, device);
         if config.network.normalise_actions {
             net.set_action_normalisation(&config.actions);
@@ -670,6 +674,7 @@ impl<'a> Run<'a> {
         let geometry = (opts.geometry_weight > 0.0)
             .then(|| GeometryReadout::new(net.hidden, opts.geometry_weight, opts.learning_rate, device))
             .transpose()?;
+        drop(generator);
         let l = ds.mechanisms.len();
         let n_val = ((l as f64) * opts.validation_fraction).round() as usize;
         let first_val = l - n_val.min(l.saturating_sub(1));
@@ -831,12 +836,9 @@ impl<'a> Run<'a> {
     }
 }
 
-/// The trained network and the best-so-far copy, built from `training.seed`.
+/// The trained network and the best-so-far copy, built from `training.seed` (the caller
+/// holds [`super::network::torch_generator`]).
 fn initial_networks(config: &Config, device: Device) -> (PriorNet, PriorNet) {
-    // Initialisation draws from libtorch's one global generator: hold a lock from seeding to
-    // the last draw so that trainings running side by side initialise exactly as alone.
-    static INIT: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    let _guard = INIT.lock().unwrap_or_else(|e| e.into_inner());
     tch::manual_seed(config.training.seed as i64);
     let arch = super::network::Architecture::from_config(&config.network);
     let new = || PriorNet::build(device, &arch, &config.actions);

@@ -360,40 +360,91 @@ impl<'a> Runner<'a> {
         model: usize,
         log: &mut dyn FnMut(&str),
     ) -> Result<Vec<Unit>, ExperimentError> {
+        if let Some(dataset) = self.model_data(domain, strategy, model, log)? {
+            self.train_model(domain, strategy, model, &dataset, log)?;
+        }
+        self.evaluate_model(domain, strategy, model, log)
+    }
+
+    /// The units of one model, each with its path.
+    fn unit_paths(&self, tag: &str, l: usize) -> Vec<(AgentKind, PathBuf)> {
+        self.exp.agents.iter().map(|a| (*a, self.layout.prior_unit(tag, l, *a))).collect()
+    }
+
+    /// Whether the model's seeing chain, and its blind one, still have units to evaluate.
+    fn missing_chains(&self, tag: &str) -> (bool, bool) {
+        let missing = |wanted: &dyn Fn(AgentKind) -> bool| {
+            let run = &self.layout.run;
+            self.exp.ls.iter().any(|&l| self.unit_paths(tag, l).iter().any(|(a, p)| wanted(*a) && run.needs::<Unit>(p)))
+        };
+        (missing(&|a| a != AgentKind::PretrainedGp), missing(&|a| a == AgentKind::PretrainedGp))
+    }
+
+    /// The model's data with its further looks, if any of its units is missing.
+    fn model_data(
+        &mut self,
+        domain: MechanismKind,
+        strategy: Strategy,
+        model: usize,
+        log: &mut dyn FnMut(&str),
+    ) -> Result<Option<Dataset>, ExperimentError> {
+        let tag = ProtocolFolder::tag(domain, strategy, model);
+        let (seeing, blind) = self.missing_chains(&tag);
+        if !(seeing || blind) {
+            return Ok(None);
+        }
+        let looks = self.exp.config_for(domain)?.training.looks;
+        let dataset = self.dataset(domain, strategy, model, &tag, log)?;
+        Ok(Some(self.with_looks(dataset, looks, &tag, log)?))
+    }
+
+    /// The model's trainings at every L (those its missing units need; done ones are kept).
+    fn train_model(
+        &mut self,
+        domain: MechanismKind,
+        strategy: Strategy,
+        model: usize,
+        dataset: &Dataset,
+        log: &mut dyn FnMut(&str),
+    ) -> Result<(), ExperimentError> {
         let exp = self.exp;
         let tag = ProtocolFolder::tag(domain, strategy, model);
+        let (seeing, blind) = self.missing_chains(&tag);
         let layout = self.layout.clone();
-        let ckpt_of = |l: usize| layout.checkpoint(&tag, l);
-        let blind_of = |l: usize| layout.blind_checkpoint(&tag, l);
-        let unit_paths = |l: usize| exp.agents.iter().map(|a| (*a, layout.prior_unit(&tag, l, *a))).collect::<Vec<_>>();
-        let missing = |wanted: &dyn Fn(AgentKind) -> bool| {
-            exp.ls.iter().any(|&l| unit_paths(l).iter().any(|(a, p)| wanted(*a) && layout.run.needs::<Unit>(p)))
-        };
-        let (seeing, blind) = (missing(&|a| a != AgentKind::PretrainedGp), missing(&|a| a == AgentKind::PretrainedGp));
-        if seeing || blind {
-            let mut config = exp.config_for(domain)?;
-            if let Some(threads) = self.training_threads {
-                config.training.threads = threads;
-            }
-            let dataset = self.dataset(domain, strategy, model, &tag, log)?;
-            let dataset = self.with_looks(dataset, config.training.looks, &tag, log)?;
-            let ds = TrainingData { dataset: &dataset, per_mechanism: exp.m * strategy.passes().len(), config: &config, run: &layout.run };
-            if seeing {
-                train_models(exp, ds, &tag, model, &ckpt_of, log)?;
-            }
-            if blind {
-                let mut config = config.clone();
-                config.network.blind = true;
-                let ds = TrainingData { config: &config, ..ds };
-                train_models(exp, ds, &format!("{tag}-blind"), model, &blind_of, log)?;
-                pretrain_kernels(exp, ds, &tag, &layout, log)?;
-            }
+        let mut config = exp.config_for(domain)?;
+        if let Some(threads) = self.training_threads {
+            config.training.threads = threads;
         }
+        let ds = TrainingData { dataset, per_mechanism: exp.m * strategy.passes().len(), config: &config, run: &layout.run };
+        if seeing {
+            train_models(exp, ds, &tag, model, &|l| layout.checkpoint(&tag, l), log)?;
+        }
+        if blind {
+            let mut config = config.clone();
+            config.network.blind = true;
+            let ds = TrainingData { config: &config, ..ds };
+            train_models(exp, ds, &format!("{tag}-blind"), model, &|l| layout.blind_checkpoint(&tag, l), log)?;
+            pretrain_kernels(exp, ds, &tag, &layout, log)?;
+        }
+        Ok(())
+    }
+
+    /// The model's evaluations at every L (its checkpoints trained).
+    fn evaluate_model(
+        &mut self,
+        domain: MechanismKind,
+        strategy: Strategy,
+        model: usize,
+        log: &mut dyn FnMut(&str),
+    ) -> Result<Vec<Unit>, ExperimentError> {
+        let exp = self.exp;
+        let tag = ProtocolFolder::tag(domain, strategy, model);
         let mut units = vec![];
         for &l in &exp.ls {
-            self.evaluate_prior_agents(domain, &tag, l, &ckpt_of(l), strategy, model)?;
+            let ckpt = self.layout.checkpoint(&tag, l);
+            self.evaluate_prior_agents(domain, &tag, l, &ckpt, strategy, model)?;
             self.evaluate_pretrained_gp(domain, &tag, l, strategy, model)?;
-            for (agent, path) in unit_paths(l) {
+            for (agent, path) in self.unit_paths(&tag, l) {
                 let unit = self.layout.run.cached(&path, || {
                     let t0 = std::time::Instant::now();
                     let spec = EvaluateSpec {
