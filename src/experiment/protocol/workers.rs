@@ -1,6 +1,6 @@
 //! Jobs side by side (`model_workers`), in three phases: every model's data (collection and
 //! renders, parallel inside), then the models' trainings `model_workers` at a time with one
-//! libtorch thread each, then the baselines and evaluations (parallel inside) in job order.
+//! libtorch thread each, then the baselines and evaluations (parallel inside), as many at a time.
 //!
 //! Why phases: collection and evaluation already fill both cores through rayon, and a
 //! one-thread training beside them only time-slices; two trainings side by side are where the
@@ -8,16 +8,9 @@
 //! two one-thread trainings 1.6×: docs/results/studies/training-profile.md, "Jobs side by side").
 
 use super::{ExperimentConfig, ExperimentError, Job, ProtocolFolder, Runner, Unit};
-use crate::prior::dataset::Dataset;
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Mutex, mpsc};
-
-/// What a training worker tells the thread that logs.
-enum Message {
-    Log(String),
-    Done(usize, Result<(), ExperimentError>),
-}
 
 /// Runs `jobs` (index, job) in the three phases; units come back in job order, the bytes of
 /// one-thread trainings one at a time. A failed training stops the others from starting, and
@@ -49,45 +42,54 @@ fn phases(
         if let Job::Model { domain, strategy, model } = job
             && let Some(dataset) = runner.model_data(domain, strategy, model, log)?
         {
-            trainings.push_back((k, job, dataset));
+            trainings.push_back((k, (domain, strategy, model, dataset)));
         }
     }
-    train_side_by_side(exp, layout, trainings, log)?;
-    let mut units = vec![];
-    for (_, job) in jobs {
-        match job {
-            Job::Baseline { domain, agent } => units.push(runner.baseline(domain, agent, log)?),
-            Job::Model { domain, strategy, model } => units.extend(runner.evaluate_model(domain, strategy, model, log)?),
-        }
-    }
-    Ok(units)
+    in_workers(exp, layout, trainings, log, |runner, (domain, strategy, model, dataset), say| {
+        runner.train_model(domain, strategy, model, &dataset, say)
+    })?;
+    // Evaluations side by side too: each one's longest sessions, which leave a core idle when
+    // it runs alone, are filled by the other's.
+    let units = in_workers(exp, layout, jobs.into_iter().collect(), log, |runner, job, say| match job {
+        Job::Baseline { domain, agent } => Ok(vec![runner.baseline(domain, agent, say)?]),
+        Job::Model { domain, strategy, model } => runner.evaluate_model(domain, strategy, model, say),
+    })?;
+    Ok(units.into_iter().flatten().collect())
 }
 
-/// The models' trainings, `exp.model_workers` at a time, each worker with one libtorch thread.
-fn train_side_by_side(
+/// What a worker tells the thread that logs.
+enum Message<T> {
+    Log(String),
+    Done(usize, Result<T, ExperimentError>),
+}
+
+/// `work` on each (index, item), `exp.model_workers` at a time on threads with one libtorch
+/// thread and a [`Runner`] each; the results in index order. A failure stops further items
+/// from starting, and the first failed item's error (in index order) is returned.
+fn in_workers<I: Send, T: Send>(
     exp: &ExperimentConfig,
     layout: &ProtocolFolder,
-    trainings: VecDeque<(usize, Job, Dataset)>,
+    items: VecDeque<(usize, I)>,
     log: &mut dyn FnMut(&str),
-) -> Result<(), ExperimentError> {
-    let workers = exp.model_workers.clamp(1, trainings.len().max(1));
-    let queue = Mutex::new(trainings);
+    work: impl Fn(&mut Runner, I, &mut dyn FnMut(&str)) -> Result<T, ExperimentError> + Sync,
+) -> Result<Vec<T>, ExperimentError> {
+    let workers = exp.model_workers.clamp(1, items.len().max(1));
+    let queue = Mutex::new(items);
     let failed = AtomicBool::new(false);
-    let (tx, rx) = mpsc::channel::<Message>();
+    let (tx, rx) = mpsc::channel::<Message<T>>();
     let mut done = vec![];
     std::thread::scope(|scope| {
         for _ in 0..workers {
-            let (tx, queue, failed) = (tx.clone(), &queue, &failed);
+            let (tx, queue, failed, work) = (tx.clone(), &queue, &failed, &work);
             scope.spawn(move || {
                 tch::set_num_threads(1);
                 let mut runner = Runner::new(exp, layout.clone(), Some(1));
                 while !failed.load(Ordering::SeqCst) {
-                    let Some((k, job, dataset)) = queue.lock().ok().and_then(|mut q| q.pop_front()) else { break };
-                    let Job::Model { domain, strategy, model } = job else { continue };
+                    let Some((k, item)) = queue.lock().ok().and_then(|mut q| q.pop_front()) else { break };
                     // The receiver outlives every worker (this scope drains it), so a send
                     // fails only if the logging thread itself panicked.
                     let mut say = |m: &str| drop(tx.send(Message::Log(m.to_string())));
-                    let result = runner.train_model(domain, strategy, model, &dataset, &mut say);
+                    let result = work(&mut runner, item, &mut say);
                     if result.is_err() {
                         failed.store(true, Ordering::SeqCst);
                     }
@@ -106,5 +108,5 @@ fn train_side_by_side(
         }
     });
     done.sort_by_key(|(k, _)| *k);
-    done.into_iter().try_for_each(|(_, result)| result)
+    done.into_iter().map(|(_, result)| result).collect()
 }
