@@ -71,13 +71,14 @@ pub struct ExperimentConfig {
     /// L = 100, unpooled), so the default is 1; machines with many cores gain.
     #[serde(default = "d_workers")]
     pub training_workers: usize,
-    /// Named option (1: the jobs one at a time, as measured before it): this many jobs — a
-    /// baseline, or one model's data, chain and evaluations — run side by side, each with one
-    /// libtorch thread (its trainings' `training.threads` is then 1, as their checkpoints
-    /// record). Two-thread convolutions of the pooled encoder's size wait at their barriers and
-    /// the serial parts (batch images, Adam, an evaluation's longest session) leave a core
-    /// idle; two jobs fill it (docs/results/studies/training-profile.md, "Jobs side by side").
-    /// Results equal one-thread runs': the last bits differ from two threads'.
+    /// Named option (1: the jobs one at a time, as measured before it): the jobs run in three
+    /// phases — every model's data, then the models' trainings this many at a time with one
+    /// libtorch thread each (`training.threads` is then 1, as their checkpoints record), then
+    /// the baselines and evaluations this many at a time. Two one-thread trainings outrun one
+    /// two-thread training on a 2-core host (1.6× against 1.5× one thread's pace), and one
+    /// evaluation's longest sessions leave a core idle that another's fill
+    /// (docs/results/studies/training-profile.md, "Jobs side by side"). Results equal
+    /// one-thread runs one at a time: the last bits differ from two threads'.
     #[serde(default = "d_workers")]
     pub model_workers: usize,
     /// Named improvement (the paper trains every L from scratch): each L's model starts from the
