@@ -220,7 +220,21 @@ fn strategy_name(s: Strategy) -> &'static str {
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Job {
     Baseline { domain: MechanismKind, agent: AgentKind },
-    Model { domain: MechanismKind, strategy: Strategy, model: usize },
+    Model(ModelId),
+}
+
+/// One independently trained model: its domain, its data strategy and its index.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ModelId {
+    domain: MechanismKind,
+    strategy: Strategy,
+    model: usize,
+}
+
+impl ModelId {
+    fn tag(self) -> String {
+        ProtocolFolder::tag(self.domain, self.strategy, self.model)
+    }
 }
 
 fn jobs(exp: &ExperimentConfig) -> Vec<Job> {
@@ -228,7 +242,7 @@ fn jobs(exp: &ExperimentConfig) -> Vec<Job> {
     for &domain in &exp.domains {
         jobs.extend(exp.baselines.iter().map(|&agent| Job::Baseline { domain, agent }));
         for &strategy in exp.strategies_for(domain) {
-            jobs.extend((0..exp.models).map(|model| Job::Model { domain, strategy, model }));
+            jobs.extend((0..exp.models).map(|model| Job::Model(ModelId { domain, strategy, model })));
         }
     }
     jobs
@@ -334,7 +348,7 @@ impl<'a> Runner<'a> {
     fn job(&mut self, job: Job, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit>, ExperimentError> {
         match job {
             Job::Baseline { domain, agent } => Ok(vec![self.baseline(domain, agent, log)?]),
-            Job::Model { domain, strategy, model } => self.model(domain, strategy, model, log),
+            Job::Model(id) => self.model(id, log),
         }
     }
 
@@ -354,17 +368,11 @@ impl<'a> Runner<'a> {
     }
 
     /// One model: its data, its trainings at every L, and the evaluations of each.
-    fn model(
-        &mut self,
-        domain: MechanismKind,
-        strategy: Strategy,
-        model: usize,
-        log: &mut dyn FnMut(&str),
-    ) -> Result<Vec<Unit>, ExperimentError> {
-        if let Some(dataset) = self.model_data(domain, strategy, model, log)? {
-            self.train_model(domain, strategy, model, &dataset, log)?;
+    fn model(&mut self, id: ModelId, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit>, ExperimentError> {
+        if let Some(dataset) = self.model_data(id, log)? {
+            self.train_model(id, &dataset, log)?;
         }
-        self.evaluate_model(domain, strategy, model, log)
+        self.evaluate_model(id, log)
     }
 
     /// The units of one model, each with its path.
@@ -382,34 +390,21 @@ impl<'a> Runner<'a> {
     }
 
     /// The model's data with its further looks, if any of its units is missing.
-    fn model_data(
-        &mut self,
-        domain: MechanismKind,
-        strategy: Strategy,
-        model: usize,
-        log: &mut dyn FnMut(&str),
-    ) -> Result<Option<Dataset>, ExperimentError> {
-        let tag = ProtocolFolder::tag(domain, strategy, model);
+    fn model_data(&mut self, id: ModelId, log: &mut dyn FnMut(&str)) -> Result<Option<Dataset>, ExperimentError> {
+        let tag = id.tag();
         let (seeing, blind) = self.missing_chains(&tag);
         if !(seeing || blind) {
             return Ok(None);
         }
-        let looks = self.exp.config_for(domain)?.training.looks;
-        let dataset = self.dataset(domain, strategy, model, &tag, log)?;
+        let looks = self.exp.config_for(id.domain)?.training.looks;
+        let dataset = self.dataset(id.domain, id.strategy, id.model, &tag, log)?;
         Ok(Some(self.with_looks(dataset, looks, &tag, log)?))
     }
 
     /// The model's trainings at every L (those its missing units need; done ones are kept).
-    fn train_model(
-        &mut self,
-        domain: MechanismKind,
-        strategy: Strategy,
-        model: usize,
-        dataset: &Dataset,
-        log: &mut dyn FnMut(&str),
-    ) -> Result<(), ExperimentError> {
-        let exp = self.exp;
-        let tag = ProtocolFolder::tag(domain, strategy, model);
+    fn train_model(&mut self, id: ModelId, dataset: &Dataset, log: &mut dyn FnMut(&str)) -> Result<(), ExperimentError> {
+        let (exp, ModelId { domain, strategy, model }) = (self.exp, id);
+        let tag = id.tag();
         let (seeing, blind) = self.missing_chains(&tag);
         let layout = self.layout.clone();
         let mut config = exp.config_for(domain)?;
@@ -431,15 +426,9 @@ impl<'a> Runner<'a> {
     }
 
     /// The model's evaluations at every L (its checkpoints trained).
-    fn evaluate_model(
-        &mut self,
-        domain: MechanismKind,
-        strategy: Strategy,
-        model: usize,
-        log: &mut dyn FnMut(&str),
-    ) -> Result<Vec<Unit>, ExperimentError> {
-        let exp = self.exp;
-        let tag = ProtocolFolder::tag(domain, strategy, model);
+    fn evaluate_model(&mut self, id: ModelId, log: &mut dyn FnMut(&str)) -> Result<Vec<Unit>, ExperimentError> {
+        let (exp, ModelId { domain, strategy, model }) = (self.exp, id);
+        let tag = id.tag();
         let mut units = vec![];
         for &l in &exp.ls {
             let ckpt = self.layout.checkpoint(&tag, l);

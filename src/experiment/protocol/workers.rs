@@ -39,20 +39,18 @@ fn phases(
     let mut runner = Runner::new(exp, layout.clone(), None);
     let mut trainings = VecDeque::new();
     for &(k, job) in &jobs {
-        if let Job::Model { domain, strategy, model } = job
-            && let Some(dataset) = runner.model_data(domain, strategy, model, log)?
+        if let Job::Model(id) = job
+            && let Some(dataset) = runner.model_data(id, log)?
         {
-            trainings.push_back((k, (domain, strategy, model, dataset)));
+            trainings.push_back((k, (id, dataset)));
         }
     }
-    in_workers(exp, layout, trainings, log, |runner, (domain, strategy, model, dataset), say| {
-        runner.train_model(domain, strategy, model, &dataset, say)
-    })?;
+    in_workers(exp, layout, trainings, log, |runner, (id, dataset), say| runner.train_model(id, &dataset, say))?;
     // Evaluations side by side too: each one's longest sessions, which leave a core idle when
     // it runs alone, are filled by the other's.
     let units = in_workers(exp, layout, jobs.into_iter().collect(), log, |runner, job, say| match job {
         Job::Baseline { domain, agent } => Ok(vec![runner.baseline(domain, agent, say)?]),
-        Job::Model { domain, strategy, model } => runner.evaluate_model(domain, strategy, model, say),
+        Job::Model(id) => runner.evaluate_model(id, say),
     })?;
     Ok(units.into_iter().flatten().collect())
 }
